@@ -1,0 +1,59 @@
+"""One robot's agent: its own model, its own control law, its own sensors. Nothing else."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from agents.controller import make_law
+from agents.model import RobotModel
+from swarm.safety import TorqueLimiter
+
+
+class Agent:
+    """Transport-free core: readings in, torque out, once per tick.
+
+    The configured share of the load is `agent.share_mass` (kg) at `agent.share_com` (TCP frame);
+    `mass_bias` scales the believed mass (e.g. -0.2 for 20 % light) for robustness studies.
+    """
+
+    def __init__(self, robot_id: int, agent_cfg: dict):
+        self.id = robot_id
+        share = max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"])
+        self.model = RobotModel(share, agent_cfg["share_com"])
+        self.law = make_law(agent_cfg["controller"], agent_cfg)
+        self.limiter = TorqueLimiter()
+        self.started = False
+        self.faults = 0
+        self.ticks = 0
+        self._compute_us = np.zeros(1 << 16)  # ring buffer of recent step times
+        self.tau = np.zeros(7)
+
+    def step(self, s: dict) -> tuple[np.ndarray, str]:
+        """Torque and status answering one sensor message (already decoded)."""
+        t0 = time.perf_counter()
+        q, dq = s["q"], s["dq"]
+        try:
+            self.model.update(q, dq)
+            if not self.started:
+                self.law.start(self.model, q)
+                self.started = True
+            tau = self.law.torque(self.model, q, dq, s["ft"])
+            if not np.isfinite(tau).all():
+                raise FloatingPointError("non-finite torque")
+            status = "ok"
+        except Exception:  # a fault holds the last torque, as the robot would on a lost command
+            self.faults += 1
+            tau, status = self.limiter.last.copy(), "fault"
+        self.tau = self.limiter(tau)
+        self._compute_us[self.ticks & 0xFFFF] = (time.perf_counter() - t0) * 1e6
+        self.ticks += 1
+        return self.tau, status
+
+    def stats(self) -> dict:
+        c = self._compute_us[1:min(self.ticks, 1 << 16)] if self.ticks > 1 else np.zeros(1)
+        return {"id": self.id, "ticks": self.ticks, "faults": self.faults,
+                "rate_clamps": self.limiter.rate_clamps, "limit_clamps": self.limiter.limit_clamps,
+                "compute_p50_us": float(np.percentile(c, 50)),
+                "compute_p99_us": float(np.percentile(c, 99))}

@@ -1,0 +1,48 @@
+"""What the launcher hands out before a run: each agent's own configuration, and the leader
+script as wire messages. Agents get only their own entry; the world's layout stays here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarm import protocol
+from swarm.config import load_mass
+
+
+def agent_configs(cfg: dict, world) -> list[dict]:
+    """Per-agent config: the scenario's [agent] table plus this robot's configured load share.
+
+    Unless `agent.share_mass` is set, each robot believes it carries mass/N; its share's centre
+    of mass is the load CoM relative to the centroid of the grasps, in its TCP frame. That puts a
+    symmetric team's shares at the grasp points (NOTES §2, "modelling the share") and a single
+    robot's at the true CoM.
+    """
+    n = world.layout.n
+    hands = world.hand_poses()
+    centroid = hands[:, :3].mean(axis=0)
+    com_world = world.load_com()
+    out = []
+    for i in range(n):
+        a = dict(cfg["agent"])
+        if a["share_mass"] < 0:
+            a["share_mass"] = load_mass(cfg) / n
+            R = np.empty(9)
+            import mujoco
+            mujoco.mju_quat2Mat(R, hands[i, 3:])
+            a["share_com"] = [float(x) for x in R.reshape(3, 3).T @ (com_world - centroid)]
+        out.append({"id": i, "world": cfg["scenario"]["world"], "agent": a})
+    return out
+
+
+def script_messages(cfg: dict) -> list[bytes]:
+    """The scenario's `[[leader.script]]` events as leader messages scheduled in sim time."""
+    msgs = []
+    for ev in cfg["leader"]["script"]:
+        msgs.append(protocol.encode_leader(
+            kind=ev.get("action", "push"), force=ev.get("force", [0, 0, 0]),
+            torque=ev.get("torque", [0, 0, 0]), point=ev.get("at", [0, 0, 0]),
+            frame=ev.get("frame", "world"), duration=ev.get("duration", math.inf),
+            ramp=ev.get("ramp", 0.05), start=float(ev["t"])))
+    return msgs

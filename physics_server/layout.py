@@ -1,0 +1,57 @@
+"""Where the robots stand and what they hold: base poses, grasp configuration and load geometry."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Horizontal and vertical offset of the Panda's TCP from its base at the neutral pose
+# (hand pointing down); computed from the URDF by `world.tcp_offset()` and checked in the tests.
+BASE_SPACING = 0.7      # m between neighbouring bases on a ring
+MIN_BASE_RADIUS = 0.6   # m from the load centre to a base
+PLATE_THICKNESS = 0.04  # m
+SINGLE_BOX = (0.08, 0.08, 0.05)  # half-sizes of the box one robot holds (m)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """One robot's base in the world (planar pose) and its joint configuration at the grasp."""
+
+    base_pos: np.ndarray   # (3,) world
+    base_yaw: float        # rad, about world z
+    q_grasp: np.ndarray    # (7,)
+
+
+@dataclass(frozen=True)
+class Layout:
+    placements: tuple[Placement, ...]
+    load_center: np.ndarray   # (3,) world position of the load frame's origin
+    load_half_size: np.ndarray  # (3,) box half-sizes
+
+    @property
+    def n(self) -> int:
+        return len(self.placements)
+
+
+def ring(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float) -> Layout:
+    """n robots evenly spaced on a circle, each facing the centre, gripping a square plate.
+
+    With one robot the load is a small box held at its centre.
+    """
+    if not 1 <= n <= 16:
+        raise ValueError(f"robots must be between 1 and 16, got {n}")
+    q = np.asarray(q_grasp, dtype=float)
+    if n == 1:
+        center = np.array([tcp_reach, 0.0, tcp_height])
+        return Layout((Placement(np.zeros(3), 0.0, q),), center, np.array(SINGLE_BOX))
+    base_r = max(MIN_BASE_RADIUS, BASE_SPACING / (2 * math.sin(math.pi / n)), tcp_reach + 0.15)
+    grasp_r = base_r - tcp_reach
+    placements = []
+    for i in range(n):
+        theta = 2 * math.pi * i / n
+        pos = np.array([base_r * math.cos(theta), base_r * math.sin(theta), 0.0])
+        placements.append(Placement(pos, theta + math.pi, q))  # facing the centre
+    half = np.array([grasp_r, grasp_r, PLATE_THICKNESS / 2])
+    return Layout(tuple(placements), np.array([0.0, 0.0, tcp_height]), half)

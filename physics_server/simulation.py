@@ -1,0 +1,158 @@
+"""The spine: steps the shared world at the 1 ms control period and exchanges plain messages.
+
+Transport-free, so the same code runs under Zenoh (`server.py`) and in-process (tests).
+Per tick k: `sensor_message(i)` for every robot, `command(i, payload)` for each answer, `step()`.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import mujoco
+import numpy as np
+
+from physics_server.layout import ring
+from physics_server.leader import LeaderWrench
+from physics_server.recorder import Recorder
+from physics_server.sensors import SensorModel, SensorNoise
+from physics_server.world import TIMESTEP, LoadSpec, WeldParams, World
+from physics_server.world import panda_spec  # noqa: F401  (re-exported for tools)
+from swarm import protocol
+from swarm.config import load_mass
+from swarm.safety import TorqueLimiter
+
+
+def tcp_offset(q: np.ndarray) -> np.ndarray:
+    """TCP position in the base frame at configuration q, from MuJoCo's own kinematics."""
+    m = panda_spec().compile()
+    d = mujoco.MjData(m)
+    d.qpos[:7] = q
+    mujoco.mj_kinematics(m, d)
+    return d.xpos[m.body("panda_hand_tcp").id].copy()
+
+
+def build_world(cfg: dict) -> World:
+    q = np.array(cfg["robots"]["grasp_q"])
+    tcp = tcp_offset(q)
+    layout = ring(cfg["robots"]["count"], q, float(tcp[0]), float(tcp[2]))
+    load = LoadSpec(load_mass(cfg), np.array(cfg["load"]["com"]), layout.load_half_size)
+    w = cfg["world"]
+    return World(layout, load, WeldParams(tuple(w["weld_solref"]), tuple(w["weld_solimp"])))
+
+
+class Simulation:
+    def __init__(self, cfg: dict, seed: int = 0):
+        self.cfg = cfg
+        self.world = build_world(cfg)
+        s = cfg["sensors"]
+        noise = SensorNoise(s["q"], s["dq"], s["tau"], s["tau_bias"], s["force"], s["force_bias"],
+                            s["torque"], s["torque_bias"], s["noise"])
+        self.sensors = SensorModel(self.world, noise, seed)
+        self.leader = LeaderWrench(self.world)
+        self.n = self.world.layout.n
+        self.limiters = [TorqueLimiter() for _ in range(self.n)]
+        self.tau = np.zeros((self.n, 7))        # torque applied at the last step
+        self.received = np.zeros(self.n, bool)  # answered the current tick
+        self.status = ["starting"] * self.n
+        self.tick = 0
+        self.missed = 0
+        self.late = 0
+        self.rejected: Counter[str] = Counter()
+        self.nonfinite_state = False
+        self.record_every = max(1, round(1.0 / (cfg["server"]["state_rate_hz"] * TIMESTEP)))
+        self.recorder = Recorder()
+        self._record()
+
+    @property
+    def time(self) -> float:
+        return self.world.data.time
+
+    # --- messages --------------------------------------------------------------------------------
+    def sensor_message(self, i: int) -> bytes:
+        r = self.sensors.read(i)
+        return protocol.encode_sensors(self.tick, self.time, r[0:7], r[7:14], r[14:21], r[21:27],
+                                       r[27:30])
+
+    def command(self, i: int, payload: bytes) -> bool:
+        """Accept robot i's command if it answers the current tick; count and drop it otherwise."""
+        try:
+            msg = protocol.decode_command(payload)
+        except protocol.ProtocolError as exc:
+            self.rejected[exc.reason] += 1
+            return False
+        if not 0 <= i < self.n:
+            self.rejected["range"] += 1
+            return False
+        if msg["seq"] != self.tick:
+            self.late += 1
+            return False
+        if self.received[i]:
+            self.rejected["duplicate"] += 1
+            return False
+        self.tau[i] = self.limiters[i](msg["tau"].copy())
+        self.received[i] = True
+        self.status[i] = msg["status"]
+        return True
+
+    def leader_message(self, payload: bytes, limits: dict) -> str | None:
+        """Schedule a leader push; returns a one-line error if rejected."""
+        try:
+            msg = protocol.decode_leader(payload)
+            check_leader_limits(msg, limits)
+        except protocol.ProtocolError as exc:
+            self.rejected[exc.reason] += 1
+            return str(exc)
+        self.leader.submit(msg, self.time)
+        return None
+
+    # --- stepping --------------------------------------------------------------------------------
+    def step(self) -> None:
+        """Apply the tick's commands (a missing one reuses the last torque) and advance 1 ms."""
+        w = self.world
+        self.missed += int(self.n - self.received.sum())
+        w.data.ctrl[w.act_ids] = self.tau.ravel()
+        self.leader.update(self.time)
+        mujoco.mj_step(w.model, w.data)
+        self.received[:] = False
+        self.tick += 1
+        if self.tick % self.record_every == 0:
+            self._record()
+
+    def _record(self) -> None:
+        w = self.world
+        pose = w.load_pose()
+        if not np.isfinite(pose).all():
+            self.nonfinite_state = True
+        self.recorder.add(t=self.time, load_pose=pose, load_twist=w.load_twist(),
+                          load_com=w.load_com(), leader_wrench=self.leader.applied,
+                          hand_poses=w.hand_poses(), tau=self.tau)
+
+    def world_state_message(self) -> bytes:
+        w = self.world
+        return protocol.encode_world_state(self.tick, self.time, w.load_pose(), w.load_twist(),
+                                           self.leader.applied, w.hand_poses(),
+                                           int(sum(s in ("ok", "fault") for s in self.status)))
+
+    def stats(self) -> dict:
+        clamps = sum(l.limit_clamps + l.rate_clamps for l in self.limiters)
+        return {"ticks": self.tick, "sim_time_s": self.time, "missed_commands": self.missed,
+                "late_commands": self.late, "clamped_commands": clamps,
+                "limit_clamps": sum(l.limit_clamps for l in self.limiters),
+                "rate_clamps": sum(l.rate_clamps for l in self.limiters),
+                "rejected_messages": dict(self.rejected),
+                "nonfinite_state": self.nonfinite_state}
+
+
+def check_leader_limits(msg: dict, limits: dict) -> None:
+    """Raise ProtocolError("range") if a leader push exceeds the configured limits."""
+    f, t = float(np.linalg.norm(msg["force"])), float(np.linalg.norm(msg["torque"]))
+    if f > limits["max_force"]:
+        raise protocol.ProtocolError("range", f"leader force {f:.1f} N exceeds the limit of {limits['max_force']} N")
+    if t > limits["max_torque"]:
+        raise protocol.ProtocolError("range", f"leader torque {t:.1f} N·m exceeds the limit of {limits['max_torque']} N·m")
+    if msg["duration"] != float("inf") and msg["duration"] > limits["max_duration"]:
+        raise protocol.ProtocolError("range", f"leader duration {msg['duration']} s exceeds the limit of {limits['max_duration']} s")
+    if msg["ramp"] < limits["min_ramp"]:
+        raise protocol.ProtocolError("range", f"leader ramp {msg['ramp']} s is below the minimum of {limits['min_ramp']} s")
+    if np.linalg.norm(msg["point"]) > 10.0:
+        raise protocol.ProtocolError("range", "leader point is more than 10 m from the load")

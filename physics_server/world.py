@@ -1,0 +1,181 @@
+"""The shared MuJoCo world, built in code with MjSpec from example-robot-data's Panda URDF.
+
+N Pandas stand around one free box load; each hand's TCP is welded to the load at its grasp pose.
+The wrist force/torque site sits on the hand at the flange, so it reads the hand plus its share of
+the load (NOTES §5).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from physics_server.layout import Layout
+from swarm.robot_description import (FLANGE_LINK, HAND_LINK, PANDA_FINGER_JOINTS, PANDA_JOINTS,
+                                     TCP_LINK, TORQUE_LIMITS, panda_urdf_text)
+
+TIMESTEP = 0.001
+_MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/></mujoco>'
+
+
+@dataclass(frozen=True)
+class LoadSpec:
+    mass: float             # kg
+    com: np.ndarray         # (3,) centre of mass in the load frame (m)
+    half_size: np.ndarray   # (3,) box half-sizes (m)
+
+
+@dataclass(frozen=True)
+class WeldParams:
+    solref: tuple[float, float] = (0.004, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class RobotIndex:
+    """Addresses of one robot's pieces in the compiled model."""
+
+    qpos: np.ndarray      # (7,) qpos addresses
+    dof: np.ndarray       # (7,) dof addresses
+    actuators: np.ndarray  # (7,) actuator ids
+    force_adr: int        # sensordata address of the wrist force (3)
+    torque_adr: int       # sensordata address of the wrist torque (3)
+    ft_site: int
+    tcp_body: int
+    base_body: int
+
+
+def panda_spec() -> mujoco.MjSpec:
+    """A fresh 7-DoF Panda spec: fingers removed (rigid hand), torque motors, wrist F/T."""
+    text = re.sub(r"(<robot[^>]*>)", r"\1" + _MJ_COMPILER, panda_urdf_text(), count=1)
+    spec = mujoco.MjSpec.from_string(text)
+    for eq in list(spec.equalities):  # the finger mimic
+        spec.delete(eq)
+    for name in PANDA_FINGER_JOINTS:
+        spec.delete(spec.joint(name))
+    for geom in spec.geoms:  # robots touch nothing: no self, robot-robot or robot-load contacts
+        geom.contype = 0
+        geom.conaffinity = 0
+    for name, limit in zip(PANDA_JOINTS, TORQUE_LIMITS):
+        spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          ctrllimited=True, ctrlrange=[-limit, limit],
+                          forcelimited=True, forcerange=[-limit, limit])
+    spec.body(HAND_LINK).add_site(name="ft", size=[0.01, 0, 0])
+    spec.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
+    spec.add_sensor(name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
+    return spec
+
+
+def box_inertia(mass: float, half: np.ndarray) -> np.ndarray:
+    a, b, c = 2 * np.asarray(half)
+    return mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+
+
+class World:
+    """A compiled world plus the indices that the server and the sensor model need."""
+
+    def __init__(self, layout: Layout, load: LoadSpec, weld: WeldParams = WeldParams()):
+        self.layout, self.load_spec = layout, load
+        spec = mujoco.MjSpec()
+        spec.option.timestep = TIMESTEP
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                                rgba=[0.85, 0.85, 0.82, 1])
+        spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1])
+        body = spec.worldbody.add_body(name="load", pos=layout.load_center)
+        body.add_freejoint(name="load")
+        body.explicitinertial = True
+        body.mass = load.mass
+        body.ipos = np.asarray(load.com, dtype=float)
+        body.inertia = box_inertia(load.mass, load.half_size)
+        body.add_geom(name="load", type=mujoco.mjtGeom.mjGEOM_BOX, size=load.half_size,
+                      rgba=[0.8, 0.5, 0.2, 1], mass=0)
+        for i, p in enumerate(layout.placements):
+            yaw_quat = [np.cos(p.base_yaw / 2), 0, 0, np.sin(p.base_yaw / 2)]
+            base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos, quat=yaw_quat)
+            base.add_site(name=f"r{i}/base", size=[0.02, 0, 0])
+            frame = base.add_frame()
+            spec.attach(panda_spec(), prefix=f"r{i}/", frame=frame)
+        for i in range(layout.n):
+            spec.add_equality(name=f"r{i}/grasp", type=mujoco.mjtEq.mjEQ_WELD,
+                              objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"r{i}/{TCP_LINK}",
+                              name2="load", solref=list(weld.solref), solimp=list(weld.solimp))
+        self.spec = spec
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self._index()
+        self.reset()
+
+    def _index(self) -> None:
+        m = self.model
+        self.robots: list[RobotIndex] = []
+        for i in range(self.layout.n):
+            jids = [m.joint(f"r{i}/{j}").id for j in PANDA_JOINTS]
+            self.robots.append(RobotIndex(
+                qpos=m.jnt_qposadr[jids].copy(), dof=m.jnt_dofadr[jids].copy(),
+                actuators=np.array([m.actuator(f"r{i}/{j}").id for j in PANDA_JOINTS]),
+                force_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_force").id]),
+                torque_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_torque").id]),
+                ft_site=m.site(f"r{i}/ft").id, tcp_body=m.body(f"r{i}/{TCP_LINK}").id,
+                base_body=m.body(f"r{i}/base").id))
+        self.load_body = m.body("load").id
+        self.load_qpos = int(m.jnt_qposadr[m.joint("load").id])
+        self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
+        self.flange_bodies = [m.body(f"r{i}/{FLANGE_LINK}").id for i in range(self.layout.n)]
+        self.act_ids = np.concatenate([r.actuators for r in self.robots])
+
+    def reset(self) -> None:
+        """Robots at their grasp configurations, load at rest, welds set to that relative pose."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        for r, p in zip(self.robots, self.layout.placements):
+            d.qpos[r.qpos] = p.q_grasp
+        d.qpos[self.load_qpos:self.load_qpos + 3] = self.layout.load_center
+        d.qpos[self.load_qpos + 3:self.load_qpos + 7] = [1, 0, 0, 0]
+        mujoco.mj_kinematics(m, d)
+        for i, r in enumerate(self.robots):
+            # eq_data for a weld: anchor on body2 (the load, its frame), the same point on body1
+            # (the TCP, its frame), body2's orientation relative to body1, torquescale. The
+            # anchor is the grasp point, so the weld's position error is measured there.
+            eq = m.equality(f"r{i}/grasp").id
+            tcp_R = d.xmat[r.tcp_body].reshape(3, 3)
+            load_R = d.xmat[self.load_body].reshape(3, 3)
+            grasp = d.xpos[r.tcp_body]
+            rel_quat = np.empty(4)
+            mujoco.mju_mulQuat(rel_quat, _conj(d.xquat[r.tcp_body]), d.xquat[self.load_body])
+            m.eq_data[eq, 0:3] = load_R.T @ (grasp - d.xpos[self.load_body])
+            m.eq_data[eq, 3:6] = tcp_R.T @ (grasp - d.xpos[r.tcp_body])
+            m.eq_data[eq, 6:10] = rel_quat
+            m.eq_data[eq, 10] = 1.0
+        mujoco.mj_forward(m, d)
+
+    # --- ground truth ----------------------------------------------------------------------------
+    def load_pose(self) -> np.ndarray:
+        """[position of the load frame's origin, quaternion wxyz] in the world."""
+        return self.data.qpos[self.load_qpos:self.load_qpos + 7].copy()
+
+    def load_twist(self) -> np.ndarray:
+        """[linear velocity of the load origin, angular velocity], world frame."""
+        d = self.data
+        v = d.qvel[self.load_dof:self.load_dof + 6]
+        R = d.xquat  # noqa: F841  (kept for clarity: free joint angular velocity is in the body frame)
+        w_world = d.xmat[self.load_body].reshape(3, 3) @ v[3:]
+        return np.concatenate([v[:3], w_world])
+
+    def hand_poses(self) -> np.ndarray:
+        """N×7: each TCP's [position, quaternion wxyz] in the world."""
+        d = self.data
+        ids = [r.tcp_body for r in self.robots]
+        return np.hstack([d.xpos[ids], d.xquat[ids]])
+
+    def load_com(self) -> np.ndarray:
+        return self.data.xipos[self.load_body].copy()
+
+
+def _conj(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])

@@ -1,0 +1,186 @@
+"""Scenario configuration: TOML files under launch/scenarios/, layered on typed defaults.
+
+Every key has a default, so a scenario file and `--set KEY=VALUE` overrides can only name known
+keys, and each value is parsed to the default's type. Problems raise `ConfigError` (one line).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from swarm.robot_description import NEUTRAL_Q
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "launch" / "scenarios"
+
+
+class ConfigError(ValueError):
+    """A bad scenario file, key or value."""
+
+
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "scenario": {"name": "", "kind": "hold", "duration": 4.0, "world": "default"},
+    "robots": {"count": 4, "layout": "ring", "grasp_q": [float(x) for x in NEUTRAL_Q]},
+    # mass 0 means share_per_robot × count; com is in the load frame (m)
+    "load": {"mass": 0.0, "share_per_robot": 2.0, "com": [0.0, 0.0, 0.0]},
+    "world": {"weld_solref": [0.004, 1.0], "weld_solimp": [0.99, 0.999, 0.001, 0.5, 2.0]},
+    "sensors": {"noise": True, "q": 1e-5, "dq": 1e-3, "tau": 0.05, "tau_bias": 0.1,
+                "force": 0.1, "force_bias": 0.5, "torque": 0.005, "torque_bias": 0.02},
+    "server": {"mode": "lockstep", "command_timeout_s": 0.5, "state_rate_hz": 100.0,
+               "ready_timeout_s": 60.0},
+    "leader": {"max_force": 200.0, "max_torque": 50.0, "max_duration": 600.0, "min_ramp": 0.0,
+               "script": []},
+    "agent": {"controller": "hold", "share_mass": -1.0, "share_com": [0.0, 0.0, 0.0],
+              "mass_bias": 0.0,
+              "k_pos": 2000.0, "k_rot": 100.0, "d_pos": 150.0, "d_rot": 6.0,
+              "k_posture": 10.0, "d_posture": 1.0},
+    "checks": {"drift_max_m": 0.005},
+}
+MODES = ("lockstep", "realtime")
+LAYOUTS = ("ring",)
+CONTROLLERS = ("hold",)
+SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action"}
+
+
+def scenario_path(name: str) -> Path:
+    p = Path(name)
+    if p.suffix == ".toml" and p.is_file():
+        return p
+    p = SCENARIO_DIR / f"{name}.toml"
+    if not p.is_file():
+        known = ", ".join(sorted(q.stem for q in SCENARIO_DIR.glob("*.toml")))
+        raise ConfigError(f"unknown scenario {name!r} (known: {known})")
+    return p
+
+
+def _coerce(key: str, default: Any, value: Any) -> Any:
+    """`value` (from TOML or a --set string) converted to the type of `default`."""
+    if isinstance(value, str) and not isinstance(default, str):
+        text = value.strip()
+        if isinstance(default, bool):
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no", "on", "off"):
+                raise ConfigError(f"{key}: expected true or false, got {value!r}")
+            return text.lower() in ("true", "1", "yes", "on")
+        if isinstance(default, list):
+            value = [v for v in text.split(",") if v.strip()] if text else []
+        else:
+            value = text
+    try:
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if isinstance(default, int):
+            if isinstance(value, float) and not value.is_integer():
+                raise TypeError
+            return int(value)
+        if isinstance(default, float):
+            if isinstance(value, bool):
+                raise TypeError
+            v = float(value)
+            if not math.isfinite(v):
+                raise ConfigError(f"{key}: must be finite, got {value!r}")
+            return v
+        if isinstance(default, str):
+            if not isinstance(value, str):
+                raise TypeError
+            return value
+        if isinstance(default, list):
+            if not isinstance(value, list):
+                raise TypeError
+            if default and isinstance(default[0], float) or key.endswith(("com", "_q", "solref", "solimp")):
+                out = [float(v) for v in value]
+                if not all(math.isfinite(v) for v in out):
+                    raise ConfigError(f"{key}: must be finite, got {value!r}")
+                return out
+            return list(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key}: cannot use {value!r} as {type(default).__name__}") from None
+    raise ConfigError(f"{key}: unsupported type")
+
+
+def _merge(cfg: dict, table: dict, source: str) -> None:
+    for section, values in table.items():
+        if section not in DEFAULTS:
+            raise ConfigError(f"{source}: unknown section [{section}]")
+        if not isinstance(values, dict):
+            raise ConfigError(f"{source}: [{section}] must be a table")
+        for key, value in values.items():
+            if key not in DEFAULTS[section]:
+                raise ConfigError(f"{source}: unknown key {section}.{key}")
+            cfg[section][key] = _coerce(f"{section}.{key}", DEFAULTS[section][key], value)
+
+
+def set_key(cfg: dict, assignment: str) -> None:
+    """Apply one `section.key=value` override."""
+    if "=" not in assignment:
+        raise ConfigError(f"--set expects KEY=VALUE, got {assignment!r}")
+    dotted, value = assignment.split("=", 1)
+    parts = dotted.strip().split(".")
+    if len(parts) != 2 or parts[0] not in DEFAULTS or parts[1] not in DEFAULTS[parts[0]]:
+        raise ConfigError(f"unknown key {dotted.strip()!r}")
+    section, key = parts
+    if key == "script":
+        raise ConfigError("leader.script cannot be set from the command line; edit the scenario")
+    cfg[section][key] = _coerce(dotted, DEFAULTS[section][key], value)
+
+
+def load_scenario(name: str, robots: int | None = None, duration: float | None = None,
+                  sets: list[str] = ()) -> dict:
+    """The resolved configuration of scenario `name` with CLI options and overrides applied."""
+    path = scenario_path(name)
+    try:
+        table = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path.name}: invalid TOML ({exc})") from None
+    cfg = copy.deepcopy(DEFAULTS)
+    _merge(cfg, table, path.name)
+    cfg["scenario"]["name"] = cfg["scenario"]["name"] or path.stem
+    for s in sets:
+        set_key(cfg, s)
+    if robots is not None:
+        cfg["robots"]["count"] = robots
+    if duration is not None:
+        cfg["scenario"]["duration"] = duration
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: dict) -> None:
+    n = cfg["robots"]["count"]
+    if not 1 <= n <= 16:
+        raise ConfigError(f"robots: must be between 1 and 16, got {n}")
+    if cfg["scenario"]["duration"] <= 0:
+        raise ConfigError("scenario.duration must be positive")
+    if cfg["server"]["mode"] not in MODES:
+        raise ConfigError(f"server.mode must be one of {', '.join(MODES)}")
+    if cfg["robots"]["layout"] not in LAYOUTS:
+        raise ConfigError(f"robots.layout must be one of {', '.join(LAYOUTS)}")
+    if cfg["agent"]["controller"] not in CONTROLLERS:
+        raise ConfigError(f"agent.controller must be one of {', '.join(CONTROLLERS)}")
+    for key, length in (("load.com", 3), ("agent.share_com", 3), ("robots.grasp_q", 7),
+                        ("world.weld_solref", 2), ("world.weld_solimp", 5)):
+        section, k = key.split(".")
+        if len(cfg[section][k]) != length:
+            raise ConfigError(f"{key}: expected {length} numbers, got {len(cfg[section][k])}")
+    if load_mass(cfg) <= 0:
+        raise ConfigError("load.mass must be positive")
+    if cfg["server"]["command_timeout_s"] <= 0:
+        raise ConfigError("server.command_timeout_s must be positive")
+    for i, ev in enumerate(cfg["leader"]["script"]):
+        if not isinstance(ev, dict) or not set(ev) <= SCRIPT_KEYS or "t" not in ev:
+            raise ConfigError(f"leader.script[{i}]: expected a table with t and some of "
+                              f"{', '.join(sorted(SCRIPT_KEYS - {'t'}))}")
+
+
+def load_mass(cfg: dict) -> float:
+    m = cfg["load"]["mass"]
+    return m if m > 0 else cfg["load"]["share_per_robot"] * cfg["robots"]["count"]

@@ -1,0 +1,194 @@
+"""Wire messages: msgpack maps with a schema version; arrays travel as raw little-endian float64.
+
+Decoding is strict. Any problem raises `ProtocolError`, whose `reason` is one of `REASONS`, so a
+receiver can count rejections by reason and carry on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import msgpack
+import numpy as np
+
+VERSION = 1
+REASONS = ("malformed", "version", "kind", "missing", "type", "length", "nonfinite", "range")
+AGENT_STATUSES = ("ok", "starting", "fault", "stopping")
+LEADER_FRAMES = ("world", "load")
+LEADER_KINDS = ("push", "release")
+_F64 = np.dtype("<f8")
+
+
+class ProtocolError(ValueError):
+    """A message that cannot be accepted; `reason` names the kind of defect."""
+
+    def __init__(self, reason: str, message: str):
+        assert reason in REASONS, reason
+        super().__init__(message)
+        self.reason = reason
+
+
+def pack_array(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a, dtype=_F64).tobytes()
+
+
+def _unpack(msg: dict, kind: str) -> dict:
+    if not isinstance(msg, dict):
+        raise ProtocolError("malformed", f"{kind}: not a msgpack map")
+    if msg.get("v") != VERSION:
+        raise ProtocolError("version", f"{kind}: unsupported schema version {msg.get('v')!r}")
+    if msg.get("kind") != kind:
+        raise ProtocolError("kind", f"expected a {kind} message, got {msg.get('kind')!r}")
+    return msg
+
+
+def _loads(payload: bytes, kind: str) -> dict:
+    try:
+        msg = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several unrelated types
+        raise ProtocolError("malformed", f"{kind}: undecodable msgpack ({type(exc).__name__})") from None
+    return _unpack(msg, kind)
+
+
+def _field(msg: dict, kind: str, name: str) -> Any:
+    try:
+        return msg[name]
+    except KeyError:
+        raise ProtocolError("missing", f"{kind}: missing field {name!r}") from None
+
+
+def _array(msg: dict, kind: str, name: str, n: int) -> np.ndarray:
+    raw = _field(msg, kind, name)
+    if not isinstance(raw, bytes):
+        raise ProtocolError("type", f"{kind}.{name}: expected float64 bytes, got {type(raw).__name__}")
+    if len(raw) != 8 * n:
+        raise ProtocolError("length", f"{kind}.{name}: expected {n} float64, got {len(raw)} bytes")
+    a = np.frombuffer(raw, dtype=_F64)
+    if not np.isfinite(a).all():
+        raise ProtocolError("nonfinite", f"{kind}.{name}: non-finite value")
+    return a
+
+
+def _int(msg: dict, kind: str, name: str) -> int:
+    v = _field(msg, kind, name)
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise ProtocolError("type", f"{kind}.{name}: expected an integer, got {type(v).__name__}")
+    if v < 0:
+        raise ProtocolError("range", f"{kind}.{name}: negative ({v})")
+    return v
+
+
+def _float(msg: dict, kind: str, name: str, default: float | None = None) -> float:
+    if default is not None and name not in msg:
+        return default
+    v = _field(msg, kind, name)
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        raise ProtocolError("type", f"{kind}.{name}: expected a number, got {type(v).__name__}")
+    if not math.isfinite(v):
+        raise ProtocolError("nonfinite", f"{kind}.{name}: non-finite value")
+    return float(v)
+
+
+def _choice(msg: dict, kind: str, name: str, choices: tuple[str, ...], default: str | None = None) -> str:
+    v = msg.get(name, default) if default is not None else _field(msg, kind, name)
+    if not isinstance(v, str):
+        raise ProtocolError("type", f"{kind}.{name}: expected a string, got {type(v).__name__}")
+    if v not in choices:
+        raise ProtocolError("range", f"{kind}.{name}: {v!r} is not one of {', '.join(choices)}")
+    return v
+
+
+# --- sensors: server -> agent i ------------------------------------------------------------------
+
+def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity) -> bytes:
+    """One robot's local readings at tick `seq`. `ft` is [force, torque] in the sensor frame;
+    `gravity` is the unit gravity direction in the robot's base frame."""
+    return msgpack.packb({
+        "v": VERSION, "kind": "sensors", "seq": seq, "t": t,
+        "q": pack_array(q), "dq": pack_array(dq), "tau": pack_array(tau),
+        "ft": pack_array(ft), "gravity": pack_array(gravity),
+    })
+
+
+def decode_sensors(payload: bytes) -> dict:
+    k = "sensors"
+    m = _loads(payload, k)
+    return {
+        "seq": _int(m, k, "seq"), "t": _float(m, k, "t"),
+        "q": _array(m, k, "q", 7), "dq": _array(m, k, "dq", 7), "tau": _array(m, k, "tau", 7),
+        "ft": _array(m, k, "ft", 6), "gravity": _array(m, k, "gravity", 3),
+    }
+
+
+# --- command: agent i -> server ------------------------------------------------------------------
+
+def encode_command(seq: int, tau, status: str = "ok") -> bytes:
+    return msgpack.packb({"v": VERSION, "kind": "cmd", "seq": seq, "tau": pack_array(tau), "status": status})
+
+
+def decode_command(payload: bytes) -> dict:
+    k = "cmd"
+    m = _loads(payload, k)
+    return {"seq": _int(m, k, "seq"), "tau": _array(m, k, "tau", 7),
+            "status": _choice(m, k, "status", AGENT_STATUSES)}
+
+
+# --- leader wrench: leader CLI / launcher -> server ---------------------------------------------
+
+def encode_leader(kind: str = "push", force=(0, 0, 0), torque=(0, 0, 0), point=(0, 0, 0),
+                  frame: str = "world", duration: float = math.inf, ramp: float = 0.05,
+                  start: float = -1.0) -> bytes:
+    """A leader push (or release). `point` is on the load, in the load frame; `duration` is the
+    time from onset to the start of the release ramp (inf: until released); `start` is the sim
+    time of onset (negative: as soon as received)."""
+    return msgpack.packb({
+        "v": VERSION, "kind": "leader", "action": kind,
+        "force": pack_array(force), "torque": pack_array(torque), "point": pack_array(point),
+        "frame": frame, "duration": float(duration), "ramp": float(ramp), "start": float(start),
+    })
+
+
+def decode_leader(payload: bytes) -> dict:
+    k = "leader"
+    m = _loads(payload, k)
+    duration = _field(m, k, "duration")
+    if duration != math.inf:  # inf is the one non-finite value allowed: "until released"
+        duration = _float(m, k, "duration")
+    out = {
+        "action": _choice(m, k, "action", LEADER_KINDS),
+        "force": _array(m, k, "force", 3), "torque": _array(m, k, "torque", 3),
+        "point": _array(m, k, "point", 3), "frame": _choice(m, k, "frame", LEADER_FRAMES),
+        "duration": duration, "ramp": _float(m, k, "ramp"), "start": _float(m, k, "start", -1.0),
+    }
+    if out["duration"] < 0 or out["ramp"] < 0:
+        raise ProtocolError("range", f"{k}: duration and ramp must be non-negative")
+    return out
+
+
+# --- ground-truth world state: server -> monitors ------------------------------------------------
+
+def encode_world_state(seq: int, t: float, load_pose, load_twist, leader_wrench, hand_poses,
+                       answering: int) -> bytes:
+    """`load_pose` is [pos, quat wxyz]; `load_twist` [linear, angular] in the world frame;
+    `leader_wrench` the applied [force, torque] about the load's CoM (world); `hand_poses` N×7."""
+    hp = np.asarray(hand_poses, dtype=_F64)
+    return msgpack.packb({
+        "v": VERSION, "kind": "world", "seq": seq, "t": t, "n": int(hp.shape[0]),
+        "load_pose": pack_array(load_pose), "load_twist": pack_array(load_twist),
+        "leader_wrench": pack_array(leader_wrench), "hand_poses": pack_array(hp),
+        "answering": answering,
+    })
+
+
+def decode_world_state(payload: bytes) -> dict:
+    k = "world"
+    m = _loads(payload, k)
+    n = _int(m, k, "n")
+    return {
+        "seq": _int(m, k, "seq"), "t": _float(m, k, "t"), "n": n,
+        "load_pose": _array(m, k, "load_pose", 7), "load_twist": _array(m, k, "load_twist", 6),
+        "leader_wrench": _array(m, k, "leader_wrench", 6),
+        "hand_poses": _array(m, k, "hand_poses", 7 * n).reshape(n, 7),
+        "answering": _int(m, k, "answering"),
+    }
