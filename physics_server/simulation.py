@@ -57,6 +57,7 @@ class Simulation:
         self.tick = 0
         self.missed = 0
         self.late = 0
+        self.duplicates = 0
         self.rejected: Counter[str] = Counter()
         self.nonfinite_state = False
         self.record_every = max(1, round(1.0 / (cfg["server"]["state_rate_hz"] * TIMESTEP)))
@@ -86,8 +87,8 @@ class Simulation:
         if msg["seq"] != self.tick:
             self.late += 1
             return False
-        if self.received[i]:
-            self.rejected["duplicate"] += 1
+        if self.received[i]:  # a repeat answer (the ready phase re-offers tick 0)
+            self.duplicates += 1
             return False
         self.tau[i] = self.limiters[i](msg["tau"].copy())
         self.received[i] = True

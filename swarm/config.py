@@ -184,3 +184,14 @@ def validate(cfg: dict) -> None:
 def load_mass(cfg: dict) -> float:
     m = cfg["load"]["mass"]
     return m if m > 0 else cfg["load"]["share_per_robot"] * cfg["robots"]["count"]
+
+
+def agent_config(values: dict) -> dict:
+    """An agent's own table (from the launcher's file) checked against the [agent] defaults."""
+    if not isinstance(values, dict):
+        raise ConfigError("agent config must be a table")
+    cfg = copy.deepcopy(DEFAULTS)
+    _merge(cfg, {"agent": values}, "agent config")
+    if cfg["agent"]["controller"] not in CONTROLLERS:
+        raise ConfigError(f"agent.controller must be one of {', '.join(CONTROLLERS)}")
+    return cfg["agent"]

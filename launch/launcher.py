@@ -1,0 +1,119 @@
+"""Start a physics server and N agents as separate processes, play the leader, stop them all."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+from launch.plan import agent_configs, script_messages
+from launch.processes import Child
+from physics_server.simulation import build_world
+from swarm import keys, transport
+
+
+class LaunchError(RuntimeError):
+    """A child failed to start or died; the message says which and why, in one line."""
+
+
+class Swarm:
+    """The set of processes of one run. Use as a context manager: everything stops on exit."""
+
+    def __init__(self, cfg: dict, out: Path, seed: int = 0, duration: float | None = None,
+                 port: int | None = None):
+        self.cfg, self.out, self.seed, self.duration = cfg, Path(out), seed, duration
+        self.endpoint = f"tcp/127.0.0.1:{port or transport.free_port()}"
+        self.world = cfg["scenario"]["world"]
+        self.n = cfg["robots"]["count"]
+        self.server: Child | None = None
+        self.agents: list[Child] = []
+        self.session = None
+
+    # --- lifecycle ---------------------------------------------------------------------------------
+    def __enter__(self) -> "Swarm":
+        try:
+            self.start()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def children(self) -> list[Child]:
+        return ([self.server] if self.server else []) + self.agents
+
+    def start(self, ready_timeout: float = 120.0) -> None:
+        out = self.out
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(self.cfg, indent=2))
+        script = script_messages(self.cfg)
+        args = ["server", "--config", str(out / "config.json"), "--seed", str(self.seed),
+                "--listen", self.endpoint, "--out", str(out), "--expect-script", str(len(script))]
+        if self.duration is not None:
+            args += ["--duration", repr(self.duration)]
+        self.server = Child("server", args, out / "logs" / "server.log")
+        if not self.server.wait_line("swarm-server: listening", 60):
+            raise LaunchError(f"physics server did not start: {self.server.last_lines()}")
+        world = build_world(self.cfg)
+        for c in agent_configs(self.cfg, world):
+            path = out / "agents" / f"agent{c['id']}.json"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(c, indent=2))
+            self.agents.append(Child(f"agent{c['id']}", [
+                "agent", "--id", str(c["id"]), "--config", str(path), "--connect", self.endpoint,
+                "--stats", str(out / "agents" / f"agent{c['id']}.stats.json")],
+                out / "logs" / f"agent{c['id']}.log"))
+        self.session = transport.open_session(connect=[self.endpoint])
+        self.leader = self.session.declare_publisher(keys.leader_wrench(self.world))
+        self._wait(lambda: self.leader.matching_status, 30, "the server's leader subscription")
+        for msg in script:
+            self.leader.put(msg)
+        if not self._wait(lambda: self.server.wait_line("swarm-server: ready", 0.2),
+                          ready_timeout, "all agents to answer"):
+            raise LaunchError("timed out waiting for the agents to answer")
+
+    def _wait(self, cond, timeout: float, what: str) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.check()
+            if cond():
+                return True
+            time.sleep(0.02)
+        raise LaunchError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+    def check(self) -> None:
+        """Raise LaunchError if any child has exited (the server may exit 0 at the end of a run)."""
+        for c in self.children():
+            code = c.proc.poll()
+            if code is not None and not (c is self.server and code == 0):
+                raise LaunchError(f"{c.name} (pid {c.pid}) exited with code {code}: {c.last_lines()}")
+
+    def wait_server(self, timeout: float = math.inf) -> int:
+        """Block until the server finishes its run, watching for crashed agents meanwhile."""
+        deadline = time.monotonic() + timeout
+        while self.server.alive():
+            self.check()
+            if time.monotonic() > deadline:
+                raise LaunchError("the run took too long")
+            time.sleep(0.05)
+        code = self.server.proc.wait()
+        self.server.wait_line("swarm-server: stopped", 2)
+        if code != 0:
+            raise LaunchError(f"physics server exited with code {code}: {self.server.last_lines()}")
+        return code
+
+    def stop(self) -> None:
+        """Stop agents, then the server, by PID; close the launcher's own session."""
+        if self.session is not None:
+            try:
+                self.session.close()
+            except Exception:
+                pass
+            self.session = None
+        for c in self.agents:
+            c.stop()
+        if self.server is not None:
+            self.server.stop(timeout=30)

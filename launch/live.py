@@ -1,0 +1,59 @@
+"""`swarm launch`: keep a server and N agents running, with a one-line live status."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from launch.launcher import Swarm
+from swarm import keys, protocol
+
+
+class Status:
+    """Latest world state, from the monitoring topic."""
+
+    def __init__(self):
+        self.state: dict | None = None
+        self.prev: tuple[float, float] | None = None
+
+    def __call__(self, sample) -> None:
+        try:
+            self.state = protocol.decode_world_state(sample.payload.to_bytes())
+        except protocol.ProtocolError:
+            pass
+
+    def line(self, n: int) -> str:
+        s = self.state
+        if s is None:
+            return "waiting for the world state..."
+        now = time.monotonic()
+        rtf = 0.0
+        if self.prev is not None and now > self.prev[1]:
+            rtf = (s["t"] - self.prev[0]) / (now - self.prev[1])
+        self.prev = (s["t"], now)
+        f, tq = s["leader_wrench"][:3], s["leader_wrench"][3:]
+        fmt = lambda v: "[" + " ".join(f"{x:+.1f}" for x in v) + "]"  # noqa: E731
+        return (f"t={s['t']:8.2f} s  rtf {rtf:4.2f}  robots {s['answering']}/{n}  "
+                f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s['load_pose'][2]:.3f} m")
+
+
+def launch_live(cfg: dict, out: Path, seed: int, port: int) -> int:
+    with Swarm(cfg, out, seed=seed, duration=None, port=port) as swarm:
+        status = Status()
+        sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
+        print(f"swarm: {swarm.n} robots running on {swarm.endpoint} (world {swarm.world!r}); "
+              f"push with `swarm leader push --force 10 0 0 --duration 1`; Ctrl-C stops", flush=True)
+        try:
+            while True:
+                swarm.check()
+                sys.stdout.write("\r" + status.line(swarm.n) + "\033[K")
+                sys.stdout.flush()
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            print("\nswarm: stopping", flush=True)
+        finally:
+            sub.undeclare()
+    return 0

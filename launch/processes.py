@@ -1,0 +1,86 @@
+"""Child processes of a launch: started with a pipe to their log, stopped by PID, never by name."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec (Linux)
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+class Child:
+    """One `python -m swarm.cli ...` process; its output goes to `log` and is watched for lines."""
+
+    def __init__(self, name: str, args: list[str], log: Path, env: dict | None = None):
+        self.name = name
+        log.parent.mkdir(parents=True, exist_ok=True)
+        self._log = open(log, "w", buffering=1)
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "swarm.cli", *args], stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
+            env=env, preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            start_new_session=True)  # Ctrl-C reaches the launcher only; it stops us in order
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self._log.write(line)
+            with self._cond:
+                self.lines.append(line.rstrip("\n"))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    def wait_line(self, needle: str, timeout: float) -> bool:
+        """True once a line containing `needle` was printed; False on timeout or exit."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                if any(needle in ln for ln in self.lines):
+                    return True
+                left = deadline - time.monotonic()
+                if left <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
+                    return False
+                self._cond.wait(min(left, 0.1))
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def last_lines(self, k: int = 3) -> str:
+        with self._cond:
+            return " | ".join(self.lines[-k:])
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGTERM, then SIGKILL after `timeout`; returns the exit code."""
+        if self.proc.poll() is None:
+            try:
+                os.kill(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+            except ProcessLookupError:
+                pass
+        self._reader.join(timeout=2)
+        self._log.close()
+        return self.proc.returncode

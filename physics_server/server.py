@@ -1,0 +1,167 @@
+"""The physics server process: the spine under Zenoh.
+
+Lockstep loop per 1 ms tick k: publish every robot's sensors for k, wait (up to the timeout) for
+every command answering k, apply them and step. In `realtime` mode the wait ends at the tick's
+wall-clock deadline instead. A late or missing command reuses the last torque and is counted.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from physics_server.simulation import Simulation
+from swarm import keys, protocol, transport
+from swarm.config import ConfigError
+
+
+class CommandInbox:
+    """Zenoh callback side: hands each command to the spine and wakes the loop when all are in."""
+
+    def __init__(self, sim: Simulation):
+        self.sim = sim
+        self.lock = threading.Lock()
+        self.all_in = threading.Event()
+
+    def __call__(self, sample) -> None:
+        try:
+            robot = keys.robot_of(str(sample.key_expr))
+        except ValueError:
+            with self.lock:
+                self.sim.rejected["range"] += 1
+            return
+        payload = sample.payload.to_bytes()
+        with self.lock:
+            if self.sim.command(robot, payload) and self.sim.received.all():
+                self.all_in.set()
+
+
+class TickTimer:
+    """Per-tick wall time of each phase, in a ring buffer (µs)."""
+
+    PHASES = ("publish", "wait", "step", "tick")
+
+    def __init__(self, size: int = 1 << 16):
+        self.buf = np.zeros((size, len(self.PHASES)))
+        self.n = 0
+
+    def add(self, *durations: float) -> None:
+        self.buf[self.n % len(self.buf)] = durations
+        self.n += 1
+
+    def summary(self) -> dict:
+        b = self.buf[:min(self.n, len(self.buf))] * 1e6
+        if not len(b):
+            return {}
+        return {f"{p}_{stat}_us": float(f(b[:, j])) for j, p in enumerate(self.PHASES)
+                for stat, f in (("p50", np.median), ("p99", lambda x: np.percentile(x, 99)),
+                                ("mean", np.mean))}
+
+
+def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
+          duration: float | None, expect_script: int = 0, log=print) -> int:
+    """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code."""
+    sim = Simulation(cfg, seed)
+    world, n = cfg["scenario"]["world"], sim.n
+    scfg = cfg["server"]
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    leader_q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    inbox = CommandInbox(sim)
+    timer = TickTimer()
+    errors: list[str] = []
+    with transport.open_session(listen=listen) as session:
+        sensor_pubs = [transport.fast_publisher(session, keys.sensors(world, i)) for i in range(n)]
+        state_pub = session.declare_publisher(keys.world_state(world))
+        subs = [session.declare_subscriber(keys.all_cmds(world), inbox),
+                session.declare_subscriber(keys.leader_wrench(world),
+                                           lambda s: leader_q.put(s.payload.to_bytes()))]
+        log(f"swarm-server: listening on {', '.join(listen)} world={world} robots={n}", flush=True)
+
+        def drain_leader() -> int:
+            got = 0
+            while True:
+                try:
+                    payload = leader_q.get_nowait()
+                except queue.Empty:
+                    return got
+                with inbox.lock:
+                    err = sim.leader_message(payload, cfg["leader"])
+                if err:
+                    errors.append(err)
+                    log(f"swarm-server: rejected leader message: {err}", flush=True)
+                got += 1
+
+        # Ready: offer tick 0 until every agent has answered it (and the script has arrived).
+        t_ready = time.monotonic()
+        scripted = 0
+        while not stop.is_set():
+            scripted += drain_leader()
+            with inbox.lock:
+                for i in range(n):
+                    if not sim.received[i]:
+                        sensor_pubs[i].put(sim.sensor_message(i))
+            if inbox.all_in.wait(0.05) and scripted >= expect_script:
+                break
+            if time.monotonic() - t_ready > scfg["ready_timeout_s"]:
+                log(f"swarm-server: error: only {int(sim.received.sum())} of {n} agents answered "
+                    f"within {scfg['ready_timeout_s']} s", flush=True)
+                return 1
+        if stop.is_set():
+            return 0
+        log(f"swarm-server: ready, {n} agents answering", flush=True)
+        ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
+        timeout, realtime = scfg["command_timeout_s"], scfg["mode"] == "realtime"
+        dt = sim.world.model.opt.timestep
+        wall0 = time.perf_counter()
+        first = True
+        while not stop.is_set() and (ticks is None or sim.tick < ticks):
+            t0 = time.perf_counter()
+            drain_leader()
+            if not first:  # tick 0's sensors went out and were answered during the ready phase
+                inbox.all_in.clear()
+                for i in range(n):
+                    sensor_pubs[i].put(sim.sensor_message(i))
+            first = False
+            t1 = time.perf_counter()
+            wait = (wall0 + (sim.tick + 1) * dt - t1) if realtime else timeout
+            inbox.all_in.wait(max(wait, 0.0))
+            t2 = time.perf_counter()
+            with inbox.lock:
+                sim.step()
+                if sim.tick % sim.record_every == 0:
+                    state_pub.put(sim.world_state_message())
+            t3 = time.perf_counter()
+            timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
+            if realtime and (lag := wall0 + sim.tick * dt - time.perf_counter()) > 0:
+                time.sleep(lag)
+        wall = time.perf_counter() - wall0
+        for s in subs:
+            s.undeclare()
+    stats = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall if wall > 0 else 0.0,
+                           "mode": scfg["mode"], "seed": seed, "robots": n,
+                           "leader_errors": errors, "timing": timer.summary()}
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        sim.recorder.save(out_dir / "trajectory.npz")
+        (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
+    log(f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
+        f"missed {sim.missed}, clamped {stats['clamped_commands']}", flush=True)
+    return 0
+
+
+def main(cfg: dict, seed: int, listen: list[str], out_dir: Path | None, duration: float | None,
+         expect_script: int = 0) -> int:
+    try:
+        return serve(cfg, seed, listen, out_dir, duration, expect_script)
+    except ConfigError as exc:
+        print(f"swarm server: error: {exc}", file=sys.stderr)
+        return 2
