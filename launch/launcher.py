@@ -66,6 +66,7 @@ class Swarm:
                 "agent", "--id", str(c["id"]), "--config", str(path), "--connect", self.endpoint,
                 "--stats", str(out / "agents" / f"agent{c['id']}.stats.json")],
                 out / "logs" / f"agent{c['id']}.log"))
+        (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
         self.session = transport.open_session(connect=[self.endpoint])
         self.leader = self.session.declare_publisher(keys.leader_wrench(self.world))
         self._wait(lambda: self.leader.matching_status, 30, "the server's leader subscription")

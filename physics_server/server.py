@@ -103,12 +103,14 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
         # Ready: offer tick 0 until every agent has answered it (and the script has arrived).
         t_ready = time.monotonic()
         scripted = 0
+        with inbox.lock:  # read once: re-reading would draw new noise and break determinism
+            offer = [sim.sensor_message(i) for i in range(n)]
         while not stop.is_set():
             scripted += drain_leader()
             with inbox.lock:
                 for i in range(n):
                     if not sim.received[i]:
-                        sensor_pubs[i].put(sim.sensor_message(i))
+                        sensor_pubs[i].put(offer[i])
             if inbox.all_in.wait(0.05) and scripted >= expect_script:
                 break
             if time.monotonic() - t_ready > scfg["ready_timeout_s"]:

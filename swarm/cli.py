@@ -138,7 +138,7 @@ def cmd_leader(args) -> int:
         msg = protocol.encode_leader("release", ramp=args.ramp)
     endpoint = args.connect or transport.DEFAULT_ENDPOINT
     try:
-        session = transport.open_session(connect=[endpoint])
+        session = transport.open_session(connect=[endpoint], connect_timeout_s=2.0)
     except Exception:
         raise UsageError(f"no physics server reachable at {endpoint}") from None
     with session:

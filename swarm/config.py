@@ -102,6 +102,8 @@ def _coerce(key: str, default: Any, value: Any) -> Any:
                     raise ConfigError(f"{key}: must be finite, got {value!r}")
                 return out
             return list(value)
+    except ConfigError:
+        raise
     except (TypeError, ValueError):
         raise ConfigError(f"{key}: cannot use {value!r} as {type(default).__name__}") from None
     raise ConfigError(f"{key}: unsupported type")

@@ -18,8 +18,10 @@ DEFAULT_PORT = 7447
 DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 
 
-def config(listen: list[str] = (), connect: list[str] = (), mode: str = "peer") -> zenoh.Config:
-    """A peer (or client) configuration that only uses the given endpoints."""
+def config(listen: list[str] = (), connect: list[str] = (), mode: str = "peer",
+           connect_timeout_s: float = 20.0) -> zenoh.Config:
+    """A peer (or client) configuration that only uses the given endpoints. A session that
+    connects keeps retrying for `connect_timeout_s`, then fails to open."""
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -28,13 +30,14 @@ def config(listen: list[str] = (), connect: list[str] = (), mode: str = "peer") 
     conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     if connect:  # keep retrying while the server starts, then give up with an error
-        conf.insert_json5("connect/timeout_ms", "20000")
+        conf.insert_json5("connect/timeout_ms", str(int(connect_timeout_s * 1000)))
         conf.insert_json5("connect/exit_on_failure", "true")
     return conf
 
 
-def open_session(listen: list[str] = (), connect: list[str] = (), mode: str = "peer") -> zenoh.Session:
-    return zenoh.open(config(listen, connect, mode))
+def open_session(listen: list[str] = (), connect: list[str] = (), mode: str = "peer",
+                 connect_timeout_s: float = 20.0) -> zenoh.Session:
+    return zenoh.open(config(listen, connect, mode, connect_timeout_s))
 
 
 def free_port(host: str = "127.0.0.1") -> int:

@@ -1,0 +1,114 @@
+"""Helpers for tests that run the real `swarm` command and real processes on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def swarm(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    """Run `swarm ARGS...` to completion and capture its output."""
+    return subprocess.run([sys.executable, "-m", "swarm.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT, stdin=subprocess.DEVNULL)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead for our purposes
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def wait_dead(pids, timeout: float = 15.0) -> list[int]:
+    """PIDs still alive after `timeout`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        left = [p for p in pids if alive(p)]
+        if not left:
+            return []
+        time.sleep(0.05)
+    return [p for p in pids if alive(p)]
+
+
+def read_pids(out: Path, timeout: float = 60.0) -> dict[str, int]:
+    deadline = time.monotonic() + timeout
+    path = out / "pids.json"
+    while time.monotonic() < deadline:
+        if path.is_file():
+            try:
+                return json.loads(path.read_text())
+            except json.JSONDecodeError:
+                pass
+        time.sleep(0.05)
+    raise AssertionError(f"{path} was not written")
+
+
+class Started:
+    """Processes a test started; killed by PID (with their recorded children) at teardown."""
+
+    def __init__(self):
+        self.procs: list[subprocess.Popen] = []
+        self.outs: list[Path] = []
+
+    def swarm(self, *args: str, out: Path | None = None) -> subprocess.Popen:
+        """Start `swarm ARGS...`; its output lines collect in `proc.lines`."""
+        p = subprocess.Popen([sys.executable, "-m", "swarm.cli", *args], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             stdin=subprocess.DEVNULL)
+        p.lines = []
+        threading.Thread(target=lambda: [p.lines.append(ln) for ln in p.stdout], daemon=True).start()
+        self.procs.append(p)
+        if out is not None:
+            self.outs.append(out)
+        return p
+
+    def cleanup(self) -> None:
+        pids = [p.pid for p in self.procs]
+        for out in self.outs:
+            if (out / "pids.json").is_file():
+                pids += json.loads((out / "pids.json").read_text()).values()
+        for pid in pids:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        for p in self.procs:
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+@pytest.fixture
+def started():
+    s = Started()
+    yield s
+    s.cleanup()
+
+
+def free_port() -> int:
+    from swarm.transport import free_port as fp
+    return fp()
+
+
+def wait_for(cond, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")

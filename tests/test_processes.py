@@ -1,0 +1,149 @@
+"""The distributed path: real server and agent processes over real Zenoh sessions on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+from conftest import free_port, read_pids, swarm, wait_dead, wait_for
+from launch.inprocess import run_inprocess
+from swarm import keys, protocol, transport
+from swarm.config import load_scenario
+
+SUMMARY_KEYS = {"scenario", "robots", "mode", "seed", "sim_time_s", "wall_time_s", "rtf", "ticks",
+                "missed_commands", "clamped_commands", "rejected_messages", "metrics", "checks",
+                "passed"}
+
+
+def run_hold(tmp_path, n, seed=1, duration=1.5, name="run"):
+    out = tmp_path / name
+    r = swarm("run", "hold", "--robots", str(n), "--duration", str(duration), "--seed", str(seed),
+              "--out", str(out))
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    with np.load(out / "trajectory.npz") as f:
+        traj = {k: f[k] for k in f.files}
+    pids = json.loads((out / "pids.json").read_text())
+    return summary, traj, pids
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_run_hold_over_zenoh(tmp_path, n):
+    summary, traj, pids = run_hold(tmp_path, n)
+    assert SUMMARY_KEYS <= set(summary)
+    assert summary["robots"] == n and summary["passed"] is True
+    assert summary["ticks"] == 1500 and summary["missed_commands"] == 0
+    assert abs(summary["sim_time_s"] - 1.5) < 1e-6 and summary["rtf"] > 0
+    assert summary["metrics"]["load_drift_m"] <= 0.005
+    assert {c["name"] for c in summary["checks"]} >= {"load_drift_m", "finite", "missed_commands"}
+    assert len(summary["agents"]) == n and all(a["ticks"] >= 1500 for a in summary["agents"])
+    # the scripted push moved the load while it was held
+    assert summary["metrics"]["push_peak_m"] > 0.3e-3
+    assert len(pids) == n + 1 and wait_dead(pids.values()) == []
+
+
+def test_lockstep_is_deterministic_and_matches_in_process(tmp_path):
+    a = run_hold(tmp_path, 4, seed=7, duration=1.0, name="a")[1]["load_pose"][-1]
+    b = run_hold(tmp_path, 4, seed=7, duration=1.0, name="b")[1]["load_pose"][-1]
+    assert np.abs(a - b).max() <= 1e-9
+    sim, _ = run_inprocess(load_scenario("hold", robots=4, duration=1.0), seed=7)
+    assert np.abs(sim.world.load_pose() - a).max() <= 1e-9
+
+
+class WorldWatch:
+    """A monitor's view of the ground truth (monitors may read the world state; agents may not)."""
+
+    def __init__(self, endpoint):
+        self.session = transport.open_session(connect=[endpoint])
+        self.states = []
+        self.lock = threading.Lock()
+        self.sub = self.session.declare_subscriber(keys.world_state("default"), self._on)
+
+    def _on(self, sample):
+        with self.lock:
+            self.states.append(protocol.decode_world_state(sample.payload.to_bytes()))
+
+    def latest(self):
+        with self.lock:
+            return self.states[-1] if self.states else None
+
+    def close(self):
+        self.sub.undeclare()
+        self.session.close()
+
+
+def start_launch(started, tmp_path, n=2):
+    port = free_port()
+    out = tmp_path / "live"
+    p = started.swarm("launch", "--robots", str(n), "--port", str(port), "--out", str(out), out=out)
+    wait_for(lambda: any("robots running" in ln for ln in p.lines) or p.poll() is not None, 120,
+             "swarm launch to come up")
+    assert p.poll() is None, "".join(p.lines)
+    return p, out, f"tcp/127.0.0.1:{port}", read_pids(out)
+
+
+def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
+    p, out, ep, pids = start_launch(started, tmp_path)
+    watch = WorldWatch(ep)
+    try:
+        s0 = wait_for(watch.latest, 30, "world state")
+        r = swarm("leader", "push", "--force", "30", "0", "0", "--duration", "0.4", "--connect", ep)
+        assert r.returncode == 0, r.stderr
+        moved = wait_for(lambda: (s := watch.latest()) and abs(s["leader_wrench"][0] - 30) < 1e-6
+                         and s, 60, "the push to be applied")
+        wait_for(lambda: watch.latest()["load_pose"][0] - s0["load_pose"][0] > 2e-3, 60,
+                 "the load to move along +x")
+        assert moved["t"] > s0["t"]
+        r = swarm("leader", "release", "--connect", ep)
+        assert r.returncode == 0, r.stderr
+        wait_for(lambda: np.allclose(watch.latest()["leader_wrench"], 0), 60, "the release")
+    finally:
+        watch.close()
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 0, "".join(p.lines)
+    assert wait_dead(pids.values()) == []
+    server = json.loads((out / "server.json").read_text())
+    assert server["ticks"] > 0
+
+
+def test_crashed_agent_stops_the_launch(started, tmp_path):
+    p, out, ep, pids = start_launch(started, tmp_path)
+    os.kill(pids["agent1"], signal.SIGKILL)
+    assert p.wait(60) == 1
+    errors = [ln for ln in p.lines if "error" in ln]
+    assert len(errors) == 1 and "agent1" in errors[0], "".join(p.lines)
+    assert "Traceback" not in "".join(p.lines)
+    assert wait_dead(pids.values()) == []
+
+
+def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
+    p, out, ep, pids = start_launch(started, tmp_path)
+    watch = WorldWatch(ep)
+    try:
+        wait_for(watch.latest, 30, "world state")
+        good = protocol.encode_command(0, np.zeros(7))
+        bad_cmds = [b"\xc1garbage", protocol.encode_command(0, np.full(7, np.nan)),
+                    good.replace(b"\xa1v\x01", b"\xa1v\x09")]
+        for payload in bad_cmds:
+            watch.session.put(keys.cmd("default", 0), payload)
+        watch.session.put(keys.leader_wrench("default"), b"not msgpack \xc1")
+        watch.session.put(keys.leader_wrench("default"),
+                          protocol.encode_leader(force=[5000.0, 0, 0], duration=1.0))
+        t_before = watch.latest()["t"]
+        wait_for(lambda: watch.latest()["t"] > t_before + 0.5, 60, "the world to keep stepping")
+        assert np.allclose(watch.latest()["leader_wrench"], 0)  # the over-limit push was refused
+    finally:
+        watch.close()
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 0
+    rejected = json.loads((out / "server.json").read_text())["rejected_messages"]
+    assert rejected.get("malformed", 0) == 2
+    assert rejected.get("nonfinite", 0) == 1
+    assert rejected.get("version", 0) == 1
+    assert rejected.get("range", 0) == 1
+    assert wait_dead(pids.values()) == []

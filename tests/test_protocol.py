@@ -1,0 +1,206 @@
+"""Wire messages: exact round trips, raw float64 arrays, and strict rejection by reason."""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+import numpy as np
+import pytest
+
+from swarm import protocol
+from swarm.protocol import ProtocolError
+
+RNG = np.random.default_rng(1234)
+Q, DQ, TAU = RNG.normal(size=7), RNG.normal(size=7), RNG.normal(size=7)
+FT, GRAVITY = RNG.normal(size=6), np.array([0.0, 0.0, -1.0])
+HANDS = RNG.normal(size=(4, 7))
+
+
+def sensors_payload() -> bytes:
+    return protocol.encode_sensors(42, 0.042, Q, DQ, TAU, FT, GRAVITY)
+
+
+def command_payload() -> bytes:
+    return protocol.encode_command(42, TAU, "fault")
+
+
+def leader_payload(**kw) -> bytes:
+    args = dict(kind="push", force=(10.0, -5.0, 2.5), torque=(0.5, 0.25, -1.0),
+                point=(0.1, -0.05, 0.02), frame="load", duration=0.75, ramp=0.125, start=1.5)
+    args.update(kw)
+    return protocol.encode_leader(**args)
+
+
+def world_payload() -> bytes:
+    return protocol.encode_world_state(7, 0.007, RNG.normal(size=7), RNG.normal(size=6),
+                                       RNG.normal(size=6), HANDS, 3)
+
+
+DECODERS = {"sensors": protocol.decode_sensors, "cmd": protocol.decode_command,
+            "leader": protocol.decode_leader, "world": protocol.decode_world_state}
+GOOD = {"sensors": sensors_payload, "cmd": command_payload, "leader": leader_payload,
+        "world": world_payload}
+
+
+DELETE = object()
+
+
+def raw(payload: bytes) -> dict:
+    return msgpack.unpackb(payload, raw=False)
+
+
+def mutated(which: str, **changes) -> bytes:
+    """A good `which` message unpacked, changed (a value of `DELETE` removes the key), repacked."""
+    m = raw(GOOD[which]())
+    for k, v in changes.items():
+        if v is DELETE:
+            del m[k]
+        else:
+            m[k] = v
+    return msgpack.packb(m)
+
+
+def f64(*values) -> bytes:
+    return np.array(values, dtype="<f8").tobytes()
+
+
+def reject(kind: str, payload: bytes) -> ProtocolError:
+    with pytest.raises(ProtocolError) as info:
+        DECODERS[kind](payload)
+    return info.value
+
+
+def assert_raw_arrays(payload: bytes, arrays: dict) -> None:
+    m = raw(payload)
+    for name, expected in arrays.items():
+        expected = np.asarray(expected, dtype=float)
+        assert isinstance(m[name], bytes), name
+        assert len(m[name]) == 8 * expected.size, name
+        assert m[name] == expected.astype("<f8").tobytes(), name
+
+
+# --- round trips ---------------------------------------------------------------------------------
+
+def test_sensors_round_trip():
+    payload = sensors_payload()
+    s = protocol.decode_sensors(payload)
+    assert set(s) == {"seq", "t", "q", "dq", "tau", "ft", "gravity"}
+    assert s["seq"] == 42 and s["t"] == 0.042
+    for name, value in (("q", Q), ("dq", DQ), ("tau", TAU), ("ft", FT), ("gravity", GRAVITY)):
+        np.testing.assert_array_equal(s[name], value)
+    assert_raw_arrays(payload, {"q": Q, "dq": DQ, "tau": TAU, "ft": FT, "gravity": GRAVITY})
+    assert raw(payload)["v"] == protocol.VERSION and raw(payload)["kind"] == "sensors"
+
+
+@pytest.mark.parametrize("status", protocol.AGENT_STATUSES)
+def test_command_round_trip(status):
+    payload = protocol.encode_command(9, TAU, status)
+    c = protocol.decode_command(payload)
+    assert c["seq"] == 9 and c["status"] == status
+    np.testing.assert_array_equal(c["tau"], TAU)
+    assert_raw_arrays(payload, {"tau": TAU})
+
+
+def test_leader_push_round_trip():
+    payload = leader_payload()
+    m = protocol.decode_leader(payload)
+    assert m["action"] == "push" and m["frame"] == "load"
+    assert (m["duration"], m["ramp"], m["start"]) == (0.75, 0.125, 1.5)
+    np.testing.assert_array_equal(m["force"], [10.0, -5.0, 2.5])
+    np.testing.assert_array_equal(m["torque"], [0.5, 0.25, -1.0])
+    np.testing.assert_array_equal(m["point"], [0.1, -0.05, 0.02])
+    assert_raw_arrays(payload, {"force": [10.0, -5.0, 2.5], "torque": [0.5, 0.25, -1.0],
+                                "point": [0.1, -0.05, 0.02]})
+
+
+def test_leader_release_round_trip():
+    m = protocol.decode_leader(protocol.encode_leader(kind="release", ramp=0.2))
+    assert m["action"] == "release" and m["frame"] == "world"
+    assert m["ramp"] == 0.2 and m["start"] == -1.0 and m["duration"] == math.inf
+    for name in ("force", "torque", "point"):
+        np.testing.assert_array_equal(m[name], np.zeros(3))
+
+
+def test_leader_start_defaults_to_now_when_absent():
+    m = protocol.decode_leader(mutated("leader", start=DELETE))
+    assert m["start"] == -1.0
+
+
+def test_leader_infinite_duration_is_accepted():
+    m = protocol.decode_leader(leader_payload(duration=math.inf))
+    assert m["duration"] == math.inf
+
+
+def test_world_state_round_trip():
+    pose, twist, wrench = RNG.normal(size=7), RNG.normal(size=6), RNG.normal(size=6)
+    payload = protocol.encode_world_state(11, 0.011, pose, twist, wrench, HANDS, 3)
+    w = protocol.decode_world_state(payload)
+    assert (w["seq"], w["t"], w["n"], w["answering"]) == (11, 0.011, 4, 3)
+    np.testing.assert_array_equal(w["load_pose"], pose)
+    np.testing.assert_array_equal(w["load_twist"], twist)
+    np.testing.assert_array_equal(w["leader_wrench"], wrench)
+    assert w["hand_poses"].shape == (4, 7)
+    np.testing.assert_array_equal(w["hand_poses"], HANDS)
+    assert_raw_arrays(payload, {"load_pose": pose, "load_twist": twist, "leader_wrench": wrench,
+                                "hand_poses": HANDS})
+
+
+# --- rejections ----------------------------------------------------------------------------------
+
+BAD = [
+    # (id, kind, payload factory, reason)
+    ("undecodable", "sensors", lambda: b"\xc1", "malformed"),
+    ("truncated", "cmd", lambda: command_payload()[:-3], "malformed"),
+    ("not-a-map", "sensors", lambda: msgpack.packb([1, 2, 3]), "malformed"),
+    ("scalar", "leader", lambda: msgpack.packb(5), "malformed"),
+    ("wrong-version", "sensors", lambda: mutated("sensors", v=2), "version"),
+    ("no-version", "cmd", lambda: mutated("cmd", v=DELETE), "version"),
+    ("wrong-kind", "sensors", lambda: command_payload(), "kind"),
+    ("wrong-kind-world", "world", lambda: mutated("world", kind="sensors"), "kind"),
+    ("missing-q", "sensors", lambda: mutated("sensors", q=DELETE), "missing"),
+    ("missing-seq", "cmd", lambda: mutated("cmd", seq=DELETE), "missing"),
+    ("missing-status", "cmd", lambda: mutated("cmd", status=DELETE), "missing"),
+    ("missing-ramp", "leader", lambda: mutated("leader", ramp=DELETE), "missing"),
+    ("missing-hands", "world", lambda: mutated("world", hand_poses=DELETE), "missing"),
+    ("array-as-list", "sensors", lambda: mutated("sensors", q=[0.0] * 7), "type"),
+    ("tau-as-list", "cmd", lambda: mutated("cmd", tau=list(TAU)), "type"),
+    ("short-array", "sensors", lambda: mutated("sensors", q=f64(*range(6))), "length"),
+    ("long-ft", "sensors", lambda: mutated("sensors", ft=f64(*range(7))), "length"),
+    ("hands-vs-n", "world", lambda: mutated("world", n=5), "length"),
+    ("nan-array", "cmd", lambda: mutated("cmd", tau=f64(0, 0, math.nan, 0, 0, 0, 0)), "nonfinite"),
+    ("inf-array", "sensors", lambda: mutated("sensors", dq=f64(0, 0, 0, 0, 0, 0, math.inf)),
+     "nonfinite"),
+    ("-inf-force", "leader", lambda: mutated("leader", force=f64(0, -math.inf, 0)), "nonfinite"),
+    ("nan-t", "sensors", lambda: mutated("sensors", t=math.nan), "nonfinite"),
+    ("inf-t", "world", lambda: mutated("world", t=math.inf), "nonfinite"),
+    ("nan-duration", "leader", lambda: mutated("leader", duration=math.nan), "nonfinite"),
+    ("-inf-duration", "leader", lambda: mutated("leader", duration=-math.inf), "nonfinite"),
+    ("negative-seq", "sensors", lambda: mutated("sensors", seq=-1), "range"),
+    ("negative-answering", "world", lambda: mutated("world", answering=-2), "range"),
+    ("bool-seq", "cmd", lambda: mutated("cmd", seq=True), "type"),
+    ("float-seq", "sensors", lambda: mutated("sensors", seq=1.0), "type"),
+    ("bool-t", "sensors", lambda: mutated("sensors", t=False), "type"),
+    ("string-t", "sensors", lambda: mutated("sensors", t="0.1"), "type"),
+    ("unknown-status", "cmd", lambda: mutated("cmd", status="asleep"), "range"),
+    ("status-not-str", "cmd", lambda: mutated("cmd", status=1), "type"),
+    ("unknown-frame", "leader", lambda: mutated("leader", frame="tcp"), "range"),
+    ("unknown-action", "leader", lambda: mutated("leader", action="shove"), "range"),
+    ("negative-ramp", "leader", lambda: mutated("leader", ramp=-0.01), "range"),
+    ("negative-duration", "leader", lambda: mutated("leader", duration=-1.0), "range"),
+]
+
+
+@pytest.mark.parametrize("kind,make,reason", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_rejects_bad_message_with_reason(kind, make, reason):
+    assert reject(kind, make()).reason == reason
+
+
+def test_every_rejection_message_is_one_line():
+    for name, kind, make, _ in BAD:
+        text = str(reject(kind, make()))
+        assert text and "\n" not in text and "\r" not in text, name
+
+
+def test_reasons_are_the_documented_set():
+    assert {b[3] for b in BAD} == set(protocol.REASONS)
