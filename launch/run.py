@@ -28,7 +28,7 @@ def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
         "scenario": cfg["scenario"]["name"], "robots": cfg["robots"]["count"],
         "mode": server["mode"], "seed": seed, "sim_time_s": server["sim_time_s"],
         "wall_time_s": server["wall_time_s"], "rtf": server["rtf"], "ticks": server["ticks"],
-        "missed_commands": server["missed_commands"],
+        "missed_commands": server["missed_commands"], "late_commands": server["late_commands"],
         "clamped_commands": server["clamped_commands"],
         "rejected_messages": server["rejected_messages"],
         "metrics": metrics,

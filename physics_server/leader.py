@@ -8,8 +8,6 @@ over its ramp, so the wrench never steps (a step makes controller torques jump p
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from physics_server.world import World
@@ -48,23 +46,17 @@ class LeaderWrench:
             self.from_wrench = self.applied.copy()
             self.push = self.pending.pop(0)
             self.t0 = self.push["start"]
+        p = self.push
+        if p is not None and t - self.t0 >= p["duration"]:
+            # the push is over: release from whatever is applied now (it may still be ramping)
+            self.from_wrench = self.applied.copy()
+            self.t0 += p["duration"]
+            p = self.push = dict(p, action="release", duration=float("inf"))
         w = np.zeros(6)
-        if self.push is not None:
-            p = self.push
-            ramp = max(p["ramp"], 1e-9)
-            elapsed = t - self.t0
-            target = self._target(p)
-            if elapsed < p["duration"]:
-                s = min(1.0, elapsed / ramp)
-                w = (1 - s) * self.from_wrench + s * target
-            else:  # release ramp from the full push to zero
-                s = min(1.0, (elapsed - p["duration"]) / ramp)
-                w = (1 - s) * target
-                if s >= 1.0:
-                    self.push = None
+        if p is not None:
+            s = min(1.0, (t - self.t0) / max(p["ramp"], 1e-9))
+            w = (1 - s) * self.from_wrench + s * self._target(p)
+            if s >= 1.0 and p["action"] == "release":
+                self.push = None
         self.applied = w
         self.world.data.xfrc_applied[self.world.load_body] = w
-
-    @property
-    def active(self) -> bool:
-        return self.push is not None and math.isfinite(self.push["duration"]) or bool(self.pending)

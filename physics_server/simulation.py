@@ -15,8 +15,7 @@ from physics_server.layout import ring
 from physics_server.leader import LeaderWrench
 from physics_server.recorder import Recorder
 from physics_server.sensors import SensorModel, SensorNoise
-from physics_server.world import TIMESTEP, LoadSpec, WeldParams, World
-from physics_server.world import panda_spec  # noqa: F401  (re-exported for tools)
+from physics_server.world import TIMESTEP, LoadSpec, WeldParams, World, panda_spec
 from swarm import protocol
 from swarm.config import load_mass
 from swarm.safety import TorqueLimiter
@@ -54,6 +53,7 @@ class Simulation:
         self.tau = np.zeros((self.n, 7))        # torque applied at the last step
         self.received = np.zeros(self.n, bool)  # answered the current tick
         self.status = ["starting"] * self.n
+        self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
         self.tick = 0
         self.missed = 0
         self.late = 0
@@ -93,6 +93,7 @@ class Simulation:
         self.tau[i] = self.limiters[i](msg["tau"].copy())
         self.received[i] = True
         self.status[i] = msg["status"]
+        self.last_answer[i] = self.tick
         return True
 
     def leader_message(self, payload: bytes, limits: dict) -> str | None:
@@ -132,7 +133,11 @@ class Simulation:
         w = self.world
         return protocol.encode_world_state(self.tick, self.time, w.load_pose(), w.load_twist(),
                                            self.leader.applied, w.hand_poses(),
-                                           int(sum(s in ("ok", "fault") for s in self.status)))
+                                           self.answering())
+
+    def answering(self, window: int = 100) -> int:
+        """Robots whose command for one of the last `window` ticks was accepted."""
+        return int((self.last_answer >= self.tick - window).sum()) if self.tick else int(self.received.sum())
 
     def stats(self) -> dict:
         clamps = sum(l.limit_clamps + l.rate_clamps for l in self.limiters)

@@ -162,8 +162,7 @@ class World:
     def load_twist(self) -> np.ndarray:
         """[linear velocity of the load origin, angular velocity], world frame."""
         d = self.data
-        v = d.qvel[self.load_dof:self.load_dof + 6]
-        R = d.xquat  # noqa: F841  (kept for clarity: free joint angular velocity is in the body frame)
+        v = d.qvel[self.load_dof:self.load_dof + 6]  # free joint: linear world, angular body frame
         w_world = d.xmat[self.load_body].reshape(3, 3) @ v[3:]
         return np.concatenate([v[:3], w_world])
 

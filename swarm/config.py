@@ -79,7 +79,7 @@ def _coerce(key: str, default: Any, value: Any) -> Any:
                 raise TypeError
             return value
         if isinstance(default, int):
-            if isinstance(value, float) and not value.is_integer():
+            if isinstance(value, bool) or isinstance(value, float) and not value.is_integer():
                 raise TypeError
             return int(value)
         if isinstance(default, float):
@@ -173,8 +173,8 @@ def validate(cfg: dict) -> None:
         section, k = key.split(".")
         if len(cfg[section][k]) != length:
             raise ConfigError(f"{key}: expected {length} numbers, got {len(cfg[section][k])}")
-    if load_mass(cfg) <= 0:
-        raise ConfigError("load.mass must be positive")
+    if cfg["load"]["mass"] < 0 or load_mass(cfg) <= 0:
+        raise ConfigError("load.mass must be positive (or 0 for share_per_robot × robots)")
     if cfg["server"]["command_timeout_s"] <= 0:
         raise ConfigError("server.command_timeout_s must be positive")
     for i, ev in enumerate(cfg["leader"]["script"]):

@@ -83,9 +83,9 @@ def test_robots_argument_overrides_set():
     ("load.mass=abc", ["load.mass", "abc", "float"]),
     ("robots.count=2.5", ["robots.count", "int"]),
     ("sensors.noise=maybe", ["sensors.noise", "true or false"]),
-    ("load.mass=nan", ["load.mass", "nan"]),
-    ("load.mass=inf", ["load.mass", "inf"]),
-    ("load.com=1,nan,0", ["load.com"]),
+    ("load.mass=nan", ["load.mass", "must be finite", "nan"]),
+    ("load.mass=inf", ["load.mass", "must be finite", "inf"]),
+    ("load.com=1,nan,0", ["load.com", "must be finite"]),
     ("load.com=1,2", ["load.com", "expected 3 numbers, got 2"]),
     ("leader.script=1", ["leader.script", "scenario"]),
     ("server.mode=fast", ["server.mode", "lockstep", "realtime"]),
@@ -175,3 +175,15 @@ def test_agent_config_rejects(values, words):
         agent_config(values)
     for w in words:
         assert w in str(info.value)
+def test_bool_is_not_an_int(tmp_path):
+    """config.py _coerce: `count = true` in a scenario file is accepted as 1 robot."""
+    p = tmp_path / "b.toml"
+    p.write_text("[robots]\ncount = true\n")
+    with pytest.raises(ConfigError):
+        load_scenario(str(p))
+
+
+def test_negative_load_mass_is_rejected():
+    """config.py load_mass/validate: load.mass=-1 silently becomes share_per_robot × count."""
+    with pytest.raises(ConfigError):
+        load_scenario("hold", sets=["load.mass=-1"])

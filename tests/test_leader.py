@@ -1,0 +1,248 @@
+"""LeaderWrench on a real one-robot world: ramps, torque of an off-CoM push, frames, release."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from physics_server.leader import LeaderWrench
+from physics_server.simulation import Simulation, build_world
+from swarm import protocol
+from swarm.config import load_scenario
+
+DT = 0.001
+COM = (0.02, -0.01, 0.005)
+
+
+def make_world(com=(0.0, 0.0, 0.0)):
+    sets = [f"load.com={','.join(str(c) for c in com)}"]
+    return build_world(load_scenario("hold", robots=1, sets=sets))
+
+
+def leader_msg(**kw) -> dict:
+    """A leader message as the server gets it: encoded and decoded through the protocol."""
+    return protocol.decode_leader(protocol.encode_leader(**kw))
+
+
+def wrench_at(lw: LeaderWrench, t: float) -> np.ndarray:
+    lw.update(t)
+    np.testing.assert_array_equal(lw.world.data.xfrc_applied[lw.world.load_body], lw.applied)
+    return lw.applied.copy()
+
+
+def run_ticks(lw: LeaderWrench, t_from: float, t_to: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times and applied wrenches for 1 ms ticks in [t_from, t_to)."""
+    ts = t_from + DT * np.arange(round((t_to - t_from) / DT))
+    return ts, np.array([wrench_at(lw, t) for t in ts])
+
+
+def wrench(force, torque=(0.0, 0.0, 0.0)) -> np.ndarray:
+    return np.concatenate([np.asarray(force, float), np.asarray(torque, float)])
+
+
+def rotate(quat, v) -> np.ndarray:
+    out = np.empty(3)
+    mujoco.mju_rotVecQuat(out, np.asarray(v, float), np.asarray(quat, float))
+    return out
+
+
+@pytest.fixture
+def world():
+    return make_world()
+
+
+def test_push_ramps_holds_and_releases(world):
+    F = np.array([12.0, -6.0, 3.0])
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, ramp=0.1, duration=0.4), now=0.0)
+    full = wrench(F)
+    expected = [(0.0, 0.0), (0.025, 0.25), (0.05, 0.5), (0.1, 1.0), (0.3, 1.0),  # ramp up, hold
+                (0.4, 1.0), (0.425, 0.75), (0.45, 0.5), (0.475, 0.25)]          # ramp down
+    for t, s in expected:
+        np.testing.assert_allclose(wrench_at(lw, t), s * full, atol=1e-9, err_msg=f"t={t}")
+    assert lw.push is not None
+    np.testing.assert_allclose(wrench_at(lw, 0.5), np.zeros(6), atol=1e-12)
+    np.testing.assert_array_equal(wrench_at(lw, 0.5 + DT), np.zeros(6))
+    assert lw.push is None and lw.pending == []  # finished: nothing active or scheduled
+    np.testing.assert_array_equal(wrench_at(lw, 0.7), np.zeros(6))
+
+
+def test_push_without_release_stays_at_full_force(world):
+    F = np.array([0.0, 20.0, 0.0])
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, ramp=0.05), now=0.0)  # duration inf: until released
+    for t in (0.05, 1.0, 100.0):
+        np.testing.assert_allclose(wrench_at(lw, t), wrench(F), atol=1e-12)
+    assert lw.push is not None
+
+
+def test_off_com_force_adds_torque():
+    world = make_world(COM)
+    d, b = world.data, world.load_body
+    np.testing.assert_allclose(d.xipos[b] - d.xpos[b], COM, atol=1e-12)
+    F, T, p = np.array([5.0, 10.0, -20.0]), np.array([0.1, 0.2, 0.3]), np.array([0.08, 0.03, -0.05])
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, torque=T, point=p, ramp=0.01), now=0.0)
+    w = wrench_at(lw, 0.02)
+    R = d.xmat[b].reshape(3, 3)
+    point_world = d.xpos[b] + R @ p
+    np.testing.assert_allclose(w[:3], F, atol=1e-12)
+    np.testing.assert_allclose(w[3:], T + np.cross(point_world - d.xipos[b], F), atol=1e-12)
+    # at reset the load is not rotated, so this is (p - c) × F with the configured numbers
+    np.testing.assert_allclose(w[3:], T + np.cross(p - np.array(COM), F), atol=1e-12)
+    assert np.linalg.norm(w[3:] - T) > 0.5
+
+
+def test_push_at_the_com_adds_no_torque():
+    world = make_world(COM)
+    F = np.array([3.0, -4.0, 5.0])
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, point=COM, ramp=0.01), now=0.0)
+    np.testing.assert_allclose(wrench_at(lw, 0.02), wrench(F), atol=1e-12)
+
+
+def test_load_frame_rotates_force_torque_and_point():
+    world = make_world(COM)
+    d, m, b = world.data, world.model, world.load_body
+    axis = np.array([1.0, 2.0, 3.0]) / math.sqrt(14.0)
+    angle = 0.7
+    quat = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
+    d.qpos[world.load_qpos + 3:world.load_qpos + 7] = quat
+    mujoco.mj_kinematics(m, d)
+    F, T, p = np.array([10.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([0.05, 0.02, 0.0])
+
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, torque=T, point=p, frame="load", ramp=0.01), now=0.0)
+    w = wrench_at(lw, 0.02)
+    f_world = rotate(quat, F)
+    np.testing.assert_allclose(w[:3], f_world, atol=1e-12)
+    lever = d.xpos[b] + rotate(quat, p) - d.xipos[b]
+    np.testing.assert_allclose(lever, rotate(quat, p - np.array(COM)), atol=1e-12)
+    np.testing.assert_allclose(w[3:], rotate(quat, T) + np.cross(lever, f_world), atol=1e-12)
+    assert np.linalg.norm(w[:3] - F) > 1.0  # the rotation really changed the force
+
+    world_lw = LeaderWrench(world)  # the same push in the world frame is not rotated
+    world_lw.submit(leader_msg(force=F, frame="world", ramp=0.01), now=0.0)
+    np.testing.assert_allclose(wrench_at(world_lw, 0.02)[:3], F, atol=1e-12)
+
+
+def test_release_during_push_ramps_down_without_step(world):
+    F = np.array([30.0, 0.0, 40.0])  # |F| = 50 N
+    push_ramp, release_ramp, t_release = 0.05, 0.1, 0.03
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, ramp=push_ramp), now=0.0)
+    _, before = run_ticks(lw, 0.0, t_release)
+    lw.submit(leader_msg(kind="release", ramp=release_ramp), now=t_release)
+    ts, after = run_ticks(lw, t_release, 0.2)
+
+    np.testing.assert_allclose(before[-1], (t_release - DT) / push_ramp * wrench(F), atol=1e-9)
+    np.testing.assert_allclose(after[0], before[-1], atol=1e-12)  # the release starts from here
+    steps = np.linalg.norm(np.diff(np.vstack([before[-1:], after]), axis=0), axis=1)
+    assert steps.max() <= np.linalg.norm(F) * DT / release_ramp + 1e-9
+    half = int(np.argmin(np.abs(ts - (t_release + release_ramp / 2))))
+    np.testing.assert_allclose(after[half], 0.5 * before[-1], atol=1e-9)
+    done = ts >= t_release + release_ramp - 1e-9
+    np.testing.assert_allclose(after[done], 0.0, atol=1e-12)
+    assert np.linalg.norm(after[~done], axis=1).min() > 0.0
+    assert lw.pending == []
+
+
+def test_new_push_blends_from_current_wrench(world):
+    F1, F2, ramp = np.array([20.0, 0.0, 0.0]), np.array([0.0, -20.0, 0.0]), 0.05
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F1, ramp=ramp), now=0.0)
+    _, first = run_ticks(lw, 0.0, 0.1)
+    lw.submit(leader_msg(force=F2, ramp=ramp), now=0.1)
+    _, second = run_ticks(lw, 0.1, 0.2)
+    allw = np.vstack([first, second])
+    steps = np.linalg.norm(np.diff(allw, axis=0), axis=1)
+    assert steps.max() <= np.linalg.norm(F1 - F2) * DT / ramp + 1e-9
+    np.testing.assert_allclose(second[-1], wrench(F2), atol=1e-12)
+
+
+def test_scheduled_push_waits_for_its_start(world):
+    F = np.array([0.0, 0.0, 15.0])
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F, ramp=0.02, duration=0.1, start=0.25), now=0.0)
+    for t in (0.0, 0.1, 0.2, 0.249):
+        np.testing.assert_array_equal(wrench_at(lw, t), np.zeros(6))
+        assert lw.push is None and len(lw.pending) == 1  # scheduled, not yet applied
+    np.testing.assert_allclose(wrench_at(lw, 0.25), np.zeros(6), atol=1e-12)  # onset
+    np.testing.assert_allclose(wrench_at(lw, 0.26), 0.5 * wrench(F), atol=1e-9)
+    np.testing.assert_allclose(wrench_at(lw, 0.3), wrench(F), atol=1e-9)
+    assert lw.t0 == 0.25
+
+
+def test_start_in_the_past_begins_now(world):
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=(1.0, 0.0, 0.0), start=0.1), now=0.5)
+    assert lw.pending[0]["start"] == 0.5
+    np.testing.assert_array_equal(wrench_at(lw, 0.4), np.zeros(6))
+
+
+def load_height_after(ticks: int, push: bytes | None) -> tuple[float, Simulation]:
+    """Load height after `ticks` steps with no agents (zero torques), optionally pushed."""
+    cfg = load_scenario("hold", robots=1, sets=["sensors.noise=false"])
+    sim = Simulation(cfg)
+    if push is not None:
+        assert sim.leader_message(push, cfg["leader"]) is None
+    for _ in range(ticks):
+        sim.step()
+    return float(sim.world.load_pose()[2]), sim
+
+
+def test_push_acts_on_the_load_in_the_simulation():
+    up = np.array([0.0, 0.0, 30.0])
+    z_pushed, sim = load_height_after(50, protocol.encode_leader(force=up, ramp=0.01))
+    z_free, _ = load_height_after(50, None)
+    np.testing.assert_allclose(sim.leader.applied, wrench(up), atol=1e-9)
+    np.testing.assert_array_equal(sim.world.data.xfrc_applied[sim.world.load_body],
+                                  sim.leader.applied)
+    assert z_pushed > z_free + 1e-4
+
+
+@pytest.mark.parametrize("kw,words", [
+    (dict(force=(250.0, 0.0, 0.0)), ["force", "250.0", "200.0"]),
+    (dict(force=(150.0, 150.0, 0.0)), ["force", "212.1"]),
+    (dict(torque=(0.0, 60.0, 0.0)), ["torque", "60.0"]),
+    (dict(force=(1.0, 0.0, 0.0), duration=601.0), ["duration", "601.0"]),
+    (dict(force=(1.0, 0.0, 0.0), point=(11.0, 0.0, 0.0)), ["point", "10 m"]),
+])
+def test_simulation_rejects_push_over_limits(kw, words):
+    cfg = load_scenario("hold", robots=1)
+    sim = Simulation(cfg)
+    err = sim.leader_message(protocol.encode_leader(**kw), cfg["leader"])
+    assert err is not None and "\n" not in err
+    for w in words:
+        assert w in err
+    assert sim.rejected["range"] == 1 and sum(sim.rejected.values()) == 1
+    assert sim.leader.pending == [] and sim.leader.push is None
+    sim.step()
+    np.testing.assert_array_equal(sim.leader.applied, np.zeros(6))
+
+
+def test_simulation_accepts_push_at_the_limit_and_counts_bad_payloads():
+    cfg = load_scenario("hold", robots=1)
+    sim = Simulation(cfg)
+    assert sim.leader_message(protocol.encode_leader(force=(200.0, 0.0, 0.0)), cfg["leader"]) is None
+    assert len(sim.leader.pending) == 1 and not sim.rejected
+    assert sim.leader_message(b"\xc1", cfg["leader"]) is not None
+    assert sim.leader_message(protocol.encode_command(0, np.zeros(7)), cfg["leader"]) is not None
+    assert dict(sim.rejected) == {"malformed": 1, "kind": 1}
+    assert len(sim.leader.pending) == 1
+def test_short_push_never_steps():
+    """leader.py: a push whose duration is shorter than its ramp jumps to full force at `duration`."""
+    lw = LeaderWrench(build_world(load_scenario("hold", robots=1)))
+    F, ramp = np.array([10.0, 0.0, 0.0]), 0.05
+    lw.submit(protocol.decode_leader(protocol.encode_leader(force=F, duration=0.01, ramp=ramp)), 0.0)
+    prev, steps = np.zeros(6), []
+    for k in range(100):
+        lw.update(k * 1e-3)
+        steps.append(np.linalg.norm(lw.applied - prev))
+        prev = lw.applied.copy()
+    assert max(steps) <= np.linalg.norm(F) * 1e-3 / ramp + 1e-9   # 0.2 N; actual 8.2 N at t=0.01
+
+
