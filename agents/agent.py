@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
 
-from agents.controller import make_law
+from agents.controller import make_law, needs_time_variation
+from agents.guiding_wrench import make_estimator
 from agents.model import RobotModel
 from swarm.safety import TorqueLimiter
+
+DT = 0.001  # the control period (s)
 
 
 class Agent:
@@ -21,8 +25,10 @@ class Agent:
     def __init__(self, robot_id: int, agent_cfg: dict):
         self.id = robot_id
         share = max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"])
-        self.model = RobotModel(share, agent_cfg["share_com"])
-        self.law = make_law(agent_cfg["controller"], agent_cfg)
+        self.model = RobotModel(share, agent_cfg["share_com"], needs_time_variation(agent_cfg))
+        self.estimator = make_estimator(self.model, agent_cfg, DT)
+        self.law = make_law(agent_cfg | {"share_mass": share}, DT)
+        self.obs = {"t": 0.0, "q": None, "dq": None, "ddq": None, "wrench": None}
         self.limiter = TorqueLimiter()
         self.started = False
         self.faults = 0
@@ -36,14 +42,21 @@ class Agent:
         q, dq = s["q"], s["dq"]
         try:
             self.model.update(q, dq)
+            obs = self.obs
+            obs["t"], obs["q"], obs["dq"] = s["t"], q, dq
+            obs["wrench"] = self.estimator.update(s)
+            obs["ddq"] = self.estimator.ddq
             if not self.started:
-                self.law.start(self.model, q)
+                self.law.start(self.model, obs)
                 self.started = True
-            tau = self.law.torque(self.model, q, dq, s["ft"])
+            tau = self.law.torque(self.model, obs)
             if not np.isfinite(tau).all():
                 raise FloatingPointError("non-finite torque")
             status = "ok"
-        except Exception:  # a fault holds the last torque, as the robot would on a lost command
+        except Exception as exc:  # a fault holds the last torque, as the robot would on a lost command
+            if not self.faults:
+                print(f"agent {self.id}: fault at t={s['t']:.3f}: {type(exc).__name__}: {exc}",
+                      file=sys.stderr, flush=True)
             self.faults += 1
             tau, status = self.limiter.last.copy(), "fault"
         self.tau = self.limiter(tau)
@@ -56,4 +69,5 @@ class Agent:
         return {"id": self.id, "ticks": self.ticks, "faults": self.faults,
                 "rate_clamps": self.limiter.rate_clamps, "limit_clamps": self.limiter.limit_clamps,
                 "compute_p50_us": float(np.percentile(c, 50)),
-                "compute_p99_us": float(np.percentile(c, 99))}
+                "compute_p99_us": float(np.percentile(c, 99)),
+                "switches": [s.as_dict() for s in self.law.switches]}

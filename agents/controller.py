@@ -1,62 +1,189 @@
-"""Control laws. Each law maps the shared per-tick model and the agent's readings to a torque;
-the agent's plumbing (model update, limits, transport) stays the same whichever law runs."""
+"""The decoupled force-following / null-space controller (paper eqs. 2–6, NOTES §2).
+
+Task dimensions (selected by d, rows of S) follow the guiding wrench; the others are held at the
+null origin by an impedance in the null space of J_t = S J. With J the TCP Jacobian in the base
+frame, Z a smooth basis of null(J_t) and Z# = (ZᵀMZ)⁻¹ZᵀM its dynamically consistent inverse,
+
+    τ = J_tᵀ F_x + Z#ᵀ F_ν + τ_self + C q̇ + g                                   (eqs. 5, 6)
+    F_x = α S ŵ − D_x ẋ + γ K_e x̃ − Λ_x S J̇ q̇ − f_leak                            (eq. 2)
+    F_ν = Zᵀ Jᵀ (K_η η̃ − D_η (I − SᵀS) v) − Λ_ν Ż# q̇                            (eqs. 3, 4)
+
+- ŵ is the estimated external wrench at the TCP (base frame), less a small deadband (0.3 N,
+  0.03 N·m) so that residuals of the sensor and load model are not followed as a slow drift;
+  α = 1 assists the leader 1:1.
+- f_leak = Λ_x J_t M⁻¹ Jᵀ (I − SᵀS) ŵ cancels what a wrench in the null dimensions would do to
+  the task coordinates through the inertial coupling (NOTES §2, "leak"): with it, a pure
+  null-dimension wrench gives no task acceleration.
+- x̃ (eq. 9): over a sliding window Δt, the task motion predicted from the lower-bound guiding
+  wrench W_min (the sensed wrench less what a load of m_max could explain, |Δm a|) minus the
+  motion that happened. γK_e x̃ is a small spring toward that predicted pose: it corrects motion
+  that no sensed guiding wrench explains (model error, residual leak). A choice, since the
+  paper's signs are inconsistent (NOTES §2).
+- η̃ is the pose error of the TCP from the null origin, projected onto the non-task dimensions;
+  orientation errors come from the SO(3) logarithm. Only the self-motion is damped (D_ν) and
+  held toward the start posture (τ_self), never the whole ν (NOTES §2).
+- `null_stiffness = "joint"` (the paper preset) uses eq. 3 with a joint stiffness K_v instead.
+"""
 
 from __future__ import annotations
 
+import sys
 from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 
+from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
+from agents.context_switch import ContextSwitch, parse_context
 from agents.model import RobotModel
+from agents.nullspace import NullBasis
+
+# The paper's Fig. 2/4 gains (not workable in SI units as they stand, NOTES §2).
+PAPER_GAINS = {"dx_pos": 5.0, "dx_rot": 5.0, "ke_pos": 0.2, "ke_rot": 0.2, "gamma": 2.5,
+               "null_stiffness": "joint", "kv": [240.0, 120, 120, 120, 120, 120, 120],
+               "bv": 0.2, "d_self": 4.0}
 
 
 class ControlLaw(Protocol):
-    def start(self, model: RobotModel, q: np.ndarray) -> None:
-        """Called once with the model updated at the first reading."""
+    switches: list
 
-    def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray, ft: np.ndarray) -> np.ndarray:
-        """Joint torque for this tick, including gravity and Coriolis compensation."""
+    def start(self, model: RobotModel, obs: dict) -> None:
+        """Called once, with the model updated at the first reading."""
+
+    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+        """Joint torque for this tick, compensation included. `obs` holds t, q, dq, ddq and the
+        estimated external wrench at the TCP in the base frame."""
 
 
-class HoldController:
-    """Hold the grasp pose: compensation of C q̇ + g (arm plus load share, eq. 1 and the last two
-    terms of eq. 6), a Cartesian impedance of the TCP about its start pose, and a weak posture
-    impedance toward the start configuration, projected into the dynamically consistent null
-    space so that it only acts on the redundant self-motion."""
+class DecoupledController:
+    def __init__(self, cfg: dict, dt: float):
+        g = dict(cfg) | (PAPER_GAINS if cfg["preset"] == "paper" else {})
+        self.dt, self.alpha, self.gamma = dt, g["alpha"], g["gamma"]
+        self.Dx = np.array([g["dx_pos"]] * 3 + [g["dx_rot"]] * 3)
+        self.Ke = np.array([g["ke_pos"]] * 3 + [g["ke_rot"]] * 3)
+        self.Kn = np.array([g["kn_pos"]] * 3 + [g["kn_rot"]] * 3)
+        self.Dn = np.array([g["dn_pos"]] * 3 + [g["dn_rot"]] * 3)
+        self.joint_null = g["null_stiffness"] == "joint"
+        self.Kv, self.bv, self.d_self = np.asarray(g["kv"], dtype=float), g["bv"], g["d_self"]
+        self.dm = max(0.0, g["m_max"] - cfg["share_mass"])
+        self.deadband = np.array([g["deadband_force"]] * 3 + [g["deadband_torque"]] * 3)
+        self.self_motion = SelfMotion(g["k_posture"], g["d_self"])
+        self.switch = ContextSwitch([parse_context(c) for c in g["contexts"]], g["t_th"],
+                                    g["w_th_force"], g["w_th_torque"], g["refractory_s"])
+        self.switches = self.switch.log
+        self.blend = g["switch_blend_s"]
+        self.window = np.zeros((max(1, round(g["ke_window_s"] / dt)), 6))
+        self.transition_t0: float | None = None
+        self.weight = 1.0
+        if self.gamma <= 2.0:
+            print(f"warning: gamma = {self.gamma} <= 2 violates the paper's stability condition "
+                  "(eq. 13)", file=sys.stderr, flush=True)
 
-    def __init__(self, k_pos: float, k_rot: float, d_pos: float, d_rot: float,
-                 k_posture: float, d_posture: float):
-        self.K = np.diag([k_pos] * 3 + [k_rot] * 3)
-        self.D = np.diag([d_pos] * 3 + [d_rot] * 3)
-        self.k_posture, self.d_posture = k_posture, d_posture
-        self.base_p_goal = np.zeros(3)
-        self.base_R_goal = np.eye(3)
-        self.q_goal = np.zeros(7)
-        self._err = np.zeros(6)
+    # --- context ------------------------------------------------------------------------------
+    def start(self, model: RobotModel, obs: dict) -> None:
+        self.self_motion.start(model, obs["q"])
+        self._set_context(model, obs["q"])
 
-    def start(self, model: RobotModel, q: np.ndarray) -> None:
+    def _set_context(self, model: RobotModel, q: np.ndarray) -> None:
+        """Select d's rows, re-choose a well-conditioned Z, and put the null origin here."""
+        d = self.switch.d
+        self.S = np.eye(6)[d > 0]
+        self.P_null = np.eye(6) - self.S.T @ self.S
+        self.basis = NullBasis.for_task(self.S @ model.base_J_tcp)
         T = model.base_T_tcp
-        self.base_p_goal = T.translation.copy()
-        self.base_R_goal = T.rotation.copy()
-        self.q_goal = np.array(q, dtype=float)
+        self.p0, self.R0, self.q0 = T.translation.copy(), T.rotation.copy(), np.array(q, float)
+        self.Zpinv_prev: np.ndarray | None = None
+        self.window[:] = 0.0
+        self.window_sum = np.zeros(6)
+        self.k = 0
 
-    def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray, ft: np.ndarray) -> np.ndarray:
-        T, J, M = model.base_T_tcp, model.base_J_tcp, model.M
-        err = self._err
-        err[:3] = self.base_p_goal - T.translation
-        err[3:] = pin.log3(self.base_R_goal @ T.rotation.T)  # rotation error in the base frame
-        wrench = self.K @ err - self.D @ (J @ dq)
-        # Dynamically consistent null projector: N^T = I - J^T Λ J M^-1
-        Minv_JT = np.linalg.solve(M, J.T)
-        Lam = np.linalg.inv(J @ Minv_JT)
-        posture = self.k_posture * (self.q_goal - q) - self.d_posture * dq
-        posture -= J.T @ (Lam @ (Minv_JT.T @ posture))
-        return J.T @ wrench + posture + model.nle
+    # --- the law --------------------------------------------------------------------------------
+    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+        t, q, dq, w = obs["t"], obs["q"], obs["dq"], obs["wrench"]
+        J = model.base_J_tcp
+        v = J @ dq
+        if self.transition_t0 is None and self.switch.update(t, w, self.dt) is not None:
+            self.transition_t0 = t
+        damping = J.T @ (-self.Dx * v)
+        if self.transition_t0 is not None:  # ~50 ms of compensation (and damping) only (§5.1)
+            u = (t - self.transition_t0) / self.blend
+            if u < 0.2:       # fade the old law out
+                self.weight = 1.0 - u / 0.2
+            elif u < 1.0:
+                self.weight = 0.0
+            else:             # new null origin at the current pose, fade the new law in
+                self._set_context(model, q)
+                self.transition_t0 = None
+                self.weight = 0.0
+        elif self.weight < 1.0:
+            self.weight = min(1.0, self.weight + self.dt / (0.2 * self.blend))
+        tau = model.nle.copy()
+        if self.weight > 0.0:
+            tau += self.weight * self._law(model, q, dq, v, w, obs["ddq"])
+        if self.weight < 1.0:
+            tau += (1.0 - self.weight) * damping
+        return tau
+
+    def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
+        J, M, S = model.base_J_tcp, model.M, self.S
+        Jt = S @ J
+        Minv = np.linalg.inv(M)
+        JtMinv = Jt @ Minv
+        Lam = np.linalg.inv(JtMinv @ Jt.T)                       # Λ_x
+        # task force (eq. 2), leak cancellation and the model-error spring (eq. 9)
+        w_null = self.P_null @ w
+        f_leak = Lam @ (JtMinv @ (J.T @ w_null))
+        w_follow = _shrink(w, self.deadband)  # weak residuals (sensor, model) are not guidance
+        a_lin = J[:3] @ ddq + model.base_dJ_tcp[:3] @ dq
+        w_min = w_follow.copy()
+        w_min[:3] = _shrink(w_follow[:3], self.dm * np.abs(a_lin))
+        mismatch = (S.T @ ((1 + self.alpha) * (S @ w_min) / (S @ self.Dx)) - (S.T @ S) @ v) * self.dt
+        slot = self.k % len(self.window)
+        self.window_sum += mismatch - self.window[slot]
+        self.window[slot] = mismatch
+        self.k += 1
+        x_tilde = S @ self.window_sum
+        F_x = (self.alpha * (S @ w_follow) - (S @ self.Dx) * (S @ v) + self.gamma * (S @ self.Ke) * x_tilde
+               - Lam @ (S @ (model.base_dJ_tcp @ dq)) - f_leak)
+        # null space (eqs. 3, 4)
+        b = self.basis
+        b.update(Jt, M)
+        dZpinv = np.zeros_like(b.Zpinv) if self.Zpinv_prev is None else (b.Zpinv - self.Zpinv_prev) / self.dt
+        self.Zpinv_prev = b.Zpinv.copy()
+        if self.joint_null:
+            tau_null = self.Kv * (self.q0 - q)
+            nu = b.Zpinv @ dq
+            F_nu = b.Z.T @ tau_null - self.bv * (b.Lambda @ (dZpinv @ dq) + self.d_self * nu)
+        else:
+            T = model.base_T_tcp
+            err = np.concatenate([self.p0 - T.translation, pin.log3(self.R0 @ T.rotation.T)])
+            W_null = self.P_null @ (self.Kn * err - self.Dn * v)
+            F_nu = b.Z.T @ (J.T @ W_null) - b.Lambda @ (dZpinv @ dq)
+        return Jt.T @ F_x + b.Zpinv.T @ F_nu + self.self_motion.torque(model, q, dq)
+
+    @property
+    def d(self) -> np.ndarray:
+        return self.switch.d
 
 
-def make_law(name: str, gains: dict) -> ControlLaw:
+def _shrink(x: np.ndarray, by: np.ndarray) -> np.ndarray:
+    """Soft threshold: sign(x)·max(|x| − by, 0), continuous in x."""
+    return np.sign(x) * np.maximum(np.abs(x) - by, 0.0)
+
+
+def make_law(cfg: dict, dt: float) -> ControlLaw:
+    name = cfg["controller"]
+    if name == "decoupled":
+        return DecoupledController(cfg, dt)
     if name == "hold":
-        return HoldController(gains["k_pos"], gains["k_rot"], gains["d_pos"], gains["d_rot"],
-                              gains["k_posture"], gains["d_posture"])
+        return HoldController(cfg)
+    if name == "free":
+        return FreeController(cfg)
+    if name == "amplify":
+        return AmplifyController(cfg)
     raise ValueError(f"unknown controller {name!r}")
+
+
+def needs_time_variation(cfg: dict) -> bool:
+    return cfg["controller"] == "decoupled"
+

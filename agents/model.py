@@ -23,15 +23,37 @@ class RobotModel:
     `base_J_tcp` is the 6×7 TCP Jacobian in LOCAL_WORLD_ALIGNED, i.e. [linear; angular].
     """
 
-    def __init__(self, share_mass: float = 0.0, share_com=(0.0, 0.0, 0.0)):
+    def __init__(self, share_mass: float = 0.0, share_com=(0.0, 0.0, 0.0), time_variation=False):
         self.model = panda_model()
+        self.time_variation = time_variation
         self._arm_inertia = self.model.inertias[self.model.njoints - 1].copy()
         self.data = self.model.createData()
         self.tcp = self.model.getFrameId(TCP_LINK)
         self.hand = self.model.getFrameId(HAND_LINK)
         self.set_share(share_mass, share_com)
+        self.hand_inertia = self._beyond_sensor_inertia()
         self.base_J_tcp = np.zeros((6, 7))
+        self.base_dJ_tcp = np.zeros((6, 7))
         self._lower = np.tril_indices(7, -1)
+
+    def _beyond_sensor_inertia(self) -> pin.Inertia:
+        """Inertia of what the wrist sensor carries (hand and fingers), in the hand frame."""
+        m = self.model
+        last = m.njoints - 1
+        joint_T_hand = m.frames[self.hand].placement
+        total = pin.Inertia.Zero()
+        for f in m.frames:  # inertias of fixed links live on their FIXED_JOINT frames
+            if f.parentJoint == last and f.type == pin.FrameType.FIXED_JOINT and f.inertia.mass > 0:
+                hand_T_f = joint_T_hand.actInv(f.placement)
+                if f.name.startswith(("panda_hand", "panda_finger")):
+                    total += hand_T_f.act(f.inertia)
+        return total
+
+    def sensor_side_inertia(self) -> pin.Inertia:
+        """Hand, fingers and the believed load share, in the hand (sensor) frame."""
+        hand_T_tcp = self.model.frames[self.hand].placement.actInv(self.model.frames[self.tcp].placement)
+        share = pin.Inertia(self.share_mass, self.share_com, np.zeros((3, 3)))
+        return self.hand_inertia + hand_T_tcp.act(share)
 
     def set_share(self, mass: float, tcp_com) -> None:
         """Lump a point mass `mass` at `tcp_com` (TCP frame) into the last link (eq. 1)."""
@@ -50,6 +72,9 @@ class RobotModel:
         M = d.M
         M[self._lower] = M.T[self._lower]
         self.base_J_tcp = pin.getFrameJacobian(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
+        if self.time_variation:
+            pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+            self.base_dJ_tcp = pin.getFrameJacobianTimeVariation(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
 
     @property
     def M(self) -> np.ndarray:

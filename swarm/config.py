@@ -38,15 +38,31 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                "ready_timeout_s": 60.0},
     "leader": {"max_force": 200.0, "max_torque": 50.0, "max_duration": 600.0, "min_ramp": 0.0,
                "script": []},
-    "agent": {"controller": "hold", "share_mass": -1.0, "share_com": [0.0, 0.0, 0.0],
-              "mass_bias": 0.0,
-              "k_pos": 2000.0, "k_rot": 100.0, "d_pos": 150.0, "d_rot": 6.0,
-              "k_posture": 10.0, "d_posture": 1.0},
+    "agent": {
+        "controller": "decoupled", "share_mass": -1.0, "share_com": [0.0, 0.0, 0.0],
+        "mass_bias": 0.0, "preset": "default",
+        # decoupled law (SI defaults; the reasons are in README, "Controller gains")
+        "contexts": ["110001"], "alpha": 1.0, "deadband_force": 0.3, "deadband_torque": 0.03, "dx_pos": 100.0, "dx_rot": 5.0,
+        "ke_pos": 200.0, "ke_rot": 2.0, "gamma": 2.5, "ke_window_s": 0.2, "m_max": 3.0,
+        "null_stiffness": "cartesian", "kn_pos": 3000.0, "kn_rot": 60.0, "dn_pos": 100.0,
+        "dn_rot": 2.0, "kv": [240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0], "bv": 0.2,
+        "k_posture": 10.0, "d_self": 4.0,
+        # context switching (§5.1)
+        "t_th": 1.5, "w_th_force": 5.0, "w_th_torque": 0.5, "refractory_s": 1.5,
+        "switch_blend_s": 0.05,
+        # guiding-wrench estimate
+        "wrench_source": "ft", "wrench_filter_hz": 16.0, "observer_gain": 50.0, "tare_s": 0.2,
+        # baselines and the hold law
+        "free_damping": 0.5, "k_pos": 2000.0, "k_rot": 100.0, "d_pos": 150.0, "d_rot": 6.0,
+        "d_posture": 1.0,
+    },
     "checks": {"drift_max_m": 0.005},
 }
 MODES = ("lockstep", "realtime")
 LAYOUTS = ("ring",)
-CONTROLLERS = ("hold",)
+CONTROLLERS = ("decoupled", "free", "amplify", "hold")
+PRESETS = ("default", "paper")
+WRENCH_SOURCES = ("ft", "joint")
 SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action"}
 
 
@@ -166,9 +182,8 @@ def validate(cfg: dict) -> None:
         raise ConfigError(f"server.mode must be one of {', '.join(MODES)}")
     if cfg["robots"]["layout"] not in LAYOUTS:
         raise ConfigError(f"robots.layout must be one of {', '.join(LAYOUTS)}")
-    if cfg["agent"]["controller"] not in CONTROLLERS:
-        raise ConfigError(f"agent.controller must be one of {', '.join(CONTROLLERS)}")
-    for key, length in (("load.com", 3), ("agent.share_com", 3), ("robots.grasp_q", 7),
+    check_agent(cfg["agent"])
+    for key, length in (("load.com", 3), ("robots.grasp_q", 7),
                         ("world.weld_solref", 2), ("world.weld_solimp", 5)):
         section, k = key.split(".")
         if len(cfg[section][k]) != length:
@@ -194,6 +209,25 @@ def agent_config(values: dict) -> dict:
         raise ConfigError("agent config must be a table")
     cfg = copy.deepcopy(DEFAULTS)
     _merge(cfg, {"agent": values}, "agent config")
-    if cfg["agent"]["controller"] not in CONTROLLERS:
-        raise ConfigError(f"agent.controller must be one of {', '.join(CONTROLLERS)}")
+    check_agent(cfg["agent"])
     return cfg["agent"]
+
+
+def check_agent(a: dict) -> None:
+    """Values of the [agent] table that types alone do not check."""
+    for key, choices in (("controller", CONTROLLERS), ("preset", PRESETS),
+                         ("wrench_source", WRENCH_SOURCES), ("null_stiffness", ("cartesian", "joint"))):
+        if a[key] not in choices:
+            raise ConfigError(f"agent.{key} must be one of {', '.join(choices)}, got {a[key]!r}")
+    if len(a["share_com"]) != 3:
+        raise ConfigError(f"agent.share_com: expected 3 numbers, got {len(a['share_com'])}")
+    if len(a["kv"]) != 7:
+        raise ConfigError(f"agent.kv: expected 7 numbers, got {len(a['kv'])}")
+    if not a["contexts"]:
+        raise ConfigError("agent.contexts: give at least one context, e.g. 110001")
+    for c in a["contexts"]:
+        if not isinstance(c, str) or len(c) != 6 or set(c) - {"0", "1"}:
+            raise ConfigError(f"agent.contexts: {c!r} is not six 0/1 digits (x y z roll pitch yaw)")
+    for key in ("dx_pos", "dx_rot", "t_th", "wrench_filter_hz", "switch_blend_s", "ke_window_s"):
+        if a[key] <= 0:
+            raise ConfigError(f"agent.{key} must be positive, got {a[key]}")

@@ -1,0 +1,87 @@
+"""Baseline laws to compare the decoupled controller against, and the first `hold` law.
+
+- `hold`: compensation, a Cartesian impedance about the start pose and a posture term on the
+  self-motion: holds the load where it was grasped.
+- `free`: the paper's Fig. 3 baseline, a gravity-compensated free-floating arm (compensation plus
+  viscous joint damping), compliant in every dimension.
+- `amplify`: force amplification after Wang & Schwager (ICRA 2016): every follower pushes along
+  the force it senses, α·ŵ, with Cartesian damping that sets its speed, in all six dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from agents.model import RobotModel
+from agents.nullspace import NullBasis
+
+
+class SelfMotion:
+    """Posture impedance acting only on the redundant self-motion (the 1-D null space of J)."""
+
+    def __init__(self, k: float, d: float):
+        self.k, self.d = k, d
+        self.basis: NullBasis | None = None
+        self.q0 = np.zeros(7)
+
+    def start(self, model: RobotModel, q: np.ndarray) -> None:
+        self.basis = NullBasis.for_task(model.base_J_tcp)
+        self.q0 = np.array(q, dtype=float)
+
+    def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        b = self.basis
+        b.update(model.base_J_tcp, model.M)
+        nu = b.Zpinv @ dq  # self-motion velocity
+        f = b.Z.T @ (self.k * (self.q0 - q)) - self.d * nu
+        return b.Zpinv.T @ f
+
+
+class HoldController:
+    def __init__(self, cfg: dict):
+        self.K = np.diag([cfg["k_pos"]] * 3 + [cfg["k_rot"]] * 3)
+        self.D = np.diag([cfg["d_pos"]] * 3 + [cfg["d_rot"]] * 3)
+        self.posture = SelfMotion(cfg["k_posture"], cfg["d_posture"])
+        self.p0, self.R0 = np.zeros(3), np.eye(3)
+        self._err = np.zeros(6)
+        self.switches: list = []
+
+    def start(self, model: RobotModel, obs: dict) -> None:
+        T = model.base_T_tcp
+        self.p0, self.R0 = T.translation.copy(), T.rotation.copy()
+        self.posture.start(model, obs["q"])
+
+    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+        T, J = model.base_T_tcp, model.base_J_tcp
+        self._err[:3] = self.p0 - T.translation
+        self._err[3:] = pin.log3(self.R0 @ T.rotation.T)  # rotation error in the base frame
+        wrench = self.K @ self._err - self.D @ (J @ obs["dq"])
+        return J.T @ wrench + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
+
+
+class FreeController:
+    def __init__(self, cfg: dict):
+        self.damping = cfg["free_damping"]
+        self.switches: list = []
+
+    def start(self, model: RobotModel, obs: dict) -> None:
+        pass
+
+    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+        return model.nle - self.damping * obs["dq"]
+
+
+class AmplifyController:
+    def __init__(self, cfg: dict):
+        self.alpha = cfg["alpha"]
+        self.D = np.diag([cfg["dx_pos"]] * 3 + [cfg["dx_rot"]] * 3)
+        self.posture = SelfMotion(cfg["k_posture"], cfg["d_self"])
+        self.switches: list = []
+
+    def start(self, model: RobotModel, obs: dict) -> None:
+        self.posture.start(model, obs["q"])
+
+    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+        J = model.base_J_tcp
+        wrench = self.alpha * obs["wrench"] - self.D @ (J @ obs["dq"])
+        return J.T @ wrench + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle

@@ -1,0 +1,74 @@
+"""Force-signalled context switching (paper §4.4, §5.1).
+
+A wrench above w_th held longer than t_th along a non-task dimension switches to the next
+context d_i (in order, wrapping) in which that dimension is a task dimension. Transients and
+sub-threshold pushes never switch: a dimension's timer resets the moment its wrench drops below
+the threshold. After a switch every timer restarts and stays at zero for a refractory period,
+so a switch cannot immediately re-trigger.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def parse_context(text: str) -> np.ndarray:
+    """'110001' → [1, 1, 0, 0, 0, 1] over [x, y, z, roll, pitch, yaw]."""
+    if len(text) != 6 or set(text) - {"0", "1"}:
+        raise ValueError(f"a context is six 0/1 digits over x y z roll pitch yaw, got {text!r}")
+    return np.array([int(c) for c in text], dtype=float)
+
+
+@dataclass
+class Switch:
+    t: float
+    source: int
+    target: int
+    dimension: str
+    wrench: float
+
+    def as_dict(self) -> dict:
+        return {"t": self.t, "from": self.source, "to": self.target, "cause": self.dimension,
+                "wrench": self.wrench}
+
+
+class ContextSwitch:
+    def __init__(self, contexts: list[np.ndarray], t_th: float, w_th_force: float,
+                 w_th_torque: float, refractory: float):
+        self.contexts = [np.asarray(d, dtype=float) for d in contexts]
+        self.t_th, self.refractory = t_th, refractory
+        self.w_th = np.array([w_th_force] * 3 + [w_th_torque] * 3)
+        self.index = 0
+        self.timers = np.zeros(6)
+        self.last_switch = -np.inf
+        self.log: list[Switch] = []
+
+    @property
+    def d(self) -> np.ndarray:
+        return self.contexts[self.index]
+
+    def update(self, t: float, wrench: np.ndarray, dt: float) -> Switch | None:
+        """Feed one tick of the estimated wrench (base frame); returns the switch it triggers."""
+        above = (np.abs(wrench) > self.w_th) & (self.d == 0)
+        self.timers = np.where(above, self.timers + dt, 0.0)
+        if t - self.last_switch < self.refractory:
+            self.timers[:] = 0.0
+            return None
+        j = int(np.argmax(self.timers))
+        if self.timers[j] <= self.t_th:
+            return None
+        n = len(self.contexts)
+        for step in range(1, n):
+            target = (self.index + step) % n
+            if self.contexts[target][j] > 0:
+                event = Switch(t, self.index, target, DIMENSIONS[j], float(wrench[j]))
+                self.index, self.last_switch = target, t
+                self.timers[:] = 0.0
+                self.log.append(event)
+                return event
+        self.timers[j] = 0.0  # no context follows this dimension: keep rejecting it
+        return None

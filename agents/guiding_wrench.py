@@ -1,0 +1,123 @@
+"""Estimates of the external (guiding) wrench on the held load, at the TCP in the base frame.
+
+- `WristWrench` (default, NOTES §2 "Sensing"): the wrist F/T reading, low-pass filtered, minus
+  the weight and inertia of everything the sensor carries: the hand and the load share the agent
+  believes in. Newton–Euler for that body B in the hand frame, with spatial velocity v and
+  acceleration a: f_ext = I_B (a − a_g) + v ×* I_B v − f_sensor, where f_sensor is the flange's
+  wrench on the hand side and a_g is gravity.
+- `MomentumObserver` (`agent.wrench_source=joint`): the classic generalized-momentum observer on
+  the joint torque sensors, r = K_o (p − p₀ − ∫(τ + Cᵀq̇ − g + r) dt), p = M q̇, mapped to a TCP
+  wrench by the pseudo-inverse of Jᵀ. M, C and g include the load share, so r excludes it.
+
+q̈ comes from the same low-pass on q̇, then a backward difference (NOTES §5b).
+
+Both tare at start, as one does with a real F/T sensor: for the first `tare_s` the arm is assumed
+free of external wrench, the mean residual is taken as the sensor's bias and subtracted from then
+on (the estimate reads zero meanwhile). Without it a 0.5 N bias is followed as guidance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from agents.filters import LowPass
+from agents.model import RobotModel
+
+GRAVITY = 9.81
+
+
+class Tare:
+    """Mean over `seconds` after a `settle` period, subtracted from every later sample; the
+    output reads zero until the tare is done. Settling skips the start-up transient."""
+
+    def __init__(self, n_dims: int, seconds: float, dt: float, settle: float = 0.1):
+        self.n, self.k = max(0, round(seconds / dt)), 0
+        self.skip = round(settle / dt) if self.n else 0
+        self.sum = np.zeros(n_dims)
+        self.bias = np.zeros(n_dims)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self.k < self.skip + self.n:
+            if self.k >= self.skip:
+                self.sum += x
+                self.bias = self.sum / (self.k - self.skip + 1)
+            self.k += 1
+            x[:] = 0.0
+        else:
+            x -= self.bias
+        return x
+
+
+class WristWrench:
+    def __init__(self, model: RobotModel, cutoff_hz: float, dt: float, tare_s: float = 0.0):
+        self.model, self.dt = model, dt
+        self.tare = Tare(6, tare_s, dt)
+        self.ft = LowPass(6, cutoff_hz, dt)
+        self.dq = LowPass(7, cutoff_hz, dt)
+        self.prev_dq = np.zeros(7)
+        self.ddq = np.zeros(7)
+        self.inertia = model.sensor_side_inertia()
+        self.wrench = np.zeros(6)
+
+    def set_share(self) -> None:
+        """Re-read the believed load share from the model (after `RobotModel.set_share`)."""
+        self.inertia = self.model.sensor_side_inertia()
+
+    def update(self, s: dict) -> np.ndarray:
+        q, dq, ft, gravity = s["q"], s["dq"], s["ft"], s["gravity"]
+        m, d, hand = self.model.model, self.model.data, self.model.hand
+        f_sensor = self.ft(ft)
+        dqf = self.dq(dq)
+        self.ddq[:] = (dqf - self.prev_dq) / self.dt
+        self.prev_dq[:] = dqf
+        pin.forwardKinematics(m, d, q, dq, self.ddq)
+        v = pin.getFrameVelocity(m, d, hand, pin.LOCAL)
+        a = pin.getFrameAcceleration(m, d, hand, pin.LOCAL)
+        base_T_hand = self.model.base_T_hand
+        R = base_T_hand.rotation
+        a_g = pin.Motion(R.T @ (GRAVITY * gravity), np.zeros(3))
+        I = self.inertia
+        f_ext = (I * (a - a_g) + v.cross(I * v)).vector - f_sensor  # hand frame, about the hand
+        self.tare(f_ext)  # a sensor bias is constant in the sensor's own frame
+        # to the base frame, about the TCP: τ_tcp = R τ + (p_hand − p_tcp) × R f
+        f = R @ f_ext[:3]
+        self.wrench[:3] = f
+        self.wrench[3:] = R @ f_ext[3:] + np.cross(base_T_hand.translation - self.model.base_T_tcp.translation, f)
+        return self.wrench
+
+
+class MomentumObserver:
+    def __init__(self, model: RobotModel, gain: float, cutoff_hz: float, dt: float,
+                 tare_s: float = 0.0):
+        self.model, self.K, self.dt = model, gain, dt
+        self.tare = Tare(7, tare_s, dt)
+        self.integral = np.zeros(7)
+        self.p0: np.ndarray | None = None
+        self.r = np.zeros(7)
+        self.out = LowPass(6, cutoff_hz, dt)
+        self.dq = LowPass(7, cutoff_hz, dt)
+        self.prev_dq = np.zeros(7)
+        self.ddq = np.zeros(7)
+
+    def update(self, s: dict) -> np.ndarray:
+        q, dq, tau = s["q"], s["dq"], s["tau"]
+        m, d = self.model.model, self.model.data
+        dqf = self.dq(dq)
+        self.ddq[:] = (dqf - self.prev_dq) / self.dt
+        self.prev_dq[:] = dqf
+        p = self.model.M @ dq
+        if self.p0 is None:
+            self.p0 = p.copy()
+        C = pin.computeCoriolisMatrix(m, d, q, dq)
+        self.integral += (tau + C.T @ dq - self.model.gravity + self.r) * self.dt
+        self.r = self.K * (p - self.p0 - self.integral)
+        r = self.tare(self.r.copy())  # joint torque sensor biases are constant per joint
+        wrench = np.linalg.lstsq(self.model.base_J_tcp.T, r, rcond=None)[0]
+        return self.out(wrench)
+
+
+def make_estimator(model: RobotModel, cfg: dict, dt: float):
+    if cfg["wrench_source"] == "joint":
+        return MomentumObserver(model, cfg["observer_gain"], cfg["wrench_filter_hz"], dt, cfg["tare_s"])
+    return WristWrench(model, cfg["wrench_filter_hz"], dt, cfg["tare_s"])
