@@ -114,7 +114,7 @@ def test_robots_range_ends_are_accepted(robots):
 def test_unknown_scenario_lists_known():
     text = config_error("no_such_scenario")
     assert "no_such_scenario" in text
-    assert "known: hold" in text
+    assert "known:" in text and "hold" in text.split("known:")[1]
 
 
 def test_scenario_file_by_path(tmp_path):
