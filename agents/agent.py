@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
 import numpy as np
 
-from agents.controller import make_law, needs_time_variation
+from agents.controller import make_law
 from agents.guiding_wrench import make_estimator
 from agents.model import RobotModel
 from swarm.safety import TorqueLimiter
@@ -25,7 +26,7 @@ class Agent:
     def __init__(self, robot_id: int, agent_cfg: dict):
         self.id = robot_id
         share = max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"])
-        self.model = RobotModel(share, agent_cfg["share_com"], needs_time_variation(agent_cfg))
+        self.model = RobotModel(share, agent_cfg["share_com"])
         self.estimator = make_estimator(self.model, agent_cfg, DT)
         self.law = make_law(agent_cfg | {"share_mass": share}, DT)
         self.obs = {"t": 0.0, "q": None, "dq": None, "ddq": None, "wrench": None}
@@ -50,7 +51,7 @@ class Agent:
                 self.law.start(self.model, obs)
                 self.started = True
             tau = self.law.torque(self.model, obs)
-            if not np.isfinite(tau).all():
+            if not math.isfinite(tau.sum()):
                 raise FloatingPointError("non-finite torque")
             status = "ok"
         except Exception as exc:  # a fault holds the last torque, as the robot would on a lost command

@@ -39,23 +39,22 @@ class SelfMotion:
 
 class HoldController:
     def __init__(self, cfg: dict):
-        self.K = np.diag([cfg["k_pos"]] * 3 + [cfg["k_rot"]] * 3)
-        self.D = np.diag([cfg["d_pos"]] * 3 + [cfg["d_rot"]] * 3)
+        self.K = np.array([cfg["k_pos"]] * 3 + [cfg["k_rot"]] * 3)
+        self.D = np.array([cfg["d_pos"]] * 3 + [cfg["d_rot"]] * 3)
         self.posture = SelfMotion(cfg["k_posture"], cfg["d_posture"])
         self.p0, self.R0 = np.zeros(3), np.eye(3)
         self._err = np.zeros(6)
         self.switches: list = []
 
     def start(self, model: RobotModel, obs: dict) -> None:
-        T = model.base_T_tcp
-        self.p0, self.R0 = T.translation.copy(), T.rotation.copy()
+        self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
         self.posture.start(model, obs["q"])
 
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
-        T, J = model.base_T_tcp, model.base_J_tcp
-        self._err[:3] = self.p0 - T.translation
-        self._err[3:] = pin.log3(self.R0 @ T.rotation.T)  # rotation error in the base frame
-        wrench = self.K @ self._err - self.D @ (J @ obs["dq"])
+        J = model.base_J_tcp
+        self._err[:3] = self.p0 - model.base_p_tcp
+        self._err[3:] = pin.log3(self.R0 @ model.base_R_tcp.T)  # rotation error, base frame
+        wrench = self.K * self._err - self.D * model.base_v_tcp
         return J.T @ wrench + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
 
 
@@ -74,7 +73,7 @@ class FreeController:
 class AmplifyController:
     def __init__(self, cfg: dict):
         self.alpha = cfg["alpha"]
-        self.D = np.diag([cfg["dx_pos"]] * 3 + [cfg["dx_rot"]] * 3)
+        self.D = np.array([cfg["dx_pos"]] * 3 + [cfg["dx_rot"]] * 3)
         self.posture = SelfMotion(cfg["k_posture"], cfg["d_self"])
         self.switches: list = []
 
@@ -83,5 +82,5 @@ class AmplifyController:
 
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         J = model.base_J_tcp
-        wrench = self.alpha * obs["wrench"] - self.D @ (J @ obs["dq"])
+        wrench = self.alpha * obs["wrench"] - self.D * model.base_v_tcp
         return J.T @ wrench + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle

@@ -46,6 +46,7 @@ class ContextSwitch:
         self.timers = np.zeros(6)
         self.last_switch = -np.inf
         self.log: list[Switch] = []
+        self._null = self.d == 0
 
     @property
     def d(self) -> np.ndarray:
@@ -53,11 +54,12 @@ class ContextSwitch:
 
     def update(self, t: float, wrench: np.ndarray, dt: float) -> Switch | None:
         """Feed one tick of the estimated wrench (base frame); returns the switch it triggers."""
-        above = (np.abs(wrench) > self.w_th) & (self.d == 0)
-        self.timers = np.where(above, self.timers + dt, 0.0)
-        if t - self.last_switch < self.refractory:
+        above = (np.abs(wrench) > self.w_th) & self._null
+        if not above.any() or t - self.last_switch < self.refractory:
             self.timers[:] = 0.0
             return None
+        self.timers += dt
+        self.timers *= above  # a timer resets the moment its wrench drops below threshold
         j = int(np.argmax(self.timers))
         if self.timers[j] <= self.t_th:
             return None
@@ -67,6 +69,7 @@ class ContextSwitch:
             if self.contexts[target][j] > 0:
                 event = Switch(t, self.index, target, DIMENSIONS[j], float(wrench[j]))
                 self.index, self.last_switch = target, t
+                self._null = self.d == 0
                 self.timers[:] = 0.0
                 self.log.append(event)
                 return event

@@ -9,8 +9,8 @@ frame, Z a smooth basis of null(J_t) and Z# = (ZᵀMZ)⁻¹ZᵀM its dynamically
     F_ν = Zᵀ Jᵀ (K_η η̃ − D_η (I − SᵀS) v) − Λ_ν Ż# q̇                            (eqs. 3, 4)
 
 - ŵ is the estimated external wrench at the TCP (base frame), less a small deadband (0.3 N,
-  0.03 N·m) so that residuals of the sensor and load model are not followed as a slow drift;
-  α = 1 assists the leader 1:1.
+  0.03 N·m; a soft threshold, continuous) so that residuals of the sensor and load model are not
+  followed as a slow drift; α = 1 assists the leader 1:1.
 - f_leak = Λ_x J_t M⁻¹ Jᵀ (I − SᵀS) ŵ cancels what a wrench in the null dimensions would do to
   the task coordinates through the inertial coupling (NOTES §2, "leak"): with it, a pure
   null-dimension wrench gives no task acceleration.
@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_switch import ContextSwitch, parse_context
+from agents.fastmath import inv
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
 
@@ -65,14 +66,19 @@ class DecoupledController:
         self.Dn = np.array([g["dn_pos"]] * 3 + [g["dn_rot"]] * 3)
         self.joint_null = g["null_stiffness"] == "joint"
         self.Kv, self.bv, self.d_self = np.asarray(g["kv"], dtype=float), g["bv"], g["d_self"]
-        self.dm = max(0.0, g["m_max"] - cfg["share_mass"])
+        dm = max(0.0, g["m_max"] - cfg["share_mass"])  # the worst extra load, m_max − m_est
+        self.dm_lin = np.array([dm] * 3 + [0.0] * 3)
         self.deadband = np.array([g["deadband_force"]] * 3 + [g["deadband_torque"]] * 3)
+        self.follow_gain = (1 + self.alpha) / self.Dx  # steady speed per unit guiding wrench
+        self.gamma_Ke = self.gamma * self.Ke
         self.self_motion = SelfMotion(g["k_posture"], g["d_self"])
         self.switch = ContextSwitch([parse_context(c) for c in g["contexts"]], g["t_th"],
                                     g["w_th_force"], g["w_th_torque"], g["refractory_s"])
         self.switches = self.switch.log
         self.blend = g["switch_blend_s"]
-        self.window = np.zeros((max(1, round(g["ke_window_s"] / dt)), 6))
+        self.ke_every = 10  # the model-error term runs at 100 Hz
+        self.window = np.zeros((max(1, round(g["ke_window_s"] / (dt * self.ke_every))), 6))
+        self._err = np.zeros(6)
         self.transition_t0: float | None = None
         self.weight = 1.0
         if self.gamma <= 2.0:
@@ -87,24 +93,25 @@ class DecoupledController:
     def _set_context(self, model: RobotModel, q: np.ndarray) -> None:
         """Select d's rows, re-choose a well-conditioned Z, and put the null origin here."""
         d = self.switch.d
-        self.S = np.eye(6)[d > 0]
-        self.P_null = np.eye(6) - self.S.T @ self.S
-        self.basis = NullBasis.for_task(self.S @ model.base_J_tcp)
-        T = model.base_T_tcp
-        self.p0, self.R0, self.q0 = T.translation.copy(), T.rotation.copy(), np.array(q, float)
-        self.Zpinv_prev: np.ndarray | None = None
+        self.task = np.flatnonzero(d > 0)          # rows of S
+        self.null_mask = (d == 0).astype(float)
+        self.task_dt = (d > 0) * self.dt * self.ke_every
+        self.basis = NullBasis.for_task(model.base_J_tcp[self.task])
+        self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
+        self.q0 = np.array(q, dtype=float)
+        self.basis.update(model.base_J_tcp[self.task], model.M)
+        self.Zpinv_prev = self.basis.Zpinv
         self.window[:] = 0.0
         self.window_sum = np.zeros(6)
+        self.gamma_Ke_x = np.zeros(6)
         self.k = 0
 
     # --- the law --------------------------------------------------------------------------------
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         t, q, dq, w = obs["t"], obs["q"], obs["dq"], obs["wrench"]
-        J = model.base_J_tcp
-        v = J @ dq
+        J, v = model.base_J_tcp, model.base_v_tcp
         if self.transition_t0 is None and self.switch.update(t, w, self.dt) is not None:
             self.transition_t0 = t
-        damping = J.T @ (-self.Dx * v)
         if self.transition_t0 is not None:  # ~50 ms of compensation (and damping) only (§5.1)
             u = (t - self.transition_t0) / self.blend
             if u < 0.2:       # fade the old law out
@@ -121,54 +128,52 @@ class DecoupledController:
         if self.weight > 0.0:
             tau += self.weight * self._law(model, q, dq, v, w, obs["ddq"])
         if self.weight < 1.0:
-            tau += (1.0 - self.weight) * damping
+            tau -= (1.0 - self.weight) * (J.T @ (self.Dx * v))
         return tau
 
     def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
-        J, M, S = model.base_J_tcp, model.M, self.S
-        Jt = S @ J
-        Minv = np.linalg.inv(M)
-        JtMinv = Jt @ Minv
-        Lam = np.linalg.inv(JtMinv @ Jt.T)                       # Λ_x
-        # task force (eq. 2), leak cancellation and the model-error spring (eq. 9)
-        w_null = self.P_null @ w
-        f_leak = Lam @ (JtMinv @ (J.T @ w_null))
-        w_follow = _shrink(w, self.deadband)  # weak residuals (sensor, model) are not guidance
-        a_lin = J[:3] @ ddq + model.base_dJ_tcp[:3] @ dq
-        w_min = w_follow.copy()
-        w_min[:3] = _shrink(w_follow[:3], self.dm * np.abs(a_lin))
-        mismatch = (S.T @ ((1 + self.alpha) * (S @ w_min) / (S @ self.Dx)) - (S.T @ S) @ v) * self.dt
-        slot = self.k % len(self.window)
-        self.window_sum += mismatch - self.window[slot]
-        self.window[slot] = mismatch
+        J, task = model.base_J_tcp, self.task
+        Jt = J[task]
+        JtMinv = Jt @ model.Minv
+        Lam = inv(JtMinv @ Jt.T)                                  # Λ_x
+        # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space
+        # Coriolis (−Λ_x J̇_t q̇) and the leak of null-dimension wrenches (−f_leak)
+        w_follow = w - np.minimum(np.maximum(w, -self.deadband), self.deadband)
+        if self.k % self.ke_every == 0:
+            self._model_error(model, dq, v, w, ddq)
         self.k += 1
-        x_tilde = S @ self.window_sum
-        F_x = (self.alpha * (S @ w_follow) - (S @ self.Dx) * (S @ v) + self.gamma * (S @ self.Ke) * x_tilde
-               - Lam @ (S @ (model.base_dJ_tcp @ dq)) - f_leak)
+        F_x = (self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)[task]
+        F_x -= Lam @ (model.base_dJ_tcp[task] @ dq + JtMinv @ (J.T @ (w * self.null_mask)))
         # null space (eqs. 3, 4)
         b = self.basis
-        b.update(Jt, M)
-        dZpinv = np.zeros_like(b.Zpinv) if self.Zpinv_prev is None else (b.Zpinv - self.Zpinv_prev) / self.dt
-        self.Zpinv_prev = b.Zpinv.copy()
+        b.update(Jt, model.M)
+        Zpinv_dq = b.Zpinv @ dq
+        nu_bias = (Zpinv_dq - self.Zpinv_prev @ dq) / self.dt     # Ż# q̇ by a backward difference
+        self.Zpinv_prev = b.Zpinv
         if self.joint_null:
-            tau_null = self.Kv * (self.q0 - q)
-            nu = b.Zpinv @ dq
-            F_nu = b.Z.T @ tau_null - self.bv * (b.Lambda @ (dZpinv @ dq) + self.d_self * nu)
+            F_nu = b.Z.T @ (self.Kv * (self.q0 - q)) - self.bv * (
+                b.Lambda @ nu_bias + self.d_self * Zpinv_dq)
         else:
-            T = model.base_T_tcp
-            err = np.concatenate([self.p0 - T.translation, pin.log3(self.R0 @ T.rotation.T)])
-            W_null = self.P_null @ (self.Kn * err - self.Dn * v)
-            F_nu = b.Z.T @ (J.T @ W_null) - b.Lambda @ (dZpinv @ dq)
+            self._err[:3] = self.p0 - model.base_p_tcp
+            self._err[3:] = pin.log3(self.R0 @ model.base_R_tcp.T)
+            W_null = (self.Kn * self._err - self.Dn * v) * self.null_mask
+            F_nu = b.Z.T @ (J.T @ W_null) - b.Lambda @ nu_bias
         return Jt.T @ F_x + b.Zpinv.T @ F_nu + self.self_motion.torque(model, q, dq)
+
+    def _model_error(self, model, dq, v, w, ddq) -> None:
+        """γ K_e x̃ of eq. 9, at 100 Hz: over the window, the task motion predicted from the lower
+        bound W_min of the guiding wrench minus the motion that happened (see module doc)."""
+        bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp @ ddq + model.base_dJ_tcp @ dq)
+        w_min = w - np.minimum(np.maximum(w, -bound), bound)
+        mismatch = (self.follow_gain * w_min - v) * self.task_dt
+        slot = (self.k // self.ke_every) % len(self.window)
+        self.window_sum += mismatch - self.window[slot]
+        self.window[slot] = mismatch
+        self.gamma_Ke_x = self.gamma_Ke * self.window_sum
 
     @property
     def d(self) -> np.ndarray:
         return self.switch.d
-
-
-def _shrink(x: np.ndarray, by: np.ndarray) -> np.ndarray:
-    """Soft threshold: sign(x)·max(|x| − by, 0), continuous in x."""
-    return np.sign(x) * np.maximum(np.abs(x) - by, 0.0)
 
 
 def make_law(cfg: dict, dt: float) -> ControlLaw:
@@ -182,8 +187,4 @@ def make_law(cfg: dict, dt: float) -> ControlLaw:
     if name == "amplify":
         return AmplifyController(cfg)
     raise ValueError(f"unknown controller {name!r}")
-
-
-def needs_time_variation(cfg: dict) -> bool:
-    return cfg["controller"] == "decoupled"
 

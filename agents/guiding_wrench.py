@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from agents.fastmath import solve
 from agents.filters import LowPass
 from agents.model import RobotModel
 
@@ -53,37 +54,31 @@ class WristWrench:
     def __init__(self, model: RobotModel, cutoff_hz: float, dt: float, tare_s: float = 0.0):
         self.model, self.dt = model, dt
         self.tare = Tare(6, tare_s, dt)
-        self.ft = LowPass(6, cutoff_hz, dt)
-        self.dq = LowPass(7, cutoff_hz, dt)
+        self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)] filtered together
         self.prev_dq = np.zeros(7)
         self.ddq = np.zeros(7)
-        self.inertia = model.sensor_side_inertia()
         self.wrench = np.zeros(6)
+        self._tcp_X_hand_force = model.hand_T_tcp.toActionMatrix().T  # force: hand → TCP frame
+        self.set_share()
 
     def set_share(self) -> None:
         """Re-read the believed load share from the model (after `RobotModel.set_share`)."""
-        self.inertia = self.model.sensor_side_inertia()
+        self.inertia = self.model.sensor_side_inertia()  # hand frame
+        self.I6 = self.inertia.matrix()
 
     def update(self, s: dict) -> np.ndarray:
-        q, dq, ft, gravity = s["q"], s["dq"], s["ft"], s["gravity"]
-        m, d, hand = self.model.model, self.model.data, self.model.hand
-        f_sensor = self.ft(ft)
-        dqf = self.dq(dq)
-        self.ddq[:] = (dqf - self.prev_dq) / self.dt
-        self.prev_dq[:] = dqf
-        pin.forwardKinematics(m, d, q, dq, self.ddq)
-        v = pin.getFrameVelocity(m, d, hand, pin.LOCAL)
-        a = pin.getFrameAcceleration(m, d, hand, pin.LOCAL)
-        base_T_hand = self.model.base_T_hand
-        R = base_T_hand.rotation
-        a_g = pin.Motion(R.T @ (GRAVITY * gravity), np.zeros(3))
-        I = self.inertia
-        f_ext = (I * (a - a_g) + v.cross(I * v)).vector - f_sensor  # hand frame, about the hand
-        self.tare(f_ext)  # a sensor bias is constant in the sensor's own frame
-        # to the base frame, about the TCP: τ_tcp = R τ + (p_hand − p_tcp) × R f
-        f = R @ f_ext[:3]
-        self.wrench[:3] = f
-        self.wrench[3:] = R @ f_ext[3:] + np.cross(base_T_hand.translation - self.model.base_T_tcp.translation, f)
+        mdl, dq = self.model, s["dq"]
+        filtered = self.lp(np.concatenate((s["ft"], dq)))
+        dqf = filtered[6:]
+        self.ddq = (dqf - self.prev_dq) / self.dt
+        self.prev_dq = dqf.copy()
+        v = mdl.hand_J @ dq                                    # hand twist, hand frame
+        a = mdl.hand_J @ self.ddq + mdl.hand_dJ @ dq           # spatial acceleration
+        a[:3] -= mdl.base_R_hand.T @ (GRAVITY * s["gravity"])  # gravity as an acceleration
+        f = self.I6 @ a + self.inertia.vxiv(pin.Motion(v)).vector - filtered[:6]
+        self.tare(f)  # a sensor bias is constant in the sensor's own frame
+        f = self._tcp_X_hand_force @ f                         # about the TCP, TCP frame
+        self.wrench = (f.reshape(2, 3) @ mdl.base_R_tcp.T).ravel()  # base frame
         return self.wrench
 
 
@@ -113,7 +108,8 @@ class MomentumObserver:
         self.integral += (tau + C.T @ dq - self.model.gravity + self.r) * self.dt
         self.r = self.K * (p - self.p0 - self.integral)
         r = self.tare(self.r.copy())  # joint torque sensor biases are constant per joint
-        wrench = np.linalg.lstsq(self.model.base_J_tcp.T, r, rcond=None)[0]
+        J = self.model.base_J_tcp
+        wrench = solve(J @ J.T, J @ r)  # least squares for Jᵀ w = r
         return self.out(wrench)
 
 

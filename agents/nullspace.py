@@ -11,6 +11,8 @@ from itertools import combinations
 
 import numpy as np
 
+from agents.fastmath import solve
+
 
 def choose_split(J_t: np.ndarray) -> np.ndarray:
     """Column indices of the best-conditioned k×k block J_m (largest smallest singular value)."""
@@ -27,18 +29,24 @@ class NullBasis:
     """Z for a fixed column split, plus its dynamically consistent inverse Z# = (ZᵀMZ)⁻¹ZᵀM."""
 
     def __init__(self, split: np.ndarray, n: int = 7):
-        self.m_cols = np.asarray(split)
-        self.r_cols = np.array([c for c in range(n) if c not in set(self.m_cols)])
-        self.Z = np.zeros((n, len(self.r_cols)))
-        self.Z[self.r_cols, np.arange(len(self.r_cols))] = 1.0
+        self.m_cols = np.asarray(split, dtype=int)
+        self.r_cols = np.array([c for c in range(n) if c not in set(self.m_cols)], dtype=int)
+        self.k = len(self.m_cols)
+        self.perm = np.concatenate([self.m_cols, self.r_cols])
+        self.Z = np.zeros((n, n - self.k))
+        self.Z[self.r_cols, np.arange(n - self.k)] = 1.0
 
     def update(self, J_t: np.ndarray, M: np.ndarray) -> None:
         """Z, Λ_ν = ZᵀMZ and Z# at the current configuration."""
-        if len(self.m_cols):
-            self.Z[self.m_cols] = -np.linalg.solve(J_t[:, self.m_cols], J_t[:, self.r_cols])
+        if self.k:
+            Jp = J_t[:, self.perm]  # [J_m | J_r]
+            self.Z[self.m_cols] = -solve(Jp[:, :self.k], Jp[:, self.k:])
         ZtM = self.Z.T @ M
         self.Lambda = ZtM @ self.Z               # null-space inertia Λ_ν
-        self.Zpinv = np.linalg.solve(self.Lambda, ZtM)  # Z#
+        if len(self.Lambda) == 1:                # the self-motion: a scalar inertia
+            self.Zpinv = ZtM / self.Lambda[0, 0]
+        else:
+            self.Zpinv = solve(self.Lambda, ZtM)  # Z#
 
     @classmethod
     def for_task(cls, J_t: np.ndarray) -> "NullBasis":

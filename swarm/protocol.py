@@ -111,14 +111,31 @@ def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity) -> bytes:
     })
 
 
+_SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3))
+
+
 def decode_sensors(payload: bytes) -> dict:
+    """Decoded sensor message. This runs every tick in every agent, so the five arrays are
+    checked for finiteness at once (a non-finite value anywhere makes the sum non-finite) and
+    only searched field by field when that check fails."""
     k = "sensors"
     m = _loads(payload, k)
-    return {
-        "seq": _int(m, k, "seq"), "t": _float(m, k, "t"),
-        "q": _array(m, k, "q", 7), "dq": _array(m, k, "dq", 7), "tau": _array(m, k, "tau", 7),
-        "ft": _array(m, k, "ft", 6), "gravity": _array(m, k, "gravity", 3),
-    }
+    out = {"seq": _int(m, k, "seq"), "t": _float(m, k, "t")}
+    raws = []
+    for name, n in _SENSOR_ARRAYS:
+        raw = _field(m, k, name)
+        if type(raw) is not bytes or len(raw) != 8 * n:
+            _array(m, k, name, n)  # raises the precise type or length error
+        raws.append(raw)
+    values = np.frombuffer(b"".join(raws), dtype=_F64)
+    if not math.isfinite(values.sum()):
+        for name, n in _SENSOR_ARRAYS:
+            _array(m, k, name, n)  # raises for the first non-finite field
+    start = 0
+    for name, n in _SENSOR_ARRAYS:
+        out[name] = values[start:start + n]
+        start += n
+    return out
 
 
 # --- command: agent i -> server ------------------------------------------------------------------

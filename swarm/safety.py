@@ -20,30 +20,27 @@ class TorqueLimiter:
         self.started = False
         self.limit_clamps = 0
         self.rate_clamps = 0
-        self._lo = np.empty_like(self.limits)
-        self._hi = np.empty_like(self.limits)
 
     def reset(self) -> None:
         self.started = False
         self.last[:] = 0.0
 
     def __call__(self, tau: np.ndarray) -> np.ndarray:
-        """Limit `tau` (modified in place and returned); remember it as the applied torque."""
-        lim = self.limits
-        if self.started:
-            np.subtract(self.last, self.rate, out=self._lo)
-            np.add(self.last, self.rate, out=self._hi)
-            np.maximum(self._lo, -lim, out=self._lo)
-            np.minimum(self._hi, lim, out=self._hi)
-        else:
-            np.negative(lim, out=self._lo)
-            self._hi[:] = lim
-        if (tau < self._lo).any() or (tau > self._hi).any():
-            if (np.abs(tau) > lim).any():
+        """Limit `tau` (modified in place and returned); remember it as the applied torque.
+        A clamped command counts once: as a limit clamp if it exceeded a magnitude limit, else
+        as a rate clamp."""
+        lim, last, rate = self.limits, self.last, self.rate
+        over = (np.abs(tau) > lim).any()
+        if not self.started:
+            if over:
+                self.limit_clamps += 1
+                np.clip(tau, -lim, lim, out=tau)
+        elif over or np.abs(tau - last).max() > rate:
+            if over:
                 self.limit_clamps += 1
             else:
                 self.rate_clamps += 1
-            np.clip(tau, self._lo, self._hi, out=tau)
-        self.last[:] = tau
+            np.clip(tau, np.maximum(last - rate, -lim), np.minimum(last + rate, lim), out=tau)
+        last[:] = tau
         self.started = True
         return tau

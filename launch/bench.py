@@ -1,0 +1,83 @@
+"""`swarm bench controller`: time the agent's full control step in-process.
+
+The step timed is what an agent does per tick: decode the sensor message, update the model,
+estimate the wrench, run the law, limit the torque, encode the command. Sensor messages come from
+the real world running each scenario, so the configurations, contexts and switches are real.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agents.agent import Agent
+from launch.plan import agent_configs, script_messages
+from physics_server.simulation import Simulation
+from swarm import protocol
+from swarm.config import load_scenario
+
+SCENARIOS = ("fig2", "fig4")
+
+
+def record_messages(scenario: str, seconds: float | None = None) -> tuple[dict, list[bytes]]:
+    """Robot 0's sensor messages over a closed-loop in-process run of the scenario."""
+    cfg = load_scenario(scenario, duration=seconds)
+    sim = Simulation(cfg, seed=0)
+    for msg in script_messages(cfg):
+        sim.leader_message(msg, cfg["leader"])
+    configs = agent_configs(cfg, sim.world)
+    agents = [Agent(c["id"], c["agent"]) for c in configs]
+    recorded = []
+    for _ in range(round(cfg["scenario"]["duration"] / 0.001)):
+        for i, agent in enumerate(agents):
+            payload = sim.sensor_message(i)
+            if i == 0:
+                recorded.append(payload)
+            s = protocol.decode_sensors(payload)
+            tau, status = agent.step(s)
+            sim.command(i, protocol.encode_command(s["seq"], tau, status))
+        sim.step()
+    return configs[0], recorded
+
+
+def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:
+    """Per-tick step times (µs) of a fresh agent replaying robot 0's recorded messages: the same
+    inputs, so the same torques, as in the closed loop, without the physics in between."""
+    config, messages = record_messages(scenario, seconds)
+    agent = Agent(config["id"], config["agent"])
+    out = np.zeros(len(messages))
+    clock = time.perf_counter_ns
+    gc.collect()
+    gc.disable()
+    try:
+        for k, payload in enumerate(messages):
+            t0 = clock()
+            s = protocol.decode_sensors(payload)
+            tau, status = agent.step(s)
+            protocol.encode_command(s["seq"], tau, status)
+            out[k] = (clock() - t0) / 1e3
+    finally:
+        gc.enable()
+    return out
+
+
+def bench_controller(scenarios=SCENARIOS, seconds: float | None = None,
+                     json_path: Path | None = None, log=print) -> dict:
+    samples = []
+    for name in scenarios:
+        t = time_steps(name, seconds)
+        log(f"  {name}: {len(t)} steps, p50 {np.percentile(t, 50):.1f} µs, "
+            f"p99 {np.percentile(t, 99):.1f} µs, max {t.max():.0f} µs")
+        samples.append(t)
+    all_t = np.concatenate(samples)
+    result = {"p50_us": float(np.percentile(all_t, 50)), "p99_us": float(np.percentile(all_t, 99)),
+              "samples": int(len(all_t))}
+    log(f"controller step: p50 {result['p50_us']:.1f} µs, p99 {result['p99_us']:.1f} µs "
+        f"over {result['samples']} steps")
+    if json_path is not None:
+        json_path.write_text(json.dumps(result, indent=2))
+    return result
