@@ -44,5 +44,7 @@ def script_messages(cfg: dict) -> list[bytes]:
             kind=ev.get("action", "push"), force=ev.get("force", [0, 0, 0]),
             torque=ev.get("torque", [0, 0, 0]), point=ev.get("at", [0, 0, 0]),
             frame=ev.get("frame", "world"), duration=ev.get("duration", math.inf),
-            ramp=ev.get("ramp", 0.05), start=float(ev["t"])))
+            ramp=ev.get("ramp", 0.05), start=float(ev["t"]), wobble=ev.get("wobble", [0, 0, 0]),
+            wobble_period=ev.get("wobble_period", 4.0),
+            until_angle=math.radians(ev.get("until_angle_deg", 0.0))))
     return msgs

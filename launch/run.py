@@ -1,4 +1,6 @@
-"""`swarm run SCENARIO`: launch, play the scenario to completion, write DIR/summary.json."""
+"""`swarm run SCENARIO`: launch, play the scenario to completion, write DIR/summary.json (and
+the scenario's figure, DIR/<scenario>.png). A scenario with `[[variants]]` runs once per
+variant, each in DIR/<variant>/, and is judged on all of them together."""
 
 from __future__ import annotations
 
@@ -8,34 +10,59 @@ from pathlib import Path
 
 import numpy as np
 
+from launch.experiments import Run, evaluate, plot
 from launch.launcher import Swarm
-from launch.metrics import evaluate
+from swarm.config import variant_config
 
 
-def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
+def run_once(cfg: dict, out: Path, seed: int, name: str, log=print) -> Run:
     duration = cfg["scenario"]["duration"]
     t0 = time.perf_counter()
     with Swarm(cfg, out, seed=seed, duration=duration) as swarm:
-        log(f"swarm: {cfg['scenario']['name']}: server and {swarm.n} agents ready "
-            f"({time.perf_counter() - t0:.1f} s), running {duration:g} s of sim time", flush=True)
+        log(f"swarm: {cfg['scenario']['name']}{'/' + name if name else ''}: server and {swarm.n} "
+            f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of sim time",
+            flush=True)
         swarm.wait_server()
     server = json.loads((out / "server.json").read_text())
     with np.load(out / "trajectory.npz") as f:
         traj = {k: f[k] for k in f.files}
-    metrics, checks = evaluate(traj, cfg, server)
-    agent_stats = [json.loads(p.read_text()) for p in sorted((out / "agents").glob("*.stats.json"))]
+    agents = [json.loads(p.read_text()) for p in sorted((out / "agents").glob("*.stats.json"),
+                                                        key=lambda p: int(p.name[5:].split(".")[0]))]
+    return Run(name, cfg, traj, server, agents)
+
+
+def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
+    variants = cfg.get("variants") or [{"name": "", "set": []}]
+    runs = [run_once(variant_config(cfg, v), out / v["name"] if v["name"] else out, seed,
+                     v["name"], log) for v in variants]
+    kind = cfg["scenario"]["kind"]
+    metrics, checks = evaluate(kind, runs)
+    figure = out / f"{cfg['scenario']['name']}.png"
+    has_figure = plot(kind, runs, figure)
+    total = lambda key: sum(r.server[key] for r in runs)  # noqa: E731
     summary = {
         "scenario": cfg["scenario"]["name"], "robots": cfg["robots"]["count"],
-        "mode": server["mode"], "seed": seed, "sim_time_s": server["sim_time_s"],
-        "wall_time_s": server["wall_time_s"], "rtf": server["rtf"], "ticks": server["ticks"],
-        "missed_commands": server["missed_commands"], "late_commands": server["late_commands"],
-        "clamped_commands": server["clamped_commands"],
-        "rejected_messages": server["rejected_messages"],
+        "mode": runs[0].server["mode"], "seed": seed, "sim_time_s": total("sim_time_s"),
+        "wall_time_s": total("wall_time_s"), "rtf": metrics["rtf"], "ticks": total("ticks"),
+        "missed_commands": total("missed_commands"), "late_commands": total("late_commands"),
+        "clamped_commands": total("clamped_commands"),
+        "rejected_messages": _merge_counts(r.server["rejected_messages"] for r in runs),
         "metrics": metrics,
         "checks": [{"name": n, "value": v, "limit": lim, "passed": bool(p)} for n, v, lim, p in checks],
         "passed": all(p for *_, p in checks),
-        "timing_us": server["timing"],
-        "agents": agent_stats,
+        "switches": {r.name or "run": [s | {"robot": a["id"]} for a in r.agents for s in a["switches"]]
+                     for r in runs},
+        "figure": str(figure) if has_figure else None,
+        "runs": [{"name": r.name, "ticks": r.server["ticks"], "rtf": r.server["rtf"],
+                  "timing_us": r.server["timing"], "agents": r.agents} for r in runs],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _merge_counts(counts) -> dict:
+    out: dict[str, int] = {}
+    for c in counts:
+        for k, v in c.items():
+            out[k] = out.get(k, 0) + v
+    return out

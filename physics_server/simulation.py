@@ -54,6 +54,8 @@ class Simulation:
         self.received = np.zeros(self.n, bool)  # answered the current tick
         self.status = ["starting"] * self.n
         self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
+        self.raw_prev = np.zeros((self.n, 7))   # the last command as sent, before limiting
+        self.cmd_step = np.zeros(self.n)        # its largest per-tick change since the last record
         self.tick = 0
         self.missed = 0
         self.late = 0
@@ -90,7 +92,11 @@ class Simulation:
         if self.received[i]:  # a repeat answer (the ready phase re-offers tick 0)
             self.duplicates += 1
             return False
-        self.tau[i] = self.limiters[i](msg["tau"].copy())
+        raw = msg["tau"]
+        if self.last_answer[i] >= 0:  # largest per-tick change of a commanded torque
+            self.cmd_step[i] = max(self.cmd_step[i], float(np.abs(raw - self.raw_prev[i]).max()))
+        self.raw_prev[i] = raw
+        self.tau[i] = self.limiters[i](raw.copy())
         self.received[i] = True
         self.status[i] = msg["status"]
         self.last_answer[i] = self.tick
@@ -127,7 +133,8 @@ class Simulation:
             self.nonfinite_state = True
         self.recorder.add(t=self.time, load_pose=pose, load_twist=w.load_twist(),
                           load_com=w.load_com(), leader_wrench=self.leader.applied,
-                          hand_poses=w.hand_poses(), tau=self.tau)
+                          hand_poses=w.hand_poses(), tau=self.tau, cmd_step=self.cmd_step)
+        self.cmd_step[:] = 0.0
 
     def world_state_message(self) -> bytes:
         w = self.world

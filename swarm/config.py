@@ -45,7 +45,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "contexts": ["110001"], "alpha": 1.0, "deadband_force": 0.3, "deadband_torque": 0.03, "dx_pos": 100.0, "dx_rot": 5.0,
         "ke_pos": 200.0, "ke_rot": 2.0, "gamma": 2.5, "ke_window_s": 0.2, "m_max": 3.0,
         "null_stiffness": "cartesian", "kn_pos": 3000.0, "kn_rot": 60.0, "dn_pos": 100.0,
-        "dn_rot": 2.0, "kv": [240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0], "bv": 0.2,
+        "dn_rot": 8.0, "kv": [240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0], "bv": 0.2,
         "k_posture": 10.0, "d_self": 4.0,
         # context switching (§5.1)
         "t_th": 1.5, "w_th_force": 5.0, "w_th_torque": 0.5, "refractory_s": 1.5,
@@ -56,14 +56,22 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "free_damping": 0.5, "k_pos": 2000.0, "k_rot": 100.0, "d_pos": 150.0, "d_rot": 6.0,
         "d_posture": 1.0,
     },
-    "checks": {"drift_max_m": 0.005},
+    "checks": {"drift_max_m": 0.005,
+               # fig2
+               "remain_rejected_max": 0.1, "remain_followed_min": 0.8, "ratio_min": 10.0,
+               "cross_drift_max_m": 0.005, "cross_drift_max_rad": 0.02,
+               # fig3
+               "roll_min_deg": 80.0, "offaxis_max_m": 0.01, "offaxis_ratio_max": 0.2,
+               # fig4
+               "roll_rejected_max_deg": 2.0, "torque_step_max_nm": 1.0, "key_turn_min_deg": 80.0},
 }
 MODES = ("lockstep", "realtime")
 LAYOUTS = ("ring",)
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
 WRENCH_SOURCES = ("ft", "joint")
-SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action"}
+SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action", "wobble",
+               "wobble_period", "until_angle_deg", "label"}
 
 
 def scenario_path(name: str) -> Path:
@@ -160,7 +168,9 @@ def load_scenario(name: str, robots: int | None = None, duration: float | None =
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path.name}: invalid TOML ({exc})") from None
     cfg = copy.deepcopy(DEFAULTS)
+    variants = table.pop("variants", [])
     _merge(cfg, table, path.name)
+    cfg["variants"] = _variants(variants, path.name)
     cfg["scenario"]["name"] = cfg["scenario"]["name"] or path.stem
     for s in sets:
         set_key(cfg, s)
@@ -172,10 +182,40 @@ def load_scenario(name: str, robots: int | None = None, duration: float | None =
     return cfg
 
 
+def _variants(variants, source: str) -> list[dict]:
+    """`[[variants]]`: runs of the same scenario with their own overrides, e.g. a baseline."""
+    if not isinstance(variants, list):
+        raise ConfigError(f"{source}: variants must be an array of tables")
+    out = []
+    for i, v in enumerate(variants):
+        if not isinstance(v, dict) or set(v) - {"name", "set"} or "name" not in v:
+            raise ConfigError(f"{source}: variants[{i}] needs a name and an optional set list")
+        sets = v.get("set", [])
+        if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
+            raise ConfigError(f"{source}: variants[{i}].set must be a list of KEY=VALUE strings")
+        out.append({"name": str(v["name"]), "set": sets})
+    return out
+
+
+def variant_config(cfg: dict, variant: dict) -> dict:
+    """The configuration of one variant: the scenario with the variant's overrides on top."""
+    out = copy.deepcopy({k: v for k, v in cfg.items() if k != "variants"})
+    for s in variant["set"]:
+        set_key(out, s)
+    out["variants"] = []
+    validate(out)
+    return out
+
+
 def validate(cfg: dict) -> None:
     n = cfg["robots"]["count"]
     if not 1 <= n <= 16:
         raise ConfigError(f"robots: must be between 1 and 16, got {n}")
+    for v in cfg.get("variants", []):
+        probe = copy.deepcopy({k: val for k, val in cfg.items() if k != "variants"})
+        for s in v["set"]:
+            set_key(probe, s)
+        check_agent(probe["agent"])
     if cfg["scenario"]["duration"] <= 0:
         raise ConfigError("scenario.duration must be positive")
     if cfg["server"]["mode"] not in MODES:

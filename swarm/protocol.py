@@ -155,14 +155,19 @@ def decode_command(payload: bytes) -> dict:
 
 def encode_leader(kind: str = "push", force=(0, 0, 0), torque=(0, 0, 0), point=(0, 0, 0),
                   frame: str = "world", duration: float = math.inf, ramp: float = 0.05,
-                  start: float = -1.0) -> bytes:
+                  start: float = -1.0, wobble=(0, 0, 0), wobble_period: float = 4.0,
+                  until_angle: float = 0.0) -> bytes:
     """A leader push (or release). `point` is on the load, in the load frame; `duration` is the
     time from onset to the start of the release ramp (inf: until released); `start` is the sim
-    time of onset (negative: as soon as received)."""
+    time of onset (negative: as soon as received). A human-like push may add a slowly varying
+    force `wobble` (amplitudes along x, y, z, phases 0, π/2, π, period `wobble_period`) and end
+    early once the load has turned `until_angle` rad about the torque's axis (0: never)."""
     return msgpack.packb({
         "v": VERSION, "kind": "leader", "action": kind,
         "force": pack_array(force), "torque": pack_array(torque), "point": pack_array(point),
         "frame": frame, "duration": float(duration), "ramp": float(ramp), "start": float(start),
+        "wobble": pack_array(wobble), "wobble_period": float(wobble_period),
+        "until_angle": float(until_angle),
     })
 
 
@@ -177,9 +182,14 @@ def decode_leader(payload: bytes) -> dict:
         "force": _array(m, k, "force", 3), "torque": _array(m, k, "torque", 3),
         "point": _array(m, k, "point", 3), "frame": _choice(m, k, "frame", LEADER_FRAMES),
         "duration": duration, "ramp": _float(m, k, "ramp"), "start": _float(m, k, "start", -1.0),
+        "wobble": _array(m, k, "wobble", 3) if "wobble" in m else np.zeros(3),
+        "wobble_period": _float(m, k, "wobble_period", 4.0),
+        "until_angle": _float(m, k, "until_angle", 0.0),
     }
     if out["duration"] < 0 or out["ramp"] < 0:
         raise ProtocolError("range", f"{k}: duration and ramp must be non-negative")
+    if out["wobble_period"] <= 0 or out["until_angle"] < 0:
+        raise ProtocolError("range", f"{k}: wobble_period must be positive, until_angle non-negative")
     return out
 
 

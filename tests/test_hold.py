@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from launch.inprocess import run_inprocess
-from launch.metrics import evaluate
+from launch.experiments import Run, evaluate
 from swarm.config import load_scenario
 
 
@@ -28,7 +28,8 @@ def test_hold_push_and_release(n):
     assert np.linalg.norm(pushed) > 0.5e-3
     assert pushed[0] > 0 and pushed[1] > 0 and abs(pushed[2]) < 0.5 * pushed[0]
     # After the release the load stops and returns to where it was.
-    metrics, checks = evaluate(traj, cfg, sim.stats() | {"rtf": 1.0})
+    server = sim.stats() | {"wall_time_s": 1.0}
+    metrics, checks = evaluate("hold", [Run("", cfg, traj, server, [a.stats() for a in agents])])
     assert metrics["final_speed_mps"] < 1e-3
     assert metrics["load_drift_m"] < 5e-3
     assert metrics["max_tilt_deg"] < 1.0

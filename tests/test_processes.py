@@ -41,7 +41,8 @@ def test_run_hold_over_zenoh(tmp_path, n):
     assert abs(summary["sim_time_s"] - 1.5) < 1e-6 and summary["rtf"] > 0
     assert summary["metrics"]["load_drift_m"] <= 0.005
     assert {c["name"] for c in summary["checks"]} >= {"load_drift_m", "finite", "missed_commands"}
-    assert len(summary["agents"]) == n and all(a["ticks"] >= 1500 for a in summary["agents"])
+    agents = summary["runs"][0]["agents"]
+    assert len(agents) == n and all(a["ticks"] >= 1500 for a in agents)
     # the scripted push moved the load while it was held
     assert summary["metrics"]["push_peak_m"] > 0.3e-3
     assert len(pids) == n + 1 and wait_dead(pids.values()) == []

@@ -1,0 +1,48 @@
+"""Each scenario kind's metrics, checks and figure, computed from ground truth after the run."""
+
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Run:
+    """One run of a scenario (a scenario may have several variants)."""
+
+    name: str
+    cfg: dict
+    traj: dict        # the server's ground-truth trajectory (trajectory.npz)
+    server: dict      # the server's counters (server.json)
+    agents: list      # each agent's own counters and switch log
+
+
+def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
+    """Every run finite, with no missed command."""
+    finite = all(all(np.isfinite(v).all() for v in r.traj.values()) and not r.server["nonfinite_state"]
+                 for r in runs) and all(math.isfinite(v) for v in metrics.values())
+    missed = sum(r.server["missed_commands"] for r in runs)
+    return [("finite", int(finite), 1, finite), ("missed_commands", missed, 0, missed == 0)]
+
+
+def _module(kind: str):
+    return importlib.import_module(f"launch.experiments.{kind}")
+
+
+def evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[tuple]]:
+    metrics, checks = _module(kind).evaluate(runs)
+    wall = sum(r.server["wall_time_s"] for r in runs)
+    metrics["rtf"] = sum(r.server["sim_time_s"] for r in runs) / wall if wall > 0 else 0.0
+    return metrics, checks + common_checks(runs, metrics)
+
+
+def plot(kind: str, runs: list[Run], path) -> bool:
+    """Draw the scenario's figure (PNG); False if the kind has none."""
+    module = _module(kind)
+    if not hasattr(module, "plot"):
+        return False
+    module.plot(runs, path)
+    return True
