@@ -143,7 +143,7 @@ class DecoupledController:
             self._model_error(model, dq, v, w, ddq)
         self.k += 1
         F_x = (self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)[task]
-        F_x -= Lam @ (model.base_dJ_tcp[task] @ dq + JtMinv @ (J.T @ (w * self.null_mask)))
+        F_x -= Lam @ (model.base_dJ_tcp[task] @ dq + task_acceleration(JtMinv, J, w * self.null_mask))
         # null space (eqs. 3, 4)
         b = self.basis
         b.update(Jt, model.M)
@@ -174,6 +174,12 @@ class DecoupledController:
     @property
     def d(self) -> np.ndarray:
         return self.switch.d
+
+
+def task_acceleration(JtMinv: np.ndarray, J: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """J_t M⁻¹ Jᵀ w: the task acceleration a TCP wrench w causes through the arm's inertia.
+    For w in the null dimensions, Λ_x times this is the leak that the law cancels."""
+    return JtMinv @ (J.T @ wrench)
 
 
 def make_law(cfg: dict, dt: float) -> ControlLaw:

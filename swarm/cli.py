@@ -71,6 +71,13 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
     s.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)
 
+    b = sub.add_parser("bench", help="time the agent's control step")
+    bsub = b.add_subparsers(dest="what", required=True, parser_class=_Parser)
+    bc = bsub.add_parser("controller", help="the full control step, in-process, p50 and p99")
+    bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
+    bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4)")
+    bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
+
     a = sub.add_parser("agent", help="run one robot's agent")
     a.add_argument("--id", type=int, required=True)
     a.add_argument("--config", type=Path, help="the agent's own JSON config, from the launcher")
@@ -202,7 +209,19 @@ def cmd_agent(args) -> int:
                [args.connect or DEFAULT_ENDPOINT], args.stats)
 
 
-COMMANDS = {"run": cmd_run, "launch": cmd_launch, "leader": cmd_leader, "server": cmd_server,
+def cmd_bench(args) -> int:
+    from launch.bench import SCENARIOS, bench_controller
+    from swarm.config import scenario_path
+    names = args.scenario or list(SCENARIOS)
+    for n in names:
+        scenario_path(n)  # unknown names fail before any work
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f"--duration must be positive, got {args.duration}")
+    bench_controller(names, args.duration, args.json)
+    return 0
+
+
+COMMANDS = {"bench": cmd_bench, "run": cmd_run, "launch": cmd_launch, "leader": cmd_leader, "server": cmd_server,
             "agent": cmd_agent}
 
 

@@ -1,0 +1,57 @@
+"""The paper's single-robot experiments as scenarios, over real processes, with their checks."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import swarm
+
+
+def run(tmp_path, scenario, *extra):
+    out = tmp_path / scenario
+    r = swarm("run", scenario, "--out", str(out), *extra, timeout=400)
+    summary = json.loads((out / "summary.json").read_text())
+    failed = [c for c in summary["checks"] if not c["passed"]]
+    assert r.returncode == 0 and not failed, (failed, r.stdout[-2000:], r.stderr[-2000:])
+    png = out / f"{scenario}.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    return summary
+
+
+def test_fig2_rejects_null_pushes_and_follows_task_pushes(tmp_path):
+    s = run(tmp_path, "fig2")
+    m = s["metrics"]
+    assert m["pitch_remaining_frac"] <= 0.1 and m["z_remaining_frac"] <= 0.1
+    assert m["yaw_remaining_frac"] >= 0.8 and m["y_remaining_frac"] >= 0.8
+    assert m["follow_to_reject_ratio"] >= 10
+    assert m["cross_drift_max_m"] <= 0.005 and m["cross_drift_max_rad"] <= 0.02
+    assert 0.1 < m["yaw_peak_rad"] < 1.0 and 0.05 < m["y_peak_m"] < 0.5
+    assert s["switches"] == {"run": []}
+
+
+def test_fig3_decoupled_rolls_without_moving_off_axis(tmp_path):
+    s = run(tmp_path, "fig3")
+    m = s["metrics"]
+    assert m["roll_decoupled_deg"] >= 80
+    assert m["offaxis_decoupled_m"] <= 0.01
+    assert m["offaxis_decoupled_m"] <= m["offaxis_free_m"] / 5
+    assert [r["name"] for r in s["runs"]] == ["decoupled", "free"]
+
+
+def test_fig4_switches_once_on_the_signal(tmp_path):
+    s = run(tmp_path, "fig4")
+    m = s["metrics"]
+    assert m["false_switches"] == 0 and m["robots_switched"] == 1
+    assert 1.5 <= m["switch_delay_s"] <= 2.0
+    assert m["roll_rejected_max_deg"] <= 2 and m["max_torque_step_nm"] <= 1
+    assert m["key_turn_deg"] >= 80
+    (switch,) = s["switches"]["run"]
+    assert switch["cause"] == "roll" and (switch["from"], switch["to"]) == (0, 1)
+    assert switch["robot"] == 0 and switch["t"] > 14.0
+
+
+@pytest.mark.parametrize("source", ["joint"])
+def test_fig2_with_the_momentum_observer(tmp_path, source):
+    run(tmp_path, "fig2", "--set", f"agent.wrench_source={source}")
