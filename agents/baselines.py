@@ -13,28 +13,37 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from agents.fastmath import solve
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
 
 
 class SelfMotion:
-    """Posture impedance acting only on the redundant self-motion (the 1-D null space of J)."""
+    """Posture impedance acting only on the redundant self-motion, the 1-D null space of J.
+
+    With n spanning null(J) (Ott's form for the column split chosen at start), the self-motion
+    velocity is ν = nᵀM q̇ / nᵀMn and the torque n#ᵀ f = M n f / nᵀMn, with
+    f = nᵀ K (q0 − q) − D ν: no TCP acceleration, by construction (dynamically consistent).
+    """
 
     def __init__(self, k: float, d: float):
         self.k, self.d = k, d
-        self.basis: NullBasis | None = None
         self.q0 = np.zeros(7)
 
     def start(self, model: RobotModel, q: np.ndarray) -> None:
-        self.basis = NullBasis.for_task(model.base_J_tcp)
+        b = NullBasis.for_task(model.base_J_tcp)
+        self.perm, self.m_cols = b.perm, b.m_cols
+        self.n = b.Z[:, 0].copy()
         self.q0 = np.array(q, dtype=float)
 
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        b = self.basis
-        b.update(model.base_J_tcp, model.M)
-        nu = b.Zpinv @ dq  # self-motion velocity
-        f = b.Z.T @ (self.k * (self.q0 - q)) - self.d * nu
-        return b.Zpinv.T @ f
+        Jp = model.base_J_tcp[:, self.perm]
+        n = self.n
+        n[self.m_cols] = solve(Jp[:, :6], -Jp[:, 6])
+        Mn = model.M.dot(n)
+        nMn = float(n.dot(Mn))
+        f = float(n.dot(self.k * (self.q0 - q))) - self.d * float(Mn.dot(dq)) / nMn
+        return Mn * (f / nMn)
 
 
 class HoldController:
@@ -53,9 +62,9 @@ class HoldController:
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         J = model.base_J_tcp
         self._err[:3] = self.p0 - model.base_p_tcp
-        self._err[3:] = pin.log3(self.R0 @ model.base_R_tcp.T)  # rotation error, base frame
+        self._err[3:] = pin.log3(self.R0.dot(model.base_R_tcp.T))  # rotation error, base frame
         wrench = self.K * self._err - self.D * model.base_v_tcp
-        return J.T @ wrench + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
+        return wrench.dot(J) + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
 
 
 class FreeController:
@@ -83,4 +92,4 @@ class AmplifyController:
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         J = model.base_J_tcp
         wrench = self.alpha * obs["wrench"] - self.D * model.base_v_tcp
-        return J.T @ wrench + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
+        return wrench.dot(J) + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle

@@ -78,7 +78,6 @@ class DecoupledController:
         self.blend = g["switch_blend_s"]
         self.ke_every = 10  # the model-error term runs at 100 Hz
         self.window = np.zeros((max(1, round(g["ke_window_s"] / (dt * self.ke_every))), 6))
-        self._err = np.zeros(6)
         self.transition_t0: float | None = None
         self.weight = 1.0
         if self.gamma <= 2.0:
@@ -95,6 +94,7 @@ class DecoupledController:
         d = self.switch.d
         self.task = np.flatnonzero(d > 0)          # rows of S
         self.null_mask = (d == 0).astype(float)
+        self.Kn_null, self.Dn_null = self.Kn * self.null_mask, self.Dn * self.null_mask
         self.task_dt = (d > 0) * self.dt * self.ke_every
         self.basis = NullBasis.for_task(model.base_J_tcp[self.task])
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
@@ -124,18 +124,20 @@ class DecoupledController:
                 self.weight = 0.0
         elif self.weight < 1.0:
             self.weight = min(1.0, self.weight + self.dt / (0.2 * self.blend))
+        if self.weight == 1.0:
+            return model.nle + self._law(model, q, dq, v, w, obs["ddq"])
         tau = model.nle.copy()
         if self.weight > 0.0:
             tau += self.weight * self._law(model, q, dq, v, w, obs["ddq"])
         if self.weight < 1.0:
-            tau -= (1.0 - self.weight) * (J.T @ (self.Dx * v))
+            tau -= (1.0 - self.weight) * (self.Dx * v).dot(J)
         return tau
 
     def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
         J, task = model.base_J_tcp, self.task
         Jt = J[task]
-        JtMinv = Jt @ model.Minv
-        Lam = inv(JtMinv @ Jt.T)                                  # Λ_x
+        JtMinv = Jt.dot(model.Minv)
+        Lam = inv(JtMinv.dot(Jt.T))                                  # Λ_x
         # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space
         # Coriolis (−Λ_x J̇_t q̇) and the leak of null-dimension wrenches (−f_leak)
         w_follow = w - np.minimum(np.maximum(w, -self.deadband), self.deadband)
@@ -143,27 +145,26 @@ class DecoupledController:
             self._model_error(model, dq, v, w, ddq)
         self.k += 1
         F_x = (self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)[task]
-        F_x -= Lam @ (model.base_dJ_tcp[task] @ dq + task_acceleration(JtMinv, J, w * self.null_mask))
+        F_x -= Lam.dot(model.base_dJ_tcp[task].dot(dq) + task_acceleration(JtMinv, J, w * self.null_mask))
         # null space (eqs. 3, 4)
         b = self.basis
         b.update(Jt, model.M)
-        Zpinv_dq = b.Zpinv @ dq
-        nu_bias = (Zpinv_dq - self.Zpinv_prev @ dq) / self.dt     # Ż# q̇ by a backward difference
+        Zpinv_dq = b.Zpinv.dot(dq)
+        nu_bias = (Zpinv_dq - self.Zpinv_prev.dot(dq)) / self.dt     # Ż# q̇ by a backward difference
         self.Zpinv_prev = b.Zpinv
         if self.joint_null:
-            F_nu = b.Z.T @ (self.Kv * (self.q0 - q)) - self.bv * (
-                b.Lambda @ nu_bias + self.d_self * Zpinv_dq)
+            F_nu = (self.Kv * (self.q0 - q)).dot(b.Z) - self.bv * (
+                b.Lambda.dot(nu_bias) + self.d_self * Zpinv_dq)
         else:
-            self._err[:3] = self.p0 - model.base_p_tcp
-            self._err[3:] = pin.log3(self.R0 @ model.base_R_tcp.T)
-            W_null = (self.Kn * self._err - self.Dn * v) * self.null_mask
-            F_nu = b.Z.T @ (J.T @ W_null) - b.Lambda @ nu_bias
-        return Jt.T @ F_x + b.Zpinv.T @ F_nu + self.self_motion.torque(model, q, dq)
+            err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
+            W_null = self.Kn_null * err - self.Dn_null * v
+            F_nu = W_null.dot(J).dot(b.Z) - b.Lambda.dot(nu_bias)
+        return F_x.dot(Jt) + F_nu.dot(b.Zpinv) + self.self_motion.torque(model, q, dq)  # J_tᵀF_x + Z#ᵀF_ν
 
     def _model_error(self, model, dq, v, w, ddq) -> None:
         """γ K_e x̃ of eq. 9, at 100 Hz: over the window, the task motion predicted from the lower
         bound W_min of the guiding wrench minus the motion that happened (see module doc)."""
-        bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp @ ddq + model.base_dJ_tcp @ dq)
+        bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp.dot(ddq) + model.base_dJ_tcp.dot(dq))
         w_min = w - np.minimum(np.maximum(w, -bound), bound)
         mismatch = (self.follow_gain * w_min - v) * self.task_dt
         slot = (self.k // self.ke_every) % len(self.window)
@@ -179,7 +180,7 @@ class DecoupledController:
 def task_acceleration(JtMinv: np.ndarray, J: np.ndarray, wrench: np.ndarray) -> np.ndarray:
     """J_t M⁻¹ Jᵀ w: the task acceleration a TCP wrench w causes through the arm's inertia.
     For w in the null dimensions, Λ_x times this is the leak that the law cancels."""
-    return JtMinv @ (J.T @ wrench)
+    return JtMinv.dot(wrench.dot(J))
 
 
 def make_law(cfg: dict, dt: float) -> ControlLaw:

@@ -14,6 +14,7 @@ class LowPass:
         tau = 1.0 / (2 * math.pi * cutoff_hz)
         self.a = dt / (tau + dt)
         self.y = np.zeros(n)
+        self.step = np.zeros(n)  # the last change of y (its derivative times dt)
         self.started = False
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -21,5 +22,6 @@ class LowPass:
             self.y[:] = x
             self.started = True
         else:
-            self.y += self.a * (x - self.y)
+            self.step = self.a * (x - self.y)
+            self.y += self.step
         return self.y

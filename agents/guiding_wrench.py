@@ -55,7 +55,6 @@ class WristWrench:
         self.model, self.dt = model, dt
         self.tare = Tare(6, tare_s, dt)
         self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)] filtered together
-        self.prev_dq = np.zeros(7)
         self.ddq = np.zeros(7)
         self.wrench = np.zeros(6)
         self._tcp_X_hand_force = model.hand_T_tcp.toActionMatrix().T  # force: hand → TCP frame
@@ -69,16 +68,14 @@ class WristWrench:
     def update(self, s: dict) -> np.ndarray:
         mdl, dq = self.model, s["dq"]
         filtered = self.lp(np.concatenate((s["ft"], dq)))
-        dqf = filtered[6:]
-        self.ddq = (dqf - self.prev_dq) / self.dt
-        self.prev_dq = dqf.copy()
-        v = mdl.hand_J @ dq                                    # hand twist, hand frame
-        a = mdl.hand_J @ self.ddq + mdl.hand_dJ @ dq           # spatial acceleration
-        a[:3] -= mdl.base_R_hand.T @ (GRAVITY * s["gravity"])  # gravity as an acceleration
-        f = self.I6 @ a + self.inertia.vxiv(pin.Motion(v)).vector - filtered[:6]
+        self.ddq = self.lp.step[6:] / self.dt                  # derivative of the filtered q̇
+        v = mdl.hand_J.dot(dq)                                   # hand twist, hand frame
+        a = mdl.hand_J.dot(self.ddq) + mdl.hand_dJ.dot(dq)          # spatial acceleration
+        a[:3] -= (GRAVITY * s["gravity"]).dot(mdl.base_R_hand)   # gravity as an acceleration
+        f = self.I6.dot(a) + self.inertia.vxiv(pin.Motion(v)).vector - filtered[:6]
         self.tare(f)  # a sensor bias is constant in the sensor's own frame
-        f = self._tcp_X_hand_force @ f                         # about the TCP, TCP frame
-        self.wrench = (f.reshape(2, 3) @ mdl.base_R_tcp.T).ravel()  # base frame
+        f = self._tcp_X_hand_force.dot(f)                        # about the TCP, TCP frame
+        self.wrench = f.reshape(2, 3).dot(mdl.base_R_tcp.T).ravel()  # base frame
         return self.wrench
 
 

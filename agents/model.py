@@ -82,7 +82,7 @@ class RobotModel:
         self.base_dJ_tcp = pin.getFrameJacobianTimeVariation(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.hand_J = pin.getFrameJacobian(m, d, self.hand, pin.LOCAL)
         self.hand_dJ = pin.getFrameJacobianTimeVariation(m, d, self.hand, pin.LOCAL)
-        self.base_v_tcp = self.base_J_tcp @ dq
+        self.base_v_tcp = self.base_J_tcp.dot(dq)
 
     @property
     def base_T_tcp(self) -> pin.SE3:

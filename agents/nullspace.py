@@ -41,8 +41,8 @@ class NullBasis:
         if self.k:
             Jp = J_t[:, self.perm]  # [J_m | J_r]
             self.Z[self.m_cols] = -solve(Jp[:, :self.k], Jp[:, self.k:])
-        ZtM = self.Z.T @ M
-        self.Lambda = ZtM @ self.Z               # null-space inertia Λ_ν
+        ZtM = self.Z.T.dot(M)
+        self.Lambda = ZtM.dot(self.Z)              # null-space inertia Λ_ν
         if len(self.Lambda) == 1:                # the self-motion: a scalar inertia
             self.Zpinv = ZtM / self.Lambda[0, 0]
         else:
