@@ -6,6 +6,7 @@ the replying side, NOTES §7); the main thread only waits for a stop signal.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -55,6 +56,8 @@ def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
     with transport.open_session(connect=connect) as session:
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         responder = Responder(agent, pub, log)
+        gc.collect()
+        gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
         sub = session.declare_subscriber(keys.sensors(world, robot_id), responder)
         log(f"swarm-agent {robot_id}: up, share {agent.model.share_mass:.3f} kg", flush=True)
         while not stop.wait(0.2):

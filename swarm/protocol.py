@@ -120,7 +120,12 @@ def decode_sensors(payload: bytes) -> dict:
     only searched field by field when that check fails."""
     k = "sensors"
     m = _loads(payload, k)
-    out = {"seq": _int(m, k, "seq"), "t": _float(m, k, "t")}
+    seq, t = m.get("seq"), m.get("t")
+    if type(seq) is not int or seq < 0:
+        _int(m, k, "seq")  # raises the precise error
+    if type(t) is not float or not math.isfinite(t):
+        t = _float(m, k, "t")  # raises, or accepts an int time
+    out = {"seq": seq, "t": t}
     raws = []
     for name, n in _SENSOR_ARRAYS:
         raw = _field(m, k, name)
