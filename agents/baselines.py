@@ -39,10 +39,10 @@ class SelfMotion:
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         Jp = model.base_J_tcp[:, self.perm]
         n = self.n
-        n[self.m_cols] = solve(Jp[:, :6], -Jp[:, 6])
+        n[self.m_cols] = solve(Jp[:, :6], Jp[:, 6])  # n = P [J_m⁻¹ J_r; −1] (NullBasis)
         Mn = model.M.dot(n)
         nMn = float(n.dot(Mn))
-        f = float(n.dot(self.k * (self.q0 - q))) - self.d * float(Mn.dot(dq)) / nMn
+        f = self.k * float(n.dot(self.q0 - q)) - self.d * float(Mn.dot(dq)) / nMn
         return Mn * (f / nMn)
 
 

@@ -69,6 +69,7 @@ class DecoupledController:
         dm = max(0.0, g["m_max"] - cfg["share_mass"])  # the worst extra load, m_max − m_est
         self.dm_lin = np.array([dm] * 3 + [0.0] * 3)
         self.deadband = np.array([g["deadband_force"]] * 3 + [g["deadband_torque"]] * 3)
+        self.neg_deadband = -self.deadband
         self.follow_gain = (1 + self.alpha) / self.Dx  # steady speed per unit guiding wrench
         self.gamma_Ke = self.gamma * self.Ke
         self.self_motion = SelfMotion(g["k_posture"], g["d_self"])
@@ -140,21 +141,20 @@ class DecoupledController:
         Lam = inv(JtMinv.dot(Jt.T))                                  # Λ_x
         # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space
         # Coriolis (−Λ_x J̇_t q̇) and the leak of null-dimension wrenches (−f_leak)
-        w_follow = w - np.minimum(np.maximum(w, -self.deadband), self.deadband)
+        w_follow = w - np.minimum(np.maximum(w, self.neg_deadband), self.deadband)
         if self.k % self.ke_every == 0:
             self._model_error(model, dq, v, w, ddq)
         self.k += 1
         F_x = (self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)[task]
-        F_x -= Lam.dot(model.base_dJ_tcp[task].dot(dq) + task_acceleration(JtMinv, J, w * self.null_mask))
+        F_x -= Lam.dot(model.base_dJdq_tcp[task] + task_acceleration(JtMinv, J, w * self.null_mask))
         # null space (eqs. 3, 4)
         b = self.basis
         b.update(Jt, model.M)
-        Zpinv_dq = b.Zpinv.dot(dq)
-        nu_bias = (Zpinv_dq - self.Zpinv_prev.dot(dq)) / self.dt     # Ż# q̇ by a backward difference
+        nu_bias = (b.Zpinv - self.Zpinv_prev).dot(dq) / self.dt     # Ż# q̇, backward difference
         self.Zpinv_prev = b.Zpinv
         if self.joint_null:
             F_nu = (self.Kv * (self.q0 - q)).dot(b.Z) - self.bv * (
-                b.Lambda.dot(nu_bias) + self.d_self * Zpinv_dq)
+                b.Lambda.dot(nu_bias) + self.d_self * b.Zpinv.dot(dq))
         else:
             err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
             W_null = self.Kn_null * err - self.Dn_null * v
@@ -164,7 +164,7 @@ class DecoupledController:
     def _model_error(self, model, dq, v, w, ddq) -> None:
         """γ K_e x̃ of eq. 9, at 100 Hz: over the window, the task motion predicted from the lower
         bound W_min of the guiding wrench minus the motion that happened (see module doc)."""
-        bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp.dot(ddq) + model.base_dJ_tcp.dot(dq))
+        bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp.dot(ddq) + model.base_dJdq_tcp)
         w_min = w - np.minimum(np.maximum(w, -bound), bound)
         mismatch = (self.follow_gain * w_min - v) * self.task_dt
         slot = (self.k // self.ke_every) % len(self.window)

@@ -1,6 +1,6 @@
 """Task/null decomposition of a redundant arm (paper §4.1, Ott 2008; NOTES §2).
 
-For a task Jacobian J_t (k×7), Z = P [−J_m⁻¹ J_r; I] spans its null space, where J_m holds the k
+For a task Jacobian J_t (k×7), Z = P [J_m⁻¹ J_r; −I] spans its null space, where J_m holds the k
 columns chosen when the context changes (the best-conditioned split) and P puts the columns back
 in order. Keeping the split fixed between switches keeps Z(q) smooth, so Ż is meaningful.
 """
@@ -34,13 +34,13 @@ class NullBasis:
         self.k = len(self.m_cols)
         self.perm = np.concatenate([self.m_cols, self.r_cols])
         self.Z = np.zeros((n, n - self.k))
-        self.Z[self.r_cols, np.arange(n - self.k)] = 1.0
+        self.Z[self.r_cols, np.arange(n - self.k)] = -1.0  # Ott's form with the sign flipped
 
     def update(self, J_t: np.ndarray, M: np.ndarray) -> None:
         """Z, Λ_ν = ZᵀMZ and Z# at the current configuration."""
         if self.k:
             Jp = J_t[:, self.perm]  # [J_m | J_r]
-            self.Z[self.m_cols] = -solve(Jp[:, :self.k], Jp[:, self.k:])
+            self.Z[self.m_cols] = solve(Jp[:, :self.k], Jp[:, self.k:])
         ZtM = self.Z.T.dot(M)
         self.Lambda = ZtM.dot(self.Z)              # null-space inertia Λ_ν
         if len(self.Lambda) == 1:                # the self-motion: a scalar inertia

@@ -153,7 +153,16 @@ class Simulation:
                 "limit_clamps": sum(l.limit_clamps for l in self.limiters),
                 "rate_clamps": sum(l.rate_clamps for l in self.limiters),
                 "rejected_messages": dict(self.rejected),
-                "nonfinite_state": self.nonfinite_state}
+                "nonfinite_state": self.nonfinite_state,
+                "physics_warnings": self.physics_warnings()}
+
+    def physics_warnings(self) -> dict:
+        """MuJoCo's own counters of diverging states (it resets the state when they occur)."""
+        w = self.world.data.warning
+        names = {"bad_qacc": mujoco.mjtWarning.mjWARN_BADQACC,
+                 "bad_qvel": mujoco.mjtWarning.mjWARN_BADQVEL,
+                 "bad_qpos": mujoco.mjtWarning.mjWARN_BADQPOS}
+        return {k: int(w[v].number) for k, v in names.items() if w[v].number}
 
 
 def check_leader_limits(msg: dict, limits: dict) -> None:

@@ -53,3 +53,17 @@ def test_heavier_belief_lifts_lighter_sags():
     light = hold(1, duration=1.0, sets=["sensors.noise=false", "agent.mass_bias=-0.2"])[3]
     assert heavy["load_pose"][-1, 2] > base + 1e-4
     assert light["load_pose"][-1, 2] < base - 1e-4
+
+
+def test_a_diverging_world_fails_the_run_check():
+    from physics_server.simulation import Simulation
+    cfg = load_scenario("hold", robots=1, duration=0.01)
+    sim = Simulation(cfg, 0)
+    sim.step()
+    sim.world.data.qvel[:] = 1e12  # what a diverging integration looks like to MuJoCo
+    sim.step()
+    sim.step()
+    stats = sim.stats() | {"wall_time_s": 1.0}
+    assert stats["physics_warnings"].get("bad_qvel", 0) >= 1
+    _, checks = evaluate("hold", [Run("", cfg, sim.recorder.arrays(), stats, [])])
+    assert ("physics_diverged", 1, 0, False) in [tuple(c) for c in checks]

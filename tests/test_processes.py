@@ -103,10 +103,15 @@ def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
         r = swarm("leader", "release", "--connect", ep)
         assert r.returncode == 0, r.stderr
         wait_for(lambda: np.allclose(watch.latest()["leader_wrench"], 0), 60, "the release")
+        with watch.lock:
+            times = np.array([s["t"] for s in watch.states])
+        assert np.allclose(np.diff(times), 0.01, atol=1e-9)  # ground truth at 100 Hz of sim time
     finally:
         watch.close()
     p.send_signal(signal.SIGINT)
     assert p.wait(60) == 0, "".join(p.lines)
+    status = "".join(p.lines)
+    assert "robots 2/2" in status and "rtf" in status and "leader F=" in status
     assert wait_dead(pids.values()) == []
     server = json.loads((out / "server.json").read_text())
     assert server["ticks"] > 0

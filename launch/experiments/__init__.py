@@ -25,7 +25,9 @@ def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
     finite = all(all(np.isfinite(v).all() for v in r.traj.values()) and not r.server["nonfinite_state"]
                  for r in runs) and all(math.isfinite(v) for v in metrics.values())
     missed = sum(r.server["missed_commands"] for r in runs)
-    return [("finite", int(finite), 1, finite), ("missed_commands", missed, 0, missed == 0)]
+    diverged = sum(sum(r.server.get("physics_warnings", {}).values()) for r in runs)
+    return [("finite", int(finite), 1, finite), ("missed_commands", missed, 0, missed == 0),
+            ("physics_diverged", diverged, 0, diverged == 0)]
 
 
 def _module(kind: str):
