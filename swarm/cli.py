@@ -93,11 +93,19 @@ def _finite(name: str, values) -> None:
         raise UsageError(f"--{name} must be finite, got {' '.join(map(str, values))}")
 
 
+def _writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the run folder {out}: {exc.strerror}") from None
+
+
 def cmd_run(args) -> int:
     from launch.run import run_scenario
     from swarm.config import load_scenario
     cfg = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     out = args.out or Path("runs") / cfg["scenario"]["name"]
+    _writable(out)
     summary = run_scenario(cfg, out, args.seed)
     for c in summary["checks"]:
         mark = "PASS" if c["passed"] else "FAIL"
@@ -115,7 +123,9 @@ def cmd_launch(args) -> int:
     from swarm.config import load_scenario
     cfg = load_scenario(args.scenario, args.robots, None, args.sets)
     cfg["leader"]["script"] = []
-    return launch_live(cfg, args.out or Path("runs") / "launch", args.seed, args.port)
+    out = args.out or Path("runs") / "launch"
+    _writable(out)
+    return launch_live(cfg, out, args.seed, args.port)
 
 
 def cmd_leader(args) -> int:

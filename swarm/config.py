@@ -66,6 +66,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                "roll_rejected_max_deg": 2.0, "torque_step_max_nm": 1.0, "key_turn_min_deg": 80.0},
 }
 MODES = ("lockstep", "realtime")
+KINDS = ("hold", "fig2", "fig3", "fig4")  # each has its metrics in launch/experiments/
 LAYOUTS = ("ring",)
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
@@ -218,6 +219,8 @@ def validate(cfg: dict) -> None:
         check_agent(probe["agent"])
     if cfg["scenario"]["duration"] <= 0:
         raise ConfigError("scenario.duration must be positive")
+    if cfg["scenario"]["kind"] not in KINDS:
+        raise ConfigError(f"scenario.kind must be one of {', '.join(KINDS)}, got {cfg['scenario']['kind']!r}")
     if cfg["server"]["mode"] not in MODES:
         raise ConfigError(f"server.mode must be one of {', '.join(MODES)}")
     if cfg["robots"]["layout"] not in LAYOUTS:

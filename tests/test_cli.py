@@ -40,6 +40,10 @@ def one_line_error(r, *needles):
     (["agent", "--id", "0", "--set", "load.mass=3"], ["agent.*"]),
     (["agent", "--id", "99"], ["--id"]),
     (["server", "--config", "/nonexistent/config.json"], ["cannot read config"]),
+    (["run", "hold", "--out", "/proc/no/such/dir"], ["cannot create the run folder"]),
+    (["run", "hold", "--set", "agent.contexts=12"], ["agent.contexts"]),
+    (["run", "hold", "--set", "agent.controller=pid"], ["agent.controller"]),
+    (["bench", "controller", "--scenario", "nosuch"], ["unknown scenario"]),
 ])
 def test_usage_errors(args, needles):
     one_line_error(swarm(*args, timeout=60), *needles)
@@ -57,3 +61,9 @@ def test_bad_agent_config_file(tmp_path):
     one_line_error(swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "k_pos")
     bad.write_text("{not json")
     one_line_error(swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "bad agent config")
+
+
+def test_unknown_scenario_kind(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scenario]\nkind = "nope"\n')
+    one_line_error(swarm("run", str(bad), timeout=60), "scenario.kind")
