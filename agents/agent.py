@@ -33,6 +33,7 @@ class Agent:
         self.limiter = TorqueLimiter()
         self.started = False
         self.faults = 0
+        self.logged_switches = 0
         self.ticks = 0
         self._compute_us = np.zeros(1 << 16)  # ring buffer of recent step times
         self.tau = np.zeros(7)
@@ -60,6 +61,11 @@ class Agent:
                       file=sys.stderr, flush=True)
             self.faults += 1
             tau, status = self.limiter.last.copy(), "fault"
+        if len(self.law.switches) > self.logged_switches:
+            for e in self.law.switches[self.logged_switches:]:
+                print(f"agent {self.id}: context {e.source} -> {e.target} at t={e.t:.3f} s "
+                      f"({e.dimension} {e.wrench:+.2f} held past t_th)", file=sys.stderr, flush=True)
+            self.logged_switches = len(self.law.switches)
         self.tau = self.limiter(tau)
         self._compute_us[self.ticks & 0xFFFF] = (time.perf_counter() - t0) * 1e6
         self.ticks += 1
