@@ -124,40 +124,44 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
         timeout, realtime = scfg["command_timeout_s"], scfg["mode"] == "realtime"
         dt = sim.world.model.opt.timestep
         wall0 = time.perf_counter()
-        first = True
-        while not stop.is_set() and (ticks is None or sim.tick < ticks):
-            t0 = time.perf_counter()
-            drain_leader()
-            if not first:  # tick 0's sensors went out and were answered during the ready phase
-                inbox.all_in.clear()
-                for i in range(n):
-                    sensor_pubs[i].put(sim.sensor_message(i))
-            first = False
-            t1 = time.perf_counter()
-            wait = (wall0 + (sim.tick + 1) * dt - t1) if realtime else timeout
-            inbox.all_in.wait(max(wait, 0.0))
-            t2 = time.perf_counter()
-            with inbox.lock:
-                sim.step()
-                if sim.tick % sim.record_every == 0:
-                    state_pub.put(sim.world_state_message())
-            t3 = time.perf_counter()
-            timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
-            if realtime and (lag := wall0 + sim.tick * dt - time.perf_counter()) > 0:
-                time.sleep(lag)
+        first, failure = True, None
+        try:
+            while not stop.is_set() and (ticks is None or sim.tick < ticks):
+                t0 = time.perf_counter()
+                drain_leader()
+                if not first:  # tick 0's sensors went out and were answered in the ready phase
+                    inbox.all_in.clear()
+                    for i in range(n):
+                        sensor_pubs[i].put(sim.sensor_message(i))
+                first = False
+                t1 = time.perf_counter()
+                wait = (wall0 + (sim.tick + 1) * dt - t1) if realtime else timeout
+                inbox.all_in.wait(max(wait, 0.0))
+                t2 = time.perf_counter()
+                with inbox.lock:
+                    sim.step()
+                    if sim.tick % sim.record_every == 0:
+                        state_pub.put(sim.world_state_message())
+                t3 = time.perf_counter()
+                timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
+                if realtime and (lag := wall0 + sim.tick * dt - time.perf_counter()) > 0:
+                    time.sleep(lag)
+        except Exception as exc:  # keep what was recorded, report in one line, exit non-zero
+            failure = f"{type(exc).__name__}: {exc}"
+            log(f"swarm-server: error at t={sim.time:.3f} s: {failure}", flush=True)
         wall = time.perf_counter() - wall0
         for s in subs:
             s.undeclare()
     stats = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall if wall > 0 else 0.0,
                            "mode": scfg["mode"], "seed": seed, "robots": n,
-                           "leader_errors": errors, "timing": timer.summary()}
+                           "leader_errors": errors, "timing": timer.summary(), "failure": failure}
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         sim.recorder.save(out_dir / "trajectory.npz")
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
     log(f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
         f"missed {sim.missed}, clamped {stats['clamped_commands']}", flush=True)
-    return 0
+    return 0 if failure is None else 1
 
 
 def main(cfg: dict, seed: int, listen: list[str], out_dir: Path | None, duration: float | None,
