@@ -37,7 +37,7 @@ class SelfMotion:
         self.q0 = np.array(q, dtype=float)
 
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        Jp = model.base_J_tcp[:, self.perm]
+        Jp = model.base_J_tcp.take(self.perm, 1)
         n = self.n
         n[self.m_cols] = solve(Jp[:, :6], Jp[:, 6])  # n = P [J_m⁻¹ J_r; −1] (NullBasis)
         Mn = model.M.dot(n)

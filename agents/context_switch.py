@@ -46,7 +46,8 @@ class ContextSwitch:
         self.timers = np.zeros(6)
         self.last_switch = -np.inf
         self.log: list[Switch] = []
-        self._null = self.d == 0
+        self._t_th2 = t_th * t_th
+        self._set_thresholds()
 
     @property
     def d(self) -> np.ndarray:
@@ -54,12 +55,13 @@ class ContextSwitch:
 
     def update(self, t: float, wrench: np.ndarray, dt: float) -> Switch | None:
         """Feed one tick of the estimated wrench (base frame); returns the switch it triggers."""
-        above = (np.abs(wrench) > self.w_th) & self._null
-        if not above.any() or t - self.last_switch < self.refractory:
-            self.timers[:] = 0.0
-            return None
         self.timers += dt
-        self.timers *= above  # a timer resets the moment its wrench drops below threshold
+        self.timers *= abs(wrench) > self._w_th_null  # a timer resets the moment its wrench drops
+        # cheap bound first (one dot product): no timer can exceed t_th unless Σ timer² > t_th²
+        if self.timers.dot(self.timers) <= self._t_th2 or t - self.last_switch < self.refractory:
+            if t - self.last_switch < self.refractory:
+                self.timers[:] = 0.0
+            return None
         j = int(np.argmax(self.timers))
         if self.timers[j] <= self.t_th:
             return None
@@ -69,9 +71,13 @@ class ContextSwitch:
             if self.contexts[target][j] > 0:
                 event = Switch(t, self.index, target, DIMENSIONS[j], float(wrench[j]))
                 self.index, self.last_switch = target, t
-                self._null = self.d == 0
+                self._set_thresholds()
                 self.timers[:] = 0.0
                 self.log.append(event)
                 return event
         self.timers[j] = 0.0  # no context follows this dimension: keep rejecting it
         return None
+
+    def _set_thresholds(self) -> None:
+        """Thresholds on the null dimensions only; task dimensions never trigger (w_th = ∞)."""
+        self._w_th_null = np.where(self.d == 0, self.w_th, np.inf)

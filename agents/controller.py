@@ -136,7 +136,7 @@ class DecoupledController:
 
     def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
         J, task = model.base_J_tcp, self.task
-        Jt = J[task]
+        Jt = J.take(task, 0)
         JtMinv = Jt.dot(model.Minv)
         Lam = inv(JtMinv.dot(Jt.T))                                  # Λ_x
         # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space

@@ -72,7 +72,10 @@ class WristWrench:
         v = mdl.hand_J.dot(dq)                                   # hand twist, hand frame
         a = mdl.hand_J.dot(self.ddq) + mdl.hand_dJ.dot(dq)          # spatial acceleration
         a[:3] -= (GRAVITY * s["gravity"]).dot(mdl.base_R_hand)   # gravity as an acceleration
-        f = self.I6.dot(a) + self.inertia.vxiv(pin.Motion(v)).vector - filtered[:6]
+        f = self.I6.dot(a) - filtered[:6]
+        w = v[3:]
+        if w.dot(w) > 0.0625:  # v ×* I v: under 0.03 N below 0.25 rad/s, so skipped there
+            f += self.inertia.vxiv(pin.Motion(v)).vector
         self.tare(f)  # a sensor bias is constant in the sensor's own frame
         f = self._tcp_X_hand_force.dot(f)                        # about the TCP, TCP frame
         self.wrench = f.reshape(2, 3).dot(mdl.base_R_tcp.T).ravel()  # base frame

@@ -39,7 +39,7 @@ class NullBasis:
     def update(self, J_t: np.ndarray, M: np.ndarray) -> None:
         """Z, Λ_ν = ZᵀMZ and Z# at the current configuration."""
         if self.k:
-            Jp = J_t[:, self.perm]  # [J_m | J_r]
+            Jp = J_t.take(self.perm, 1)  # [J_m | J_r]
             self.Z[self.m_cols] = solve(Jp[:, :self.k], Jp[:, self.k:])
         ZtM = self.Z.T.dot(M)
         self.Lambda = ZtM.dot(self.Z)              # null-space inertia Λ_ν

@@ -15,6 +15,7 @@ class TorqueLimiter:
 
     def __init__(self, limits: np.ndarray = TORQUE_LIMITS, rate: float = TORQUE_RATE_LIMIT):
         self.limits = np.asarray(limits, dtype=float)
+        self._inv_limits = 1.0 / self.limits
         self.rate = float(rate)
         self.last = np.zeros_like(self.limits)
         self.started = False
@@ -30,12 +31,15 @@ class TorqueLimiter:
         A clamped command counts once: as a limit clamp if it exceeded a magnitude limit, else
         as a rate clamp."""
         lim, last, rate = self.limits, self.last, self.rate
-        over = (np.abs(tau) > lim).any()
+        # fast sufficient tests first (one dot product each): Σ(τ/τ_max)² ≤ 1 means every joint
+        # is within its limit, Σ(Δτ)² ≤ rate² that every joint is within the rate limit
+        s = tau * self._inv_limits
+        over = s.dot(s) > 1.0 and max(abs(tau) - lim) > 0.0
         if not self.started:
             if over:
                 self.limit_clamps += 1
                 np.clip(tau, -lim, lim, out=tau)
-        elif over or np.abs(tau - last).max() > rate:
+        elif over or ((d := tau - last).dot(d) > rate * rate and max(abs(d)) > rate):
             if over:
                 self.limit_clamps += 1
             else:
