@@ -1,8 +1,8 @@
 """Small dense linear algebra for the 1 ms loop.
 
 numpy.linalg's Python wrappers cost more than the 7×7 factorisations they call (≈ 6–9 µs versus
-≈ 2–3 µs, measured with `swarm bench controller`), and `np.cross` costs ≈ 30 µs on 3-vectors.
-These call numpy's own LAPACK gufuncs directly when available, with the public API as fallback.
+≈ 2–3 µs, measured with `swarm bench controller`). These call numpy's own LAPACK gufuncs directly
+when available, with the public API as fallback.
 """
 
 from __future__ import annotations
@@ -24,7 +24,3 @@ except (ImportError, AttributeError):  # pragma: no cover
     inv = np.linalg.inv
     solve = np.linalg.solve
 
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b for 3-vectors."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])

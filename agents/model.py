@@ -84,7 +84,3 @@ class RobotModel:
         self.hand_dJ = pin.getFrameJacobianTimeVariation(m, d, self.hand, pin.LOCAL)
         self.base_v_tcp = self.base_J_tcp.dot(dq)
         self.base_dJdq_tcp = self.base_dJ_tcp.dot(dq)  # J̇ q̇
-
-    @property
-    def base_T_tcp(self) -> pin.SE3:
-        return self.data.oMf[self.tcp]

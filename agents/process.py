@@ -10,7 +10,6 @@ import gc
 import json
 import os
 import signal
-import sys
 import threading
 from pathlib import Path
 
@@ -70,13 +69,3 @@ def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
         stats_path.write_text(json.dumps(stats, indent=2))
     return 0
 
-
-def load_agent_file(path: Path) -> dict:
-    """An agent's own config file as written by the launcher: {"id", "world", "agent": {...}}."""
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SystemExit(f"swarm agent: error: config file {path} not found") from None
-    except json.JSONDecodeError as exc:
-        print(f"swarm agent: error: {path} is not valid JSON ({exc.msg})", file=sys.stderr)
-        raise SystemExit(2) from None

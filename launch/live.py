@@ -6,7 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from launch.launcher import Swarm
 from swarm import keys, protocol

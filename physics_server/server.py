@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from physics_server.simulation import Simulation
-from swarm import keys, protocol, transport
+from swarm import keys, transport
 from swarm.config import ConfigError
 
 
