@@ -235,8 +235,22 @@ COMMANDS = {"bench": cmd_bench, "run": cmd_run, "launch": cmd_launch, "leader": 
             "agent": cmd_agent}
 
 
+def _interruptible() -> None:
+    """Ctrl-C and SIGTERM stop a run cleanly (children stopped in order, files written), even
+    when the shell started us with SIGINT ignored, as it does for background jobs."""
+    import signal
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command in ("run", "launch"):
+        _interruptible()
     from swarm.config import ConfigError
     from swarm.robot_description import DescriptionNotFound
     try:

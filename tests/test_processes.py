@@ -153,3 +153,20 @@ def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
     assert rejected.get("version", 0) == 1
     assert rejected.get("range", 0) == 1
     assert wait_dead(pids.values()) == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, sig):
+    out = tmp_path / "interrupted"
+    p = started.swarm("run", "fig2", "--out", str(out), out=out)
+    wait_for(lambda: any("agents ready" in ln for ln in p.lines) or p.poll() is not None, 120,
+             "the run to start")
+    pids = read_pids(out)
+    p.send_signal(sig)
+    assert p.wait(60) == 130
+    assert "swarm: interrupted" in "".join(p.lines) and "Traceback" not in "".join(p.lines)
+    assert wait_dead(pids.values()) == []
+    server = json.loads((out / "server.json").read_text())
+    assert 0 < server["ticks"] < 14000
+    with np.load(out / "trajectory.npz") as f:
+        assert len(f["t"]) >= server["ticks"] // 10
