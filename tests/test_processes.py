@@ -170,3 +170,15 @@ def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, 
     assert 0 < server["ticks"] < 14000
     with np.load(out / "trajectory.npz") as f:
         assert len(f["t"]) >= server["ticks"] // 10
+
+
+def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
+    out = tmp_path / "rt"
+    r = swarm("run", "hold", "--robots", "1", "--duration", "1.5", "--set", "server.mode=realtime",
+              "--out", str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["mode"] == "realtime"
+    assert 0.97 <= summary["rtf"] <= 1.01
+    missed = next(c for c in summary["checks"] if c["name"] == "missed_commands")
+    assert missed["value"] == summary["missed_commands"] >= 0
+    assert r.returncode == (0 if summary["passed"] else 1)
