@@ -52,7 +52,7 @@ class Agent:
                 self.law.start(self.model, obs)
                 self.started = True
             tau = self.law.torque(self.model, obs)
-            if not math.isfinite(tau.sum()):
+            if not math.isfinite(tau.dot(tau)):  # NaN or inf anywhere
                 raise FloatingPointError("non-finite torque")
             status = "ok"
         except Exception as exc:  # a fault holds the last torque, as the robot would on a lost command

@@ -34,6 +34,7 @@ class RobotModel:
         self.set_share(share_mass, share_com)
         self.hand_inertia = self._beyond_sensor_inertia()
         self.M, self.nle, self.gravity = self.data.M, self.data.nle, self.data.g  # views
+        self._tcp_R_hand = self.hand_T_tcp.rotation.T.copy()
         self._lower = np.tril(np.ones((7, 7), dtype=bool), -1)
 
     def _beyond_sensor_inertia(self) -> pin.Inertia:
@@ -73,9 +74,9 @@ class RobotModel:
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, q, dq)  # M (upper triangle), nle, g, joint Jacobians, kinematics
         pin.computeJointJacobiansTimeVariation(m, d, q, dq)
-        tcp, hand = pin.updateFramePlacement(m, d, self.tcp), pin.updateFramePlacement(m, d, self.hand)
+        tcp = pin.updateFramePlacement(m, d, self.tcp)
         self.base_p_tcp, self.base_R_tcp = tcp.translation, tcp.rotation
-        self.base_p_hand, self.base_R_hand = hand.translation, hand.rotation
+        self.base_R_hand = self.base_R_tcp.dot(self._tcp_R_hand)  # the hand is rigid with the TCP
         np.copyto(self.M, self.M.T, where=self._lower)
         self.Minv = inv(self.M)
         self.base_J_tcp = pin.getFrameJacobian(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
