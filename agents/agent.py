@@ -36,6 +36,7 @@ class Agent:
         self.logged_switches = 0
         self.ticks = 0
         self._compute_us = np.zeros(1 << 16)  # ring buffer of recent step times
+        self.estimates = np.zeros((1 << 16, 7))  # [t, ŵ] at 100 Hz, the last ~11 min
         self.tau = np.zeros(7)
 
     def step(self, s: dict) -> tuple[np.ndarray, str]:
@@ -67,9 +68,19 @@ class Agent:
                       f"({e.dimension} {e.wrench:+.2f} held past t_th)", file=sys.stderr, flush=True)
             self.logged_switches = len(self.law.switches)
         self.tau = self.limiter(tau)
+        if self.ticks % 10 == 0 and self.obs["wrench"] is not None:
+            row = self.estimates[(self.ticks // 10) & 0xFFFF]
+            row[0] = s["t"]
+            row[1:] = self.obs["wrench"]
         self._compute_us[self.ticks & 0xFFFF] = (time.perf_counter() - t0) * 1e6
         self.ticks += 1
         return self.tau, status
+
+    def estimate_log(self) -> np.ndarray:
+        """The recorded [t, estimated wrench at the TCP, base frame] rows, oldest first."""
+        n = min((self.ticks + 9) // 10, len(self.estimates))
+        start = ((self.ticks + 9) // 10) & 0xFFFF if n == len(self.estimates) else 0
+        return np.roll(self.estimates, -start, axis=0)[:n]
 
     def stats(self) -> dict:
         c = self._compute_us[1:min(self.ticks, 1 << 16)] if self.ticks > 1 else np.zeros(1)

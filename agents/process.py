@@ -13,6 +13,8 @@ import signal
 import threading
 from pathlib import Path
 
+import numpy as np
+
 from agents.agent import Agent
 from swarm import keys, protocol, transport
 
@@ -67,5 +69,6 @@ def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))
+        np.save(stats_path.with_suffix(".estimate.npy"), agent.estimate_log())
     return 0
 

@@ -26,8 +26,13 @@ def run_once(cfg: dict, out: Path, seed: int, name: str, log=print) -> Run:
     server = json.loads((out / "server.json").read_text())
     with np.load(out / "trajectory.npz") as f:
         traj = {k: f[k] for k in f.files}
-    agents = [json.loads(p.read_text()) for p in sorted((out / "agents").glob("*.stats.json"),
-                                                        key=lambda p: int(p.name[5:].split(".")[0]))]
+    agents = []
+    for i in range(cfg["robots"]["count"]):
+        stats = out / "agents" / f"agent{i}.stats.json"
+        a = json.loads(stats.read_text())
+        estimate = stats.with_suffix(".estimate.npy")
+        a["estimate"] = np.load(estimate) if estimate.is_file() else np.zeros((0, 7))
+        agents.append(a)
     return Run(name, cfg, traj, server, agents)
 
 
@@ -54,7 +59,9 @@ def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
                      for r in runs},
         "figure": str(figure) if has_figure else None,
         "runs": [{"name": r.name, "ticks": r.server["ticks"], "rtf": r.server["rtf"],
-                  "timing_us": r.server["timing"], "agents": r.agents} for r in runs],
+                  "timing_us": r.server["timing"],
+                  "agents": [{k: v for k, v in a.items() if k != "estimate"} for a in r.agents]}
+                 for r in runs],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

@@ -29,6 +29,8 @@ def test_fig2_rejects_null_pushes_and_follows_task_pushes(tmp_path):
     assert m["cross_drift_max_m"] <= 0.005 and m["cross_drift_max_rad"] <= 0.02
     assert 0.1 < m["yaw_peak_rad"] < 1.0 and 0.05 < m["y_peak_m"] < 0.5
     assert s["switches"] == {"run": []}
+    # the wrist F/T estimate tracks the leader's true wrench during the pushes
+    assert m["estimate_rms_force_n"] < 1.0 and m["estimate_rms_torque_nm"] < 0.1
 
 
 def test_fig3_decoupled_rolls_without_moving_off_axis(tmp_path):
@@ -54,4 +56,5 @@ def test_fig4_switches_once_on_the_signal(tmp_path):
 
 @pytest.mark.parametrize("source", ["joint"])
 def test_fig2_with_the_momentum_observer(tmp_path, source):
-    run(tmp_path, "fig2", "--set", f"agent.wrench_source={source}")
+    m = run(tmp_path, "fig2", "--set", f"agent.wrench_source={source}")["metrics"]
+    assert m["estimate_rms_force_n"] < 2.0 and m["estimate_rms_torque_nm"] < 0.2

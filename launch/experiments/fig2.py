@@ -67,12 +67,29 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     metrics["follow_to_reject_ratio"] = ratio
     metrics["cross_drift_max_m"] = max(r["cross_m"] for r in rejected)
     metrics["cross_drift_max_rad"] = max(r["cross_rad"] for r in rejected)
+    metrics.update(estimate_error(run))
     checks += [("follow_to_reject_ratio", ratio, c["ratio_min"], ratio >= c["ratio_min"]),
                ("cross_drift_max_m", metrics["cross_drift_max_m"], c["cross_drift_max_m"],
                 metrics["cross_drift_max_m"] <= c["cross_drift_max_m"]),
                ("cross_drift_max_rad", metrics["cross_drift_max_rad"], c["cross_drift_max_rad"],
                 metrics["cross_drift_max_rad"] <= c["cross_drift_max_rad"])]
     return metrics, checks
+
+
+def estimate_error(run) -> dict:
+    """RMS error of the agent's guiding-wrench estimate against the leader's true wrench, over
+    the pushes. One robot holds the load at its centre, standing at the world origin, so the
+    leader's wrench about the load's CoM is the wrench at the TCP in the robot's base frame."""
+    est = run.agents[0]["estimate"]
+    if not len(est):
+        return {}
+    t, truth = run.traj["t"], run.traj["leader_wrench"]
+    idx = np.clip(np.searchsorted(t, est[:, 0] - 1e-9), 0, len(t) - 1)
+    err = est[:, 1:] - truth[idx]
+    active = np.linalg.norm(truth[idx], axis=1) > 0
+    err = err[active]
+    return {"estimate_rms_force_n": float(np.sqrt((err[:, :3] ** 2).sum(1).mean())),
+            "estimate_rms_torque_nm": float(np.sqrt((err[:, 3:] ** 2).sum(1).mean()))}
 
 
 def plot(runs, path) -> None:
