@@ -78,10 +78,11 @@ class WorldWatch:
         self.session.close()
 
 
-def start_launch(started, tmp_path, n=2):
+def start_launch(started, tmp_path, n=2, *extra):
     port = free_port()
     out = tmp_path / "live"
-    p = started.swarm("launch", "--robots", str(n), "--port", str(port), "--out", str(out), out=out)
+    p = started.swarm("launch", "--robots", str(n), "--port", str(port), "--out", str(out), *extra,
+                      out=out)
     wait_for(lambda: any("robots running" in ln for ln in p.lines) or p.poll() is not None, 120,
              "swarm launch to come up")
     assert p.poll() is None, "".join(p.lines)
@@ -182,3 +183,27 @@ def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
     missed = next(c for c in summary["checks"] if c["name"] == "missed_commands")
     assert missed["value"] == summary["missed_commands"] >= 0
     assert r.returncode == (0 if summary["passed"] else 1)
+
+
+def test_a_stalled_agent_is_counted_and_its_last_torque_reused(started, tmp_path):
+    """A frozen agent process (SIGSTOP): the server times out each tick, counts the missed
+    command, reuses the last torque, and the world keeps stepping and holding the load."""
+    p, out, ep, pids = start_launch(started, tmp_path, 2, "--set", "server.command_timeout_s=0.002")
+    watch = WorldWatch(ep)
+    try:
+        s0 = wait_for(watch.latest, 30, "world state")
+        os.kill(pids["agent1"], signal.SIGSTOP)
+        t_stop = watch.latest()["t"]
+        wait_for(lambda: watch.latest()["t"] > t_stop + 0.3, 60, "the world to step without agent1")
+        os.kill(pids["agent1"], signal.SIGCONT)
+        t_cont = watch.latest()["t"]
+        wait_for(lambda: watch.latest()["t"] > t_cont + 0.5, 60, "the world to go on")
+        drop = s0["load_pose"][2] - watch.latest()["load_pose"][2]
+        assert abs(drop) < 0.01  # the stalled robot's last torque kept holding its share
+    finally:
+        watch.close()
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 0
+    server = json.loads((out / "server.json").read_text())
+    assert server["missed_commands"] >= 250
+    assert wait_dead(pids.values()) == []
