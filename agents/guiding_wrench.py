@@ -92,15 +92,13 @@ class MomentumObserver:
         self.r = np.zeros(7)
         self.out = LowPass(6, cutoff_hz, dt)
         self.dq = LowPass(7, cutoff_hz, dt)
-        self.prev_dq = np.zeros(7)
         self.ddq = np.zeros(7)
 
     def update(self, s: dict) -> np.ndarray:
         q, dq, tau = s["q"], s["dq"], s["tau"]
         m, d = self.model.model, self.model.data
-        dqf = self.dq(dq)
-        self.ddq[:] = (dqf - self.prev_dq) / self.dt
-        self.prev_dq[:] = dqf
+        self.dq(dq)
+        self.ddq = self.dq.step / self.dt  # derivative of the filtered q̇
         p = self.model.M @ dq
         if self.p0 is None:
             self.p0 = p.copy()

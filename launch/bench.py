@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from agents.agent import Agent
-from launch.plan import agent_configs, script_messages
-from physics_server.simulation import Simulation
+from launch.inprocess import run_inprocess
+from launch.plan import agent_configs
 from swarm import protocol
 from swarm.config import load_scenario
 
@@ -24,24 +24,11 @@ SCENARIOS = ("fig2", "fig4")
 
 
 def record_messages(scenario: str, seconds: float | None = None) -> tuple[dict, list[bytes]]:
-    """Robot 0's sensor messages over a closed-loop in-process run of the scenario."""
+    """Robot 0's agent config and sensor messages over a closed-loop in-process run."""
     cfg = load_scenario(scenario, duration=seconds)
-    sim = Simulation(cfg, seed=0)
-    for msg in script_messages(cfg):
-        sim.leader_message(msg, cfg["leader"])
-    configs = agent_configs(cfg, sim.world)
-    agents = [Agent(c["id"], c["agent"]) for c in configs]
-    recorded = []
-    for _ in range(round(cfg["scenario"]["duration"] / 0.001)):
-        for i, agent in enumerate(agents):
-            payload = sim.sensor_message(i)
-            if i == 0:
-                recorded.append(payload)
-            s = protocol.decode_sensors(payload)
-            tau, status = agent.step(s)
-            sim.command(i, protocol.encode_command(s["seq"], tau, status))
-        sim.step()
-    return configs[0], recorded
+    recorded: list[bytes] = []
+    sim, _ = run_inprocess(cfg, 0, lambda i, payload: recorded.append(payload) if i == 0 else None)
+    return agent_configs(cfg, sim.world)[0], recorded
 
 
 def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:

@@ -11,7 +11,8 @@ from physics_server.simulation import Simulation
 from swarm import protocol
 
 
-def run_inprocess(cfg: dict, seed: int = 0) -> tuple[Simulation, list[Agent]]:
+def run_inprocess(cfg: dict, seed: int = 0, on_sensors=None) -> tuple[Simulation, list[Agent]]:
+    """Run the scenario to its end; `on_sensors(i, payload)` sees every sensor message."""
     sim = Simulation(cfg, seed)
     agents = [Agent(c["id"], c["agent"]) for c in agent_configs(cfg, sim.world)]
     for msg in script_messages(cfg):
@@ -21,7 +22,10 @@ def run_inprocess(cfg: dict, seed: int = 0) -> tuple[Simulation, list[Agent]]:
     ticks = round(cfg["scenario"]["duration"] / sim.world.model.opt.timestep)
     for _ in range(ticks):
         for i, agent in enumerate(agents):
-            s = protocol.decode_sensors(sim.sensor_message(i))
+            payload = sim.sensor_message(i)
+            if on_sensors is not None:
+                on_sensors(i, payload)
+            s = protocol.decode_sensors(payload)
             tau, status = agent.step(s)
             sim.command(i, protocol.encode_command(s["seq"], tau, status))
         sim.step()
