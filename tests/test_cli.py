@@ -67,3 +67,15 @@ def test_unknown_scenario_kind(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[scenario]\nkind = "nope"\n')
     one_line_error(swarm("run", str(bad), timeout=60), "scenario.kind")
+
+
+def test_bench_controller_writes_json(tmp_path):
+    import json
+    out = tmp_path / "bench.json"
+    r = swarm("bench", "controller", "--scenario", "fig2", "--duration", "0.5", "--json", str(out),
+              timeout=120)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(out.read_text())
+    assert set(result) == {"p50_us", "p99_us", "samples"} and result["samples"] == 500
+    assert 0 < result["p50_us"] <= result["p99_us"]
+    assert "p50" in r.stdout and "p99" in r.stdout

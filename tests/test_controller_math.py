@@ -96,3 +96,26 @@ def test_paper_preset_is_kept():
     assert law.Dx.tolist() == [5.0] * 6 and law.gamma == 2.5
     assert law.joint_null and law.Kv.tolist() == [240.0] + [120.0] * 6
     assert load_scenario("fig2", sets=["agent.preset=paper"])["agent"]["preset"] == "paper"
+
+
+def test_null_basis_is_smooth_between_switches_and_rechosen_at_one():
+    """Along a real fig4 run (replayed), Z changes by a small amount per tick except at the
+    context switch, where it is re-chosen for the new task."""
+    from agents.agent import Agent
+    from launch.bench import record_messages
+    from swarm import protocol
+    config, messages = record_messages("fig4")
+    agent = Agent(0, config["agent"])
+    prev, steps, switched_at = None, [], []
+    for k, payload in enumerate(messages):
+        agent.step(protocol.decode_sensors(payload))
+        Z = agent.law.basis.Z.copy()
+        if prev is not None:
+            if Z.shape != prev.shape:
+                switched_at.append(k)
+            else:
+                steps.append(np.abs(Z - prev).max())
+        prev = Z
+    assert len(switched_at) == 1 and len(agent.law.switches) == 1
+    assert max(steps) < 0.01  # per 1 ms tick
+    assert np.percentile(steps, 99) < 1e-3
