@@ -9,11 +9,30 @@ import time
 import numpy as np
 
 from agents.controller import make_law
+from agents.excitation import Excitation
 from agents.guiding_wrench import make_estimator
+from agents.inertial_estimator import InertialEstimator
 from agents.model import RobotModel
 from swarm.safety import TorqueLimiter
 
 DT = 0.001  # the control period (s)
+
+
+class Ring:
+    """The last `size` rows of a log (fixed memory), oldest first on read."""
+
+    def __init__(self, size: int, width: int):
+        self.rows = np.zeros((size, width))
+        self.n = 0
+
+    def add(self, *values) -> None:
+        self.rows[self.n % len(self.rows)] = values
+        self.n += 1
+
+    def read(self) -> np.ndarray:
+        if self.n <= len(self.rows):
+            return self.rows[:self.n].copy()
+        return np.roll(self.rows, -(self.n % len(self.rows)), axis=0)
 
 
 class Agent:
@@ -21,14 +40,21 @@ class Agent:
 
     The configured share of the load is `agent.share_mass` (kg) at `agent.share_com` (TCP frame);
     `mass_bias` scales the believed mass (e.g. -0.2 for 20 % light) for robustness studies.
+    With `agent.estimation = "excite"` the agent knows nothing of its load at first: it runs the
+    excitation trajectory, estimates mass and CoM with the two-stage RLS, and hands the estimate
+    (and the sensor bias it found) to the model, the wrench estimate and the law before starting
+    the law at the pose where the excitation ended.
     """
 
     def __init__(self, robot_id: int, agent_cfg: dict):
-        self.id = robot_id
-        share = max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"])
-        self.model = RobotModel(share, agent_cfg["share_com"])
-        self.estimator = make_estimator(self.model, agent_cfg, DT)
+        self.id, self.cfg = robot_id, agent_cfg
+        estimating = agent_cfg["estimation"] == "excite"
+        share = 0.0 if estimating else max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"])
+        self.model = RobotModel(share, [0.0, 0.0, 0.0] if estimating else agent_cfg["share_com"])
+        self.estimator = make_estimator(self.model, agent_cfg | ({"tare_s": 0.0} if estimating else {}), DT)
         self.law = make_law(agent_cfg | {"share_mass": share}, DT)
+        self.excitation = Excitation(agent_cfg["excite_s"]) if estimating else None
+        self.inertial = InertialEstimator(self.model, DT) if estimating else None
         self.obs = {"t": 0.0, "q": None, "dq": None, "ddq": None, "wrench": None}
         self.limiter = TorqueLimiter()
         self.started = False
@@ -36,7 +62,8 @@ class Agent:
         self.logged_switches = 0
         self.ticks = 0
         self._compute_us = np.zeros(1 << 16)  # ring buffer of recent step times
-        self.estimates = np.zeros((1 << 16, 7))  # [t, ŵ] at 100 Hz, the last ~11 min
+        self.wrench_log = Ring(1 << 16, 7)     # [t, ŵ] at 100 Hz, the last ~11 min
+        self.inertial_log = Ring(1 << 16, 5)   # [t, m, c (TCP frame)] at 100 Hz while estimating
         self.tau = np.zeros(7)
 
     def step(self, s: dict) -> tuple[np.ndarray, str]:
@@ -49,10 +76,13 @@ class Agent:
             obs["t"], obs["q"], obs["dq"] = s["t"], q, dq
             obs["wrench"] = self.estimator.update(s)
             obs["ddq"] = self.estimator.ddq
-            if not self.started:
-                self.law.start(self.model, obs)
-                self.started = True
-            tau = self.law.torque(self.model, obs)
+            if self.excitation is not None:
+                tau = self._excite(s)
+            else:
+                if not self.started:
+                    self.law.start(self.model, obs)
+                    self.started = True
+                tau = self.law.torque(self.model, obs)
             if not math.isfinite(tau.dot(tau)):  # NaN or inf anywhere
                 raise FloatingPointError("non-finite torque")
             status = "ok"
@@ -69,23 +99,50 @@ class Agent:
             self.logged_switches = len(self.law.switches)
         self.tau = self.limiter(tau)
         if self.ticks % 10 == 0 and self.obs["wrench"] is not None:
-            row = self.estimates[(self.ticks // 10) & 0xFFFF]
-            row[0] = s["t"]
-            row[1:] = self.obs["wrench"]
+            self.wrench_log.add(s["t"], *self.obs["wrench"])
         self._compute_us[self.ticks & 0xFFFF] = (time.perf_counter() - t0) * 1e6
         self.ticks += 1
         return self.tau, status
 
-    def estimate_log(self) -> np.ndarray:
-        """The recorded [t, estimated wrench at the TCP, base frame] rows, oldest first."""
-        n = min((self.ticks + 9) // 10, len(self.estimates))
-        start = ((self.ticks + 9) // 10) & 0xFFFF if n == len(self.estimates) else 0
-        return np.roll(self.estimates, -start, axis=0)[:n]
+    def _excite(self, s: dict) -> np.ndarray:
+        """The excitation phase: hold still for `excite_after_s`, then excite and estimate."""
+        ex, est, t = self.excitation, self.inertial, s["t"]
+        if ex.t0 is None:
+            ex.start(t + self.cfg["excite_after_s"], s["q"])
+        if t >= ex.t0:
+            est.update(s)
+            if self.ticks % 10 == 0:
+                self.inertial_log.add(t, est.mass, *est.com_tcp())
+            if self.ticks % 100 == 0 and est.mass > 0:  # feed the running estimate forward
+                self.model.set_share(est.mass, est.com_tcp())
+        if ex.done(t):
+            self._adopt_estimate()
+            self.law.start(self.model, self.obs)
+            self.started = True
+            return self.law.torque(self.model, self.obs)
+        return ex.torque(self.model, s["q"], s["dq"], max(t, ex.t0))
+
+    def _adopt_estimate(self) -> None:
+        est = self.inertial
+        m = max(0.0, est.mass) * (1.0 + self.cfg["mass_bias"])
+        self.model.set_share(m, est.com_tcp())
+        self.estimator.set_share()
+        self.estimator.set_bias(est.sensor_bias)
+        self.law.set_share_mass(m)
+        print(f"agent {self.id}: estimated load {est.mass:.3f} kg at {np.round(est.com_tcp(), 4)} m "
+              f"(TCP frame)", file=sys.stderr, flush=True)
+        self.excitation = None
+
+    def logs(self) -> dict[str, np.ndarray]:
+        return {"wrench": self.wrench_log.read(), "inertial": self.inertial_log.read()}
 
     def stats(self) -> dict:
         c = self._compute_us[1:min(self.ticks, 1 << 16)] if self.ticks > 1 else np.zeros(1)
-        return {"id": self.id, "ticks": self.ticks, "faults": self.faults,
-                "rate_clamps": self.limiter.rate_clamps, "limit_clamps": self.limiter.limit_clamps,
-                "compute_p50_us": float(np.percentile(c, 50)),
-                "compute_p99_us": float(np.percentile(c, 99)),
-                "switches": [s.as_dict() for s in self.law.switches]}
+        out = {"id": self.id, "ticks": self.ticks, "faults": self.faults,
+               "rate_clamps": self.limiter.rate_clamps, "limit_clamps": self.limiter.limit_clamps,
+               "compute_p50_us": float(np.percentile(c, 50)),
+               "compute_p99_us": float(np.percentile(c, 99)),
+               "switches": [s.as_dict() for s in self.law.switches]}
+        if self.inertial is not None:
+            out["estimate"] = {"mass": self.inertial.mass, "com_tcp": self.inertial.com_tcp().tolist()}
+        return out

@@ -18,6 +18,13 @@ from agents.model import RobotModel
 from agents.nullspace import NullBasis
 
 
+class _Share:
+    """Laws without a use for the load estimate beyond compensation (the model carries it)."""
+
+    def set_share_mass(self, m: float) -> None:
+        pass
+
+
 class SelfMotion:
     """Posture impedance acting only on the redundant self-motion, the 1-D null space of J.
 
@@ -46,7 +53,7 @@ class SelfMotion:
         return Mn * (f / nMn)
 
 
-class HoldController:
+class HoldController(_Share):
     def __init__(self, cfg: dict):
         self.K = np.array([cfg["k_pos"]] * 3 + [cfg["k_rot"]] * 3)
         self.D = np.array([cfg["d_pos"]] * 3 + [cfg["d_rot"]] * 3)
@@ -67,7 +74,7 @@ class HoldController:
         return wrench.dot(J) + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
 
 
-class FreeController:
+class FreeController(_Share):
     def __init__(self, cfg: dict):
         self.damping = cfg["free_damping"]
         self.switches: list = []
@@ -79,7 +86,7 @@ class FreeController:
         return model.nle - self.damping * obs["dq"]
 
 
-class AmplifyController:
+class AmplifyController(_Share):
     def __init__(self, cfg: dict):
         self.alpha = cfg["alpha"]
         self.D = np.array([cfg["dx_pos"]] * 3 + [cfg["dx_rot"]] * 3)

@@ -66,6 +66,7 @@ class DecoupledController:
         self.Dn = np.array([g["dn_pos"]] * 3 + [g["dn_rot"]] * 3)
         self.joint_null = g["null_stiffness"] == "joint"
         self.Kv, self.bv, self.d_self = np.asarray(g["kv"], dtype=float), g["bv"], g["d_self"]
+        self.m_max = g["m_max"]
         dm = max(0.0, g["m_max"] - cfg["share_mass"])  # the worst extra load, m_max − m_est
         self.dm_lin = np.array([dm] * 3 + [0.0] * 3)
         self.deadband = np.array([g["deadband_force"]] * 3 + [g["deadband_torque"]] * 3)
@@ -84,6 +85,10 @@ class DecoupledController:
         if self.gamma <= 2.0:
             print(f"warning: gamma = {self.gamma} <= 2 violates the paper's stability condition "
                   "(eq. 13)", file=sys.stderr, flush=True)
+
+    def set_share_mass(self, m: float) -> None:
+        """A new belief about the load share (from the inertial estimate), for eq. 9's bound."""
+        self.dm_lin[:3] = max(0.0, self.m_max - m)
 
     # --- context ------------------------------------------------------------------------------
     def start(self, model: RobotModel, obs: dict) -> None:

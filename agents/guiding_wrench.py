@@ -65,6 +65,11 @@ class WristWrench:
         self.inertia = self.model.sensor_side_inertia()  # hand frame
         self.I6 = self.inertia.matrix()
 
+    def set_bias(self, bias: np.ndarray) -> None:
+        """Use a sensor bias found elsewhere (the inertial estimate) instead of taring."""
+        self.tare.bias = -np.asarray(bias, dtype=float)  # a reading's bias enters f_ext negated
+        self.tare.k = self.tare.skip + self.tare.n
+
     def update(self, s: dict) -> np.ndarray:
         mdl, dq = self.model, s["dq"]
         filtered = self.lp(np.concatenate((s["ft"], dq)))
@@ -93,6 +98,13 @@ class MomentumObserver:
         self.out = LowPass(6, cutoff_hz, dt)
         self.dq = LowPass(7, cutoff_hz, dt)
         self.ddq = np.zeros(7)
+
+    def set_share(self) -> None:
+        """Nothing to do: M, C and g come from the model, which carries the share."""
+
+    def set_bias(self, bias: np.ndarray) -> None:
+        """The F/T bias does not concern the joint sensors: re-tare them, the model now right."""
+        self.tare = Tare(7, 0.2, self.dt, settle=0.0)
 
     def update(self, s: dict) -> np.ndarray:
         q, dq, tau = s["q"], s["dq"], s["tau"]

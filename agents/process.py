@@ -69,6 +69,6 @@ def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))
-        np.save(stats_path.with_suffix(".estimate.npy"), agent.estimate_log())
+        np.savez(stats_path.with_suffix(".logs.npz"), **agent.logs())
     return 0
 

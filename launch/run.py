@@ -30,8 +30,9 @@ def run_once(cfg: dict, out: Path, seed: int, name: str, log=print) -> Run:
     for i in range(cfg["robots"]["count"]):
         stats = out / "agents" / f"agent{i}.stats.json"
         a = json.loads(stats.read_text())
-        estimate = stats.with_suffix(".estimate.npy")
-        a["estimate"] = np.load(estimate) if estimate.is_file() else np.zeros((0, 7))
+        logs = stats.with_suffix(".logs.npz")
+        with np.load(logs) as f:
+            a["logs"] = {k: f[k] for k in f.files}
         agents.append(a)
     return Run(name, cfg, traj, server, agents)
 
@@ -60,7 +61,7 @@ def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
         "figure": str(figure) if has_figure else None,
         "runs": [{"name": r.name, "ticks": r.server["ticks"], "rtf": r.server["rtf"],
                   "timing_us": r.server["timing"],
-                  "agents": [{k: v for k, v in a.items() if k != "estimate"} for a in r.agents]}
+                  "agents": [{k: v for k, v in a.items() if k != "logs"} for a in r.agents]}
                  for r in runs],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -41,6 +41,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "agent": {
         "controller": "decoupled", "share_mass": -1.0, "share_com": [0.0, 0.0, 0.0],
         "mass_bias": 0.0, "preset": "default",
+        # inertial estimation: "none" (the configured share) or "excite" (§5.1)
+        "estimation": "none", "excite_s": 5.0, "excite_after_s": 0.3,
         # decoupled law (SI defaults; the reasons are in README, "Controller gains")
         "contexts": ["110001"], "alpha": 1.0, "deadband_force": 0.3, "deadband_torque": 0.03, "dx_pos": 100.0, "dx_rot": 5.0,
         "ke_pos": 200.0, "ke_rot": 2.0, "gamma": 2.5, "ke_window_s": 0.2, "m_max": 3.0,
@@ -63,10 +65,12 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                # fig3
                "roll_min_deg": 80.0, "offaxis_max_m": 0.01, "offaxis_ratio_max": 0.2,
                # fig4
-               "roll_rejected_max_deg": 2.0, "torque_step_max_nm": 1.0, "key_turn_min_deg": 80.0},
+               "roll_rejected_max_deg": 2.0, "torque_step_max_nm": 1.0, "key_turn_min_deg": 80.0,
+               # estimate
+               "mass_error_max": 0.05, "com_error_max": 0.10, "converge_max_s": 5.0},
 }
 MODES = ("lockstep", "realtime")
-KINDS = ("hold", "fig2", "fig3", "fig4")  # each has its metrics in launch/experiments/
+KINDS = ("hold", "fig2", "fig3", "fig4", "estimate")  # each has its metrics in launch/experiments/
 LAYOUTS = ("ring",)
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
@@ -259,6 +263,7 @@ def agent_config(values: dict) -> dict:
 def check_agent(a: dict) -> None:
     """Values of the [agent] table that types alone do not check."""
     for key, choices in (("controller", CONTROLLERS), ("preset", PRESETS),
+                         ("estimation", ("none", "excite")),
                          ("wrench_source", WRENCH_SOURCES), ("null_stiffness", ("cartesian", "joint"))):
         if a[key] not in choices:
             raise ConfigError(f"agent.{key} must be one of {', '.join(choices)}, got {a[key]!r}")

@@ -58,3 +58,12 @@ def test_fig4_switches_once_on_the_signal(tmp_path):
 def test_fig2_with_the_momentum_observer(tmp_path, source):
     m = run(tmp_path, "fig2", "--set", f"agent.wrench_source={source}")["metrics"]
     assert m["estimate_rms_force_n"] < 2.0 and m["estimate_rms_torque_nm"] < 0.2
+
+
+@pytest.mark.parametrize("mass,com", [("2.0", "0.03,-0.02,0.04"), ("3.0", "0.10,0.05,0.08")])
+def test_estimate_learns_an_unknown_load(tmp_path, mass, com):
+    s = run(tmp_path, "estimate", "--set", f"load.mass={mass}", "--set", f"load.com={com}")
+    m = s["metrics"]
+    assert m["mass_error_frac"] <= 0.05 and m["com_error_frac"] <= 0.10
+    assert m["converge_time_s"] <= 5.0
+    assert abs(m["mass_estimated_kg"] - float(mass)) <= 0.05 * float(mass)

@@ -80,7 +80,7 @@ def estimate_error(run) -> dict:
     """RMS error of the agent's guiding-wrench estimate against the leader's true wrench, over
     the pushes. One robot holds the load at its centre, standing at the world origin, so the
     leader's wrench about the load's CoM is the wrench at the TCP in the robot's base frame."""
-    est = run.agents[0]["estimate"]
+    est = run.agents[0]["logs"]["wrench"]
     if not len(est):
         return {}
     t, truth = run.traj["t"], run.traj["leader_wrench"]
