@@ -38,9 +38,11 @@ def run_once(cfg: dict, out: Path, seed: int, name: str, log=print) -> Run:
 
 
 def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
-    variants = cfg.get("variants") or [{"name": "", "set": []}]
+    variants = cfg.get("variants") or [{"name": "", "set": [], "report_only": False}]
     runs = [run_once(variant_config(cfg, v), out / v["name"] if v["name"] else out, seed,
                      v["name"], log) for v in variants]
+    for r, v in zip(runs, variants):
+        r.report_only = v.get("report_only", False)
     kind = cfg["scenario"]["kind"]
     metrics, checks = evaluate(kind, runs)
     figure = out / f"{cfg['scenario']['name']}.png"

@@ -45,7 +45,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "estimation": "none", "excite_s": 5.0, "excite_after_s": 0.3,
         # decoupled law (SI defaults; the reasons are in README, "Controller gains")
         "contexts": ["110001"], "alpha": 1.0, "deadband_force": 0.3, "deadband_torque": 0.03, "dx_pos": 100.0, "dx_rot": 5.0,
-        "ke_pos": 200.0, "ke_rot": 2.0, "gamma": 2.5, "ke_window_s": 0.2, "m_max": 3.0,
+        "ke_pos": 800.0, "ke_rot": 2.0, "gamma": 2.5, "ke_window_s": 0.2, "m_max": 3.0,
         "null_stiffness": "cartesian", "kn_pos": 3000.0, "kn_rot": 60.0, "dn_pos": 100.0,
         "dn_rot": 8.0, "kv": [240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0], "bv": 0.2,
         "k_posture": 10.0, "d_self": 4.0,
@@ -70,7 +70,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                "mass_error_max": 0.05, "com_error_max": 0.10, "converge_max_s": 5.0},
 }
 MODES = ("lockstep", "realtime")
-KINDS = ("hold", "fig2", "fig3", "fig4", "estimate")  # each has its metrics in launch/experiments/
+KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch")  # each has its metrics in launch/experiments/
 LAYOUTS = ("ring",)
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
@@ -193,12 +193,14 @@ def _variants(variants, source: str) -> list[dict]:
         raise ConfigError(f"{source}: variants must be an array of tables")
     out = []
     for i, v in enumerate(variants):
-        if not isinstance(v, dict) or set(v) - {"name", "set"} or "name" not in v:
-            raise ConfigError(f"{source}: variants[{i}] needs a name and an optional set list")
+        if not isinstance(v, dict) or set(v) - {"name", "set", "report_only"} or "name" not in v:
+            raise ConfigError(f"{source}: variants[{i}] needs a name, and optionally a set list "
+                              "and report_only")
         sets = v.get("set", [])
         if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
             raise ConfigError(f"{source}: variants[{i}].set must be a list of KEY=VALUE strings")
-        out.append({"name": str(v["name"]), "set": sets})
+        out.append({"name": str(v["name"]), "set": sets,
+                    "report_only": bool(v.get("report_only", False))})
     return out
 
 

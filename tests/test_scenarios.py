@@ -67,3 +67,13 @@ def test_estimate_learns_an_unknown_load(tmp_path, mass, com):
     assert m["mass_error_frac"] <= 0.05 and m["com_error_frac"] <= 0.10
     assert m["converge_time_s"] <= 5.0
     assert abs(m["mass_estimated_kg"] - float(mass)) <= 0.05 * float(mass)
+
+
+def test_mismatch_keeps_fig2_checks_and_ke_reduces_the_leak(tmp_path):
+    s = run(tmp_path, "mismatch")
+    m = s["metrics"]
+    checked = {c["name"].split("/")[0] for c in s["checks"] if "/" in c["name"]}
+    assert checked == {"minus20", "plus20"}  # the K_e-off runs are measured, not checked
+    assert m["cross_drift_with_ke_m"] <= 0.005
+    assert m["cross_drift_without_ke_m"] > 2 * m["cross_drift_with_ke_m"]
+    assert [r["name"] for r in s["runs"]] == ["minus20", "plus20", "minus20_noke", "plus20_noke"]

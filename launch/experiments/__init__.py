@@ -14,10 +14,11 @@ class Run:
     """One run of a scenario (a scenario may have several variants)."""
 
     name: str
-    cfg: dict
+    cfg: dict         # this run's own configuration (the scenario with the variant's overrides)
     traj: dict        # the server's ground-truth trajectory (trajectory.npz)
     server: dict      # the server's counters (server.json)
     agents: list      # each agent's own counters and switch log
+    report_only: bool = False  # a variant that is measured but not checked (e.g. an ablation)
 
 
 def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
