@@ -13,6 +13,7 @@ from agents.excitation import Excitation
 from agents.guiding_wrench import make_estimator
 from agents.inertial_estimator import InertialEstimator
 from agents.model import RobotModel
+from agents.share_estimator import ShareEstimator
 from swarm.safety import TorqueLimiter
 
 DT = 0.001  # the control period (s)
@@ -49,12 +50,15 @@ class Agent:
     def __init__(self, robot_id: int, agent_cfg: dict):
         self.id, self.cfg = robot_id, agent_cfg
         estimating = agent_cfg["estimation"] == "excite"
-        share = 0.0 if estimating else max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"])
-        self.model = RobotModel(share, [0.0, 0.0, 0.0] if estimating else agent_cfg["share_com"])
+        sharing = agent_cfg["estimation"] == "share"
+        share = 0.0 if estimating or sharing else (
+            max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"]))
+        self.model = RobotModel(share, [0.0, 0.0, 0.0] if estimating or sharing else agent_cfg["share_com"])
         self.estimator = make_estimator(self.model, agent_cfg | ({"tare_s": 0.0} if estimating else {}), DT)
         self.law = make_law(agent_cfg | {"share_mass": share}, DT)
         self.excitation = Excitation(agent_cfg["excite_s"]) if estimating else None
         self.inertial = InertialEstimator(self.model, DT) if estimating else None
+        self.share = ShareEstimator(DT) if sharing else None
         self.obs = {"t": 0.0, "q": None, "dq": None, "ddq": None, "wrench": None}
         self.limiter = TorqueLimiter()
         self.started = False
@@ -76,6 +80,8 @@ class Agent:
             obs["t"], obs["q"], obs["dq"] = s["t"], q, dq
             obs["wrench"] = self.estimator.update(s)
             obs["ddq"] = self.estimator.ddq
+            if self.share is not None and s["grasp"] and self.estimator.tared:
+                self._take_share(s)
             if self.excitation is not None:
                 tau = self._excite(s)
             else:
@@ -122,6 +128,17 @@ class Agent:
             return self.law.torque(self.model, self.obs)
         return ex.torque(self.model, s["q"], s["dq"], max(t, ex.t0))
 
+    def _take_share(self, s: dict) -> None:
+        """Integrate this agent's share (force and moment it supplies) and feed it forward."""
+        est = self.share
+        est.update(self.obs["wrench"], s["gravity"])
+        if self.ticks % 10 == 0:
+            com = est.com_tcp(self.model.base_R_tcp)
+            self.model.set_share(est.mass, com)
+            self.estimator.set_share()
+            self.law.set_share_mass(est.mass)
+            self.inertial_log.add(s["t"], est.mass, *com)
+
     def _adopt_estimate(self) -> None:
         est = self.inertial
         m = max(0.0, est.mass) * (1.0 + self.cfg["mass_bias"])
@@ -145,4 +162,7 @@ class Agent:
                "switches": [s.as_dict() for s in self.law.switches]}
         if self.inertial is not None:
             out["estimate"] = {"mass": self.inertial.mass, "com_tcp": self.inertial.com_tcp().tolist()}
+        if self.share is not None:
+            out["estimate"] = {"mass": self.share.mass,
+                               "com_tcp": self.share.com_tcp(self.model.base_R_tcp).tolist()}
         return out

@@ -65,6 +65,10 @@ class WristWrench:
         self.inertia = self.model.sensor_side_inertia()  # hand frame
         self.I6 = self.inertia.matrix()
 
+    @property
+    def tared(self) -> bool:
+        return self.tare.k >= self.tare.skip + self.tare.n
+
     def set_bias(self, bias: np.ndarray) -> None:
         """Use a sensor bias found elsewhere (the inertial estimate) instead of taring."""
         self.tare.bias = -np.asarray(bias, dtype=float)  # a reading's bias enters f_ext negated
@@ -98,6 +102,10 @@ class MomentumObserver:
         self.out = LowPass(6, cutoff_hz, dt)
         self.dq = LowPass(7, cutoff_hz, dt)
         self.ddq = np.zeros(7)
+
+    @property
+    def tared(self) -> bool:
+        return self.tare.k >= self.tare.skip + self.tare.n
 
     def set_share(self) -> None:
         """Nothing to do: M, C and g come from the model, which carries the share."""

@@ -36,7 +36,8 @@ def build_world(cfg: dict) -> World:
     layout = ring(cfg["robots"]["count"], q, float(tcp[0]), float(tcp[2]))
     load = LoadSpec(load_mass(cfg), np.array(cfg["load"]["com"]), layout.load_half_size)
     w = cfg["world"]
-    return World(layout, load, WeldParams(tuple(w["weld_solref"]), tuple(w["weld_solimp"])))
+    return World(layout, load, WeldParams(tuple(w["weld_solref"]), tuple(w["weld_solimp"])),
+                 support=w["support"], grasps_open=w["grasp_close_s"] >= 0)
 
 
 class Simulation:
@@ -62,6 +63,7 @@ class Simulation:
         self.duplicates = 0
         self.rejected: Counter[str] = Counter()
         self.nonfinite_state = False
+        self.support_drop = 0.0
         self.record_every = max(1, round(1.0 / (cfg["server"]["state_rate_hz"] * TIMESTEP)))
         self.recorder = Recorder()
         self._record()
@@ -74,7 +76,7 @@ class Simulation:
     def sensor_message(self, i: int) -> bytes:
         r = self.sensors.read(i)
         return protocol.encode_sensors(self.tick, self.time, r[0:7], r[7:14], r[14:21], r[21:27],
-                                       r[27:30])
+                                       r[27:30], grasp=self.world.grasped(i))
 
     def command(self, i: int, payload: bytes) -> bool:
         """Accept robot i's command if it answers the current tick; count and drop it otherwise."""
@@ -120,11 +122,22 @@ class Simulation:
         self.missed += int(self.n - self.received.sum())
         w.data.ctrl[w.act_ids] = self.tau.ravel()
         self.leader.update(self.time)
+        self._schedule()
         mujoco.mj_step(w.model, w.data)
         self.received[:] = False
         self.tick += 1
         if self.tick % self.record_every == 0:
             self._record()
+
+    def _schedule(self) -> None:
+        """Scripted world events: the grasps close, the support is lowered away."""
+        wc, t = self.cfg["world"], self.time
+        if 0 <= wc["grasp_close_s"] <= t and not self.world.grasped(0):
+            self.world.close_grasps()
+        if wc["support"] and t >= wc["support_lower_s"] and self.support_drop < wc["support_drop_m"]:
+            dz = wc["support_speed"] * self.world.model.opt.timestep
+            self.world.lower_support(dz)
+            self.support_drop += dz
 
     def _record(self) -> None:
         w = self.world
@@ -133,7 +146,8 @@ class Simulation:
             self.nonfinite_state = True
         self.recorder.add(t=self.time, load_pose=pose, load_twist=w.load_twist(),
                           load_com=w.load_com(), leader_wrench=self.leader.applied,
-                          hand_poses=w.hand_poses(), tau=self.tau, cmd_step=self.cmd_step)
+                          hand_poses=w.hand_poses(), tau=self.tau, cmd_step=self.cmd_step,
+                          ft_world=w.wrist_wrenches(), hand_mass=w.hand_mass)
         self.cmd_step[:] = 0.0
 
     def world_state_message(self) -> bytes:

@@ -79,7 +79,10 @@ def box_inertia(mass: float, half: np.ndarray) -> np.ndarray:
 class World:
     """A compiled world plus the indices that the server and the sensor model need."""
 
-    def __init__(self, layout: Layout, load: LoadSpec, weld: WeldParams = WeldParams()):
+    def __init__(self, layout: Layout, load: LoadSpec, weld: WeldParams = WeldParams(),
+                 support: bool = False, grasps_open: bool = False):
+        """`support`: a kinematic (mocap) block under the load that the server can lower;
+        `grasps_open`: the welds start inactive and close at run time (`close_grasps`)."""
         self.layout, self.load_spec = layout, load
         spec = mujoco.MjSpec()
         spec.option.timestep = TIMESTEP
@@ -95,6 +98,13 @@ class World:
         body.inertia = box_inertia(load.mass, load.half_size)
         body.add_geom(name="load", type=mujoco.mjtGeom.mjGEOM_BOX, size=load.half_size,
                       rgba=[0.8, 0.5, 0.2, 1], mass=0)
+        if support:  # a table top under the load, a little smaller, touching its underside
+            top = layout.load_center[2] - load.half_size[2]
+            half = np.array([load.half_size[0] * 0.6, load.half_size[1] * 0.6, 0.02])
+            body = spec.worldbody.add_body(name="support", mocap=True,
+                                           pos=[layout.load_center[0], layout.load_center[1], top - half[2]])
+            body.add_geom(name="support", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
+                          rgba=[0.4, 0.4, 0.45, 1])
         for i, p in enumerate(layout.placements):
             yaw_quat = [np.cos(p.base_yaw / 2), 0, 0, np.sin(p.base_yaw / 2)]
             base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos, quat=yaw_quat)
@@ -104,7 +114,8 @@ class World:
         for i in range(layout.n):
             spec.add_equality(name=f"r{i}/grasp", type=mujoco.mjtEq.mjEQ_WELD,
                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"r{i}/{TCP_LINK}",
-                              name2="load", solref=list(weld.solref), solimp=list(weld.solimp))
+                              name2="load", solref=list(weld.solref), solimp=list(weld.solimp),
+                              active=not grasps_open)
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -128,6 +139,13 @@ class World:
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
         self.flange_bodies = [m.body(f"r{i}/{FLANGE_LINK}").id for i in range(self.layout.n)]
         self.act_ids = np.concatenate([r.actuators for r in self.robots])
+        beyond = [f"r0/{b}" for b in ("panda_hand", "panda_leftfinger", "panda_rightfinger",
+                                      "panda_hand_tcp")]
+        self.hand_mass = float(sum(m.body(b).mass[0] for b in beyond if b in
+                                   [m.body(k).name for k in range(m.nbody)]))
+        self.grasp_eqs = np.array([m.equality(f"r{i}/grasp").id for i in range(self.layout.n)])
+        self.support_mocap = int(m.body_mocapid[m.body("support").id]) if "support" in [
+            m.body(b).name for b in range(m.nbody)] else -1
 
     def reset(self) -> None:
         """Robots at their grasp configurations, load at rest, welds set to that relative pose."""
@@ -154,6 +172,17 @@ class World:
             m.eq_data[eq, 10] = 1.0
         mujoco.mj_forward(m, d)
 
+    def close_grasps(self) -> None:
+        """Engage every weld: the hands take hold of the load where it is now."""
+        self.data.eq_active[self.grasp_eqs] = 1
+
+    def grasped(self, i: int) -> bool:
+        return bool(self.data.eq_active[self.grasp_eqs[i]])
+
+    def lower_support(self, dz: float) -> None:
+        if self.support_mocap >= 0:
+            self.data.mocap_pos[self.support_mocap, 2] -= dz
+
     # --- ground truth ----------------------------------------------------------------------------
     def load_pose(self) -> np.ndarray:
         """[position of the load frame's origin, quaternion wxyz] in the world."""
@@ -171,6 +200,16 @@ class World:
         d = self.data
         ids = [r.tcp_body for r in self.robots]
         return np.hstack([d.xpos[ids], d.xquat[ids]])
+
+    def wrist_wrenches(self) -> np.ndarray:
+        """N×6 true (noise-free) wrist F/T readings, rotated into the world frame."""
+        d = self.data
+        out = np.empty((self.layout.n, 6))
+        for i, r in enumerate(self.robots):
+            R = d.site_xmat[r.ft_site].reshape(3, 3)
+            out[i, :3] = R @ d.sensordata[r.force_adr:r.force_adr + 3]
+            out[i, 3:] = R @ d.sensordata[r.torque_adr:r.torque_adr + 3]
+        return out
 
     def load_com(self) -> np.ndarray:
         return self.data.xipos[self.load_body].copy()

@@ -31,7 +31,11 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "robots": {"count": 4, "layout": "ring", "grasp_q": [float(x) for x in NEUTRAL_Q]},
     # mass 0 means share_per_robot × count; com is in the load frame (m)
     "load": {"mass": 0.0, "share_per_robot": 2.0, "com": [0.0, 0.0, 0.0]},
-    "world": {"weld_solref": [0.004, 1.0], "weld_solimp": [0.99, 0.999, 0.001, 0.5, 2.0]},
+    # grasp_close_s < 0: the hands hold the load from the start; else the welds close then.
+    # support: a block under the load, lowered from support_lower_s at support_speed (m/s).
+    "world": {"weld_solref": [0.004, 1.0], "weld_solimp": [0.99, 0.999, 0.001, 0.5, 2.0],
+              "grasp_close_s": -1.0, "support": False, "support_lower_s": 1.0,
+              "support_speed": 0.05, "support_drop_m": 0.15},
     "sensors": {"noise": True, "q": 1e-5, "dq": 1e-3, "tau": 0.05, "tau_bias": 0.1,
                 "force": 0.1, "force_bias": 0.5, "torque": 0.005, "torque_bias": 0.02},
     "server": {"mode": "lockstep", "command_timeout_s": 0.5, "state_rate_hz": 100.0,
@@ -41,7 +45,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "agent": {
         "controller": "decoupled", "share_mass": -1.0, "share_com": [0.0, 0.0, 0.0],
         "mass_bias": 0.0, "preset": "default",
-        # inertial estimation: "none" (the configured share) or "excite" (§5.1)
+        # inertial estimation: "none" (the configured share), "excite" (§5.1, one robot) or
+        # "share" (a team member takes over its own share after its grasp closes)
         "estimation": "none", "excite_s": 5.0, "excite_after_s": 0.3,
         # decoupled law (SI defaults; the reasons are in README, "Controller gains")
         "contexts": ["110001"], "alpha": 1.0, "deadband_force": 0.3, "deadband_torque": 0.03, "dx_pos": 100.0, "dx_rot": 5.0,
@@ -70,7 +75,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                "mass_error_max": 0.05, "com_error_max": 0.10, "converge_max_s": 5.0},
 }
 MODES = ("lockstep", "realtime")
-KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch")  # each has its metrics in launch/experiments/
+KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share")  # each has its metrics in launch/experiments/
 LAYOUTS = ("ring",)
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
@@ -265,7 +270,7 @@ def agent_config(values: dict) -> dict:
 def check_agent(a: dict) -> None:
     """Values of the [agent] table that types alone do not check."""
     for key, choices in (("controller", CONTROLLERS), ("preset", PRESETS),
-                         ("estimation", ("none", "excite")),
+                         ("estimation", ("none", "excite", "share")),
                          ("wrench_source", WRENCH_SOURCES), ("null_stiffness", ("cartesian", "joint"))):
         if a[key] not in choices:
             raise ConfigError(f"agent.{key} must be one of {', '.join(choices)}, got {a[key]!r}")

@@ -101,11 +101,12 @@ def _choice(msg: dict, kind: str, name: str, choices: tuple[str, ...], default: 
 
 # --- sensors: server -> agent i ------------------------------------------------------------------
 
-def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity) -> bytes:
+def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity, grasp: bool = True) -> bytes:
     """One robot's local readings at tick `seq`. `ft` is [force, torque] in the sensor frame;
-    `gravity` is the unit gravity direction in the robot's base frame."""
+    `gravity` is the unit gravity direction in the robot's base frame; `grasp` is the robot's own
+    gripper state (closed on the load or not)."""
     return msgpack.packb({
-        "v": VERSION, "kind": "sensors", "seq": seq, "t": t,
+        "v": VERSION, "kind": "sensors", "seq": seq, "t": t, "grasp": bool(grasp),
         "q": pack_array(q), "dq": pack_array(dq), "tau": pack_array(tau),
         "ft": pack_array(ft), "gravity": pack_array(gravity),
     })
@@ -125,7 +126,12 @@ def decode_sensors(payload: bytes) -> dict:
         _int(m, k, "seq")  # raises the precise error
     if type(t) is not float or not math.isfinite(t):
         t = _float(m, k, "t")  # raises, or accepts an int time
-    out = {"seq": seq, "t": t}
+    grasp = m.get("grasp")
+    if type(grasp) is not bool:
+        if "grasp" not in m:
+            raise ProtocolError("missing", f"{k}: missing field 'grasp'")
+        raise ProtocolError("type", f"{k}.grasp: expected true or false, got {type(grasp).__name__}")
+    out = {"seq": seq, "t": t, "grasp": grasp}
     raws = []
     for name, n in _SENSOR_ARRAYS:
         raw = _field(m, k, name)

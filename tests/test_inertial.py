@@ -75,3 +75,21 @@ def test_excitation_stays_within_joint_limits():
     np.testing.assert_allclose(q, NEUTRAL_Q + np.cumsum(dq, axis=0) * 0.001, atol=1e-3)
     assert np.abs(refs[0][1]).max() == 0.0
     assert PERIODS.shape == AMPLITUDES.shape == (7,)
+
+
+def test_share_estimator_takes_over_force_and_perpendicular_moment_rate_limited():
+    from agents.share_estimator import GRAVITY, ShareEstimator
+    est = ShareEstimator(0.001, gain=3.0, rate_kg_s=2.0)
+    g = np.array([0.0, 0.0, -1.0])
+    m_true, c_true = 2.0, np.array([0.05, -0.03, 0.08])
+    u_true = m_true * c_true
+    masses = []
+    for _ in range(5000):  # the residual a static agent sees with its current belief
+        f = (m_true - est.mass) * GRAVITY * g
+        tau = GRAVITY * np.cross(u_true - est.u, g)
+        est.update(np.concatenate([f, tau]), g)
+        masses.append(est.mass)
+    assert abs(est.mass - m_true) < 1e-3
+    np.testing.assert_allclose(est.u[:2], u_true[:2], atol=1e-4)   # perpendicular to gravity
+    assert abs(est.u[2]) < 1e-9                                      # along gravity: unobservable
+    assert np.abs(np.diff(masses)).max() <= 2.0 * 0.001 + 1e-12      # 2 kg/s at most

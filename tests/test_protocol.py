@@ -85,12 +85,24 @@ def assert_raw_arrays(payload: bytes, arrays: dict) -> None:
 def test_sensors_round_trip():
     payload = sensors_payload()
     s = protocol.decode_sensors(payload)
-    assert set(s) == {"seq", "t", "q", "dq", "tau", "ft", "gravity"}
-    assert s["seq"] == 42 and s["t"] == 0.042
+    assert set(s) == {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity"}
+    assert s["seq"] == 42 and s["t"] == 0.042 and s["grasp"] is True
     for name, value in (("q", Q), ("dq", DQ), ("tau", TAU), ("ft", FT), ("gravity", GRAVITY)):
         np.testing.assert_array_equal(s[name], value)
     assert_raw_arrays(payload, {"q": Q, "dq": DQ, "tau": TAU, "ft": FT, "gravity": GRAVITY})
     assert raw(payload)["v"] == protocol.VERSION and raw(payload)["kind"] == "sensors"
+
+
+def test_sensors_grasp_flag_is_strict():
+    msg = raw(sensors_payload())
+    msg["grasp"] = 1
+    with pytest.raises(protocol.ProtocolError) as e:
+        protocol.decode_sensors(msgpack.packb(msg))
+    assert e.value.reason == "type"
+    del msg["grasp"]
+    with pytest.raises(protocol.ProtocolError) as e:
+        protocol.decode_sensors(msgpack.packb(msg))
+    assert e.value.reason == "missing"
 
 
 @pytest.mark.parametrize("status", protocol.AGENT_STATUSES)

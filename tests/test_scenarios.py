@@ -77,3 +77,12 @@ def test_mismatch_keeps_fig2_checks_and_ke_reduces_the_leak(tmp_path):
     assert m["cross_drift_with_ke_m"] <= 0.005
     assert m["cross_drift_without_ke_m"] > 2 * m["cross_drift_with_ke_m"]
     assert [r["name"] for r in s["runs"]] == ["minus20", "plus20", "minus20_noke", "plus20_noke"]
+
+
+def test_share_a_team_takes_over_an_unknown_load(tmp_path):
+    s = run(tmp_path, "share", "--robots", "4")
+    m = s["metrics"]
+    assert m["share_sum_error_frac"] <= 0.05 and m["share_error_max_frac"] <= 0.05
+    assert m["settle_time_s"] <= 5.0 and m["max_torque_step_nm"] <= 1.0
+    assert m["load_final_offset_m"] < 0.002
+    assert all(abs(a["estimate"]["mass"] - 2.0) < 0.1 for a in s["runs"][0]["agents"])
