@@ -79,7 +79,7 @@ def test_excitation_stays_within_joint_limits():
 
 def test_share_estimator_takes_over_force_and_perpendicular_moment_rate_limited():
     from agents.share_estimator import GRAVITY, ShareEstimator
-    est = ShareEstimator(0.001, gain=3.0, rate_kg_s=2.0)
+    est = ShareEstimator(0.001, gain=3.0, rate_kg_s=2.0, refine_gain=3.0)
     g = np.array([0.0, 0.0, -1.0])
     m_true, c_true = 2.0, np.array([0.05, -0.03, 0.08])
     u_true = m_true * c_true
@@ -93,3 +93,21 @@ def test_share_estimator_takes_over_force_and_perpendicular_moment_rate_limited(
     np.testing.assert_allclose(est.u[:2], u_true[:2], atol=1e-4)   # perpendicular to gravity
     assert abs(est.u[2]) < 1e-9                                      # along gravity: unobservable
     assert np.abs(np.diff(masses)).max() <= 2.0 * 0.001 + 1e-12      # 2 kg/s at most
+
+
+def test_share_estimator_settles_then_refines_slowly():
+    """Once settled, a leader's 2 s, 10 N push shifts the share by ~0.1 kg, not ~1 kg."""
+    from agents.share_estimator import GRAVITY, ShareEstimator
+    g = np.array([0.0, 0.0, -1.0])
+
+    def run(est, push_s):
+        for k in range(4000 + round(push_s * 1000)):
+            push = 10.0 if k >= 4000 else 0.0
+            f = ((2.0 - est.mass) * GRAVITY + push) * g
+            est.update(np.concatenate([f, np.zeros(3)]), g)
+        return est
+
+    settled = run(ShareEstimator(0.001), 2.0)
+    assert settled.settled and 2.0 < settled.mass < 2.15
+    eager = run(ShareEstimator(0.001, refine_gain=3.0, settle_s=1e9), 2.0)
+    assert eager.mass > 2.8  # without the schedule the push is learned as load
