@@ -48,13 +48,15 @@ class Responder:
 
 
 def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
-        stats_path: Path | None = None, log=print) -> int:
+        stats_path: Path | None = None, log=print, zenoh_config: Path | None = None) -> int:
     agent = Agent(robot_id, agent_cfg)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     parent = os.getppid()
-    with transport.open_session(connect=connect) as session:
+    session = (transport.open_from_file(zenoh_config) if zenoh_config is not None
+               else transport.open_session(connect=connect))
+    with session:
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         responder = Responder(agent, pub, log)
         gc.collect()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -11,6 +12,12 @@ from launch.plan import agent_configs, script_messages
 from launch.processes import Child
 from physics_server.simulation import build_world
 from swarm import keys, transport
+from swarm.acl import write_configs
+
+
+# The router forwards every tick's traffic; it gets zenoh's own threaded runtime rather than the
+# single-threaded handover settings that suit the endpoints (swarm/transport.py).
+ROUTER_ENV = dict(os.environ, ZENOH_RUNTIME=os.environ.get("SWARM_ROUTER_RUNTIME", "(app:(worker_threads:2))"))
 
 
 class LaunchError(RuntimeError):
@@ -21,11 +28,14 @@ class Swarm:
     """The set of processes of one run. Use as a context manager: everything stops on exit."""
 
     def __init__(self, cfg: dict, out: Path, seed: int = 0, duration: float | None = None,
-                 port: int | None = None):
-        self.cfg, self.out, self.seed, self.duration = cfg, Path(out), seed, duration
+                 port: int | None = None, acl: bool = True):
+        """With `acl` (the default) every process goes through a router with access control
+        and per-run credentials (swarm/acl.py); without, they are embedded peers."""
+        self.cfg, self.out, self.seed, self.duration, self.acl = cfg, Path(out), seed, duration, acl
         self.endpoint = f"tcp/127.0.0.1:{port or transport.free_port()}"
         self.world = cfg["scenario"]["world"]
         self.n = cfg["robots"]["count"]
+        self.router: Child | None = None
         self.server: Child | None = None
         self.agents: list[Child] = []
         self.session = None
@@ -43,15 +53,23 @@ class Swarm:
         self.stop()
 
     def children(self) -> list[Child]:
-        return ([self.server] if self.server else []) + self.agents
+        return [c for c in (self.router, self.server) if c] + self.agents
 
     def start(self, ready_timeout: float = 120.0) -> None:
         out = self.out
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(self.cfg, indent=2))
         script = script_messages(self.cfg)
+        zenoh = None
+        if self.acl:
+            zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint)
+            self.router = Child("router", ["router", "--config", str(zenoh["router"])],
+                                out / "logs" / "router.log", env=ROUTER_ENV)
+            if not self.router.wait_line("swarm-router: up", 60):
+                raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}")
         args = ["server", "--config", str(out / "config.json"), "--seed", str(self.seed),
-                "--listen", self.endpoint, "--out", str(out), "--expect-script", str(len(script))]
+                "--out", str(out), "--expect-script", str(len(script))]
+        args += ["--zenoh-config", str(zenoh["server"])] if zenoh else ["--listen", self.endpoint]
         if self.duration is not None:
             args += ["--duration", repr(self.duration)]
         self.server = Child("server", args, out / "logs" / "server.log")
@@ -62,12 +80,15 @@ class Swarm:
             path = out / "agents" / f"agent{c['id']}.json"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(c, indent=2))
+            link = (["--zenoh-config", str(zenoh[f"robot{c['id']}"])] if zenoh
+                    else ["--connect", self.endpoint])
             self.agents.append(Child(f"agent{c['id']}", [
-                "agent", "--id", str(c["id"]), "--config", str(path), "--connect", self.endpoint,
+                "agent", "--id", str(c["id"]), "--config", str(path), *link,
                 "--stats", str(out / "agents" / f"agent{c['id']}.stats.json")],
                 out / "logs" / f"agent{c['id']}.log"))
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
-        self.session = transport.open_session(connect=[self.endpoint])
+        self.session = (transport.open_from_file(zenoh["monitor"]) if zenoh
+                        else transport.open_session(connect=[self.endpoint]))
         self.leader = self.session.declare_publisher(keys.leader_wrench(self.world))
         self._wait(lambda: self.leader.matching_status, 30, "the server's leader subscription")
         for msg in script:
@@ -118,3 +139,5 @@ class Swarm:
             c.stop()
         if self.server is not None:
             self.server.stop(timeout=30)
+        if self.router is not None:
+            self.router.stop()

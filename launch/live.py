@@ -39,12 +39,15 @@ class Status:
                 f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s['load_pose'][2]:.3f} m")
 
 
-def launch_live(cfg: dict, out: Path, seed: int, port: int) -> int:
-    with Swarm(cfg, out, seed=seed, duration=None, port=port) as swarm:
+def launch_live(cfg: dict, out: Path, seed: int, port: int, acl: bool = True) -> int:
+    with Swarm(cfg, out, seed=seed, duration=None, port=port, acl=acl) as swarm:
         status = Status()
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
-        print(f"swarm: {swarm.n} robots running on {swarm.endpoint} (world {swarm.world!r}); "
-              f"push with `swarm leader push --force 10 0 0 --duration 1`; Ctrl-C stops", flush=True)
+        how = (f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl
+               else f"--connect {swarm.endpoint}")
+        print(f"swarm: {swarm.n} robots running on {swarm.endpoint} (world {swarm.world!r}, "
+              f"{'access control on' if acl else 'no access control'}); push with "
+              f"`swarm leader push --force 10 0 0 --duration 1 {how}`; Ctrl-C stops", flush=True)
         try:
             while True:
                 swarm.check()

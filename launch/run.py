@@ -15,10 +15,10 @@ from launch.launcher import Swarm
 from swarm.config import variant_config
 
 
-def run_once(cfg: dict, out: Path, seed: int, name: str, log=print) -> Run:
+def run_once(cfg: dict, out: Path, seed: int, name: str, log=print, acl: bool = True) -> Run:
     duration = cfg["scenario"]["duration"]
     t0 = time.perf_counter()
-    with Swarm(cfg, out, seed=seed, duration=duration) as swarm:
+    with Swarm(cfg, out, seed=seed, duration=duration, acl=acl) as swarm:
         log(f"swarm: {cfg['scenario']['name']}{'/' + name if name else ''}: server and {swarm.n} "
             f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of sim time",
             flush=True)
@@ -37,10 +37,10 @@ def run_once(cfg: dict, out: Path, seed: int, name: str, log=print) -> Run:
     return Run(name, cfg, traj, server, agents)
 
 
-def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
+def run_scenario(cfg: dict, out: Path, seed: int, log=print, acl: bool = True) -> dict:
     variants = cfg.get("variants") or [{"name": "", "set": [], "report_only": False}]
     runs = [run_once(variant_config(cfg, v), out / v["name"] if v["name"] else out, seed,
-                     v["name"], log) for v in variants]
+                     v["name"], log, acl) for v in variants]
     for r, v in zip(runs, variants):
         r.report_only = v.get("report_only", False)
     kind = cfg["scenario"]["kind"]
@@ -61,6 +61,7 @@ def run_scenario(cfg: dict, out: Path, seed: int, log=print) -> dict:
         "switches": {r.name or "run": [s | {"robot": a["id"]} for a in r.agents for s in a["switches"]]
                      for r in runs},
         "figure": str(figure) if has_figure else None,
+        "access_control": acl,
         "runs": [{"name": r.name, "ticks": r.server["ticks"], "rtf": r.server["rtf"],
                   "timing_us": r.server["timing"],
                   "agents": [{k: v for k, v in a.items() if k != "logs"} for a in r.agents]}

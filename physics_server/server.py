@@ -66,7 +66,8 @@ class TickTimer:
 
 
 def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
-          duration: float | None, expect_script: int = 0, log=print) -> int:
+          duration: float | None, expect_script: int = 0, log=print,
+          zenoh_config: Path | None = None) -> int:
     """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code."""
     sim = Simulation(cfg, seed)
     world, n = cfg["scenario"]["world"], sim.n
@@ -78,13 +79,18 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
     inbox = CommandInbox(sim)
     timer = TickTimer()
     errors: list[str] = []
-    with transport.open_session(listen=listen) as session:
+    session = (transport.open_from_file(zenoh_config) if zenoh_config is not None
+               else transport.open_session(listen=listen))
+    with session:
         sensor_pubs = [transport.fast_publisher(session, keys.sensors(world, i)) for i in range(n)]
         state_pub = session.declare_publisher(keys.world_state(world))
-        subs = [session.declare_subscriber(keys.all_cmds(world), inbox),
-                session.declare_subscriber(keys.leader_wrench(world),
-                                           lambda s: leader_q.put(s.payload.to_bytes()))]
-        log(f"swarm-server: listening on {', '.join(listen)} world={world} robots={n}", flush=True)
+        # one subscription per robot, not a wildcard: under access control a robot may only
+        # learn of subscribers on its own command key, and a publisher that hears of none drops
+        subs = [session.declare_subscriber(keys.cmd(world, i), inbox) for i in range(n)]
+        subs.append(session.declare_subscriber(keys.leader_wrench(world),
+                                               lambda s: leader_q.put(s.payload.to_bytes())))
+        where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
+        log(f"swarm-server: listening on {where} world={world} robots={n}", flush=True)
 
         def drain_leader() -> int:
             got = 0
@@ -165,9 +171,9 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
 
 
 def main(cfg: dict, seed: int, listen: list[str], out_dir: Path | None, duration: float | None,
-         expect_script: int = 0) -> int:
+         expect_script: int = 0, zenoh_config: Path | None = None) -> int:
     try:
-        return serve(cfg, seed, listen, out_dir, duration, expect_script)
+        return serve(cfg, seed, listen, out_dir, duration, expect_script, zenoh_config=zenoh_config)
     except ConfigError as exc:
         print(f"swarm server: error: {exc}", file=sys.stderr)
         return 2

@@ -38,11 +38,15 @@ def parser() -> argparse.ArgumentParser:
     _scenario_args(r)
     r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
+    r.add_argument("--no-acl", action="store_true",
+                   help="embedded peers instead of the access-controlled router")
 
     la = sub.add_parser("launch", help="start a server and N agents and keep them running")
     _scenario_args(la, "hold")
     la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")
     la.add_argument("--port", type=int, default=7447, help="server port on 127.0.0.1")
+    la.add_argument("--no-acl", action="store_true",
+                    help="embedded peers instead of the access-controlled router")
 
     ld = sub.add_parser("leader", help="push on (or release) the load of a running world")
     lsub = ld.add_subparsers(dest="action", required=True, parser_class=_Parser)
@@ -58,6 +62,8 @@ def parser() -> argparse.ArgumentParser:
     rel.add_argument("--ramp", type=float, default=0.05)
     for q in (push, rel):
         q.add_argument("--connect", default=None, help="server endpoint (default tcp/127.0.0.1:7447)")
+        q.add_argument("--zenoh-config", type=Path,
+                       help="the leader's client config of an access-controlled run (DIR/zenoh/leader.json5)")
         q.add_argument("--world", default="default")
         q.add_argument("--max-force", type=float, default=200.0, help="N (default 200)")
         q.add_argument("--max-torque", type=float, default=50.0, help="N·m (default 50)")
@@ -70,6 +76,10 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path)
     s.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
     s.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)
+    s.add_argument("--zenoh-config", type=Path, help="a complete Zenoh config (e.g. a router client)")
+
+    ro = sub.add_parser("router", help="run a Zenoh router (access control, auth) in this process")
+    ro.add_argument("--config", type=Path, required=True, help="DIR/zenoh/router.json5")
 
     b = sub.add_parser("bench", help="time the agent's control step")
     bsub = b.add_subparsers(dest="what", required=True, parser_class=_Parser)
@@ -85,6 +95,7 @@ def parser() -> argparse.ArgumentParser:
     a.add_argument("--world", default=None)
     a.add_argument("--set", dest="sets", action="append", default=[], metavar="agent.KEY=VALUE")
     a.add_argument("--stats", type=Path, help="write the agent's timing and counters here on exit")
+    a.add_argument("--zenoh-config", type=Path, help="the agent's own client config with credentials")
     return p
 
 
@@ -106,7 +117,7 @@ def cmd_run(args) -> int:
     cfg = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     out = args.out or Path("runs") / cfg["scenario"]["name"]
     _writable(out)
-    summary = run_scenario(cfg, out, args.seed)
+    summary = run_scenario(cfg, out, args.seed, acl=not args.no_acl)
     for c in summary["checks"]:
         mark = "PASS" if c["passed"] else "FAIL"
         print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
@@ -125,7 +136,7 @@ def cmd_launch(args) -> int:
     cfg["leader"]["script"] = []
     out = args.out or Path("runs") / "launch"
     _writable(out)
-    return launch_live(cfg, out, args.seed, args.port)
+    return launch_live(cfg, out, args.seed, args.port, acl=not args.no_acl)
 
 
 def cmd_leader(args) -> int:
@@ -155,7 +166,15 @@ def cmd_leader(args) -> int:
         msg = protocol.encode_leader("release", ramp=args.ramp)
     endpoint = args.connect or transport.DEFAULT_ENDPOINT
     try:
-        session = transport.open_session(connect=[endpoint], connect_timeout_s=2.0)
+        if args.zenoh_config is not None:
+            if not args.zenoh_config.is_file():
+                raise UsageError(f"zenoh config {args.zenoh_config} not found")
+            endpoint = str(args.zenoh_config)
+            session = transport.open_from_file(args.zenoh_config)
+        else:
+            session = transport.open_session(connect=[endpoint], connect_timeout_s=2.0)
+    except UsageError:
+        raise
     except Exception:
         raise UsageError(f"no physics server reachable at {endpoint}") from None
     with session:
@@ -187,8 +206,10 @@ def cmd_server(args) -> int:
         validate(cfg)
     else:
         cfg = load_scenario(args.scenario, args.robots, None, args.sets)
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise UsageError(f"zenoh config {args.zenoh_config} not found")
     return main(cfg, args.seed, [args.listen or DEFAULT_ENDPOINT], args.out, args.duration,
-                args.expect_script)
+                args.expect_script, args.zenoh_config)
 
 
 def cmd_agent(args) -> int:
@@ -215,8 +236,17 @@ def cmd_agent(args) -> int:
         set_key(cfg, s)
     if not 0 <= args.id < 16:
         raise UsageError(f"--id must be between 0 and 15, got {args.id}")
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise UsageError(f"zenoh config {args.zenoh_config} not found")
     return run(args.id, cfg["agent"], args.world or world,
-               [args.connect or DEFAULT_ENDPOINT], args.stats)
+               [args.connect or DEFAULT_ENDPOINT], args.stats, zenoh_config=args.zenoh_config)
+
+
+def cmd_router(args) -> int:
+    from swarm.transport import run_router
+    if not args.config.is_file():
+        raise UsageError(f"router config {args.config} not found")
+    return run_router(args.config)
 
 
 def cmd_bench(args) -> int:
@@ -231,7 +261,7 @@ def cmd_bench(args) -> int:
     return 0
 
 
-COMMANDS = {"bench": cmd_bench, "run": cmd_run, "launch": cmd_launch, "leader": cmd_leader, "server": cmd_server,
+COMMANDS = {"bench": cmd_bench, "router": cmd_router, "run": cmd_run, "launch": cmd_launch, "leader": cmd_leader, "server": cmd_server,
             "agent": cmd_agent}
 
 

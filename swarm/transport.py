@@ -51,3 +51,22 @@ def fast_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """Lockstep traffic: sent at once (no batching), never dropped."""
     return session.declare_publisher(key, express=True,
                                      congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def open_from_file(path) -> zenoh.Session:
+    """A session from a complete config file (e.g. a robot's client config with credentials)."""
+    return zenoh.open(zenoh.Config.from_file(str(path)))
+
+
+def run_router(config_path, log=print) -> int:
+    """A Zenoh router in this process (a Python session in router mode) until SIGINT/SIGTERM."""
+    import signal
+    import threading
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with zenoh.open(zenoh.Config.from_file(str(config_path))):
+        log("swarm-router: up", flush=True)
+        while not stop.wait(0.5):
+            pass
+    return 0

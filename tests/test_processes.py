@@ -45,7 +45,9 @@ def test_run_hold_over_zenoh(tmp_path, n):
     assert len(agents) == n and all(a["ticks"] >= 1500 for a in agents)
     # the scripted push moved the load while it was held
     assert summary["metrics"]["push_peak_m"] > 0.3e-3
-    assert len(pids) == n + 1 and wait_dead(pids.values()) == []
+    assert set(pids) == {"router", "server"} | {f"agent{i}" for i in range(n)}
+    assert summary["access_control"] is True
+    assert wait_dead(pids.values()) == []
 
 
 def test_lockstep_is_deterministic_and_matches_in_process(tmp_path):
@@ -59,8 +61,8 @@ def test_lockstep_is_deterministic_and_matches_in_process(tmp_path):
 class WorldWatch:
     """A monitor's view of the ground truth (monitors may read the world state; agents may not)."""
 
-    def __init__(self, endpoint):
-        self.session = transport.open_session(connect=[endpoint])
+    def __init__(self, out):
+        self.session = transport.open_from_file(out / "zenoh" / "monitor.json5")
         self.states = []
         self.lock = threading.Lock()
         self.sub = self.session.declare_subscriber(keys.world_state("default"), self._on)
@@ -91,17 +93,19 @@ def start_launch(started, tmp_path, n=2, *extra):
 
 def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
     p, out, ep, pids = start_launch(started, tmp_path)
-    watch = WorldWatch(ep)
+    watch = WorldWatch(out)
     try:
         s0 = wait_for(watch.latest, 30, "world state")
-        r = swarm("leader", "push", "--force", "30", "0", "0", "--duration", "0.4", "--connect", ep)
+        leader = str(out / "zenoh" / "leader.json5")
+        r = swarm("leader", "push", "--force", "30", "0", "0", "--duration", "0.4",
+                  "--zenoh-config", leader)
         assert r.returncode == 0, r.stderr
         moved = wait_for(lambda: (s := watch.latest()) and abs(s["leader_wrench"][0] - 30) < 1e-6
                          and s, 60, "the push to be applied")
         wait_for(lambda: watch.latest()["load_pose"][0] - s0["load_pose"][0] > 2e-3, 60,
                  "the load to move along +x")
         assert moved["t"] > s0["t"]
-        r = swarm("leader", "release", "--connect", ep)
+        r = swarm("leader", "release", "--zenoh-config", leader)
         assert r.returncode == 0, r.stderr
         wait_for(lambda: np.allclose(watch.latest()["leader_wrench"], 0), 60, "the release")
         with watch.lock:
@@ -130,7 +134,7 @@ def test_crashed_agent_stops_the_launch(started, tmp_path):
 
 def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
     p, out, ep, pids = start_launch(started, tmp_path)
-    watch = WorldWatch(ep)
+    watch = WorldWatch(out)
     try:
         wait_for(watch.latest, 30, "world state")
         good = protocol.encode_command(0, np.zeros(7))
@@ -189,7 +193,7 @@ def test_a_stalled_agent_is_counted_and_its_last_torque_reused(started, tmp_path
     """A frozen agent process (SIGSTOP): the server times out each tick, counts the missed
     command, reuses the last torque, and the world keeps stepping and holding the load."""
     p, out, ep, pids = start_launch(started, tmp_path, 2, "--set", "server.command_timeout_s=0.002")
-    watch = WorldWatch(ep)
+    watch = WorldWatch(out)
     try:
         s0 = wait_for(watch.latest, 30, "world state")
         os.kill(pids["agent1"], signal.SIGSTOP)
@@ -207,3 +211,13 @@ def test_a_stalled_agent_is_counted_and_its_last_torque_reused(started, tmp_path
     server = json.loads((out / "server.json").read_text())
     assert server["missed_commands"] >= 250
     assert wait_dead(pids.values()) == []
+
+
+def test_no_acl_runs_embedded_peers(tmp_path):
+    out = tmp_path / "noacl"
+    r = swarm("run", "hold", "--robots", "2", "--duration", "1.0", "--no-acl", "--out", str(out))
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["access_control"] is False and summary["missed_commands"] == 0
+    assert set(json.loads((out / "pids.json").read_text())) == {"server", "agent0", "agent1"}
+    assert not (out / "zenoh").exists()

@@ -1,0 +1,73 @@
+"""No communication, enforced by the transport: a Zenoh router with access control (default
+deny) and per-run user/password authentication (NOTES §7).
+
+Rights:
+- robot<i> (an agent): subscribe to its own sensors only, put its own command only;
+- server and monitor (recorders, the launcher): everything under the world's keys;
+- leader: put to the leader topic only.
+Nobody but the server may put sensors. Robots connect in client mode with scouting off, so they
+cannot link to each other past the router. Denials are silent.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from pathlib import Path
+
+ALL = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable"]
+
+
+def _rule(rid: str, flows: list[str], messages: list[str], keys: list[str]) -> dict:
+    return {"id": rid, "permission": "allow", "flows": flows, "messages": messages, "key_exprs": keys}
+
+
+def access_control(world: str, n: int) -> dict:
+    base = f"swarm/{world}"
+    rules = [_rule("everything", ["ingress", "egress"], ALL, [f"{base}/**"]),
+             _rule("leader_put", ["ingress"], ["put"], [f"{base}/leader/wrench"]),
+             _rule("leader_matching", ["egress"], ["declare_subscriber"], [f"{base}/leader/wrench"])]
+    subjects = [{"id": "full", "usernames": ["server", "monitor"]},
+                {"id": "leader", "usernames": ["leader"]}]
+    policies = [{"id": "full", "rules": ["everything"], "subjects": ["full"]},
+                {"id": "leader", "rules": ["leader_put", "leader_matching"], "subjects": ["leader"]}]
+    for i in range(n):
+        own = [_rule(f"r{i}_subscribe", ["ingress"], ["declare_subscriber"], [f"{base}/robot/{i}/sensors"]),
+               _rule(f"r{i}_receive", ["egress"], ["put"], [f"{base}/robot/{i}/sensors"]),
+               _rule(f"r{i}_command", ["ingress"], ["put"], [f"{base}/robot/{i}/cmd"]),
+               _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [f"{base}/robot/{i}/cmd"])]
+        rules += own
+        subjects.append({"id": f"robot{i}", "usernames": [f"robot{i}"]})
+        policies.append({"id": f"robot{i}", "rules": [r["id"] for r in own], "subjects": [f"robot{i}"]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def _quiet() -> dict:
+    return {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
+
+
+def write_configs(folder: Path, world: str, n: int, endpoint: str) -> dict[str, Path]:
+    """Fresh credentials and every config of a run, in `folder` (the run's zenoh/ folder)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    users = ["server", "monitor", "leader"] + [f"robot{i}" for i in range(n)]
+    passwords = {u: secrets.token_urlsafe(18) for u in users}
+    dictionary = folder / "users.txt"
+    dictionary.write_text("".join(f"{u}:{p}\n" for u, p in passwords.items()))
+    os.chmod(dictionary, 0o600)
+    paths = {}
+    router = {"mode": "router", "listen": {"endpoints": [endpoint]}, "scouting": _quiet(),
+              "transport": {"auth": {"usrpwd": {"dictionary_file": str(dictionary.resolve())}}},
+              "access_control": access_control(world, n)}
+    paths["router"] = folder / "router.json5"
+    paths["router"].write_text(json.dumps(router, indent=2))
+    for u in users:
+        client = {"mode": "client", "connect": {"endpoints": [endpoint], "timeout_ms": 20000,
+                                                "exit_on_failure": True},
+                  "scouting": _quiet(),
+                  "transport": {"auth": {"usrpwd": {"user": u, "password": passwords[u]}}}}
+        paths[u] = folder / f"{u}.json5"
+        paths[u].write_text(json.dumps(client, indent=2))
+        os.chmod(paths[u], 0o600)
+    return paths
