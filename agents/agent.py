@@ -80,7 +80,7 @@ class Agent:
             obs["t"], obs["q"], obs["dq"] = s["t"], q, dq
             obs["wrench"] = self.estimator.update(s)
             obs["ddq"] = self.estimator.ddq
-            if self.share is not None and s["grasp"] and self.estimator.tared:
+            if self.share is not None and s["grasp"] and self.estimator.tare.done:
                 self._take_share(s)
             if self.excitation is not None:
                 tau = self._excite(s)

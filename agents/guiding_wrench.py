@@ -25,8 +25,6 @@ from agents.fastmath import solve
 from agents.filters import LowPass
 from agents.model import RobotModel
 
-GRAVITY = 9.81
-
 
 class Tare:
     """Mean over `seconds` after a `settle` period, subtracted from every later sample; the
@@ -37,6 +35,15 @@ class Tare:
         self.skip = round(settle / dt) if self.n else 0
         self.sum = np.zeros(n_dims)
         self.bias = np.zeros(n_dims)
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.skip + self.n
+
+    def finish(self, bias: np.ndarray) -> None:
+        """End the tare now with a bias found elsewhere."""
+        self.bias = np.asarray(bias, dtype=float)
+        self.k = self.skip + self.n
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         if self.k < self.skip + self.n:
@@ -65,22 +72,15 @@ class WristWrench:
         self.inertia = self.model.sensor_side_inertia()  # hand frame
         self.I6 = self.inertia.matrix()
 
-    @property
-    def tared(self) -> bool:
-        return self.tare.k >= self.tare.skip + self.tare.n
-
     def set_bias(self, bias: np.ndarray) -> None:
         """Use a sensor bias found elsewhere (the inertial estimate) instead of taring."""
-        self.tare.bias = -np.asarray(bias, dtype=float)  # a reading's bias enters f_ext negated
-        self.tare.k = self.tare.skip + self.tare.n
+        self.tare.finish(-np.asarray(bias, dtype=float))  # a reading's bias enters f_ext negated
 
     def update(self, s: dict) -> np.ndarray:
         mdl, dq = self.model, s["dq"]
         filtered = self.lp(np.concatenate((s["ft"], dq)))
         self.ddq = self.lp.step[6:] / self.dt                  # derivative of the filtered q̇
-        v = mdl.hand_J.dot(dq)                                   # hand twist, hand frame
-        a = mdl.hand_J.dot(self.ddq) + mdl.hand_dJ.dot(dq)          # spatial acceleration
-        a[:3] -= (GRAVITY * s["gravity"]).dot(mdl.base_R_hand)   # gravity as an acceleration
+        v, a = mdl.hand_motion(dq, self.ddq, s["gravity"])      # hand frame, gravity folded in
         f = self.I6.dot(a) - filtered[:6]
         w = v[3:]
         if w.dot(w) > 0.0625:  # v ×* I v: under 0.03 N below 0.25 rad/s, so skipped there
@@ -102,10 +102,6 @@ class MomentumObserver:
         self.out = LowPass(6, cutoff_hz, dt)
         self.dq = LowPass(7, cutoff_hz, dt)
         self.ddq = np.zeros(7)
-
-    @property
-    def tared(self) -> bool:
-        return self.tare.k >= self.tare.skip + self.tare.n
 
     def set_share(self) -> None:
         """Nothing to do: M, C and g come from the model, which carries the share."""

@@ -23,9 +23,6 @@ from agents.filters import LowPass
 from agents.model import RobotModel
 from agents.rls import RLS
 
-GRAVITY = 9.81
-
-
 class InertialEstimator:
     def __init__(self, model: RobotModel, dt: float, cutoff_hz: float = 10.0, every: int = 2):
         self.model, self.dt, self.every = model, dt, every
@@ -48,10 +45,8 @@ class InertialEstimator:
             return
         dqf = filtered[6:]
         ddq = self.lp.step[6:] / self.dt
-        v = pin.Motion(mdl.hand_J.dot(dqf))
-        a = mdl.hand_J.dot(ddq) + mdl.hand_dJ.dot(dqf)
-        a[:3] -= (GRAVITY * s["gravity"]).dot(mdl.base_R_hand)
-        a = pin.Motion(a)
+        v, a = mdl.hand_motion(dqf, ddq, s["gravity"])
+        v, a = pin.Motion(v), pin.Motion(a)
         y = filtered[:6] - (self.hand * a + v.cross(self.hand * v)).vector
         self.fit(pin.bodyRegressor(v, a), y)
 

@@ -9,6 +9,8 @@ import pinocchio as pin
 from agents.fastmath import inv
 from swarm.robot_description import HAND_LINK, PANDA_FINGER_JOINTS, TCP_LINK, panda_urdf_path
 
+GRAVITY = 9.81  # m/s²; the sensors give only its direction
+
 
 def panda_model() -> pin.Model:
     """The 7-DoF arm: fingers locked at zero, their mass merged into the hand."""
@@ -85,3 +87,11 @@ class RobotModel:
         self.hand_dJ = pin.getFrameJacobianTimeVariation(m, d, self.hand, pin.LOCAL)
         self.base_v_tcp = self.base_J_tcp.dot(dq)
         self.base_dJdq_tcp = self.base_dJ_tcp.dot(dq)  # J̇ q̇
+
+    def hand_motion(self, dq: np.ndarray, ddq: np.ndarray, gravity: np.ndarray):
+        """The hand's spatial velocity and its acceleration less gravity, both in the hand
+        frame: what the wrist sensor's Newton–Euler needs. `gravity` is the unit direction in
+        the base frame, from the robot's own sensors."""
+        a = self.hand_J.dot(ddq) + self.hand_dJ.dot(dq)
+        a[:3] -= (GRAVITY * gravity).dot(self.base_R_hand)
+        return self.hand_J.dot(dq), a

@@ -13,10 +13,6 @@ def cmd(world: str, robot: int) -> str:
     return f"swarm/{world}/robot/{robot}/cmd"
 
 
-def all_cmds(world: str) -> str:
-    return f"swarm/{world}/robot/*/cmd"
-
-
 def leader_wrench(world: str) -> str:
     return f"swarm/{world}/leader/wrench"
 
