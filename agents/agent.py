@@ -8,11 +8,12 @@ import time
 
 import numpy as np
 
+from agents.base_drive import BaseDrive
 from agents.controller import make_law
 from agents.excitation import Excitation
 from agents.guiding_wrench import make_estimator
 from agents.inertial_estimator import InertialEstimator
-from agents.model import RobotModel
+from agents.model import GRAVITY, RobotModel
 from agents.share_estimator import ShareEstimator
 from swarm.safety import TorqueLimiter
 
@@ -53,6 +54,11 @@ class Agent:
         sharing = agent_cfg["estimation"] == "share"
         share = 0.0 if estimating or sharing else (
             max(0.0, agent_cfg["share_mass"]) * (1.0 + agent_cfg["mass_bias"]))
+        # a known share is taken when the grasp closes (at once if it is closed from the start)
+        self.known_share = share if agent_cfg["share"] == "known" else None
+        self.known_t0: float | None = None
+        if self.known_share is not None:
+            share = 0.0
         self.model = RobotModel(share, [0.0, 0.0, 0.0] if estimating or sharing else agent_cfg["share_com"])
         self.estimator = make_estimator(self.model, agent_cfg | ({"tare_s": 0.0} if estimating else {}), DT)
         self.law = make_law(agent_cfg | {"share_mass": share}, DT)
@@ -69,15 +75,24 @@ class Agent:
         self.wrench_log = Ring(1 << 16, 7)     # [t, ŵ] at 100 Hz, the last ~11 min
         self.inertial_log = Ring(1 << 16, 5)   # [t, m, c (TCP frame)] at 100 Hz while estimating
         self.tau = np.zeros(7)
+        self.base = BaseDrive(agent_cfg, DT) if agent_cfg["mobile"] else None
+        self.base_cmd = np.zeros(3) if self.base is not None else None
 
     def step(self, s: dict) -> tuple[np.ndarray, str]:
         """Torque and status answering one sensor message (already decoded)."""
         t0 = time.perf_counter()
         q, dq = s["q"], s["dq"]
         try:
+            if self.base is not None:  # the base's known acceleration folded into gravity
+                s["gravity"] = s["gravity"] - self.base.linear_acceleration() / GRAVITY
+                self.model.set_gravity(GRAVITY * s["gravity"])
             self.model.update(q, dq)
+            if self.base is not None:
+                self.model.add_base_motion(s["base"][3:6])
             obs = self.obs
-            obs["t"], obs["q"], obs["dq"] = s["t"], q, dq
+            obs["t"], obs["q"], obs["dq"], obs["heading"] = s["t"], q, dq, s["heading"]
+            if self.known_share is not None and s["grasp"]:
+                self._take_known_share(s["t"])
             obs["wrench"] = self.estimator.update(s)
             obs["ddq"] = self.estimator.ddq
             if self.share is not None and s["grasp"] and self.estimator.tare.done:
@@ -87,8 +102,12 @@ class Agent:
             else:
                 if not self.started:
                     self.law.start(self.model, obs)
+                    if self.base is not None:
+                        self.base.start(self.model)
                     self.started = True
                 tau = self.law.torque(self.model, obs)
+            if self.base is not None:
+                self.base_cmd = self.base.update(self.model, *self.law.base_follows())
             if not math.isfinite(tau.dot(tau)):  # NaN or inf anywhere
                 raise FloatingPointError("non-finite torque")
             status = "ok"
@@ -127,6 +146,16 @@ class Agent:
             self.started = True
             return self.law.torque(self.model, self.obs)
         return ex.torque(self.model, s["q"], s["dq"], max(t, ex.t0))
+
+    def _take_known_share(self, t: float, ramp: float = 0.3) -> None:
+        """Ramp the model's share to the known value over `ramp` s from the grasp closing."""
+        if self.known_t0 is None:
+            self.known_t0 = t if self.ticks else -math.inf
+        if self.ticks % 10 == 0 and self.model.share_mass < self.known_share:
+            m = self.known_share * min(1.0, (t - self.known_t0) / ramp)
+            self.model.set_share(m, self.cfg["share_com"])
+            self.estimator.set_share()
+            self.law.set_share_mass(m)
 
     def _take_share(self, s: dict) -> None:
         """Integrate this agent's share (force and moment it supplies) and feed it forward."""

@@ -24,6 +24,11 @@ class _Share:
     def set_share_mass(self, m: float) -> None:
         pass
 
+    def base_follows(self) -> tuple[np.ndarray, bool]:
+        """Horizontal directions (2×2 projector, base frame) and yaw a mobile base follows:
+        every direction, for laws that are compliant in all of them."""
+        return np.eye(2), True
+
 
 class SelfMotion:
     """Posture impedance acting only on the redundant self-motion, the 1-D null space of J.
@@ -54,6 +59,9 @@ class SelfMotion:
 
 
 class HoldController(_Share):
+    def base_follows(self) -> tuple[np.ndarray, bool]:
+        return np.zeros((2, 2)), False
+
     def __init__(self, cfg: dict):
         self.K = np.array([cfg["k_pos"]] * 3 + [cfg["k_rot"]] * 3)
         self.D = np.array([cfg["d_pos"]] * 3 + [cfg["d_rot"]] * 3)
@@ -98,5 +106,5 @@ class AmplifyController(_Share):
 
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         J = model.base_J_tcp
-        wrench = self.alpha * obs["wrench"] - self.D * model.base_v_tcp
+        wrench = self.alpha * obs["wrench"] - self.D * model.world_v_tcp
         return wrench.dot(J) + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle

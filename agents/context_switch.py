@@ -4,7 +4,9 @@ A wrench above w_th held longer than t_th along a non-task dimension switches to
 context d_i (in order, wrapping) in which that dimension is a task dimension. Transients and
 sub-threshold pushes never switch: a dimension's timer resets the moment its wrench drops below
 the threshold. After a switch every timer restarts and stays at zero for a refractory period,
-so a switch cannot immediately re-trigger.
+so a switch cannot immediately re-trigger. The wrench is low-passed first (`filter_hz`): the
+signal is a sustained wrench, and a team's load can ring at a few hertz under a leader's push
+(measured in fig5), which must not reset the timers.
 """
 
 from __future__ import annotations
@@ -38,12 +40,14 @@ class Switch:
 
 class ContextSwitch:
     def __init__(self, contexts: list[np.ndarray], t_th: float, w_th_force: float,
-                 w_th_torque: float, refractory: float):
+                 w_th_torque: float, refractory: float, filter_hz: float = 0.0, dt: float = 0.001):
         self.contexts = [np.asarray(d, dtype=float) for d in contexts]
         self.t_th, self.refractory = t_th, refractory
         self.w_th = np.array([w_th_force] * 3 + [w_th_torque] * 3)
         self.index = 0
         self.timers = np.zeros(6)
+        self.alpha = 1.0 - np.exp(-2 * np.pi * filter_hz * dt) if filter_hz > 0 else 1.0
+        self.w_lp = np.zeros(6)
         self.last_switch = -np.inf
         self.log: list[Switch] = []
         self._t_th2 = t_th * t_th
@@ -55,8 +59,9 @@ class ContextSwitch:
 
     def update(self, t: float, wrench: np.ndarray, dt: float) -> Switch | None:
         """Feed one tick of the estimated wrench (base frame); returns the switch it triggers."""
+        self.w_lp += self.alpha * (wrench - self.w_lp)
         self.timers += dt
-        self.timers *= abs(wrench) > self._w_th_null  # a timer resets the moment its wrench drops
+        self.timers *= abs(self.w_lp) > self._w_th_null  # a timer resets the moment its wrench drops
         # cheap bound first (one dot product): no timer can exceed t_th unless Σ timer² > t_th²
         if self.timers.dot(self.timers) <= self._t_th2 or t - self.last_switch < self.refractory:
             if t - self.last_switch < self.refractory:
@@ -69,7 +74,7 @@ class ContextSwitch:
         for step in range(1, n):
             target = (self.index + step) % n
             if self.contexts[target][j] > 0:
-                event = Switch(t, self.index, target, DIMENSIONS[j], float(wrench[j]))
+                event = Switch(t, self.index, target, DIMENSIONS[j], float(self.w_lp[j]))
                 self.index, self.last_switch = target, t
                 self._set_thresholds()
                 self.timers[:] = 0.0

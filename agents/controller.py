@@ -1,17 +1,24 @@
 """The decoupled force-following / null-space controller (paper eqs. 2–6, NOTES §2).
 
 Task dimensions (selected by d, rows of S) follow the guiding wrench; the others are held at the
-null origin by an impedance in the null space of J_t = S J. With J the TCP Jacobian in the base
-frame, Z a smooth basis of null(J_t) and Z# = (ZᵀMZ)⁻¹ZᵀM its dynamically consistent inverse,
+null origin by an impedance in the null space of J_t = S J. d is given in the shared heading frame
+and S has its axes in the base frame (agents/selection.py), so with a heading that is not a
+quarter turn S has rotated rows and P_t = SᵀS, P_n = I − SᵀS are the task and null projectors.
+With J the TCP Jacobian in the base frame, Z a smooth basis of null(J_t) and Z# = (ZᵀMZ)⁻¹ZᵀM
+its dynamically consistent inverse,
 
     τ = J_tᵀ F_x + Z#ᵀ F_ν + τ_self + C q̇ + g                                   (eqs. 5, 6)
-    F_x = α S ŵ − D_x ẋ + γ K_e x̃ − Λ_x S J̇ q̇ − f_leak                            (eq. 2)
-    F_ν = Zᵀ Jᵀ (K_η η̃ − D_η (I − SᵀS) v) − Λ_ν Ż# q̇                            (eqs. 3, 4)
+    F_x = S (α ŵ − D_x ẋ + γ K_e x̃) − Λ_x S J̇ q̇ − f_leak                          (eq. 2)
+    F_ν = Zᵀ Jᵀ P_n (K_η η̃ − D_η v) − Λ_ν Ż# q̇                                  (eqs. 3, 4)
+
+- ẋ in the task law is the TCP's velocity relative to the world (the arm's own motion plus its
+  base's, from odometry): on a mobile base the damping that sets the speed for a given force
+  must not vanish as the base catches up. The null law holds the pose relative to the base.
 
 - ŵ is the estimated external wrench at the TCP (base frame), less a small deadband (0.3 N,
   0.03 N·m; a soft threshold, continuous) so that residuals of the sensor and load model are not
   followed as a slow drift; α = 1 assists the leader 1:1.
-- f_leak = Λ_x J_t M⁻¹ Jᵀ (I − SᵀS) ŵ cancels what a wrench in the null dimensions would do to
+- f_leak = Λ_x J_t M⁻¹ Jᵀ P_n ŵ cancels what a wrench in the null dimensions would do to
   the task coordinates through the inertial coupling (NOTES §2, "leak"): with it, a pure
   null-dimension wrench gives no task acceleration.
 - x̃ (eq. 9): over a sliding window Δt, the task motion predicted from the lower-bound guiding
@@ -38,6 +45,7 @@ from agents.context_switch import ContextSwitch, parse_context
 from agents.fastmath import inv
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
+from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
 
 # The paper's Fig. 2/4 gains (not workable in SI units as they stand, NOTES §2).
 PAPER_GAINS = {"dx_pos": 5.0, "dx_rot": 5.0, "ke_pos": 0.2, "ke_rot": 0.2, "gamma": 2.5,
@@ -52,8 +60,12 @@ class ControlLaw(Protocol):
         """Called once, with the model updated at the first reading."""
 
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
-        """Joint torque for this tick, compensation included. `obs` holds t, q, dq, ddq and the
-        estimated external wrench at the TCP in the base frame."""
+        """Joint torque for this tick, compensation included. `obs` holds t, q, dq, ddq, the
+        heading and the estimated external wrench at the TCP in the base frame."""
+
+    def base_follows(self) -> tuple[np.ndarray, bool]:
+        """The horizontal directions (2×2 projector, base frame) and whether yaw a mobile base
+        follows."""
 
 
 class DecoupledController:
@@ -75,16 +87,24 @@ class DecoupledController:
         self.gamma_Ke = self.gamma * self.Ke
         self.self_motion = SelfMotion(g["k_posture"], g["d_self"])
         self.switch = ContextSwitch([parse_context(c) for c in g["contexts"]], g["t_th"],
-                                    g["w_th_force"], g["w_th_torque"], g["refractory_s"])
+                                    g["w_th_force"], g["w_th_torque"], g["refractory_s"],
+                                    g["switch_filter_hz"], dt)
         self.switches = self.switch.log
         self.blend = g["switch_blend_s"]
         self.ke_every = 10  # the model-error term runs at 100 Hz
         self.window = np.zeros((max(1, round(g["ke_window_s"] / (dt * self.ke_every))), 6))
         self.transition_t0: float | None = None
         self.weight = 1.0
+        self.heading = 0.0                      # the base's yaw in the shared frame (compass)
+        self._switch_heading = 0.0
+        self.heading_R = heading_R_base(0.0)
         if self.gamma <= 2.0:
             print(f"warning: gamma = {self.gamma} <= 2 violates the paper's stability condition "
                   "(eq. 13)", file=sys.stderr, flush=True)
+
+    def base_follows(self) -> tuple[np.ndarray, bool]:
+        """What a mobile base follows: the horizontal task directions, and yaw if it is one."""
+        return horizontal_projector(self.S), follows_yaw(self.S)
 
     def set_share_mass(self, m: float) -> None:
         """A new belief about the load share (from the inertial estimate), for eq. 9's bound."""
@@ -92,20 +112,21 @@ class DecoupledController:
 
     # --- context ------------------------------------------------------------------------------
     def start(self, model: RobotModel, obs: dict) -> None:
+        self.heading = obs.get("heading", 0.0)
         self.self_motion.start(model, obs["q"])
         self._set_context(model, obs["q"])
 
     def _set_context(self, model: RobotModel, q: np.ndarray) -> None:
-        """Select d's rows, re-choose a well-conditioned Z, and put the null origin here."""
-        d = self.switch.d
-        self.task = np.flatnonzero(d > 0)          # rows of S
-        self.null_mask = (d == 0).astype(float)
-        self.Kn_null, self.Dn_null = self.Kn * self.null_mask, self.Dn * self.null_mask
-        self.task_dt = (d > 0) * self.dt * self.ke_every
-        self.basis = NullBasis.for_task(model.base_J_tcp[self.task])
+        """Turn d into S at the current heading, re-choose a well-conditioned Z, and put the null
+        origin here."""
+        self.S = selection(self.switch.d, self.heading)
+        self.P_task = self.S.T.dot(self.S)
+        self.P_null = np.eye(6) - self.P_task
+        self.task_dt = self.P_task * (self.dt * self.ke_every)
+        self.basis = NullBasis.for_task(self.S.dot(model.base_J_tcp))
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
         self.q0 = np.array(q, dtype=float)
-        self.basis.update(model.base_J_tcp[self.task], model.M)
+        self.basis.update(self.S.dot(model.base_J_tcp), model.M)
         self.Zpinv_prev = self.basis.Zpinv
         self.window[:] = 0.0
         self.window_sum = np.zeros(6)
@@ -115,8 +136,13 @@ class DecoupledController:
     # --- the law --------------------------------------------------------------------------------
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         t, q, dq, w = obs["t"], obs["q"], obs["dq"], obs["wrench"]
-        J, v = model.base_J_tcp, model.base_v_tcp
-        if self.transition_t0 is None and self.switch.update(t, w, self.dt) is not None:
+        J, v = model.base_J_tcp, model.world_v_tcp
+        heading = obs.get("heading", 0.0)
+        if heading != self.heading:
+            self.heading = heading
+            if abs(heading - self._switch_heading) > 0.01:  # the switch watches heading axes
+                self._switch_heading, self.heading_R = heading, heading_R_base(heading)
+        if self.transition_t0 is None and self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
             self.transition_t0 = t
         if self.transition_t0 is not None:  # ~50 ms of compensation (and damping) only (§5.1)
             u = (t - self.transition_t0) / self.blend
@@ -140,8 +166,8 @@ class DecoupledController:
         return tau
 
     def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
-        J, task = model.base_J_tcp, self.task
-        Jt = J.take(task, 0)
+        J, S = model.base_J_tcp, self.S
+        Jt = S.dot(J)
         JtMinv = Jt.dot(model.Minv)
         Lam = inv(JtMinv.dot(Jt.T))                                  # Λ_x
         # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space
@@ -150,8 +176,8 @@ class DecoupledController:
         if self.k % self.ke_every == 0:
             self._model_error(model, dq, v, w, ddq)
         self.k += 1
-        F_x = (self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)[task]
-        F_x -= Lam.dot(model.base_dJdq_tcp[task] + task_acceleration(JtMinv, J, w * self.null_mask))
+        F_x = S.dot(self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)
+        F_x -= Lam.dot(S.dot(model.base_dJdq_tcp) + task_acceleration(JtMinv, J, self.P_null.dot(w)))
         # null space (eqs. 3, 4)
         b = self.basis
         b.update(Jt, model.M)
@@ -162,7 +188,7 @@ class DecoupledController:
                 b.Lambda.dot(nu_bias) + self.d_self * b.Zpinv.dot(dq))
         else:
             err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
-            W_null = self.Kn_null * err - self.Dn_null * v
+            W_null = self.P_null.dot(self.Kn * err - self.Dn * model.base_v_tcp)
             F_nu = W_null.dot(J).dot(b.Z) - b.Lambda.dot(nu_bias)
         return F_x.dot(Jt) + F_nu.dot(b.Zpinv) + self.self_motion.torque(model, q, dq)  # J_tᵀF_x + Z#ᵀF_ν
 
@@ -171,7 +197,7 @@ class DecoupledController:
         bound W_min of the guiding wrench minus the motion that happened (see module doc)."""
         bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp.dot(ddq) + model.base_dJdq_tcp)
         w_min = w - np.minimum(np.maximum(w, -bound), bound)
-        mismatch = (self.follow_gain * w_min - v) * self.task_dt
+        mismatch = self.task_dt.dot(self.follow_gain * w_min - v)
         slot = (self.k // self.ke_every) % len(self.window)
         self.window_sum += mismatch - self.window[slot]
         self.window[slot] = mismatch

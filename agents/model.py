@@ -86,7 +86,24 @@ class RobotModel:
         self.hand_J = pin.getFrameJacobian(m, d, self.hand, pin.LOCAL)
         self.hand_dJ = pin.getFrameJacobianTimeVariation(m, d, self.hand, pin.LOCAL)
         self.base_v_tcp = self.base_J_tcp.dot(dq)
+        self.world_v_tcp = self.base_v_tcp  # until a moving base adds its own twist
         self.base_dJdq_tcp = self.base_dJ_tcp.dot(dq)  # J̇ q̇
+
+    def add_base_motion(self, base_twist: np.ndarray) -> None:
+        """A moving base's odometry [vx, vy, ω] (its own frame): `world_v_tcp` becomes the TCP's
+        twist relative to the world, in base-frame axes, v + v_b + ω ẑ × p."""
+        vx, vy, wz = base_twist
+        p = self.base_p_tcp
+        v = self.base_v_tcp.copy()
+        v[0] += vx - wz * p[1]
+        v[1] += vy + wz * p[0]
+        v[5] += wz
+        self.world_v_tcp = v
+
+    def set_gravity(self, g: np.ndarray) -> None:
+        """The apparent gravity in the base frame (m/s²): gravity less the base's acceleration,
+        so that compensation and the wrist's Newton–Euler hold on an accelerating base."""
+        self.model.gravity.linear = g
 
     def hand_motion(self, dq: np.ndarray, ddq: np.ndarray, gravity: np.ndarray):
         """The hand's spatial velocity and its acceleration less gravity, both in the hand

@@ -39,7 +39,8 @@ class Responder:
         try:
             if s["seq"] != self.last_seq:
                 tau, status = self.agent.step(s)
-                self.last_seq, self.last_reply = s["seq"], protocol.encode_command(s["seq"], tau, status)
+                self.last_seq, self.last_reply = s["seq"], protocol.encode_command(s["seq"], tau, status,
+                                                                           self.agent.base_cmd)
             self.pub.put(self.last_reply)
         except Exception as exc:  # never let a callback die silently
             self.errors += 1

@@ -11,9 +11,13 @@ shares shift (NOTES §5b). Both integrators are rate limited, so the take-over n
 torque: 2 kg/s at 0.6 m of lever is 0.012 N·m per tick.
 
 Take-over, then refinement: the integrators run fast (time constant 1/gain) until the residual
-has stayed under `settled_kg` for `settle_s`, then slowly (`refine_gain`), so the estimate keeps
-refining online as the load moves and the team shifts its load, while a leader's push of a few
-seconds moves the share only a little (an agent cannot tell guidance from load, §3).
+(low-passed over `smooth_s`, so sensor noise and base jitter do not reset it) has stayed under
+`settled_kg` for `settle_s` with at least `min_take_kg` taken over (a load still resting on
+its support leaves no residual, and must not count as settled), then slowly (`refine_gain`), so the estimate keeps
+refining online as the load moves and the team shifts its load. An agent cannot tell guidance
+from load (§3), so refinement only absorbs small residuals: a force residual beyond
+`refine_band_kg` or a moment residual beyond `refine_band_kgm` is a leader's signal (the switch
+thresholds are 5 N and 0.5 N·m), and while one lasts the estimate holds still.
 """
 
 from __future__ import annotations
@@ -26,10 +30,15 @@ from agents.model import GRAVITY
 class ShareEstimator:
     def __init__(self, dt: float, gain: float = 3.0, rate_kg_s: float = 2.0,
                  rate_kgm_s: float = 0.5, refine_gain: float = 0.05, settled_kg: float = 0.05,
-                 settle_s: float = 0.5):
+                 settle_s: float = 0.5, refine_band_kg: float = 0.15, refine_band_kgm: float = 0.02,
+                 smooth_s: float = 0.1, min_take_kg: float = 0.2):
         self.dt, self.gain, self.refine_gain = dt, gain, refine_gain
         self.max_dm, self.max_du = rate_kg_s * dt, rate_kgm_s * dt
         self.settled_kg, self.settle_ticks = settled_kg, round(settle_s / dt)
+        self.band_kg, self.band_kgm = refine_band_kg, refine_band_kgm
+        self.smooth = dt / smooth_s
+        self.missing_lp = 0.0
+        self.min_take = min_take_kg
         self.mass = 0.0
         self.u = np.zeros(3)  # m·c in the base frame, about the TCP
         self.quiet = 0        # ticks the residual has stayed small
@@ -38,15 +47,18 @@ class ShareEstimator:
     def update(self, wrench: np.ndarray, gravity: np.ndarray) -> None:
         """One tick of the estimated external wrench at the TCP (base frame) and ĝ (base)."""
         missing = float(wrench[:3].dot(gravity)) / GRAVITY  # kg this agent's model misses
+        self.missing_lp += self.smooth * (missing - self.missing_lp)
         if not self.settled:
-            self.quiet = self.quiet + 1 if abs(missing) < self.settled_kg and self.mass > 0 else 0
+            self.quiet = self.quiet + 1 if abs(self.missing_lp) < self.settled_kg and self.mass >= self.min_take else 0
             self.settled = self.quiet >= self.settle_ticks
         gain = self.refine_gain if self.settled else self.gain
+        missing_u = np.cross(gravity, wrench[3:]) / GRAVITY  # kg·m of moment it misses
+        if self.settled and (abs(self.missing_lp) > self.band_kg or abs(missing_u).max() > self.band_kgm):
+            return  # a leader's signal, not load: hold the estimate
         dm = gain * missing * self.dt
         self.mass += min(max(dm, -self.max_dm), self.max_dm)
         self.mass = max(self.mass, 0.0)
-        du = gain * np.cross(gravity, wrench[3:]) / GRAVITY * self.dt
-        self.u += np.clip(du, -self.max_du, self.max_du)
+        self.u += np.clip(gain * missing_u * self.dt, -self.max_du, self.max_du)
 
     def com_tcp(self, base_R_tcp: np.ndarray) -> np.ndarray:
         """The share's centre of mass relative to the TCP, in the TCP frame."""

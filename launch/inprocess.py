@@ -27,6 +27,6 @@ def run_inprocess(cfg: dict, seed: int = 0, on_sensors=None) -> tuple[Simulation
                 on_sensors(i, payload)
             s = protocol.decode_sensors(payload)
             tau, status = agent.step(s)
-            sim.command(i, protocol.encode_command(s["seq"], tau, status))
+            sim.command(i, protocol.encode_command(s["seq"], tau, status, agent.base_cmd))
         sim.step()
     return sim, agents

@@ -26,6 +26,11 @@ def agent_configs(cfg: dict, world) -> list[dict]:
     out = []
     for i in range(n):
         a = dict(cfg["agent"])
+        a["mobile"] = bool(cfg["robot"]["mobile"])
+        if a["share"] == "known":
+            a["estimation"] = "none"
+        elif a["share"] == "estimate":
+            a["estimation"] = "share"
         if a["share_mass"] < 0:
             a["share_mass"] = load_mass(cfg) / n
             R = np.empty(9)
@@ -37,12 +42,15 @@ def agent_configs(cfg: dict, world) -> list[dict]:
 
 
 def script_messages(cfg: dict) -> list[bytes]:
-    """The scenario's `[[leader.script]]` events as leader messages scheduled in sim time."""
+    """The scenario's `[[leader.script]]` events as leader messages scheduled in sim time. An
+    event with `per_robot = true` gives its force and torque per robot: they are multiplied by
+    the team size, so every robot feels about the same at any `--robots`."""
     msgs = []
     for ev in cfg["leader"]["script"]:
+        scale = cfg["robots"]["count"] if ev.get("per_robot", False) else 1  # a team-sized push
         msgs.append(protocol.encode_leader(
-            kind=ev.get("action", "push"), force=ev.get("force", [0, 0, 0]),
-            torque=ev.get("torque", [0, 0, 0]), point=ev.get("at", [0, 0, 0]),
+            kind=ev.get("action", "push"), force=np.multiply(ev.get("force", [0, 0, 0]), scale),
+            torque=np.multiply(ev.get("torque", [0, 0, 0]), scale), point=ev.get("at", [0, 0, 0]),
             frame=ev.get("frame", "world"), duration=ev.get("duration", math.inf),
             ramp=ev.get("ramp", 0.05), start=float(ev["t"]), wobble=ev.get("wobble", [0, 0, 0]),
             wobble_period=ev.get("wobble_period", 4.0),

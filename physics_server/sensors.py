@@ -28,6 +28,8 @@ class SensorNoise:
     force_bias: float = 0.5
     torque: float = 0.005
     torque_bias: float = 0.02
+    base_vel: float = 1e-3   # odometry velocity (m/s, rad/s)
+    heading: float = 1e-3    # compass (rad)
     enabled: bool = True
 
 
@@ -45,10 +47,16 @@ class SensorModel:
                             + [noise.force] * 3 + [noise.torque] * 3)
         g = world.model.opt.gravity
         self._g_world = g / np.linalg.norm(g)
-        self.out = np.zeros((n, 34))  # per robot: q 7, dq 7, tau 7, ft 6, gravity 3 (+4 spare)
+        # per robot: q 7, dq 7, tau 7, ft 6, gravity 3, base odometry 6, heading 1 (+3 spare)
+        self.out = np.zeros((n, 40))
+        self.start = world.base_poses()  # odometry counts from here
+        self.odom_std = np.array([noise.base_vel] * 3 + [noise.heading])
 
     def read(self, i: int) -> np.ndarray:
-        """Robot i's readings as one row [q, dq, tau, ft, gravity]; a view into `self.out`."""
+        """Robot i's readings as one row [q, dq, tau, ft, gravity, odometry, heading]; a view
+        into `self.out`. Odometry is the base's [x, y, yaw] since the start, in its start frame,
+        then its [vx, vy, ω] in its own frame (zero for a fixed base); heading is its yaw in
+        the shared reference frame (a compass, the paper's assumption 5)."""
         w, r = self.world, self.world.robots[i]
         d = w.data
         row = self.out[i]
@@ -59,7 +67,23 @@ class SensorModel:
         row[24:27] = d.sensordata[r.torque_adr:r.torque_adr + 3]
         base_R = d.xmat[r.base_body].reshape(3, 3)
         row[27:30] = base_R.T @ self._g_world
+        if w.mobile:
+            self._odometry(i, row)
+        else:
+            row[36] = self.start[i, 2]
         if self.noise.enabled:
             row[0:27] += self.rngs[i].standard_normal(27) * self.std
             row[14:27] += self.bias[i]
+            if w.mobile:
+                row[33:37] += self.rngs[i].standard_normal(4) * self.odom_std
         return row
+
+    def _odometry(self, i: int, row: np.ndarray) -> None:
+        r, d = self.world.robots[i], self.world.data
+        x, y, yaw = d.qpos[r.base_qpos]  # displacement of the base joints from the start
+        x0, y0, yaw0 = self.start[i]
+        c0, s0 = np.cos(yaw0), np.sin(yaw0)
+        vx, vy, wz = d.qvel[r.base_dof]
+        c, s = np.cos(yaw), np.sin(yaw)
+        row[30:37] = (c0 * x + s0 * y, -s0 * x + c0 * y, yaw - yaw0,
+                      c * vx + s * vy, -s * vx + c * vy, wz, yaw)

@@ -11,11 +11,12 @@ from collections import Counter
 import mujoco
 import numpy as np
 
-from physics_server.layout import ring
+from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
+from physics_server.layout import LAYOUTS
 from physics_server.leader import LeaderWrench
 from physics_server.recorder import Recorder
 from physics_server.sensors import SensorModel, SensorNoise
-from physics_server.world import TIMESTEP, LoadSpec, WeldParams, World, panda_spec
+from physics_server.world import TIMESTEP, BaseParams, LoadSpec, WeldParams, World, panda_spec
 from swarm import protocol
 from swarm.config import load_mass
 from swarm.safety import TorqueLimiter
@@ -33,11 +34,13 @@ def tcp_offset(q: np.ndarray) -> np.ndarray:
 def build_world(cfg: dict) -> World:
     q = np.array(cfg["robots"]["grasp_q"])
     tcp = tcp_offset(q)
-    layout = ring(cfg["robots"]["count"], q, float(tcp[0]), float(tcp[2]))
+    rc = cfg["robots"]
+    layout = LAYOUTS[rc["layout"]](rc["count"], q, float(tcp[0]), float(tcp[2]), spacing=rc["spacing"])
     load = LoadSpec(load_mass(cfg), np.array(cfg["load"]["com"]), layout.load_half_size)
     w = cfg["world"]
     return World(layout, load, WeldParams(tuple(w["weld_solref"]), tuple(w["weld_solimp"])),
-                 support=w["support"], grasps_open=w["grasp_close_s"] >= 0)
+                 support=w["support"], grasps_open=w["grasp_close_s"] >= 0,
+                 mobile=cfg["robot"]["mobile"], base_params=BaseParams(mass=cfg["robot"]["base_mass"]))
 
 
 class Simulation:
@@ -46,12 +49,16 @@ class Simulation:
         self.world = build_world(cfg)
         s = cfg["sensors"]
         noise = SensorNoise(s["q"], s["dq"], s["tau"], s["tau_bias"], s["force"], s["force_bias"],
-                            s["torque"], s["torque_bias"], s["noise"])
+                            s["torque"], s["torque_bias"], s["base_vel"], s["heading"], s["noise"])
         self.sensors = SensorModel(self.world, noise, seed)
         self.leader = LeaderWrench(self.world)
         self.n = self.world.layout.n
         self.limiters = [TorqueLimiter() for _ in range(self.n)]
         self.tau = np.zeros((self.n, 7))        # torque applied at the last step
+        self.base_cmd = np.zeros((self.n, 3))   # base velocity setpoints (own frames)
+        r = cfg["robot"]
+        self.base_limit = np.array([r["base_max_speed"]] * 2 + [r["base_max_yaw_rate"]])
+        self.base_clamps = 0
         self.received = np.zeros(self.n, bool)  # answered the current tick
         self.status = ["starting"] * self.n
         self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
@@ -76,7 +83,8 @@ class Simulation:
     def sensor_message(self, i: int) -> bytes:
         r = self.sensors.read(i)
         return protocol.encode_sensors(self.tick, self.time, r[0:7], r[7:14], r[14:21], r[21:27],
-                                       r[27:30], grasp=self.world.grasped(i))
+                                       r[27:30], grasp=self.world.grasped(i), base=r[30:36],
+                                       heading=float(r[36]))
 
     def command(self, i: int, payload: bytes) -> bool:
         """Accept robot i's command if it answers the current tick; count and drop it otherwise."""
@@ -99,6 +107,10 @@ class Simulation:
             self.cmd_step[i] = max(self.cmd_step[i], float(np.abs(raw - self.raw_prev[i]).max()))
         self.raw_prev[i] = raw
         self.tau[i] = self.limiters[i](raw.copy())
+        if msg["base"] is not None and self.world.mobile:  # the base driver's own speed limits
+            v = np.clip(msg["base"], -self.base_limit, self.base_limit)
+            self.base_clamps += int(not np.array_equal(v, msg["base"]))
+            self.base_cmd[i] = v
         self.received[i] = True
         self.status[i] = msg["status"]
         self.last_answer[i] = self.tick
@@ -121,6 +133,8 @@ class Simulation:
         w = self.world
         self.missed += int(self.n - self.received.sum())
         w.data.ctrl[w.act_ids] = self.tau.ravel()
+        if w.mobile:
+            w.drive_bases(self.base_cmd)
         self.leader.update(self.time)
         self._schedule()
         mujoco.mj_step(w.model, w.data)
@@ -147,7 +161,9 @@ class Simulation:
         self.recorder.add(t=self.time, load_pose=pose, load_twist=w.load_twist(),
                           load_com=w.load_com(), leader_wrench=self.leader.applied,
                           hand_poses=w.hand_poses(), tau=self.tau, cmd_step=self.cmd_step,
-                          ft_world=w.wrist_wrenches(), hand_mass=w.hand_mass)
+                          ft_world=w.wrist_wrenches(), hand_mass=w.hand_mass,
+                          base_poses=w.base_poses(), grasp_wrenches=grasp_wrenches(w),
+                          grasp_points=grasp_points(w), load_half_size=w.layout.load_half_size)
         self.cmd_step[:] = 0.0
 
     def world_state_message(self) -> bytes:
@@ -166,6 +182,7 @@ class Simulation:
                 "late_commands": self.late, "clamped_commands": clamps,
                 "limit_clamps": sum(l.limit_clamps for l in self.limiters),
                 "rate_clamps": sum(l.rate_clamps for l in self.limiters),
+                "base_clamps": self.base_clamps,
                 "rejected_messages": dict(self.rejected),
                 "nonfinite_state": self.nonfinite_state,
                 "physics_warnings": self.physics_warnings()}

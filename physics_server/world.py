@@ -18,6 +18,7 @@ from swarm.robot_description import (FLANGE_LINK, HAND_LINK, PANDA_FINGER_JOINTS
                                      TCP_LINK, TORQUE_LIMITS, panda_urdf_text)
 
 TIMESTEP = 0.001
+BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 _MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/></mujoco>'
 
 
@@ -35,6 +36,19 @@ class WeldParams:
 
 
 @dataclass(frozen=True)
+class BaseParams:
+    """An omnidirectional base: planar x, y, yaw joints driven by velocity servos (paper §5.2).
+
+    The servo gains put the base's velocity time constant near 20 ms with the arm on it; the
+    force limits cap its acceleration at a few m/s²."""
+    mass: float = 40.0          # kg, the base alone
+    kv_lin: float = 3000.0      # N·s/m
+    kv_yaw: float = 150.0       # N·m·s/rad
+    force_lin: float = 600.0    # N
+    torque_yaw: float = 100.0   # N·m
+
+
+@dataclass(frozen=True)
 class RobotIndex:
     """Addresses of one robot's pieces in the compiled model."""
 
@@ -46,6 +60,9 @@ class RobotIndex:
     ft_site: int
     tcp_body: int
     base_body: int
+    base_qpos: np.ndarray   # (3,) x, y, yaw qpos addresses of a mobile base (empty if fixed)
+    base_dof: np.ndarray    # (3,)
+    base_act: np.ndarray    # (3,) velocity servo ids
 
 
 def panda_spec() -> mujoco.MjSpec:
@@ -80,10 +97,12 @@ class World:
     """A compiled world plus the indices that the server and the sensor model need."""
 
     def __init__(self, layout: Layout, load: LoadSpec, weld: WeldParams = WeldParams(),
-                 support: bool = False, grasps_open: bool = False):
+                 support: bool = False, grasps_open: bool = False, mobile: bool = False,
+                 base_params: BaseParams = BaseParams()):
         """`support`: a kinematic (mocap) block under the load that the server can lower;
-        `grasps_open`: the welds start inactive and close at run time (`close_grasps`)."""
-        self.layout, self.load_spec = layout, load
+        `grasps_open`: the welds start inactive and close at run time (`close_grasps`);
+        `mobile`: each Panda stands on an omnidirectional base (`BaseParams`)."""
+        self.layout, self.load_spec, self.mobile = layout, load, mobile
         spec = mujoco.MjSpec()
         spec.option.timestep = TIMESTEP
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -106,8 +125,12 @@ class World:
             body.add_geom(name="support", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
                           rgba=[0.4, 0.4, 0.45, 1])
         for i, p in enumerate(layout.placements):
-            yaw_quat = [np.cos(p.base_yaw / 2), 0, 0, np.sin(p.base_yaw / 2)]
-            base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos, quat=yaw_quat)
+            if mobile:  # yaw is a joint, set at reset
+                base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos)
+                _add_mobile_base(spec, base, f"r{i}/", base_params)
+            else:
+                yaw_quat = [np.cos(p.base_yaw / 2), 0, 0, np.sin(p.base_yaw / 2)]
+                base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos, quat=yaw_quat)
             base.add_site(name=f"r{i}/base", size=[0.02, 0, 0])
             frame = base.add_frame()
             spec.attach(panda_spec(), prefix=f"r{i}/", frame=frame)
@@ -133,7 +156,7 @@ class World:
                 force_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_force").id]),
                 torque_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_torque").id]),
                 ft_site=m.site(f"r{i}/ft").id, tcp_body=m.body(f"r{i}/{TCP_LINK}").id,
-                base_body=m.body(f"r{i}/base").id))
+                base_body=m.body(f"r{i}/base").id, **self._base_index(i)))
         self.load_body = m.body("load").id
         self.load_qpos = int(m.jnt_qposadr[m.joint("load").id])
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
@@ -147,12 +170,23 @@ class World:
         self.support_mocap = int(m.body_mocapid[m.body("support").id]) if "support" in [
             m.body(b).name for b in range(m.nbody)] else -1
 
+    def _base_index(self, i: int) -> dict:
+        m = self.model
+        if not self.mobile:
+            empty = np.zeros(0, dtype=int)
+            return {"base_qpos": empty, "base_dof": empty, "base_act": empty}
+        jids = [m.joint(f"r{i}/{j}").id for j in BASE_JOINTS]
+        return {"base_qpos": m.jnt_qposadr[jids].copy(), "base_dof": m.jnt_dofadr[jids].copy(),
+                "base_act": np.array([m.actuator(f"r{i}/{j}").id for j in BASE_JOINTS])}
+
     def reset(self) -> None:
         """Robots at their grasp configurations, load at rest, welds set to that relative pose."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         for r, p in zip(self.robots, self.layout.placements):
             d.qpos[r.qpos] = p.q_grasp
+            if self.mobile:
+                d.qpos[r.base_qpos[2]] = p.base_yaw
         d.qpos[self.load_qpos:self.load_qpos + 3] = self.layout.load_center
         d.qpos[self.load_qpos + 3:self.load_qpos + 7] = [1, 0, 0, 0]
         mujoco.mj_kinematics(m, d)
@@ -182,6 +216,27 @@ class World:
     def lower_support(self, dz: float) -> None:
         if self.support_mocap >= 0:
             self.data.mocap_pos[self.support_mocap, 2] -= dz
+
+    def drive_bases(self, cmd: np.ndarray) -> None:
+        """Velocity setpoints of every mobile base; `cmd` is N×3 [vx, vy, ω] in each base's
+        own frame (what an omnidirectional base's driver takes), turned into world-axis joint
+        velocities at the current yaw."""
+        d = self.data
+        for r, c in zip(self.robots, cmd):
+            yaw = d.qpos[r.base_qpos[2]]
+            cy, sy = np.cos(yaw), np.sin(yaw)
+            d.ctrl[r.base_act] = (cy * c[0] - sy * c[1], sy * c[0] + cy * c[1], c[2])
+
+    def base_poses(self) -> np.ndarray:
+        """N×3 planar pose [x, y, yaw] of each base in the world (fixed bases too)."""
+        out = np.empty((self.layout.n, 3))
+        for i, (r, p) in enumerate(zip(self.robots, self.layout.placements)):
+            if self.mobile:
+                out[i] = p.base_pos[:2].tolist() + [0.0]
+                out[i] += self.data.qpos[r.base_qpos]
+            else:
+                out[i] = (p.base_pos[0], p.base_pos[1], p.base_yaw)
+        return out
 
     # --- ground truth ----------------------------------------------------------------------------
     def load_pose(self) -> np.ndarray:
@@ -213,6 +268,20 @@ class World:
 
     def load_com(self) -> np.ndarray:
         return self.data.xipos[self.load_body].copy()
+
+
+def _add_mobile_base(spec: mujoco.MjSpec, body, prefix: str, p: BaseParams) -> None:
+    """Planar x, y (world axes) and yaw joints on `body`, each with a velocity servo."""
+    body.add_geom(name=f"{prefix}base", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.25, 0.05],
+                  pos=[0, 0, -0.05], mass=p.mass, contype=0, conaffinity=0, rgba=[0.3, 0.3, 0.35, 1])
+    for name, kind, axis in zip(BASE_JOINTS, (mujoco.mjtJoint.mjJNT_SLIDE,) * 2 + (mujoco.mjtJoint.mjJNT_HINGE,),
+                                ([1, 0, 0], [0, 1, 0], [0, 0, 1])):
+        body.add_joint(name=f"{prefix}{name}", type=kind, axis=axis)
+        kv, limit = (p.kv_yaw, p.torque_yaw) if name == "base_yaw" else (p.kv_lin, p.force_lin)
+        spec.add_actuator(name=f"{prefix}{name}", target=f"{prefix}{name}",
+                          trntype=mujoco.mjtTrn.mjTRN_JOINT, gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                          biastype=mujoco.mjtBias.mjBIAS_AFFINE, gainprm=[kv] + [0] * 9,
+                          biasprm=[0, 0, -kv] + [0] * 7, forcelimited=True, forcerange=[-limit, limit])
 
 
 def _conj(q: np.ndarray) -> np.ndarray:

@@ -28,7 +28,11 @@ class ConfigError(ValueError):
 
 DEFAULTS: dict[str, dict[str, Any]] = {
     "scenario": {"name": "", "kind": "hold", "duration": 4.0, "world": "default"},
-    "robots": {"count": 4, "layout": "ring", "grasp_q": [float(x) for x in NEUTRAL_Q]},
+    # layout: "ring" (around a square plate) or "rows" (two rows along a beam's long sides)
+    "robots": {"count": 4, "layout": "ring", "grasp_q": [float(x) for x in NEUTRAL_Q],
+               "spacing": 0.7},
+    # mobile: each Panda on an omnidirectional base (planar x, y, yaw; velocity driven)
+    "robot": {"mobile": False, "base_mass": 40.0, "base_max_speed": 0.5, "base_max_yaw_rate": 0.8},
     # mass 0 means share_per_robot × count; com is in the load frame (m)
     "load": {"mass": 0.0, "share_per_robot": 2.0, "com": [0.0, 0.0, 0.0]},
     # grasp_close_s < 0: the hands hold the load from the start; else the welds close then.
@@ -37,7 +41,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
               "grasp_close_s": -1.0, "support": False, "support_lower_s": 1.0,
               "support_speed": 0.05, "support_drop_m": 0.15},
     "sensors": {"noise": True, "q": 1e-5, "dq": 1e-3, "tau": 0.05, "tau_bias": 0.1,
-                "force": 0.1, "force_bias": 0.5, "torque": 0.005, "torque_bias": 0.02},
+                "force": 0.1, "force_bias": 0.5, "torque": 0.005, "torque_bias": 0.02, "base_vel": 1e-3, "heading": 1e-3},
     "server": {"mode": "lockstep", "command_timeout_s": 0.5, "state_rate_hz": 100.0,
                "ready_timeout_s": 60.0},
     "leader": {"max_force": 200.0, "max_torque": 50.0, "max_duration": 600.0, "min_ramp": 0.0,
@@ -56,7 +60,13 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "k_posture": 10.0, "d_self": 4.0,
         # context switching (§5.1)
         "t_th": 1.5, "w_th_force": 5.0, "w_th_torque": 0.5, "refractory_s": 1.5,
-        "switch_blend_s": 0.05,
+        "switch_blend_s": 0.05, "switch_filter_hz": 1.5,
+        # "auto": as `estimation` says; "known": the true share, taken when the grasp closes;
+        # "estimate": the agent's own estimate (estimation = "share")
+        "share": "auto", "mobile": False,  # mobile: copied from robot.mobile by the launcher
+        # mobile base drive (§5.2): the base follows the TCP's offset from its start in the
+        # horizontal task dimensions (1/s), with limited acceleration
+        "base_gain": 1.5, "base_yaw_gain": 1.0, "base_accel": 1.0, "base_yaw_accel": 1.0,
         # guiding-wrench estimate
         "wrench_source": "ft", "wrench_filter_hz": 16.0, "observer_gain": 50.0, "tare_s": 0.2,
         # baselines and the hold law
@@ -75,13 +85,13 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                "mass_error_max": 0.05, "com_error_max": 0.10, "converge_max_s": 5.0},
 }
 MODES = ("lockstep", "realtime")
-KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share")  # each has its metrics in launch/experiments/
-LAYOUTS = ("ring",)
+KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share", "fig5", "carry")  # each has its metrics in launch/experiments/
+LAYOUTS = ("ring", "rows")
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
 WRENCH_SOURCES = ("ft", "joint")
 SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action", "wobble",
-               "wobble_period", "until_angle_deg", "label"}
+               "wobble_period", "until_angle_deg", "label", "per_robot", "speed"}
 
 
 def scenario_path(name: str) -> Path:
@@ -244,6 +254,11 @@ def validate(cfg: dict) -> None:
             raise ConfigError(f"{key}: expected {length} numbers, got {len(cfg[section][k])}")
     if cfg["load"]["mass"] < 0 or load_mass(cfg) <= 0:
         raise ConfigError("load.mass must be positive (or 0 for share_per_robot × robots)")
+    r = cfg["robot"]
+    if r["base_mass"] <= 0 or r["base_max_speed"] <= 0 or r["base_max_yaw_rate"] <= 0:
+        raise ConfigError("robot.base_mass, base_max_speed and base_max_yaw_rate must be positive")
+    if cfg["robots"]["spacing"] < 0.5:
+        raise ConfigError(f"robots.spacing must be at least 0.5 m (bases collide), got {cfg['robots']['spacing']}")
     if cfg["server"]["command_timeout_s"] <= 0:
         raise ConfigError("server.command_timeout_s must be positive")
     for i, ev in enumerate(cfg["leader"]["script"]):
@@ -271,6 +286,7 @@ def check_agent(a: dict) -> None:
     """Values of the [agent] table that types alone do not check."""
     for key, choices in (("controller", CONTROLLERS), ("preset", PRESETS),
                          ("estimation", ("none", "excite", "share")),
+                         ("share", ("auto", "known", "estimate")),
                          ("wrench_source", WRENCH_SOURCES), ("null_stiffness", ("cartesian", "joint"))):
         if a[key] not in choices:
             raise ConfigError(f"agent.{key} must be one of {', '.join(choices)}, got {a[key]!r}")

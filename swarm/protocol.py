@@ -101,18 +101,25 @@ def _choice(msg: dict, kind: str, name: str, choices: tuple[str, ...], default: 
 
 # --- sensors: server -> agent i ------------------------------------------------------------------
 
-def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity, grasp: bool = True) -> bytes:
+_NO_BASE = np.zeros(6)
+
+
+def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity, grasp: bool = True,
+                   base=_NO_BASE, heading: float = 0.0) -> bytes:
     """One robot's local readings at tick `seq`. `ft` is [force, torque] in the sensor frame;
     `gravity` is the unit gravity direction in the robot's base frame; `grasp` is the robot's own
-    gripper state (closed on the load or not)."""
+    gripper state (closed on the load or not); `base` is the base's odometry, [x, y, yaw] since
+    the start in its start frame and [vx, vy, ω] in its own frame (zeros for a fixed base);
+    `heading` is the base's yaw in the shared reference frame (rad)."""
     return msgpack.packb({
         "v": VERSION, "kind": "sensors", "seq": seq, "t": t, "grasp": bool(grasp),
         "q": pack_array(q), "dq": pack_array(dq), "tau": pack_array(tau),
-        "ft": pack_array(ft), "gravity": pack_array(gravity),
+        "ft": pack_array(ft), "gravity": pack_array(gravity), "base": pack_array(base),
+        "heading": float(heading),
     })
 
 
-_SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3))
+_SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("base", 6))
 
 
 def decode_sensors(payload: bytes) -> dict:
@@ -126,12 +133,15 @@ def decode_sensors(payload: bytes) -> dict:
         _int(m, k, "seq")  # raises the precise error
     if type(t) is not float or not math.isfinite(t):
         t = _float(m, k, "t")  # raises, or accepts an int time
+    heading = m.get("heading")
+    if type(heading) is not float or not math.isfinite(heading):
+        heading = _float(m, k, "heading")
     grasp = m.get("grasp")
     if type(grasp) is not bool:
         if "grasp" not in m:
             raise ProtocolError("missing", f"{k}: missing field 'grasp'")
         raise ProtocolError("type", f"{k}.grasp: expected true or false, got {type(grasp).__name__}")
-    out = {"seq": seq, "t": t, "grasp": grasp}
+    out = {"seq": seq, "t": t, "grasp": grasp, "heading": heading}
     raws = []
     for name, n in _SENSOR_ARRAYS:
         raw = _field(m, k, name)
@@ -151,15 +161,21 @@ def decode_sensors(payload: bytes) -> dict:
 
 # --- command: agent i -> server ------------------------------------------------------------------
 
-def encode_command(seq: int, tau, status: str = "ok") -> bytes:
-    return msgpack.packb({"v": VERSION, "kind": "cmd", "seq": seq, "tau": pack_array(tau), "status": status})
+def encode_command(seq: int, tau, status: str = "ok", base=None) -> bytes:
+    """Joint torques for tick `seq`, and for a mobile base its velocity setpoint [vx, vy, ω] in
+    its own frame (m/s, rad/s)."""
+    msg = {"v": VERSION, "kind": "cmd", "seq": seq, "tau": pack_array(tau), "status": status}
+    if base is not None:
+        msg["base"] = pack_array(base)
+    return msgpack.packb(msg)
 
 
 def decode_command(payload: bytes) -> dict:
     k = "cmd"
     m = _loads(payload, k)
     return {"seq": _int(m, k, "seq"), "tau": _array(m, k, "tau", 7),
-            "status": _choice(m, k, "status", AGENT_STATUSES)}
+            "status": _choice(m, k, "status", AGENT_STATUSES),
+            "base": _array(m, k, "base", 3) if "base" in m else None}
 
 
 # --- leader wrench: leader CLI / launcher -> server ---------------------------------------------

@@ -85,7 +85,7 @@ def assert_raw_arrays(payload: bytes, arrays: dict) -> None:
 def test_sensors_round_trip():
     payload = sensors_payload()
     s = protocol.decode_sensors(payload)
-    assert set(s) == {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity"}
+    assert set(s) == {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity", "base", "heading"}
     assert s["seq"] == 42 and s["t"] == 0.042 and s["grasp"] is True
     for name, value in (("q", Q), ("dq", DQ), ("tau", TAU), ("ft", FT), ("gravity", GRAVITY)):
         np.testing.assert_array_equal(s[name], value)
