@@ -8,6 +8,7 @@ import os
 import time
 from pathlib import Path
 
+from launch.hosts import Placement, endpoint, placement
 from launch.plan import agent_configs, script_messages
 from launch.processes import Child
 from physics_server.simulation import build_world
@@ -28,11 +29,16 @@ class Swarm:
     """The set of processes of one run. Use as a context manager: everything stops on exit."""
 
     def __init__(self, cfg: dict, out: Path, seed: int = 0, duration: float | None = None,
-                 port: int | None = None, acl: bool = True):
+                 port: int | None = None, acl: bool = True, where: Placement | None = None):
         """With `acl` (the default) every process goes through a router with access control
-        and per-run credentials (swarm/acl.py); without, they are embedded peers."""
+        and per-run credentials (swarm/acl.py); without, they are embedded peers. `where` (default:
+        launch.hosts.placement(), loopback) says which address clients connect to, where the
+        router listens and how agents start on another host (launch/hosts.py)."""
         self.cfg, self.out, self.seed, self.duration, self.acl = cfg, Path(out), seed, duration, acl
-        self.endpoint = f"tcp/127.0.0.1:{port or transport.free_port()}"
+        self.where = where or placement()
+        port = port or transport.free_port()
+        self.endpoint = endpoint(self.where.host, port)
+        self.listen = endpoint(self.where.listen_host or self.where.host, port)
         self.world = cfg["scenario"]["world"]
         self.n = cfg["robots"]["count"]
         self.router: Child | None = None
@@ -62,14 +68,14 @@ class Swarm:
         script = script_messages(self.cfg)
         zenoh = None
         if self.acl:
-            zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint)
+            zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint, self.listen)
             self.router = Child("router", ["router", "--config", str(zenoh["router"])],
                                 out / "logs" / "router.log", env=ROUTER_ENV)
             if not self.router.wait_line("swarm-router: up", 60):
                 raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}")
         args = ["server", "--config", str(out / "config.json"), "--seed", str(self.seed),
                 "--out", str(out), "--expect-script", str(len(script))]
-        args += ["--zenoh-config", str(zenoh["server"])] if zenoh else ["--listen", self.endpoint]
+        args += ["--zenoh-config", str(zenoh["server"])] if zenoh else ["--listen", self.listen]
         if self.duration is not None:
             args += ["--duration", repr(self.duration)]
         self.server = Child("server", args, out / "logs" / "server.log")
@@ -85,7 +91,7 @@ class Swarm:
             self.agents.append(Child(f"agent{c['id']}", [
                 "agent", "--id", str(c["id"]), "--config", str(path), *link,
                 "--stats", str(out / "agents" / f"agent{c['id']}.stats.json")],
-                out / "logs" / f"agent{c['id']}.log"))
+                out / "logs" / f"agent{c['id']}.log", prefix=self.where.agent_prefix))
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
         self.session = (transport.open_from_file(zenoh["monitor"]) if zenoh
                         else transport.open_session(connect=[self.endpoint]))

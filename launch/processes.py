@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 _PR_SET_PDEATHSIG = 1
@@ -22,16 +23,19 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec (Linu
 
 
 class Child:
-    """One `python -m swarm.cli ...` process; its output goes to `log` and is watched for lines."""
+    """One `python -m swarm.cli ...` process; its output goes to `log` and is watched for lines.
+    `prefix` goes before the interpreter, e.g. `ip netns exec NS` to start it on another
+    (namespace) host; it must exec the command in place, so that `pid` is the Python process."""
 
-    def __init__(self, name: str, args: list[str], log: Path, env: dict | None = None):
+    def __init__(self, name: str, args: list[str], log: Path, env: dict | None = None,
+                 prefix: Sequence[str] = (), module: str = "swarm.cli"):
         self.name = name
         log.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(log, "w", buffering=1)
         self.lines: list[str] = []
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "swarm.cli", *args], stdout=subprocess.PIPE,
+            [*prefix, sys.executable, "-m", module, *args], stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
             env=env, preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
             start_new_session=True)  # Ctrl-C reaches the launcher only; it stops us in order

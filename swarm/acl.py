@@ -48,8 +48,11 @@ def _quiet() -> dict:
     return {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
 
 
-def write_configs(folder: Path, world: str, n: int, endpoint: str) -> dict[str, Path]:
-    """Fresh credentials and every config of a run, in `folder` (the run's zenoh/ folder)."""
+def write_configs(folder: Path, world: str, n: int, endpoint: str,
+                  listen: str | None = None) -> dict[str, Path]:
+    """Fresh credentials and every config of a run, in `folder` (the run's zenoh/ folder).
+    Clients connect to `endpoint`; the router listens on `listen` (default: `endpoint`), e.g.
+    tcp/0.0.0.0:PORT when clients on other hosts connect to tcp/HOST:PORT."""
     folder.mkdir(parents=True, exist_ok=True)
     users = ["server", "monitor", "leader"] + [f"robot{i}" for i in range(n)]
     passwords = {u: secrets.token_urlsafe(18) for u in users}
@@ -57,7 +60,7 @@ def write_configs(folder: Path, world: str, n: int, endpoint: str) -> dict[str, 
     dictionary.write_text("".join(f"{u}:{p}\n" for u, p in passwords.items()))
     os.chmod(dictionary, 0o600)
     paths = {}
-    router = {"mode": "router", "listen": {"endpoints": [endpoint]}, "scouting": _quiet(),
+    router = {"mode": "router", "listen": {"endpoints": [listen or endpoint]}, "scouting": _quiet(),
               "transport": {"auth": {"usrpwd": {"dictionary_file": str(dictionary.resolve())}}},
               "access_control": access_control(world, n)}
     paths["router"] = folder / "router.json5"

@@ -96,18 +96,29 @@ def test_share_estimator_takes_over_force_and_perpendicular_moment_rate_limited(
 
 
 def test_share_estimator_settles_then_refines_slowly():
-    """Once settled, a leader's 2 s, 10 N push shifts the share by ~0.1 kg, not ~1 kg."""
+    """Once settled, a leader's 10 N push (a signal: beyond the refinement band) leaves the share
+    alone however long it lasts, while a small residual is still refined, slowly."""
     from agents.share_estimator import GRAVITY, ShareEstimator
     g = np.array([0.0, 0.0, -1.0])
 
-    def run(est, push_s):
+    def run(est, push_s, push=10.0, true=2.0):
         for k in range(4000 + round(push_s * 1000)):
-            push = 10.0 if k >= 4000 else 0.0
-            f = ((2.0 - est.mass) * GRAVITY + push) * g
+            f = ((true - est.mass) * GRAVITY + (push if k >= 4000 else 0.0)) * g
             est.update(np.concatenate([f, np.zeros(3)]), g)
         return est
 
-    settled = run(ShareEstimator(0.001), 2.0)
-    assert settled.settled and 2.0 < settled.mass < 2.15
+    settled = run(ShareEstimator(0.001), 5.0)
+    assert settled.settled and abs(settled.mass - 2.0) < 0.01
     eager = run(ShareEstimator(0.001, refine_gain=3.0, settle_s=1e9), 2.0)
     assert eager.mass > 2.8  # without the schedule the push is learned as load
+    # a 1 N residual (0.1 kg, inside the band) after settling: refined at the slow gain
+    drift = run(ShareEstimator(0.001), 4.0, push=1.0)
+    assert 2.005 < drift.mass < 2.05
+
+
+def test_share_estimator_does_not_settle_while_the_load_rests_on_its_support():
+    from agents.share_estimator import ShareEstimator
+    est = ShareEstimator(0.001)
+    for _ in range(3000):  # grasp closed, the support still carries everything: no residual
+        est.update(np.zeros(6), np.array([0.0, 0.0, -1.0]))
+    assert not est.settled and est.mass == 0.0

@@ -1,0 +1,139 @@
+"""More than one machine, tested on two Linux network namespaces joined by a veth pair: the
+router and the physics server on host a, the agents on host b, every agent connection across the
+veth. Skipped, with the reason, where namespaces cannot be created (not root, no CAP_NET_ADMIN,
+no `ip`)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, wait_dead
+from launch.hosts import NetnsUnavailable, Placement, TwoHosts, placed, run_two_hosts
+from launch.launcher import Swarm
+from launch.processes import Child
+from swarm.acl import write_configs
+from swarm.config import load_scenario
+
+SCENARIO = "hold"  # or "fig5" (17 s of sim time, about 2 min here)
+ROBOTS = 4
+TIMEOUT = 600.0  # wall seconds, a bound for a hung run only
+CMD_BYTES = 7 * 8  # a command carries at least its seven float64 torques
+
+
+@pytest.fixture
+def net():
+    hosts = TwoHosts()
+    try:
+        hosts.create()
+    except NetnsUnavailable as exc:
+        pytest.skip(f"cannot create network namespaces here: {exc}")
+    try:
+        yield hosts
+    finally:
+        hosts.delete()
+
+
+def _endpoints(path, section):
+    return json.loads(path.read_text())[section]["endpoints"]
+
+
+def hosts_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "launch.hosts", *args], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT, stdin=subprocess.DEVNULL)
+
+
+def test_a_scenario_with_its_agents_on_another_host(net, tmp_path):
+    out = tmp_path / "run"
+    r = run_two_hosts(net, out, scenario=SCENARIO, robots=ROBOTS, timeout=TIMEOUT)
+    assert r.returncode == 0, "\n".join(r.lines[-20:])
+    s = r.summary
+    assert s["passed"] and all(c["passed"] for c in s["checks"]), s["checks"]
+    assert s["robots"] == ROBOTS and s["missed_commands"] == 0 and s["ticks"] > 0
+    for run in s["runs"]:
+        assert len(run["agents"]) == ROBOTS and all(a["ticks"] >= run["ticks"] for a in run["agents"])
+    # every client config points at host a's veth address; the router listens on all of a's
+    ports = set()
+    for router in out.rglob("zenoh/router.json5"):
+        [listen] = _endpoints(router, "listen")
+        port = int(listen.rsplit(":", 1)[1])
+        assert listen == f"tcp/0.0.0.0:{port}"
+        ports.add(port)
+        for i in range(ROBOTS):
+            robot = router.with_name(f"robot{i}.json5")
+            assert _endpoints(robot, "connect") == [f"tcp/{net.a_addr}:{port}"]
+    # the router saw each agent connect from host b, and the lockstep traffic crossed the veth
+    assert len(r.peers) == ROBOTS and set(r.peers) <= {(p, net.b_addr) for p in ports}
+    assert r.b_link["tx"]["bytes"] >= ROBOTS * s["ticks"] * CMD_BYTES
+    assert r.b_link["rx"]["bytes"] >= ROBOTS * s["ticks"] * CMD_BYTES
+    assert wait_dead(json.loads((out / "pids.json").read_text()).values()) == []
+
+
+def test_by_hand_as_the_readme_says(net, tmp_path):
+    """prepare; router and server on host a; the leader's push; the agents on host b."""
+    out, n = tmp_path / "hosts", 2
+    r = hosts_cli("prepare", "--scenario", "hold", "--robots", str(n), "--host", net.a_addr,
+                  "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    z, a, b = out / "zenoh", net.prefix(net.a), net.prefix(net.b)
+    children = []
+    try:
+        router = Child("router", ["router", "--config", str(z / "router.json5")],
+                       out / "router.log", prefix=a)
+        children.append(router)
+        assert router.wait_line("swarm-router: up", 60), router.last_lines()
+        server = Child("server", ["server", "--config", str(out / "config.json"), "--zenoh-config",
+                                  str(z / "server.json5"), "--out", str(out), "--duration", "1"],
+                       out / "server.log", prefix=a)
+        children.append(server)
+        assert server.wait_line("swarm-server: listening", 60), server.last_lines()
+        # pushed before the agents join, so that it lands at sim time 0 of a 1 s run
+        push = Child("leader", ["leader", "push", "--force", "10", "5", "0", "--duration", "0.5",
+                                "--zenoh-config", str(z / "leader.json5")],
+                     out / "leader.log", prefix=a)
+        children.append(push)
+        assert push.proc.wait(60) == 0, push.last_lines()
+        for i in range(n):
+            children.append(Child(f"agent{i}", [
+                "agent", "--id", str(i), "--config", str(out / "agents" / f"agent{i}.json"),
+                "--zenoh-config", str(z / f"robot{i}.json5")], out / f"agent{i}.log", prefix=b))
+        assert server.wait_line("swarm-server: ready", 60), server.last_lines()
+        peers = net.peers(net.a, net.b_addr)
+        assert server.proc.wait(60) == 0, server.last_lines()
+        assert sorted(peers) == [(7447, net.b_addr)] * n
+    finally:
+        for c in reversed(children):
+            c.stop()
+    stats = json.loads((out / "server.json").read_text())
+    assert stats["ticks"] == 1000 and stats["missed_commands"] == 0 and stats["leader_errors"] == []
+    with np.load(out / "trajectory.npz") as f:
+        assert np.isclose(f["leader_wrench"][:, :3], [10, 5, 0]).all(axis=1).any()  # the push
+    assert wait_dead([c.pid for c in children]) == []
+
+
+def test_bad_host_input_is_one_line(tmp_path):
+    for args, needle in ((["--host", "0.0.0.0"], "--listen-host"), (["--host", "a b"], "host name"),
+                         (["--host", "10.0.0.1", "--port", "0"], "--port"),
+                         (["--host", "10.0.0.1", "--robots", "99"], "robots")):
+        r = hosts_cli("prepare", *args, "--out", str(tmp_path / "x"))
+        assert r.returncode == 2 and needle in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
+    same = write_configs(tmp_path / "same", "default", 1, "tcp/127.0.0.1:7447")
+    assert _endpoints(same["router"], "listen") == ["tcp/127.0.0.1:7447"]
+    apart = write_configs(tmp_path / "apart", "default", 1, "tcp/10.0.0.1:7447", "tcp/0.0.0.0:7447")
+    assert _endpoints(apart["router"], "listen") == ["tcp/0.0.0.0:7447"]
+    assert all(_endpoints(apart[u], "connect") == ["tcp/10.0.0.1:7447"] for u in ("robot0", "leader"))
+    cfg = load_scenario("hold", robots=1)
+    local = Swarm(cfg, tmp_path / "s", port=7447)
+    assert local.endpoint == local.listen == "tcp/127.0.0.1:7447" and local.where == Placement()
+    with placed(Placement("10.0.0.1", "0.0.0.0", ("ip", "netns", "exec", "b"))):
+        there = Swarm(cfg, tmp_path / "s", port=7447)
+    assert (there.endpoint, there.listen) == ("tcp/10.0.0.1:7447", "tcp/0.0.0.0:7447")
+    assert Swarm(cfg, tmp_path / "s", port=1).where == Placement()  # restored on exit
