@@ -112,7 +112,8 @@ class DecoupledController:
 
     # --- context ------------------------------------------------------------------------------
     def start(self, model: RobotModel, obs: dict) -> None:
-        self.heading = obs.get("heading", 0.0)
+        self.heading = self._switch_heading = obs.get("heading", 0.0)
+        self.heading_R = heading_R_base(self.heading)
         self.self_motion.start(model, obs["q"])
         self._set_context(model, obs["q"])
 

@@ -123,3 +123,33 @@ def test_fig5_carries_then_every_robot_switches_alone_and_turns_the_load(tmp_pat
     for a in s["runs"][0]["agents"]:
         assert abs(a["estimate"]["mass"] - 2.0) < 0.1  # each agent's own share estimate
     assert (out / "fig5.png").stat().st_size > 20_000
+
+
+def test_the_switch_watches_heading_axes_on_a_fixed_base_facing_sideways():
+    """A robot facing +y (heading 90°) with d0 = 110001, d1 = 011100 in heading axes: a held
+    torque about heading x (base −y) switches it to d1, which follows heading roll; a torque
+    about base x (heading pitch, followed by no context) does not."""
+    from agents.controller import DecoupledController
+    from agents.model import RobotModel
+    from swarm.config import DEFAULTS
+    from swarm.robot_description import NEUTRAL_Q
+    cfg = dict(DEFAULTS["agent"], contexts=["110001", "011100"], share_mass=0.0)
+    model = RobotModel()
+    q = np.array(NEUTRAL_Q, dtype=float)
+    model.update(q, np.zeros(7))
+
+    def hold(wrench):
+        law = DecoupledController(cfg, 0.001)
+        obs = {"t": 0.0, "q": q, "dq": np.zeros(7), "ddq": np.zeros(7), "wrench": wrench,
+               "heading": math.pi / 2}
+        law.start(model, obs)
+        for k in range(2500):
+            obs["t"] = k * 0.001
+            law.torque(model, obs)
+        return law.switches
+
+    heading_roll = np.array([0, 0, 0, 0.0, -1.0, 0])  # base −y is heading +x at 90°
+    base_roll = np.array([0, 0, 0, 1.0, 0.0, 0])      # base x is heading +y: pitch, still null
+    (sw,) = hold(heading_roll)
+    assert sw.dimension == "roll" and (sw.source, sw.target) == (0, 1)
+    assert hold(base_roll) == []
