@@ -23,6 +23,7 @@ thresholds are 5 N and 0.5 N·m), and while one lasts the estimate holds still.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from agents.model import GRAVITY
 
@@ -52,7 +53,7 @@ class ShareEstimator:
             self.quiet = self.quiet + 1 if abs(self.missing_lp) < self.settled_kg and self.mass >= self.min_take else 0
             self.settled = self.quiet >= self.settle_ticks
         gain = self.refine_gain if self.settled else self.gain
-        missing_u = np.cross(gravity, wrench[3:]) / GRAVITY  # kg·m of moment it misses
+        missing_u = pin.skew(gravity).dot(wrench[3:]) / GRAVITY  # kg·m of moment it misses (ĝ × τ)
         if self.settled and (abs(self.missing_lp) > self.band_kg or abs(missing_u).max() > self.band_kgm):
             return  # a leader's signal, not load: hold the estimate
         dm = gain * missing * self.dt

@@ -20,11 +20,12 @@ from launch.plan import agent_configs
 from swarm import protocol
 from swarm.config import load_scenario
 
-SCENARIOS = ("fig2", "fig4")
+SCENARIOS = ("fig2", "fig4", "fig5")  # fig5: a team member on a mobile base, estimating its share
 
 
 def record_messages(scenario: str, seconds: float | None = None) -> tuple[dict, list[bytes]]:
-    """Robot 0's agent config and sensor messages over a closed-loop in-process run."""
+    """Robot 0's agent config and sensor messages over a closed-loop in-process run (of the whole
+    team, for a collective scenario)."""
     cfg = load_scenario(scenario, duration=seconds)
     recorded: list[bytes] = []
     sim, _ = run_inprocess(cfg, 0, lambda i, payload: recorded.append(payload) if i == 0 else None)
@@ -45,7 +46,7 @@ def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:
             t0 = clock()
             s = protocol.decode_sensors(payload)
             tau, status = agent.step(s)
-            protocol.encode_command(s["seq"], tau, status)
+            protocol.encode_command(s["seq"], tau, status, agent.base_cmd)
             out[k] = (clock() - t0) / 1e3
     finally:
         gc.enable()

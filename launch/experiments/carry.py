@@ -8,7 +8,8 @@ direction), `height_change_max_m`, internal force and moment, and the server's p
 Leader effort: in the straight part, with a constant leader force F, the team settles to a
 steady speed v (mean over the last second of that part); `leader_force_at_0.2mps_<team>_n` is
 F · 0.2 / v, the force that would move the load at 0.2 m/s if the team's resistance is viscous
-(it is for decoupled and amplify: the speed for a given force is set by their damping). For the
+(it is for decoupled, amplify and no_assist, decoupled with α = 0: the speed for a given force
+is set by their damping, and the assist halves the force). For the
 `free` team the speed is not steady (nothing but joint friction resists), so that figure is a
 lower bound and is reported with its own steady-speed check.
 """
