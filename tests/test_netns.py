@@ -19,7 +19,7 @@ from launch.processes import Child
 from swarm.acl import write_configs
 from swarm.config import load_scenario
 
-SCENARIO = "hold"  # or "fig5" (17 s of sim time, about 2 min here)
+SCENARIO = "fig5"  # the issue asks for fig5 across hosts: 17 s of sim time, ~45 s on 2 cores
 ROBOTS = 4
 TIMEOUT = 600.0  # wall seconds, a bound for a hung run only
 CMD_BYTES = 7 * 8  # a command carries at least its seven float64 torques
