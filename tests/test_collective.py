@@ -153,3 +153,18 @@ def test_the_switch_watches_heading_axes_on_a_fixed_base_facing_sideways():
     (sw,) = hold(heading_roll)
     assert sw.dimension == "roll" and (sw.source, sw.target) == (0, 1)
     assert hold(base_roll) == []
+
+
+def test_fig5_on_a_ring_of_three_uses_rotated_task_rows_and_passes():
+    """Headings 180°, 300°, 60°: d1 = 011100 (heading y, z, roll) is no set of base axes, so each
+    agent follows a rotated subspace; the team still switches alone and turns the load."""
+    from launch.experiments import Run, evaluate
+    cfg = load_scenario("fig5", robots=3, sets=["robots.layout=ring"])
+    sim, agents = run_inprocess(cfg)
+    S = agents[1].law.S
+    assert S.shape == (3, 6) and 0.4 < abs(S[0, 0]) < 0.9 and 0.4 < abs(S[0, 1]) < 0.9
+    run = Run("", cfg, sim.recorder.arrays(), sim.stats() | {"wall_time_s": 1.0, "sim_time_s": sim.time},
+              [a.stats() | {"logs": a.logs()} for a in agents])
+    metrics, checks = evaluate("fig5", [run])
+    assert all(passed for *_, passed in checks), checks
+    assert metrics["robots_switched"] == 3 and metrics["stage2_rotation_deg"] >= 20
