@@ -1,7 +1,8 @@
 """More than one machine: where a run's processes are and how they reach the router.
 
-- `Placement`: the address clients connect to, the address the router listens on, and the
-  command prefix that starts each agent on another host; `Swarm` uses `placement()` unless told.
+- `place`: a `swarm run` or `swarm launch` whose clients connect to a given address, with the
+  router listening apart and the agents started by a prefix (a `launch.launcher.Placement`,
+  handed to `swarm.cli.main`).
 - `prepare`: a run's files for starting it by hand on several hosts (README, "More than one
   machine").
 - `TwoHosts` and `run_two_hosts`: two Linux network namespaces joined by a veth pair stand in
@@ -14,7 +15,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import copy
 import ipaddress
 import json
@@ -26,10 +26,11 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from launch.launcher import Placement, endpoint
 from launch.processes import Child
 
 SCENARIO = "hold"
@@ -41,39 +42,6 @@ class HostsError(Exception):
 
 class NetnsUnavailable(RuntimeError):
     """Network namespaces cannot be created here; the message says why."""
-
-
-# --- placement -------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Placement:
-    """`host`: the router's address as clients connect to it; `listen_host`: where the router
-    (or, without access control, the server) listens, default `host`; `agent_prefix`: the
-    command that starts each agent elsewhere, e.g. ("ip", "netns", "exec", "B")."""
-    host: str = "127.0.0.1"
-    listen_host: str | None = None
-    agent_prefix: tuple[str, ...] = ()
-
-
-_placement = Placement()
-
-
-def placement() -> Placement:
-    return _placement
-
-
-@contextlib.contextmanager
-def placed(where: Placement) -> Iterator[Placement]:
-    """Every `Swarm` made inside uses `where` (e.g. around `swarm run`, which makes its own)."""
-    global _placement
-    before, _placement = _placement, where
-    try:
-        yield where
-    finally:
-        _placement = before
-
-
-def endpoint(host: str, port: int) -> str:
-    return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
 
 
 _HOSTNAME = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9.-]{0,251}[A-Za-z0-9])?$")
@@ -327,9 +295,7 @@ def _place(args) -> int:
     rest = args.swarm_args[1:] if args.swarm_args[:1] == ["--"] else args.swarm_args
     listen = args.listen_host and check_host(args.listen_host, listen=True)
     agents = ("ip", "netns", "exec", args.agents_netns) if args.agents_netns else ()
-    where = Placement(check_host(args.host), listen, agents)
-    with placed(where):
-        return cli.main(rest)
+    return cli.main(rest, where=Placement(check_host(args.host), listen, agents))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -356,6 +322,5 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
-if __name__ == "__main__":  # through the imported module, so that `Swarm` sees `placed`
-    from launch.hosts import main as _main
-    sys.exit(_main())
+if __name__ == "__main__":
+    sys.exit(main())

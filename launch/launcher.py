@@ -6,9 +6,9 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-from launch.hosts import Placement, endpoint, placement
 from launch.plan import agent_configs, script_messages
 from launch.processes import Child
 from physics_server.simulation import build_world
@@ -19,6 +19,21 @@ from swarm.acl import write_configs
 # The router forwards every tick's traffic; it gets zenoh's own threaded runtime rather than the
 # single-threaded handover settings that suit the endpoints (swarm/transport.py).
 ROUTER_ENV = dict(os.environ, ZENOH_RUNTIME=os.environ.get("SWARM_ROUTER_RUNTIME", "(app:(worker_threads:2))"))
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a run's processes are: `host` is the router's address as clients connect to it;
+    `listen_host` where the router (or, without access control, the server) listens, default
+    `host`; `agent_prefix` the command that starts each agent on another host, e.g.
+    ("ip", "netns", "exec", "B") (launch/hosts.py)."""
+    host: str = "127.0.0.1"
+    listen_host: str | None = None
+    agent_prefix: tuple[str, ...] = ()
+
+
+def endpoint(host: str, port: int) -> str:
+    return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
 
 
 class LaunchError(RuntimeError):
@@ -32,10 +47,10 @@ class Swarm:
                  port: int | None = None, acl: bool = True, where: Placement | None = None):
         """With `acl` (the default) every process goes through a router with access control
         and per-run credentials (swarm/acl.py); without, they are embedded peers. `where` (default:
-        launch.hosts.placement(), loopback) says which address clients connect to, where the
-        router listens and how agents start on another host (launch/hosts.py)."""
+        everything on loopback) says which address clients connect to, where the router listens
+        and how agents start on another host."""
         self.cfg, self.out, self.seed, self.duration, self.acl = cfg, Path(out), seed, duration, acl
-        self.where = where or placement()
+        self.where = where or Placement()
         port = port or transport.free_port()
         self.endpoint = endpoint(self.where.host, port)
         self.listen = endpoint(self.where.listen_host or self.where.host, port)

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 
-from launch.launcher import Swarm
+from launch.launcher import Placement, Swarm
 from swarm import keys, protocol
 
 
@@ -39,8 +39,9 @@ class Status:
                 f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s['load_pose'][2]:.3f} m")
 
 
-def launch_live(cfg: dict, out: Path, seed: int, port: int, acl: bool = True) -> int:
-    with Swarm(cfg, out, seed=seed, duration=None, port=port, acl=acl) as swarm:
+def launch_live(cfg: dict, out: Path, seed: int, port: int, acl: bool = True,
+                where: Placement | None = None) -> int:
+    with Swarm(cfg, out, seed=seed, duration=None, port=port, acl=acl, where=where) as swarm:
         status = Status()
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
         how = (f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl

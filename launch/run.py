@@ -11,14 +11,15 @@ from pathlib import Path
 import numpy as np
 
 from launch.experiments import Run, evaluate, plot
-from launch.launcher import Swarm
+from launch.launcher import Placement, Swarm
 from swarm.config import variant_config
 
 
-def run_once(cfg: dict, out: Path, seed: int, name: str, log=print, acl: bool = True) -> Run:
+def run_once(cfg: dict, out: Path, seed: int, name: str, log=print, acl: bool = True,
+             where: Placement | None = None) -> Run:
     duration = cfg["scenario"]["duration"]
     t0 = time.perf_counter()
-    with Swarm(cfg, out, seed=seed, duration=duration, acl=acl) as swarm:
+    with Swarm(cfg, out, seed=seed, duration=duration, acl=acl, where=where) as swarm:
         log(f"swarm: {cfg['scenario']['name']}{'/' + name if name else ''}: server and {swarm.n} "
             f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of sim time",
             flush=True)
@@ -37,10 +38,11 @@ def run_once(cfg: dict, out: Path, seed: int, name: str, log=print, acl: bool = 
     return Run(name, cfg, traj, server, agents)
 
 
-def run_scenario(cfg: dict, out: Path, seed: int, log=print, acl: bool = True) -> dict:
+def run_scenario(cfg: dict, out: Path, seed: int, log=print, acl: bool = True,
+                 where: Placement | None = None) -> dict:
     variants = cfg.get("variants") or [{"name": "", "set": [], "report_only": False}]
     runs = [run_once(variant_config(cfg, v), out / v["name"] if v["name"] else out, seed,
-                     v["name"], log, acl) for v in variants]
+                     v["name"], log, acl, where) for v in variants]
     for r, v in zip(runs, variants):
         r.report_only = v.get("report_only", False)
     kind = cfg["scenario"]["kind"]

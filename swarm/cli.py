@@ -117,7 +117,7 @@ def cmd_run(args) -> int:
     cfg = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     out = args.out or Path("runs") / cfg["scenario"]["name"]
     _writable(out)
-    summary = run_scenario(cfg, out, args.seed, acl=not args.no_acl)
+    summary = run_scenario(cfg, out, args.seed, acl=not args.no_acl, where=args.where)
     for c in summary["checks"]:
         mark = "PASS" if c["passed"] else "FAIL"
         print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
@@ -136,7 +136,7 @@ def cmd_launch(args) -> int:
     cfg["leader"]["script"] = []
     out = args.out or Path("runs") / "launch"
     _writable(out)
-    return launch_live(cfg, out, args.seed, args.port, acl=not args.no_acl)
+    return launch_live(cfg, out, args.seed, args.port, acl=not args.no_acl, where=args.where)
 
 
 def cmd_leader(args) -> int:
@@ -277,8 +277,11 @@ def _interruptible() -> None:
     signal.signal(signal.SIGTERM, stop)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, where=None) -> int:
+    """`where` (a launch.launcher.Placement) places a run's processes on other hosts
+    (`python -m launch.hosts place`); by default everything is on loopback."""
     args = parser().parse_args(argv)
+    args.where = where
     if args.command in ("run", "launch"):
         _interruptible()
     from swarm.config import ConfigError

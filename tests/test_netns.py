@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, wait_dead
-from launch.hosts import NetnsUnavailable, Placement, TwoHosts, placed, run_two_hosts
-from launch.launcher import Swarm
+from launch.hosts import NetnsUnavailable, TwoHosts, run_two_hosts
+from launch.launcher import Placement, Swarm
 from launch.processes import Child
 from swarm.acl import write_configs
 from swarm.config import load_scenario
@@ -133,7 +133,6 @@ def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
     cfg = load_scenario("hold", robots=1)
     local = Swarm(cfg, tmp_path / "s", port=7447)
     assert local.endpoint == local.listen == "tcp/127.0.0.1:7447" and local.where == Placement()
-    with placed(Placement("10.0.0.1", "0.0.0.0", ("ip", "netns", "exec", "b"))):
-        there = Swarm(cfg, tmp_path / "s", port=7447)
+    there = Swarm(cfg, tmp_path / "s", port=7447,
+                  where=Placement("10.0.0.1", "0.0.0.0", ("ip", "netns", "exec", "b")))
     assert (there.endpoint, there.listen) == ("tcp/10.0.0.1:7447", "tcp/0.0.0.0:7447")
-    assert Swarm(cfg, tmp_path / "s", port=1).where == Placement()  # restored on exit
