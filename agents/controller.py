@@ -104,7 +104,7 @@ class DecoupledController:
 
     def base_follows(self) -> tuple[np.ndarray, bool]:
         """What a mobile base follows: the horizontal task directions, and yaw if it is one."""
-        return horizontal_projector(self.S), follows_yaw(self.S)
+        return self._base_follows
 
     def set_share_mass(self, m: float) -> None:
         """A new belief about the load share (from the inertial estimate), for eq. 9's bound."""
@@ -124,6 +124,7 @@ class DecoupledController:
         self.P_task = self.S.T.dot(self.S)
         self.P_null = np.eye(6) - self.P_task
         self.task_dt = self.P_task * (self.dt * self.ke_every)
+        self._base_follows = (horizontal_projector(self.S), follows_yaw(self.S))
         self.basis = NullBasis.for_task(self.S.dot(model.base_J_tcp))
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
         self.q0 = np.array(q, dtype=float)

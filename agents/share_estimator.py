@@ -36,7 +36,8 @@ class ShareEstimator:
         self.dt, self.gain, self.refine_gain = dt, gain, refine_gain
         self.max_dm, self.max_du = rate_kg_s * dt, rate_kgm_s * dt
         self.settled_kg, self.settle_ticks = settled_kg, round(settle_s / dt)
-        self.band_kg, self.band_kgm = refine_band_kg, refine_band_kgm
+        self.band_kg, self.band_kgm2 = refine_band_kg, refine_band_kgm ** 2
+        self.neg_max_du = -self.max_du
         self.smooth = dt / smooth_s
         self.missing_lp = 0.0
         self.min_take = min_take_kg
@@ -54,12 +55,13 @@ class ShareEstimator:
             self.settled = self.quiet >= self.settle_ticks
         gain = self.refine_gain if self.settled else self.gain
         missing_u = pin.skew(gravity).dot(wrench[3:]) / GRAVITY  # kg·m of moment it misses (ĝ × τ)
-        if self.settled and (abs(self.missing_lp) > self.band_kg or abs(missing_u).max() > self.band_kgm):
+        if self.settled and (abs(self.missing_lp) > self.band_kg
+                             or missing_u.dot(missing_u) > self.band_kgm2):
             return  # a leader's signal, not load: hold the estimate
         dm = gain * missing * self.dt
         self.mass += min(max(dm, -self.max_dm), self.max_dm)
         self.mass = max(self.mass, 0.0)
-        self.u += np.clip(gain * missing_u * self.dt, -self.max_du, self.max_du)
+        self.u += np.minimum(np.maximum(gain * self.dt * missing_u, self.neg_max_du), self.max_du)
 
     def com_tcp(self, base_R_tcp: np.ndarray) -> np.ndarray:
         """The share's centre of mass relative to the TCP, in the TCP frame."""
