@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_least, at_most
 from launch.experiments.collective import internal
 from launch.experiments.geometry import index_at, rotation_from
 
@@ -67,10 +68,8 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         metrics[f"steady_speed_{name}_mps"] = speed
         metrics[f"leader_force_at_0.2mps_{name}_n"] = force * SPEED / speed if speed > 1e-6 else float("inf")
         metrics[f"speed_change_last_s_{name}"] = growth
-    checks = [("height_change_max_m", metrics["height_change_max_m"], 0.05,
-               metrics["height_change_max_m"] <= 0.05),
-              ("heading_error_deg", metrics["heading_error_deg"], 10.0, metrics["heading_error_deg"] <= 10.0),
-              ("turn_deg", metrics["turn_deg"], 0.5, metrics["turn_deg"] >= 0.5),
-              ("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0,
-               metrics["internal_force_rms_n"] <= 20.0)]
+    checks = [at_most("height_change_max_m", metrics["height_change_max_m"], 0.05),
+              at_most("heading_error_deg", metrics["heading_error_deg"], 10.0),
+              at_least("turn_deg", metrics["turn_deg"], 0.5),
+              at_most("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0)]
     return metrics, checks

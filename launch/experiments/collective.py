@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
+from launch.experiments.geometry import rotation_from
 from launch.experiments.internal_wrench import characteristic_length, decompose, summary
 
 
@@ -22,22 +24,14 @@ def internal(run, t0: float, t1: float) -> dict:
 def local_pose(traj: dict, i: int) -> tuple[np.ndarray, np.ndarray]:
     """Robot i's TCP position in its own base frame (T×3) and the hand's rotation vector
     relative to its first sample, in base axes (T×3): the paper's 'local' pose (Fig. 5)."""
-    import mujoco
-    b = traj["base_poses"][:, i]
-    h = traj["hand_poses"][:, i]
+    b, h = traj["base_poses"][:, i], traj["hand_poses"][:, i]
     c, s = np.cos(b[:, 2]), np.sin(b[:, 2])
     dx, dy = h[:, 0] - b[:, 0], h[:, 1] - b[:, 1]
     p = np.stack([c * dx + s * dy, -s * dx + c * dy, h[:, 2]], axis=1)
-    rot = np.empty((len(h), 3))
-    R0 = np.empty(9)
-    mujoco.mju_quat2Mat(R0, h[0, 3:])
-    R0 = R0.reshape(3, 3)
-    R = np.empty(9)
+    # the hand's orientation seen from its base, q_b⁻¹ q_hand (q_b a yaw about z)
+    half = b[:, 2] / 2
+    base_inv = np.stack([np.cos(half), 0 * half, 0 * half, -np.sin(half)], axis=1)
+    rel = np.empty_like(h[:, 3:])
     for k in range(len(h)):
-        mujoco.mju_quat2Mat(R, h[k, 3:])
-        Rb = np.array([[c[k], -s[k], 0], [s[k], c[k], 0], [0, 0, 1]])
-        rel = Rb.T @ R.reshape(3, 3) @ R0.T @ np.array([[c[0], -s[0], 0], [s[0], c[0], 0], [0, 0, 1]])
-        q = np.empty(4)
-        mujoco.mju_mat2Quat(q, rel.ravel())
-        mujoco.mju_quat2Vel(rot[k], q, 1.0)
-    return p, rot
+        mujoco.mju_mulQuat(rel[k], base_inv[k], h[k, 3:])
+    return p, rotation_from(rel, rel[0])

@@ -10,6 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from launch.experiments.checks import at_most
 from launch.experiments.plotting import BLUE, ORANGE, pyplot
 
 
@@ -49,11 +50,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     metrics = {"mass_error_frac": float(e["mass"][-1]), "com_error_frac": float(e["com"][-1]),
                "converge_time_s": t_conv, "mass_true_kg": truth(run)[0],
                "mass_estimated_kg": float(run.agents[0]["estimate"]["mass"])}
-    checks = [("mass_error_frac", metrics["mass_error_frac"], c["mass_error_max"],
-               metrics["mass_error_frac"] <= c["mass_error_max"]),
-              ("com_error_frac", metrics["com_error_frac"], c["com_error_max"],
-               metrics["com_error_frac"] <= c["com_error_max"]),
-              ("converge_time_s", t_conv, c["converge_max_s"], t_conv <= c["converge_max_s"])]
+    checks = [at_most("mass_error_frac", metrics["mass_error_frac"], c["mass_error_max"]),
+              at_most("com_error_frac", metrics["com_error_frac"], c["com_error_max"]),
+              at_most("converge_time_s", t_conv, c["converge_max_s"])]
     return metrics, checks
 
 

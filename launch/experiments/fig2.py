@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
 
@@ -56,11 +57,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         metrics[f"{name}_peak_{UNITS[AXES.index(name)]}"] = r["peak"]
         metrics[f"{name}_remaining_frac"] = r["remaining"]
         if r["followed"]:
-            checks.append((f"{name}_remaining_frac", r["remaining"], c["remain_followed_min"],
-                           r["remaining"] >= c["remain_followed_min"]))
+            checks.append(at_least(f"{name}_remaining_frac", r["remaining"], c["remain_followed_min"]))
         else:
-            checks.append((f"{name}_remaining_frac", r["remaining"], c["remain_rejected_max"],
-                           r["remaining"] <= c["remain_rejected_max"]))
+            checks.append(at_most(f"{name}_remaining_frac", r["remaining"], c["remain_rejected_max"]))
     ratio = min(res["yaw"]["per_unit"] / res["pitch"]["per_unit"],
                 res["y"]["per_unit"] / res["z"]["per_unit"])
     rejected = [r for r in res.values() if not r["followed"]]
@@ -68,11 +67,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     metrics["cross_drift_max_m"] = max(r["cross_m"] for r in rejected)
     metrics["cross_drift_max_rad"] = max(r["cross_rad"] for r in rejected)
     metrics.update(estimate_error(run))
-    checks += [("follow_to_reject_ratio", ratio, c["ratio_min"], ratio >= c["ratio_min"]),
-               ("cross_drift_max_m", metrics["cross_drift_max_m"], c["cross_drift_max_m"],
-                metrics["cross_drift_max_m"] <= c["cross_drift_max_m"]),
-               ("cross_drift_max_rad", metrics["cross_drift_max_rad"], c["cross_drift_max_rad"],
-                metrics["cross_drift_max_rad"] <= c["cross_drift_max_rad"])]
+    checks += [at_least("follow_to_reject_ratio", ratio, c["ratio_min"]),
+               at_most("cross_drift_max_m", metrics["cross_drift_max_m"], c["cross_drift_max_m"]),
+               at_most("cross_drift_max_rad", metrics["cross_drift_max_rad"], c["cross_drift_max_rad"])]
     return metrics, checks
 
 

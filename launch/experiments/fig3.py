@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import BLUE, ORANGE, TASK, pyplot, shade
 
@@ -35,11 +36,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
                "roll_time_decoupled_s": float(dec["t"][-1] - dec["t"][0])}
     ratio = metrics["offaxis_decoupled_m"] / max(metrics["offaxis_free_m"], 1e-12)
     metrics["offaxis_ratio"] = ratio
-    checks = [("roll_decoupled_deg", metrics["roll_decoupled_deg"], c["roll_min_deg"],
-               metrics["roll_decoupled_deg"] >= c["roll_min_deg"]),
-              ("offaxis_decoupled_m", metrics["offaxis_decoupled_m"], c["offaxis_max_m"],
-               metrics["offaxis_decoupled_m"] <= c["offaxis_max_m"]),
-              ("offaxis_ratio", ratio, c["offaxis_ratio_max"], ratio <= c["offaxis_ratio_max"])]
+    checks = [at_least("roll_decoupled_deg", metrics["roll_decoupled_deg"], c["roll_min_deg"]),
+              at_most("offaxis_decoupled_m", metrics["offaxis_decoupled_m"], c["offaxis_max_m"]),
+              at_most("offaxis_ratio", ratio, c["offaxis_ratio_max"])]
     return metrics, checks
 
 

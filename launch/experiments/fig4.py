@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
 
@@ -45,12 +46,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     checks = [("switched", metrics["robots_switched"], 1, metrics["robots_switched"] == 1),
               ("switch_delay_s", delay, t_th + 0.5, t_th <= delay <= t_th + 0.5),
               ("false_switches", a["false"], 0, a["false"] == 0),
-              ("roll_rejected_max_deg", a["roll_rejected"], c["roll_rejected_max_deg"],
-               a["roll_rejected"] <= c["roll_rejected_max_deg"]),
-              ("max_torque_step_nm", a["step"], c["torque_step_max_nm"],
-               a["step"] <= c["torque_step_max_nm"]),
-              ("key_turn_deg", a["key_turn"], c["key_turn_min_deg"],
-               a["key_turn"] >= c["key_turn_min_deg"])]
+              at_most("roll_rejected_max_deg", a["roll_rejected"], c["roll_rejected_max_deg"]),
+              at_most("max_torque_step_nm", a["step"], c["torque_step_max_nm"]),
+              at_least("key_turn_deg", a["key_turn"], c["key_turn_min_deg"])]
     return metrics, checks
 
 

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_least, at_most
 from launch.experiments.collective import internal, local_pose
 from launch.experiments.geometry import index_at, rotation_from
 from launch.experiments.plotting import pyplot
 
-LIMITS = {"stage1_travel_m": (0.5, ">="), "stage1_offaxis_m": (0.03, "<="),
-          "stage1_rotation_deg": (2.0, "<="), "stage2_rotation_deg": (20.0, ">="),
-          "stage2_drift_m": (0.03, "<="), "internal_force_rms_n": (20.0, "<=")}
+LIMITS = {"stage1_travel_m": (0.5, at_least), "stage1_offaxis_m": (0.03, at_most),
+          "stage1_rotation_deg": (2.0, at_most), "stage2_rotation_deg": (20.0, at_least),
+          "stage2_drift_m": (0.03, at_most), "internal_force_rms_n": (20.0, at_most)}
 
 
 def stages(cfg: dict, t_end: float) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -55,8 +56,7 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         "load_height_change_m": float(np.abs(com[i1:, 2] - com[i1, 2]).max()),
         **internal(run, a1, float(t[-1])),
     }
-    checks = [(k, metrics[k], lim, metrics[k] >= lim if op == ">=" else metrics[k] <= lim)
-              for k, (lim, op) in LIMITS.items()]
+    checks = [check(k, metrics[k], lim) for k, (lim, check) in LIMITS.items()]
     checks.append(("robots_switched", len(times), n, len(times) == n))
     if not times:
         metrics["switch_spread_s"] = 0.0  # reported as failed above; keep the figures finite

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_most
 from launch.experiments.geometry import tilt_deg
 
 
@@ -23,5 +24,4 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         "push_peak_m": float(disp.max()),
         "final_speed_mps": float(np.linalg.norm(traj["load_twist"][settled, :3], axis=1).max()),
     }
-    limit = cfg["checks"]["drift_max_m"]
-    return metrics, [("load_drift_m", metrics["load_drift_m"], limit, metrics["load_drift_m"] <= limit)]
+    return metrics, [at_most("load_drift_m", metrics["load_drift_m"], cfg["checks"]["drift_max_m"])]

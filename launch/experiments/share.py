@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from launch.experiments.checks import at_most
 from launch.experiments.plotting import pyplot
 from swarm.config import load_mass
 
@@ -48,11 +49,10 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
                "load_final_offset_m": float(abs(z[-1] - z[0])),
                "max_torque_step_nm": float(run.traj["cmd_step"].max())}
     c = cfg["checks"]
-    checks = [("share_sum_error_frac", metrics["share_sum_error_frac"], BOUND, sum_err <= BOUND),
-              ("share_error_max_frac", metrics["share_error_max_frac"], BOUND, each_err.max() <= BOUND),
-              ("settle_time_s", settle, c["converge_max_s"], settle <= c["converge_max_s"]),
-              ("max_torque_step_nm", metrics["max_torque_step_nm"], c["torque_step_max_nm"],
-               metrics["max_torque_step_nm"] <= c["torque_step_max_nm"])]
+    checks = [at_most("share_sum_error_frac", metrics["share_sum_error_frac"], BOUND),
+              at_most("share_error_max_frac", metrics["share_error_max_frac"], BOUND),
+              at_most("settle_time_s", settle, c["converge_max_s"]),
+              at_most("max_torque_step_nm", metrics["max_torque_step_nm"], c["torque_step_max_nm"])]
     return metrics, checks
 
 
