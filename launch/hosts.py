@@ -299,7 +299,7 @@ def _place(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from swarm.cli import _interruptible
+    from swarm.cli import _interruptible, one_line_errors
     from swarm.config import ConfigError
     argv = sys.argv[1:] if argv is None else argv
     if not argv or argv[0] not in ("prepare", "netns", "place", "-h", "--help"):
@@ -307,19 +307,9 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "netns":
         _interruptible()  # SIGTERM too unwinds, so the namespaces are deleted
-    try:
-        return {"prepare": _prepare, "netns": _netns, "place": _place}[args.command](args)
-    except (HostsError, NetnsUnavailable, ConfigError) as exc:
-        print(f"launch.hosts: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("launch.hosts: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:  # one line, as `swarm` does (SWARM_DEBUG=1 for the traceback)
-        if os.environ.get("SWARM_DEBUG"):
-            raise
-        print(f"launch.hosts: error: {exc}", file=sys.stderr)
-        return 1
+    command = {"prepare": _prepare, "netns": _netns, "place": _place}[args.command]
+    return one_line_errors("launch.hosts", lambda: command(args),
+                           (HostsError, NetnsUnavailable, ConfigError))
 
 
 if __name__ == "__main__":

@@ -85,7 +85,7 @@ def parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="what", required=True, parser_class=_Parser)
     bc = bsub.add_parser("controller", help="the full control step, in-process, p50 and p99")
     bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
-    bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4)")
+    bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
     bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
 
     a = sub.add_parser("agent", help="run one robot's agent")
@@ -102,6 +102,11 @@ def parser() -> argparse.ArgumentParser:
 def _finite(name: str, values) -> None:
     if not all(math.isfinite(v) for v in values):
         raise UsageError(f"--{name} must be finite, got {' '.join(map(str, values))}")
+
+
+def _existing(path: Path | None, what: str) -> None:
+    if path is not None and not path.is_file():
+        raise UsageError(f"{what} {path} not found")
 
 
 def _writable(out: Path) -> None:
@@ -167,8 +172,7 @@ def cmd_leader(args) -> int:
     endpoint = args.connect or transport.DEFAULT_ENDPOINT
     try:
         if args.zenoh_config is not None:
-            if not args.zenoh_config.is_file():
-                raise UsageError(f"zenoh config {args.zenoh_config} not found")
+            _existing(args.zenoh_config, "zenoh config")
             endpoint = str(args.zenoh_config)
             session = transport.open_from_file(args.zenoh_config)
         else:
@@ -206,8 +210,7 @@ def cmd_server(args) -> int:
         validate(cfg)
     else:
         cfg = load_scenario(args.scenario, args.robots, None, args.sets)
-    if args.zenoh_config is not None and not args.zenoh_config.is_file():
-        raise UsageError(f"zenoh config {args.zenoh_config} not found")
+    _existing(args.zenoh_config, "zenoh config")
     return main(cfg, args.seed, [args.listen or DEFAULT_ENDPOINT], args.out, args.duration,
                 args.expect_script, args.zenoh_config)
 
@@ -236,16 +239,14 @@ def cmd_agent(args) -> int:
         set_key(cfg, s)
     if not 0 <= args.id < 16:
         raise UsageError(f"--id must be between 0 and 15, got {args.id}")
-    if args.zenoh_config is not None and not args.zenoh_config.is_file():
-        raise UsageError(f"zenoh config {args.zenoh_config} not found")
+    _existing(args.zenoh_config, "zenoh config")
     return run(args.id, cfg["agent"], args.world or world,
                [args.connect or DEFAULT_ENDPOINT], args.stats, zenoh_config=args.zenoh_config)
 
 
 def cmd_router(args) -> int:
     from swarm.transport import run_router
-    if not args.config.is_file():
-        raise UsageError(f"router config {args.config} not found")
+    _existing(args.config, "router config")
     return run_router(args.config)
 
 
@@ -286,19 +287,26 @@ def main(argv: list[str] | None = None, where=None) -> int:
         _interruptible()
     from swarm.config import ConfigError
     from swarm.robot_description import DescriptionNotFound
+    return one_line_errors("swarm", lambda: COMMANDS[args.command](args),
+                           (UsageError, ConfigError, DescriptionNotFound))
+
+
+def one_line_errors(prog: str, call, usage: tuple[type[Exception], ...]) -> int:
+    """`call()`'s exit code, with every error as one line on stderr: `usage` errors exit 2,
+    Ctrl-C 130, anything else (a launch failure, a crash) 1; SWARM_DEBUG=1 re-raises those."""
     try:
-        return COMMANDS[args.command](args)
-    except (UsageError, ConfigError, DescriptionNotFound) as exc:
-        print(f"swarm: error: {exc}", file=sys.stderr)
+        return call()
+    except usage as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("swarm: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # a launch failure or a crash: one line (SWARM_DEBUG=1 for more)
+    except Exception as exc:
         import os
         if os.environ.get("SWARM_DEBUG"):
             raise
-        print(f"swarm: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
 
 if __name__ == "__main__":
