@@ -152,10 +152,8 @@ class Agent:
         if self.known_t0 is None:
             self.known_t0 = t if self.ticks else -math.inf
         if self.ticks % 10 == 0 and self.model.share_mass < self.known_share:
-            m = self.known_share * min(1.0, (t - self.known_t0) / ramp)
-            self.model.set_share(m, self.cfg["share_com"])
-            self.estimator.set_share()
-            self.law.set_share_mass(m)
+            self._believe_share(self.known_share * min(1.0, (t - self.known_t0) / ramp),
+                                self.cfg["share_com"])
 
     def _take_share(self, s: dict) -> None:
         """Integrate this agent's share (force and moment it supplies) and feed it forward."""
@@ -163,18 +161,20 @@ class Agent:
         est.update(self.obs["wrench"], s["gravity"])
         if self.ticks % 10 == 0:
             com = est.com_tcp(self.model.base_R_tcp)
-            self.model.set_share(est.mass, com)
-            self.estimator.set_share()
-            self.law.set_share_mass(est.mass)
+            self._believe_share(est.mass, com)
             self.inertial_log.add(s["t"], est.mass, *com)
+
+    def _believe_share(self, mass: float, tcp_com) -> None:
+        """A new belief about this robot's share, for the model (eq. 1), the wrench estimate
+        and the law's eq. 9 bound."""
+        self.model.set_share(mass, tcp_com)
+        self.estimator.set_share()
+        self.law.set_share_mass(mass)
 
     def _adopt_estimate(self) -> None:
         est = self.inertial
-        m = max(0.0, est.mass) * (1.0 + self.cfg["mass_bias"])
-        self.model.set_share(m, est.com_tcp())
-        self.estimator.set_share()
+        self._believe_share(max(0.0, est.mass) * (1.0 + self.cfg["mass_bias"]), est.com_tcp())
         self.estimator.set_bias(est.sensor_bias)
-        self.law.set_share_mass(m)
         print(f"agent {self.id}: estimated load {est.mass:.3f} kg at {np.round(est.com_tcp(), 4)} m "
               f"(TCP frame)", file=sys.stderr, flush=True)
         self.excitation = None

@@ -21,6 +21,7 @@ class BaseDrive:
         self.dv_max = np.array([cfg["base_accel"]] * 2 + [cfg["base_yaw_accel"]]) * dt
         self.cmd = np.zeros(3)      # [vx, vy, ω] setpoint, base frame
         self.accel = np.zeros(3)    # its rate of change this tick
+        self._lin_accel = np.zeros(3)  # [ax, ay, 0], base frame
         self.home_p = np.zeros(2)
         self.home_R = np.eye(3)
         self._desired = np.zeros(3)
@@ -36,10 +37,11 @@ class BaseDrive:
         v[:2] = self.k * P_xy.dot(model.base_p_tcp[:2] - self.home_p)
         v[2] = self.k_yaw * pin.log3(model.base_R_tcp.dot(self.home_R.T))[2] if yaw else 0.0
         dv = np.minimum(np.maximum(v - self.cmd, -self.dv_max), self.dv_max)
-        self.accel = dv / self.dt
-        self.cmd = self.cmd + dv
+        np.divide(dv, self.dt, out=self.accel)
+        self._lin_accel[:2] = self.accel[:2]
+        self.cmd += dv
         return self.cmd
 
     def linear_acceleration(self) -> np.ndarray:
         """The setpoint's acceleration as a 3-vector in the base frame (m/s²)."""
-        return np.array([self.accel[0], self.accel[1], 0.0])
+        return self._lin_accel

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.filters import LowPass
+
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
@@ -46,8 +48,7 @@ class ContextSwitch:
         self.w_th = np.array([w_th_force] * 3 + [w_th_torque] * 3)
         self.index = 0
         self.timers = np.zeros(6)
-        self.alpha = 1.0 - np.exp(-2 * np.pi * filter_hz * dt) if filter_hz > 0 else 1.0
-        self.w_lp = np.zeros(6)
+        self.lp = LowPass(6, filter_hz, dt) if filter_hz > 0 else None
         self.last_switch = -np.inf
         self.log: list[Switch] = []
         self._t_th2 = t_th * t_th
@@ -59,9 +60,9 @@ class ContextSwitch:
 
     def update(self, t: float, wrench: np.ndarray, dt: float) -> Switch | None:
         """Feed one tick of the estimated wrench (base frame); returns the switch it triggers."""
-        self.w_lp += self.alpha * (wrench - self.w_lp)
+        w = self.lp(wrench) if self.lp is not None else wrench
         self.timers += dt
-        self.timers *= abs(self.w_lp) > self._w_th_null  # a timer resets the moment its wrench drops
+        self.timers *= abs(w) > self._w_th_null  # a timer resets the moment its wrench drops
         # cheap bound first (one dot product): no timer can exceed t_th unless Σ timer² > t_th²
         if self.timers.dot(self.timers) <= self._t_th2 or t - self.last_switch < self.refractory:
             if t - self.last_switch < self.refractory:
@@ -74,7 +75,7 @@ class ContextSwitch:
         for step in range(1, n):
             target = (self.index + step) % n
             if self.contexts[target][j] > 0:
-                event = Switch(t, self.index, target, DIMENSIONS[j], float(self.w_lp[j]))
+                event = Switch(t, self.index, target, DIMENSIONS[j], float(w[j]))
                 self.index, self.last_switch = target, t
                 self._set_thresholds()
                 self.timers[:] = 0.0

@@ -96,8 +96,7 @@ class DecoupledController:
         self.transition_t0: float | None = None
         self.weight = 1.0
         self.heading = 0.0                      # the base's yaw in the shared frame (compass)
-        self._switch_heading = 0.0
-        self.heading_R = heading_R_base(0.0)
+        self._watch(0.0)
         if self.gamma <= 2.0:
             print(f"warning: gamma = {self.gamma} <= 2 violates the paper's stability condition "
                   "(eq. 13)", file=sys.stderr, flush=True)
@@ -112,10 +111,14 @@ class DecoupledController:
 
     # --- context ------------------------------------------------------------------------------
     def start(self, model: RobotModel, obs: dict) -> None:
-        self.heading = self._switch_heading = obs.get("heading", 0.0)
-        self.heading_R = heading_R_base(self.heading)
+        self.heading = obs.get("heading", 0.0)
+        self._watch(self.heading)
         self.self_motion.start(model, obs["q"])
         self._set_context(model, obs["q"])
+
+    def _watch(self, heading: float) -> None:
+        """The rotation into heading axes in which the switch watches the wrench."""
+        self.heading_R, self._watched_heading = heading_R_base(heading), heading
 
     def _set_context(self, model: RobotModel, q: np.ndarray) -> None:
         """Turn d into S at the current heading, re-choose a well-conditioned Z, and put the null
@@ -125,10 +128,11 @@ class DecoupledController:
         self.P_null = np.eye(6) - self.P_task
         self.task_dt = self.P_task * (self.dt * self.ke_every)
         self._base_follows = (horizontal_projector(self.S), follows_yaw(self.S))
-        self.basis = NullBasis.for_task(self.S.dot(model.base_J_tcp))
+        Jt = self.S.dot(model.base_J_tcp)
+        self.basis = NullBasis.for_task(Jt)
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
         self.q0 = np.array(q, dtype=float)
-        self.basis.update(self.S.dot(model.base_J_tcp), model.M)
+        self.basis.update(Jt, model.M)
         self.Zpinv_prev = self.basis.Zpinv
         self.window[:] = 0.0
         self.window_sum = np.zeros(6)
@@ -139,11 +143,9 @@ class DecoupledController:
     def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
         t, q, dq, w = obs["t"], obs["q"], obs["dq"], obs["wrench"]
         J, v = model.base_J_tcp, model.world_v_tcp
-        heading = obs.get("heading", 0.0)
-        if heading != self.heading:
-            self.heading = heading
-            if abs(heading - self._switch_heading) > 0.01:  # the switch watches heading axes
-                self._switch_heading, self.heading_R = heading, heading_R_base(heading)
+        self.heading = obs.get("heading", 0.0)
+        if abs(self.heading - self._watched_heading) > 0.01:  # the base has turned
+            self._watch(self.heading)
         if self.transition_t0 is None and self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
             self.transition_t0 = t
         if self.transition_t0 is not None:  # ~50 ms of compensation (and damping) only (§5.1)

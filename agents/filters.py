@@ -22,6 +22,7 @@ class LowPass:
             self.y[:] = x
             self.started = True
         else:
-            self.step = self.a * (x - self.y)
+            np.subtract(x, self.y, out=self.step)
+            self.step *= self.a
             self.y += self.step
         return self.y

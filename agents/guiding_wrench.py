@@ -115,15 +115,15 @@ class MomentumObserver:
         m, d = self.model.model, self.model.data
         self.dq(dq)
         self.ddq = self.dq.step / self.dt  # derivative of the filtered q̇
-        p = self.model.M @ dq
+        p = self.model.M.dot(dq)
         if self.p0 is None:
             self.p0 = p.copy()
         C = pin.computeCoriolisMatrix(m, d, q, dq)
-        self.integral += (tau + C.T @ dq - self.model.gravity + self.r) * self.dt
+        self.integral += (tau + C.T.dot(dq) - self.model.gravity + self.r) * self.dt
         self.r = self.K * (p - self.p0 - self.integral)
         r = self.tare(self.r.copy())  # joint torque sensor biases are constant per joint
         J = self.model.base_J_tcp
-        wrench = solve(J @ J.T, J @ r)  # least squares for Jᵀ w = r
+        wrench = solve(J.dot(J.T), J.dot(r))  # least squares for Jᵀ w = r
         return self.out(wrench)
 
 
