@@ -88,10 +88,13 @@ def qfrc_to_wrench(world, qfrc: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.hstack([f, m_point])
 
 
-def grasp_wrenches(world) -> np.ndarray:
+def grasp_wrenches(world, points: np.ndarray | None = None) -> np.ndarray:
     """N×6: the wrench robot i's weld applies ON THE LOAD.
 
     [force (N), moment about robot i's grasp point (N·m)], both in the world frame. Zeros for a
-    weld that is not active. The forces of a load held still sum to m·g upward.
+    weld that is not active. The forces of a load held still sum to m·g upward. `points`: the
+    grasp points if already computed (`grasp_points`).
     """
-    return qfrc_to_wrench(world, weld_load_qfrc(world), grasp_points(world))
+    if points is None:
+        points = grasp_points(world)
+    return qfrc_to_wrench(world, weld_load_qfrc(world), points)

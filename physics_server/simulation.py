@@ -158,12 +158,13 @@ class Simulation:
         pose = w.load_pose()
         if not np.isfinite(pose).all():
             self.nonfinite_state = True
+        points = grasp_points(w)
         self.recorder.add(t=self.time, load_pose=pose, load_twist=w.load_twist(),
                           load_com=w.load_com(), leader_wrench=self.leader.applied,
                           hand_poses=w.hand_poses(), tau=self.tau, cmd_step=self.cmd_step,
                           ft_world=w.wrist_wrenches(), hand_mass=w.hand_mass,
-                          base_poses=w.base_poses(), grasp_wrenches=grasp_wrenches(w),
-                          grasp_points=grasp_points(w), load_half_size=w.layout.load_half_size)
+                          base_poses=w.base_poses(), grasp_wrenches=grasp_wrenches(w, points),
+                          grasp_points=points, load_half_size=w.layout.load_half_size)
         self.cmd_step[:] = 0.0
 
     def world_state_message(self) -> bytes:

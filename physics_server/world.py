@@ -162,13 +162,12 @@ class World:
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
         self.flange_bodies = [m.body(f"r{i}/{FLANGE_LINK}").id for i in range(self.layout.n)]
         self.act_ids = np.concatenate([r.actuators for r in self.robots])
-        beyond = [f"r0/{b}" for b in ("panda_hand", "panda_leftfinger", "panda_rightfinger",
-                                      "panda_hand_tcp")]
-        self.hand_mass = float(sum(m.body(b).mass[0] for b in beyond if b in
-                                   [m.body(k).name for k in range(m.nbody)]))
+        beyond = [_body_id(m, f"r0/{b}") for b in ("panda_hand", "panda_leftfinger",
+                                                    "panda_rightfinger", "panda_hand_tcp")]
+        self.hand_mass = float(sum(m.body_mass[b] for b in beyond if b >= 0))
         self.grasp_eqs = np.array([m.equality(f"r{i}/grasp").id for i in range(self.layout.n)])
-        self.support_mocap = int(m.body_mocapid[m.body("support").id]) if "support" in [
-            m.body(b).name for b in range(m.nbody)] else -1
+        support = _body_id(m, "support")
+        self.support_mocap = int(m.body_mocapid[support]) if support >= 0 else -1
 
     def _base_index(self, i: int) -> dict:
         m = self.model
@@ -194,7 +193,7 @@ class World:
             # eq_data for a weld: anchor on body2 (the load, its frame), the same point on body1
             # (the TCP, its frame), body2's orientation relative to body1, torquescale. The
             # anchor is the grasp point, so the weld's position error is measured there.
-            eq = m.equality(f"r{i}/grasp").id
+            eq = self.grasp_eqs[i]
             tcp_R = d.xmat[r.tcp_body].reshape(3, 3)
             load_R = d.xmat[self.load_body].reshape(3, 3)
             grasp = d.xpos[r.tcp_body]
@@ -229,13 +228,11 @@ class World:
 
     def base_poses(self) -> np.ndarray:
         """N×3 planar pose [x, y, yaw] of each base in the world (fixed bases too)."""
-        out = np.empty((self.layout.n, 3))
-        for i, (r, p) in enumerate(zip(self.robots, self.layout.placements)):
-            if self.mobile:
-                out[i] = p.base_pos[:2].tolist() + [0.0]
-                out[i] += self.data.qpos[r.base_qpos]
-            else:
-                out[i] = (p.base_pos[0], p.base_pos[1], p.base_yaw)
+        out = np.array([(p.base_pos[0], p.base_pos[1], p.base_yaw) for p in self.layout.placements])
+        if self.mobile:  # the joints count from the placement, the yaw joint from zero
+            for i, r in enumerate(self.robots):
+                out[i, :2] += self.data.qpos[r.base_qpos[:2]]
+                out[i, 2] = self.data.qpos[r.base_qpos[2]]
         return out
 
     # --- ground truth ----------------------------------------------------------------------------
@@ -268,6 +265,11 @@ class World:
 
     def load_com(self) -> np.ndarray:
         return self.data.xipos[self.load_body].copy()
+
+
+def _body_id(m: mujoco.MjModel, name: str) -> int:
+    """The body's id, or −1 if the model has none of that name."""
+    return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
 
 
 def _add_mobile_base(spec: mujoco.MjSpec, body, prefix: str, p: BaseParams) -> None:
