@@ -73,8 +73,7 @@ def prepare(cfg: dict, out: Path, host: str, port: int,
     """The files of a run started by hand: DIR/config.json (the server's, no leader script: the
     leader pushes by hand), DIR/agents/agent<i>.json and DIR/zenoh/*.json5 (clients connect to
     HOST:PORT, the router listens on LISTEN_HOST:PORT)."""
-    from launch.plan import agent_configs
-    from physics_server.simulation import build_world
+    from launch.plan import write_agent_configs
     from swarm.acl import write_configs
     cfg = copy.deepcopy(cfg)
     cfg["leader"]["script"] = []
@@ -83,10 +82,7 @@ def prepare(cfg: dict, out: Path, host: str, port: int,
     paths["config"].write_text(json.dumps(cfg, indent=2))
     paths |= write_configs(out / "zenoh", cfg["scenario"]["world"], cfg["robots"]["count"],
                            endpoint(host, port), endpoint(listen_host, port))
-    (out / "agents").mkdir(exist_ok=True)
-    for c in agent_configs(cfg, build_world(cfg)):
-        paths[f"agent{c['id']}"] = out / "agents" / f"agent{c['id']}.json"
-        paths[f"agent{c['id']}"].write_text(json.dumps(c, indent=2))
+    paths |= {f"agent{i}": p for i, p in write_agent_configs(cfg, out / "agents").items()}
     return paths
 
 

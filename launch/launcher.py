@@ -9,9 +9,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from launch.plan import agent_configs, script_messages
+from launch.plan import script_messages, write_agent_configs
 from launch.processes import Child
-from physics_server.simulation import build_world
 from swarm import keys, transport
 from swarm.acl import write_configs
 
@@ -96,17 +95,13 @@ class Swarm:
         self.server = Child("server", args, out / "logs" / "server.log")
         if not self.server.wait_line("swarm-server: listening", 60):
             raise LaunchError(f"physics server did not start: {self.server.last_lines()}")
-        world = build_world(self.cfg)
-        for c in agent_configs(self.cfg, world):
-            path = out / "agents" / f"agent{c['id']}.json"
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(c, indent=2))
-            link = (["--zenoh-config", str(zenoh[f"robot{c['id']}"])] if zenoh
+        for i, path in write_agent_configs(self.cfg, out / "agents").items():
+            link = (["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh
                     else ["--connect", self.endpoint])
-            self.agents.append(Child(f"agent{c['id']}", [
-                "agent", "--id", str(c["id"]), "--config", str(path), *link,
-                "--stats", str(out / "agents" / f"agent{c['id']}.stats.json")],
-                out / "logs" / f"agent{c['id']}.log", prefix=self.where.agent_prefix))
+            self.agents.append(Child(f"agent{i}", [
+                "agent", "--id", str(i), "--config", str(path), *link,
+                "--stats", str(out / "agents" / f"agent{i}.stats.json")],
+                out / "logs" / f"agent{i}.log", prefix=self.where.agent_prefix))
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
         self.session = (transport.open_from_file(zenoh["monitor"]) if zenoh
                         else transport.open_session(connect=[self.endpoint]))

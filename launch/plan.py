@@ -3,7 +3,9 @@ script as wire messages. Agents get only their own entry; the world's layout sta
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +41,17 @@ def agent_configs(cfg: dict, world) -> list[dict]:
             a["share_com"] = [float(x) for x in R.reshape(3, 3).T @ (com_world - centroid)]
         out.append({"id": i, "world": cfg["scenario"]["world"], "agent": a})
     return out
+
+
+def write_agent_configs(cfg: dict, folder: Path) -> dict[int, Path]:
+    """Each agent's own file, `folder/agent<i>.json`, as `swarm agent --config` reads it."""
+    from physics_server.simulation import build_world
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for c in agent_configs(cfg, build_world(cfg)):
+        paths[c["id"]] = folder / f"agent{c['id']}.json"
+        paths[c["id"]].write_text(json.dumps(c, indent=2))
+    return paths
 
 
 def script_messages(cfg: dict) -> list[bytes]:
