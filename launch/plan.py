@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from swarm import protocol
@@ -25,18 +26,15 @@ def agent_configs(cfg: dict, world) -> list[dict]:
     hands = world.hand_poses()
     centroid = hands[:, :3].mean(axis=0)
     com_world = world.load_com()
+    team = dict(cfg["agent"], mobile=bool(cfg["robot"]["mobile"]))
+    if team["share"] != "auto":  # known: the true share; estimate: the agent's own estimate
+        team["estimation"] = "none" if team["share"] == "known" else "share"
     out = []
+    R = np.empty(9)
     for i in range(n):
-        a = dict(cfg["agent"])
-        a["mobile"] = bool(cfg["robot"]["mobile"])
-        if a["share"] == "known":
-            a["estimation"] = "none"
-        elif a["share"] == "estimate":
-            a["estimation"] = "share"
+        a = dict(team)
         if a["share_mass"] < 0:
             a["share_mass"] = load_mass(cfg) / n
-            R = np.empty(9)
-            import mujoco
             mujoco.mju_quat2Mat(R, hands[i, 3:])
             a["share_com"] = [float(x) for x in R.reshape(3, 3).T @ (com_world - centroid)]
         out.append({"id": i, "world": cfg["scenario"]["world"], "agent": a})

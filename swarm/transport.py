@@ -65,7 +65,7 @@ def run_router(config_path, log=print) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    with zenoh.open(zenoh.Config.from_file(str(config_path))):
+    with open_from_file(config_path):
         log("swarm-router: up", flush=True)
         while not stop.wait(0.5):
             pass
