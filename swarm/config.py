@@ -91,7 +91,7 @@ CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
 WRENCH_SOURCES = ("ft", "joint")
 SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action", "wobble",
-               "wobble_period", "until_angle_deg", "label", "per_robot", "speed"}
+               "wobble_period", "until_angle_deg", "label", "per_robot"}
 
 
 def scenario_path(name: str) -> Path:

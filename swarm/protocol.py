@@ -123,7 +123,7 @@ _SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("
 
 
 def decode_sensors(payload: bytes) -> dict:
-    """Decoded sensor message. This runs every tick in every agent, so the five arrays are
+    """Decoded sensor message. This runs every tick in every agent, so the six arrays are
     checked for finiteness at once (a non-finite value anywhere makes the sum non-finite) and
     only searched field by field when that check fails."""
     k = "sensors"
