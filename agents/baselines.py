@@ -10,12 +10,18 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
 
 from agents.fastmath import solve
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
+from swarm.config import BaselineGains, DecoupledGains
+
+if TYPE_CHECKING:
+    from agents.controller import Observation
 
 
 class _Share:
@@ -62,49 +68,54 @@ class HoldController(_Share):
     def base_follows(self) -> tuple[np.ndarray, bool]:
         return np.zeros((2, 2)), False
 
-    def __init__(self, cfg: dict):
-        self.K = np.array([cfg["k_pos"]] * 3 + [cfg["k_rot"]] * 3)
-        self.D = np.array([cfg["d_pos"]] * 3 + [cfg["d_rot"]] * 3)
-        self.posture = SelfMotion(cfg["k_posture"], cfg["d_posture"])
+    def __init__(self, gains: BaselineGains, k_posture: float):
+        """Args:
+            gains: the hold law's stiffness and damping.
+            k_posture: the self-motion's posture stiffness (N·m/rad).
+        """
+        self.K = np.array([gains.k_pos] * 3 + [gains.k_rot] * 3)
+        self.D = np.array([gains.d_pos] * 3 + [gains.d_rot] * 3)
+        self.posture = SelfMotion(k_posture, gains.d_posture)
         self.p0, self.R0 = np.zeros(3), np.eye(3)
         self._err = np.zeros(6)
         self.switches: list = []
 
-    def start(self, model: RobotModel, obs: dict) -> None:
+    def start(self, model: RobotModel, obs: Observation) -> None:
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
-        self.posture.start(model, obs["q"])
+        self.posture.start(model, obs.q)
 
-    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+    def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
         J = model.base_J_tcp
         self._err[:3] = self.p0 - model.base_p_tcp
         self._err[3:] = pin.log3(self.R0.dot(model.base_R_tcp.T))  # rotation error, base frame
         wrench = self.K * self._err - self.D * model.base_v_tcp
-        return wrench.dot(J) + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
+        return wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle
 
 
 class FreeController(_Share):
-    def __init__(self, cfg: dict):
-        self.damping = cfg["free_damping"]
+    def __init__(self, gains: BaselineGains):
+        self.damping = gains.free_damping
         self.switches: list = []
 
-    def start(self, model: RobotModel, obs: dict) -> None:
+    def start(self, model: RobotModel, obs: Observation) -> None:
         pass
 
-    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
-        return model.nle - self.damping * obs["dq"]
+    def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
+        return model.nle - self.damping * obs.dq
 
 
 class AmplifyController(_Share):
-    def __init__(self, cfg: dict):
-        self.alpha = cfg["alpha"]
-        self.D = np.array([cfg["dx_pos"]] * 3 + [cfg["dx_rot"]] * 3)
-        self.posture = SelfMotion(cfg["k_posture"], cfg["d_self"])
+    def __init__(self, gains: DecoupledGains):
+        """Uses the decoupled law's assist α, task damping D_x and self-motion gains."""
+        self.alpha = gains.alpha
+        self.D = np.array([gains.dx_pos] * 3 + [gains.dx_rot] * 3)
+        self.posture = SelfMotion(gains.k_posture, gains.d_self)
         self.switches: list = []
 
-    def start(self, model: RobotModel, obs: dict) -> None:
-        self.posture.start(model, obs["q"])
+    def start(self, model: RobotModel, obs: Observation) -> None:
+        self.posture.start(model, obs.q)
 
-    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
+    def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
         J = model.base_J_tcp
-        wrench = self.alpha * obs["wrench"] - self.D * model.world_v_tcp
-        return wrench.dot(J) + self.posture.torque(model, obs["q"], obs["dq"]) + model.nle
+        wrench = self.alpha * obs.wrench - self.D * model.world_v_tcp
+        return wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle

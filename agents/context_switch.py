@@ -16,15 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.filters import LowPass
+from swarm.config import SwitchConfig
 
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
-
-
-def parse_context(text: str) -> np.ndarray:
-    """'110001' → [1, 1, 0, 0, 0, 1] over [x, y, z, roll, pitch, yaw]."""
-    if len(text) != 6 or set(text) - {"0", "1"}:
-        raise ValueError(f"a context is six 0/1 digits over x y z roll pitch yaw, got {text!r}")
-    return np.array([int(c) for c in text], dtype=float)
 
 
 @dataclass
@@ -41,17 +35,21 @@ class Switch:
 
 
 class ContextSwitch:
-    def __init__(self, contexts: list[np.ndarray], t_th: float, w_th_force: float,
-                 w_th_torque: float, refractory: float, filter_hz: float = 0.0, dt: float = 0.001):
-        self.contexts = [np.asarray(d, dtype=float) for d in contexts]
-        self.t_th, self.refractory = t_th, refractory
-        self.w_th = np.array([w_th_force] * 3 + [w_th_torque] * 3)
+    def __init__(self, cfg: SwitchConfig, dt: float = 0.001):
+        """Args:
+            cfg: the contexts d_i and the thresholds.
+            dt: the control period (s), for the low-pass.
+        """
+        self.contexts = [np.array(d, dtype=float) for d in cfg.context_vectors]
+        self.t_th, self.refractory = cfg.t_th, cfg.refractory_s
+        self.w_th = np.array([cfg.w_th_force] * 3 + [cfg.w_th_torque] * 3)
         self.index = 0
         self.timers = np.zeros(6)
+        filter_hz = cfg.switch_filter_hz
         self.lp = LowPass(6, filter_hz, dt) if filter_hz > 0 else None
         self.last_switch = -np.inf
         self.log: list[Switch] = []
-        self._t_th2 = t_th * t_th
+        self._t_th2 = self.t_th * self.t_th
         self._set_thresholds()
 
     @property

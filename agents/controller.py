@@ -34,72 +34,79 @@ its dynamically consistent inverse,
 
 from __future__ import annotations
 
-import sys
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
-from agents.context_switch import ContextSwitch, parse_context
+from agents.context_blend import ContextBlend
+from agents.context_switch import ContextSwitch, Switch
 from agents.fastmath import inv
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
 from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
+from swarm.config import AgentConfig, DecoupledGains, SwitchConfig
 
-# The paper's Fig. 2/4 gains (not workable in SI units as they stand, NOTES §2).
-PAPER_GAINS = {"dx_pos": 5.0, "dx_rot": 5.0, "ke_pos": 0.2, "ke_rot": 0.2, "gamma": 2.5,
-               "null_stiffness": "joint", "kv": [240.0, 120, 120, 120, 120, 120, 120],
-               "bv": 0.2, "d_self": 4.0}
+class Observation(NamedTuple):
+    """What a law reads each tick, besides the model."""
+
+    t: float              # s
+    q: np.ndarray         # (7,) rad
+    dq: np.ndarray        # (7,) rad/s
+    ddq: np.ndarray       # (7,) rad/s², from the wrench estimator's filtered q̇
+    wrench: np.ndarray    # (6,) estimated external wrench at the TCP, base frame [N, N·m]
+    heading: float        # rad: the base's yaw in the shared frame
 
 
 class ControlLaw(Protocol):
-    switches: list
+    switches: list[Switch]
 
-    def start(self, model: RobotModel, obs: dict) -> None:
+    def start(self, model: RobotModel, obs: Observation) -> None:
         """Called once, with the model updated at the first reading."""
 
-    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
-        """Joint torque for this tick, compensation included. `obs` holds t, q, dq, ddq, the
-        heading and the estimated external wrench at the TCP in the base frame."""
+    def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
+        """Joint torque for this tick, compensation included."""
 
     def base_follows(self) -> tuple[np.ndarray, bool]:
         """The horizontal directions (2×2 projector, base frame) and whether yaw a mobile base
         follows."""
 
+    def set_share_mass(self, m: float) -> None:
+        """A new belief about the load share (kg)."""
+
 
 class DecoupledController:
-    def __init__(self, cfg: dict, dt: float):
-        g = dict(cfg) | (PAPER_GAINS if cfg["preset"] == "paper" else {})
-        self.dt, self.alpha, self.gamma = dt, g["alpha"], g["gamma"]
-        self.Dx = np.array([g["dx_pos"]] * 3 + [g["dx_rot"]] * 3)
-        self.Ke = np.array([g["ke_pos"]] * 3 + [g["ke_rot"]] * 3)
-        self.Kn = np.array([g["kn_pos"]] * 3 + [g["kn_rot"]] * 3)
-        self.Dn = np.array([g["dn_pos"]] * 3 + [g["dn_rot"]] * 3)
-        self.joint_null = g["null_stiffness"] == "joint"
-        self.Kv, self.bv, self.d_self = np.asarray(g["kv"], dtype=float), g["bv"], g["d_self"]
-        self.m_max = g["m_max"]
-        dm = max(0.0, g["m_max"] - cfg["share_mass"])  # the worst extra load, m_max − m_est
+    def __init__(self, gains: DecoupledGains, switch: SwitchConfig, share_mass: float, dt: float):
+        """Args:
+            gains: the law's gains (the preset already applied).
+            switch: the contexts and the switch's thresholds.
+            share_mass: the believed load share (kg), for eq. 9's bound.
+            dt: the control period (s).
+        """
+        g = gains
+        self.dt, self.alpha, self.gamma = dt, g.alpha, g.gamma
+        self.Dx = np.array([g.dx_pos] * 3 + [g.dx_rot] * 3)
+        self.Ke = np.array([g.ke_pos] * 3 + [g.ke_rot] * 3)
+        self.Kn = np.array([g.kn_pos] * 3 + [g.kn_rot] * 3)
+        self.Dn = np.array([g.dn_pos] * 3 + [g.dn_rot] * 3)
+        self.joint_null = g.null_stiffness == "joint"
+        self.Kv, self.bv, self.d_self = np.asarray(g.kv, dtype=float), g.bv, g.d_self
+        self.m_max = g.m_max
+        dm = max(0.0, g.m_max - share_mass)  # the worst extra load, m_max − m_est
         self.dm_lin = np.array([dm] * 3 + [0.0] * 3)
-        self.deadband = np.array([g["deadband_force"]] * 3 + [g["deadband_torque"]] * 3)
+        self.deadband = np.array([g.deadband_force] * 3 + [g.deadband_torque] * 3)
         self.neg_deadband = -self.deadband
         self.follow_gain = (1 + self.alpha) / self.Dx  # steady speed per unit guiding wrench
         self.gamma_Ke = self.gamma * self.Ke
-        self.self_motion = SelfMotion(g["k_posture"], g["d_self"])
-        self.switch = ContextSwitch([parse_context(c) for c in g["contexts"]], g["t_th"],
-                                    g["w_th_force"], g["w_th_torque"], g["refractory_s"],
-                                    g["switch_filter_hz"], dt)
+        self.self_motion = SelfMotion(g.k_posture, g.d_self)
+        self.switch = ContextSwitch(switch, dt)
         self.switches = self.switch.log
-        self.blend = g["switch_blend_s"]
+        self.blend = ContextBlend(switch.switch_blend_s, dt)
         self.ke_every = 10  # the model-error term runs at 100 Hz
-        self.window = np.zeros((max(1, round(g["ke_window_s"] / (dt * self.ke_every))), 6))
-        self.transition_t0: float | None = None
-        self.weight = 1.0
+        self.window = np.zeros((max(1, round(g.ke_window_s / (dt * self.ke_every))), 6))
         self.heading = 0.0                      # the base's yaw in the shared frame (compass)
         self._watch(0.0)
-        if self.gamma <= 2.0:
-            print(f"warning: gamma = {self.gamma} <= 2 violates the paper's stability condition "
-                  "(eq. 13)", file=sys.stderr, flush=True)
 
     def base_follows(self) -> tuple[np.ndarray, bool]:
         """What a mobile base follows: the horizontal task directions, and yaw if it is one."""
@@ -110,11 +117,11 @@ class DecoupledController:
         self.dm_lin[:3] = max(0.0, self.m_max - m)
 
     # --- context ------------------------------------------------------------------------------
-    def start(self, model: RobotModel, obs: dict) -> None:
-        self.heading = obs.get("heading", 0.0)
+    def start(self, model: RobotModel, obs: Observation) -> None:
+        self.heading = obs.heading
         self._watch(self.heading)
-        self.self_motion.start(model, obs["q"])
-        self._set_context(model, obs["q"])
+        self.self_motion.start(model, obs.q)
+        self._set_context(model, obs.q)
 
     def _watch(self, heading: float) -> None:
         """The rotation into heading axes in which the switch watches the wrench."""
@@ -140,33 +147,25 @@ class DecoupledController:
         self.k = 0
 
     # --- the law --------------------------------------------------------------------------------
-    def torque(self, model: RobotModel, obs: dict) -> np.ndarray:
-        t, q, dq, w = obs["t"], obs["q"], obs["dq"], obs["wrench"]
+    def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
+        t, q, dq, w = obs.t, obs.q, obs.dq, obs.wrench
         J, v = model.base_J_tcp, model.world_v_tcp
-        self.heading = obs.get("heading", 0.0)
+        self.heading = obs.heading
         if abs(self.heading - self._watched_heading) > 0.01:  # the base has turned
             self._watch(self.heading)
-        if self.transition_t0 is None and self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
-            self.transition_t0 = t
-        if self.transition_t0 is not None:  # ~50 ms of compensation (and damping) only (§5.1)
-            u = (t - self.transition_t0) / self.blend
-            if u < 0.2:       # fade the old law out
-                self.weight = 1.0 - u / 0.2
-            elif u < 1.0:
-                self.weight = 0.0
-            else:             # new null origin at the current pose, fade the new law in
-                self._set_context(model, q)
-                self.transition_t0 = None
-                self.weight = 0.0
-        elif self.weight < 1.0:
-            self.weight = min(1.0, self.weight + self.dt / (0.2 * self.blend))
-        if self.weight == 1.0:
-            return model.nle + self._law(model, q, dq, v, w, obs["ddq"])
+        blend = self.blend
+        if not blend.switching and self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
+            blend.begin(t)
+        if blend.advance(t):  # new null origin at the current pose; the new law fades in
+            self._set_context(model, q)
+        weight = blend.weight  # ~50 ms of compensation (and damping) only around a switch (§5.1)
+        if weight == 1.0:
+            return model.nle + self._law(model, q, dq, v, w, obs.ddq)
         tau = model.nle.copy()
-        if self.weight > 0.0:
-            tau += self.weight * self._law(model, q, dq, v, w, obs["ddq"])
-        if self.weight < 1.0:
-            tau -= (1.0 - self.weight) * (self.Dx * v).dot(J)
+        if weight > 0.0:
+            tau += weight * self._law(model, q, dq, v, w, obs.ddq)
+        if weight < 1.0:
+            tau -= (1.0 - weight) * (self.Dx * v).dot(J)
         return tau
 
     def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
@@ -218,15 +217,16 @@ def task_acceleration(JtMinv: np.ndarray, J: np.ndarray, wrench: np.ndarray) -> 
     return JtMinv.dot(wrench.dot(J))
 
 
-def make_law(cfg: dict, dt: float) -> ControlLaw:
-    name = cfg["controller"]
-    if name == "decoupled":
-        return DecoupledController(cfg, dt)
-    if name == "hold":
-        return HoldController(cfg)
-    if name == "free":
-        return FreeController(cfg)
-    if name == "amplify":
-        return AmplifyController(cfg)
-    raise ValueError(f"unknown controller {name!r}")
+def make_law(cfg: AgentConfig, share_mass: float, dt: float) -> ControlLaw:
+    """The agent's law, by `cfg.controller`; `share_mass` (kg) is its first belief."""
+    gains = cfg.law_gains
+    if cfg.controller == "decoupled":
+        return DecoupledController(gains, cfg.switch, share_mass, dt)
+    if cfg.controller == "hold":
+        return HoldController(cfg.baselines, gains.k_posture)
+    if cfg.controller == "free":
+        return FreeController(cfg.baselines)
+    if cfg.controller == "amplify":
+        return AmplifyController(gains)
+    raise ValueError(f"unknown controller {cfg.controller!r}")
 

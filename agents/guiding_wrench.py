@@ -24,6 +24,8 @@ import pinocchio as pin
 from agents.fastmath import solve
 from agents.filters import LowPass
 from agents.model import RobotModel
+from swarm.config import WrenchEstimatorConfig
+from swarm.protocol import SensorReading
 
 
 class Tare:
@@ -76,11 +78,12 @@ class WristWrench:
         """Use a sensor bias found elsewhere (the inertial estimate) instead of taring."""
         self.tare.finish(-np.asarray(bias, dtype=float))  # a reading's bias enters f_ext negated
 
-    def update(self, s: dict) -> np.ndarray:
-        mdl, dq = self.model, s["dq"]
-        filtered = self.lp(np.concatenate((s["ft"], dq)))
+    def update(self, s: SensorReading) -> np.ndarray:
+        """The wrench estimate for this tick; `s.gravity` is the apparent gravity direction."""
+        mdl, dq = self.model, s.dq
+        filtered = self.lp(np.concatenate((s.ft, dq)))
         self.ddq = self.lp.step[6:] / self.dt                  # derivative of the filtered q̇
-        v, a = mdl.hand_motion(dq, self.ddq, s["gravity"])      # hand frame, gravity folded in
+        v, a = mdl.hand_motion(dq, self.ddq, s.gravity)      # hand frame, gravity folded in
         f = self.I6.dot(a) - filtered[:6]
         w = v[3:]
         if w.dot(w) > 0.0625:  # v ×* I v: under 0.03 N below 0.25 rad/s, so skipped there
@@ -110,8 +113,8 @@ class MomentumObserver:
         """The F/T bias does not concern the joint sensors: re-tare them, the model now right."""
         self.tare = Tare(7, 0.2, self.dt, settle=0.0)
 
-    def update(self, s: dict) -> np.ndarray:
-        q, dq, tau = s["q"], s["dq"], s["tau"]
+    def update(self, s: SensorReading) -> np.ndarray:
+        q, dq, tau = s.q, s.dq, s.tau
         m, d = self.model.model, self.model.data
         self.dq(dq)
         self.ddq = self.dq.step / self.dt  # derivative of the filtered q̇
@@ -127,7 +130,10 @@ class MomentumObserver:
         return self.out(wrench)
 
 
-def make_estimator(model: RobotModel, cfg: dict, dt: float):
-    if cfg["wrench_source"] == "joint":
-        return MomentumObserver(model, cfg["observer_gain"], cfg["wrench_filter_hz"], dt, cfg["tare_s"])
-    return WristWrench(model, cfg["wrench_filter_hz"], dt, cfg["tare_s"])
+WrenchEstimator = WristWrench | MomentumObserver
+
+
+def make_estimator(model: RobotModel, cfg: WrenchEstimatorConfig, dt: float) -> WrenchEstimator:
+    if cfg.wrench_source == "joint":
+        return MomentumObserver(model, cfg.observer_gain, cfg.wrench_filter_hz, dt, cfg.tare_s)
+    return WristWrench(model, cfg.wrench_filter_hz, dt, cfg.tare_s)

@@ -22,6 +22,7 @@ import pinocchio as pin
 from agents.filters import LowPass
 from agents.model import RobotModel
 from agents.rls import RLS
+from swarm.protocol import SensorReading
 
 class InertialEstimator:
     def __init__(self, model: RobotModel, dt: float, cutoff_hz: float = 10.0, every: int = 2):
@@ -36,16 +37,16 @@ class InertialEstimator:
         self._H2 = np.zeros((3, 12))
         self._H2[:, 9:] = np.eye(3)
 
-    def update(self, s: dict) -> None:
+    def update(self, s: SensorReading) -> None:
         """One tick of readings (the model already updated at q, q̇)."""
         mdl = self.model
-        filtered = self.lp(np.concatenate((s["ft"], s["dq"])))
+        filtered = self.lp(np.concatenate((s.ft, s.dq)))
         self.k += 1
         if self.k % self.every or self.k < 10:
             return
         dqf = filtered[6:]
         ddq = self.lp.step[6:] / self.dt
-        v, a = mdl.hand_motion(dqf, ddq, s["gravity"])
+        v, a = mdl.hand_motion(dqf, ddq, s.gravity)
         v, a = pin.Motion(v), pin.Motion(a)
         y = filtered[:6] - (self.hand * a + v.cross(self.hand * v)).vector
         self.fit(pin.bodyRegressor(v, a), y)

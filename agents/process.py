@@ -1,56 +1,75 @@
 """The agent process: subscribes to its own robot's sensors only and answers every tick.
 
 The Zenoh callback decodes, steps the agent and replies directly (the lowest-latency pattern on
-the replying side, NOTES §7); the main thread only waits for a stop signal.
+the replying side, docs/processes-and-protocol.md); the main thread only waits for a stop signal.
+
+    python -m agents --id I [--config FILE] [--connect tcp/HOST:PORT] [--set agent.KEY=VALUE]
+                     [--stats FILE] [--zenoh-config FILE]
 """
 
 from __future__ import annotations
 
+import argparse
 import gc
 import json
+import logging
 import os
 import signal
 import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from agents.agent import Agent
+from agents.telemetry import Telemetry
 from swarm import keys, protocol, transport
+from swarm.config import MAX_ROBOTS, AgentConfig, agent_config
+from swarm.errors import UsageError, one_line_errors, setup_logging
+
+log = logging.getLogger("swarm.agent")
 
 
 class Responder:
     """Sensor message in, command out. Repeats the last answer if a tick is offered twice."""
 
-    def __init__(self, agent: Agent, publisher, log=print):
-        self.agent, self.pub, self.log = agent, publisher, log
+    def __init__(self, agent: Agent, publisher: Any, telemetry: Telemetry):
+        self.agent, self.pub, self.telemetry = agent, publisher, telemetry
         self.last_seq, self.last_reply = -1, b""
         self.rejected = 0
         self.errors = 0
+        self._clock = time.perf_counter
 
-    def __call__(self, sample) -> None:
+    def __call__(self, sample: Any) -> None:
         try:
             s = protocol.decode_sensors(sample.payload.to_bytes())
         except protocol.ProtocolError as exc:
             self.rejected += 1
             if self.rejected == 1:
-                self.log(f"swarm-agent {self.agent.id}: rejected sensor message: {exc}", flush=True)
+                log.warning("swarm-agent %d: rejected sensor message: %s", self.agent.id, exc)
             return
         try:
-            if s["seq"] != self.last_seq:
-                tau, status = self.agent.step(s)
-                self.last_seq, self.last_reply = s["seq"], protocol.encode_command(s["seq"], tau, status,
-                                                                           self.agent.base_cmd)
+            if s.seq != self.last_seq:
+                t0 = self._clock()
+                action = self.agent.step(s)
+                self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
+                self.last_seq = s.seq
+                self.last_reply = protocol.encode_command(s.seq, action.tau, action.status,
+                                                          action.base)
             self.pub.put(self.last_reply)
         except Exception as exc:  # never let a callback die silently
             self.errors += 1
             if self.errors == 1:
-                self.log(f"swarm-agent {self.agent.id}: error: {type(exc).__name__}: {exc}", flush=True)
+                log.error("swarm-agent %d: error: %s: %s", self.agent.id, type(exc).__name__, exc)
 
 
-def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
-        stats_path: Path | None = None, log=print, zenoh_config: Path | None = None) -> int:
-    agent = Agent(robot_id, agent_cfg)
+def run(robot_id: int, cfg: AgentConfig, world: str, connect: list[str],
+        stats_path: Path | None = None, zenoh_config: Path | None = None) -> int:
+    """Run robot `robot_id`'s agent until SIGINT/SIGTERM or the launcher's death."""
+    agent = Agent(robot_id, cfg)
+    telemetry = Telemetry(agent)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -59,19 +78,69 @@ def run(robot_id: int, agent_cfg: dict, world: str, connect: list[str],
                else transport.open_session(connect=connect))
     with session:
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
-        responder = Responder(agent, pub, log)
+        responder = Responder(agent, pub, telemetry)
         gc.collect()
         gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
         sub = session.declare_subscriber(keys.sensors(world, robot_id), responder)
-        log(f"swarm-agent {robot_id}: up, share {agent.model.share_mass:.3f} kg", flush=True)
+        log.info("swarm-agent %d: up, share %.3f kg", robot_id, agent.model.share_mass)
         while not stop.wait(0.2):
             if os.getppid() != parent:  # the launcher died: do not linger as an orphan
                 break
         sub.undeclare()
-    stats = agent.stats() | {"rejected_messages": responder.rejected, "errors": responder.errors}
+    stats = telemetry.stats() | {"rejected_messages": responder.rejected, "errors": responder.errors}
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))
-        np.savez(stats_path.with_suffix(".logs.npz"), **agent.logs())
+        np.savez(stats_path.with_suffix(".logs.npz"), **telemetry.logs())
     return 0
 
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(message)
+
+
+def parser(prog: str = "python -m agents") -> argparse.ArgumentParser:
+    a = _Parser(prog=prog, description="one robot's agent")
+    a.add_argument("--id", type=int, required=True)
+    a.add_argument("--config", type=Path, help="the agent's own JSON config, from the launcher")
+    a.add_argument("--connect", default=None,
+                   help=f"server endpoint (default {transport.DEFAULT_ENDPOINT})")
+    a.add_argument("--world", default=None)
+    a.add_argument("--set", dest="sets", action="append", default=[], metavar="agent.KEY=VALUE")
+    a.add_argument("--stats", type=Path, help="write the agent's timing and counters here on exit")
+    a.add_argument("--zenoh-config", type=Path, help="the agent's own client config with credentials")
+    return a
+
+
+def read_config(path: Path | None, sets: list[str]) -> tuple[AgentConfig, str]:
+    """The agent's configuration and world name, from the launcher's file (or the defaults)."""
+    table: Any = {}
+    world = keys.DEFAULT_WORLD
+    if path is not None:
+        try:
+            c = json.loads(path.read_text())
+            table, world = c["agent"], c["world"]
+        except FileNotFoundError:
+            raise UsageError(f"agent config {path} not found") from None
+        except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise UsageError(f"bad agent config {path}: {exc}") from None
+    return agent_config(table, sets), world
+
+
+def _main(args: argparse.Namespace) -> int:
+    cfg, world = read_config(args.config, args.sets)
+    if not 0 <= args.id < MAX_ROBOTS:
+        raise UsageError(f"--id must be between 0 and {MAX_ROBOTS - 1}, got {args.id}")
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise UsageError(f"zenoh config {args.zenoh_config} not found")
+    transport.use_endpoint_runtime()
+    return run(args.id, cfg, args.world or world, [args.connect or transport.DEFAULT_ENDPOINT],
+               args.stats, zenoh_config=args.zenoh_config)
+
+
+def main(argv: list[str] | None = None, prog: str = "swarm agent") -> int:
+    """The agent process's entry point; returns its exit code."""
+    setup_logging()
+    call: Callable[[], int] = lambda: _main(parser(prog).parse_args(argv))  # noqa: E731
+    return one_line_errors(prog, call)

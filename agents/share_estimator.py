@@ -26,21 +26,23 @@ import numpy as np
 import pinocchio as pin
 
 from agents.model import GRAVITY
+from swarm.config import ShareEstimatorConfig
 
 
 class ShareEstimator:
-    def __init__(self, dt: float, gain: float = 3.0, rate_kg_s: float = 2.0,
-                 rate_kgm_s: float = 0.5, refine_gain: float = 0.05, settled_kg: float = 0.05,
-                 settle_s: float = 0.5, refine_band_kg: float = 0.15, refine_band_kgm: float = 0.02,
-                 smooth_s: float = 0.1, min_take_kg: float = 0.2):
-        self.dt, self.gain, self.refine_gain = dt, gain, refine_gain
-        self.max_dm, self.max_du = rate_kg_s * dt, rate_kgm_s * dt
-        self.settled_kg, self.settle_ticks = settled_kg, round(settle_s / dt)
-        self.band_kg, self.band_kgm2 = refine_band_kg, refine_band_kgm ** 2
+    def __init__(self, dt: float, cfg: ShareEstimatorConfig = ShareEstimatorConfig()):
+        """Args:
+            dt: the control period (s).
+            cfg: gains, rate limits and bands.
+        """
+        self.dt, self.gain, self.refine_gain = dt, cfg.gain, cfg.refine_gain
+        self.max_dm, self.max_du = cfg.rate_kg_s * dt, cfg.rate_kgm_s * dt
+        self.settled_kg, self.settle_ticks = cfg.settled_kg, round(cfg.settle_s / dt)
+        self.band_kg, self.band_kgm2 = cfg.refine_band_kg, cfg.refine_band_kgm ** 2
         self.neg_max_du = -self.max_du
-        self.smooth = dt / smooth_s
+        self.smooth = dt / cfg.smooth_s
         self.missing_lp = 0.0
-        self.min_take = min_take_kg
+        self.min_take = cfg.min_take_kg
         self.mass = 0.0
         self.u = np.zeros(3)  # m·c in the base frame, about the TCP
         self.quiet = 0        # ticks the residual has stayed small

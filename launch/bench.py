@@ -15,28 +15,32 @@ from pathlib import Path
 import numpy as np
 
 from agents.agent import Agent
+from agents.telemetry import Telemetry
 from launch.inprocess import run_inprocess
 from launch.plan import agent_configs
+from launch.scenario import load_scenario
 from swarm import protocol
-from swarm.config import load_scenario
+from swarm.config import AgentConfig
 
 SCENARIOS = ("fig2", "fig4", "fig5")  # fig5: a team member on a mobile base, estimating its share
 
 
-def record_messages(scenario: str, seconds: float | None = None) -> tuple[dict, list[bytes]]:
+def record_messages(scenario: str, seconds: float | None = None,
+                    ) -> tuple[AgentConfig, list[bytes]]:
     """Robot 0's agent config and sensor messages over a closed-loop in-process run (of the whole
     team, for a collective scenario)."""
     cfg = load_scenario(scenario, duration=seconds)
     recorded: list[bytes] = []
-    sim, _ = run_inprocess(cfg, 0, lambda i, payload: recorded.append(payload) if i == 0 else None)
-    return agent_configs(cfg, sim.world)[0], recorded
+    sim, _, _ = run_inprocess(cfg, 0, lambda i, payload: recorded.append(payload) if i == 0 else None)
+    return agent_configs(cfg.config, sim.world)[0][1], recorded
 
 
 def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:
     """Per-tick step times (µs) of a fresh agent replaying robot 0's recorded messages: the same
     inputs, so the same torques, as in the closed loop, without the physics in between."""
     config, messages = record_messages(scenario, seconds)
-    agent = Agent(config["id"], config["agent"])
+    agent = Agent(0, config)
+    telemetry = Telemetry(agent)
     out = np.zeros(len(messages))
     clock = time.perf_counter_ns
     gc.collect()
@@ -45,8 +49,9 @@ def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:
         for k, payload in enumerate(messages):
             t0 = clock()
             s = protocol.decode_sensors(payload)
-            tau, status = agent.step(s)
-            protocol.encode_command(s["seq"], tau, status, agent.base_cmd)
+            action = agent.step(s)
+            telemetry.record(s.t, action, 0.0)
+            protocol.encode_command(s.seq, action.tau, action.status, action.base)
             out[k] = (clock() - t0) / 1e3
     finally:
         gc.enable()

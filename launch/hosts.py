@@ -32,8 +32,13 @@ from pathlib import Path
 
 from launch.launcher import Placement, endpoint
 from launch.processes import Child
+from launch.scenario import Scenario, load_scenario
+from swarm.config import ConfigError
+from swarm.errors import one_line_errors
 
 SCENARIO = "hold"
+# the modules the launcher starts its children with (`python -m MODULE`)
+CHILD_MODULES = (b"launch.cli", b"agents", b"physics_server")
 
 
 class HostsError(Exception):
@@ -68,19 +73,18 @@ def check_port(port: int) -> int:
 
 
 # --- by hand on several hosts ----------------------------------------------------------------------
-def prepare(cfg: dict, out: Path, host: str, port: int,
+def prepare(scn: Scenario, out: Path, host: str, port: int,
             listen_host: str = "0.0.0.0") -> dict[str, Path]:
     """The files of a run started by hand: DIR/config.json (the server's, no leader script: the
     leader pushes by hand), DIR/agents/agent<i>.json and DIR/zenoh/*.json5 (clients connect to
     HOST:PORT, the router listens on LISTEN_HOST:PORT)."""
     from launch.plan import write_agent_configs
     from swarm.acl import write_configs
-    cfg = copy.deepcopy(cfg)
-    cfg["leader"]["script"] = []
+    cfg = scn.config
     out.mkdir(parents=True, exist_ok=True)
     paths = {"config": out / "config.json"}
-    paths["config"].write_text(json.dumps(cfg, indent=2))
-    paths |= write_configs(out / "zenoh", cfg["scenario"]["world"], cfg["robots"]["count"],
+    paths["config"].write_text(json.dumps(cfg.to_tables(), indent=2))
+    paths |= write_configs(out / "zenoh", cfg.scenario.world, cfg.robots.count,
                            endpoint(host, port), endpoint(listen_host, port))
     paths |= {f"agent{i}": p for i, p in write_agent_configs(cfg, out / "agents").items()}
     return paths
@@ -208,7 +212,8 @@ def run_two_hosts(net: TwoHosts, out: Path, run_args: Sequence[str] = (), scenar
 
 
 def _stop_leftovers(pids_file: Path) -> None:
-    """SIGKILL any `swarm.cli` child of the run still alive (normally none: host a stops them)."""
+    """SIGKILL any child of the run still alive (normally none: host a stops them), by the PIDs it
+    recorded, checking each PID's command line first."""
     try:
         pids = json.loads(pids_file.read_text()).values()
     except (OSError, ValueError):
@@ -216,17 +221,18 @@ def _stop_leftovers(pids_file: Path) -> None:
     for pid in pids:
         try:
             with open(f"/proc/{pid}/cmdline", "rb") as f:
-                if b"swarm.cli" in f.read():
-                    os.kill(pid, signal.SIGKILL)
+                cmdline = f.read().split(b"\0")
+            if any(m in cmdline for m in CHILD_MODULES):
+                os.kill(pid, signal.SIGKILL)
         except (OSError, ProcessLookupError):
             pass
 
 
 # --- command line ----------------------------------------------------------------------------------
 def _parser() -> argparse.ArgumentParser:
-    from swarm.cli import _Parser  # one-line usage errors, exit 2
-    p = _Parser(prog="python -m launch.hosts", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    from launch.cli import Parser  # one-line usage errors, exit 2
+    p = Parser(prog="python -m launch.hosts", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     pr = sub.add_parser("prepare", help="write a run's files for starting it by hand on several hosts")
     pr.add_argument("--host", required=True, help="host A's address, as the other hosts reach it")
     pr.add_argument("--port", type=int, default=7447)
@@ -250,20 +256,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _prepare(args) -> int:
-    from swarm.config import load_scenario
+def _prepare(args: argparse.Namespace) -> int:
     host, port = check_host(args.host), check_port(args.port)
-    cfg = load_scenario(args.scenario, args.robots, None, args.sets)
-    out = args.out or Path("runs") / f"{cfg['scenario']['name']}-hosts"
+    scn = load_scenario(args.scenario, args.robots, None, args.sets)
+    out = args.out or Path("runs") / f"{scn.name}-hosts"
     listen = check_host(args.listen_host, listen=True)
-    prepare(cfg, out, host, port, listen)
-    print(f"launch.hosts: wrote {out} for {cfg['robots']['count']} robots; clients connect to "
+    prepare(scn, out, host, port, listen)
+    print(f"launch.hosts: wrote {out} for {scn.robots} robots; clients connect to "
           f"{endpoint(host, port)}, the router listens on {endpoint(listen, port)}; robot i needs "
           f"agents/agent<i>.json and zenoh/robot<i>.json5")
     return 0
 
 
-def _netns(args) -> int:
+def _netns(args: argparse.Namespace) -> int:
     run_args = [a for s in args.sets for a in ("--set", s)] + ["--seed", str(args.seed)]
     if args.duration is not None:
         run_args += ["--duration", repr(args.duration)]
@@ -286,8 +291,8 @@ def _netns(args) -> int:
     return r.returncode
 
 
-def _place(args) -> int:
-    from swarm import cli
+def _place(args: argparse.Namespace) -> int:
+    from launch import cli
     rest = args.swarm_args[1:] if args.swarm_args[:1] == ["--"] else args.swarm_args
     listen = args.listen_host and check_host(args.listen_host, listen=True)
     agents = ("ip", "netns", "exec", args.agents_netns) if args.agents_netns else ()
@@ -295,14 +300,13 @@ def _place(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from swarm.cli import _interruptible, one_line_errors
-    from swarm.config import ConfigError
+    from launch.cli import interruptible
     argv = sys.argv[1:] if argv is None else argv
     if not argv or argv[0] not in ("prepare", "netns", "place", "-h", "--help"):
         argv = ["netns", *argv]
     args = _parser().parse_args(argv)
     if args.command == "netns":
-        _interruptible()  # SIGTERM too unwinds, so the namespaces are deleted
+        interruptible()  # SIGTERM too unwinds, so the namespaces are deleted
     command = {"prepare": _prepare, "netns": _netns, "place": _place}[args.command]
     return one_line_errors("launch.hosts", lambda: command(args),
                            (HostsError, NetnsUnavailable, ConfigError))

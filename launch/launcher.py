@@ -11,13 +11,10 @@ from pathlib import Path
 
 from launch.plan import script_messages, write_agent_configs
 from launch.processes import Child
+from launch.scenario import Scenario
 from swarm import keys, transport
 from swarm.acl import write_configs
-
-
-# The router forwards every tick's traffic; it gets zenoh's own threaded runtime rather than the
-# single-threaded handover settings that suit the endpoints (swarm/transport.py).
-ROUTER_ENV = dict(os.environ, ZENOH_RUNTIME=os.environ.get("SWARM_ROUTER_RUNTIME", "(app:(worker_threads:2))"))
+from swarm.errors import LaunchError
 
 
 @dataclass(frozen=True)
@@ -35,26 +32,23 @@ def endpoint(host: str, port: int) -> str:
     return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
 
 
-class LaunchError(RuntimeError):
-    """A child failed to start or died; the message says which and why, in one line."""
-
-
 class Swarm:
     """The set of processes of one run. Use as a context manager: everything stops on exit."""
 
-    def __init__(self, cfg: dict, out: Path, seed: int = 0, duration: float | None = None,
+    def __init__(self, scn: Scenario, out: Path, seed: int = 0, duration: float | None = None,
                  port: int | None = None, acl: bool = True, where: Placement | None = None):
         """With `acl` (the default) every process goes through a router with access control
         and per-run credentials (swarm/acl.py); without, they are embedded peers. `where` (default:
         everything on loopback) says which address clients connect to, where the router listens
         and how agents start on another host."""
-        self.cfg, self.out, self.seed, self.duration, self.acl = cfg, Path(out), seed, duration, acl
+        self.scenario, self.cfg = scn, scn.config
+        self.out, self.seed, self.duration, self.acl = Path(out), seed, duration, acl
         self.where = where or Placement()
         port = port or transport.free_port()
         self.endpoint = endpoint(self.where.host, port)
         self.listen = endpoint(self.where.listen_host or self.where.host, port)
-        self.world = cfg["scenario"]["world"]
-        self.n = cfg["robots"]["count"]
+        self.world = self.cfg.scenario.world
+        self.n = self.cfg.robots.count
         self.router: Child | None = None
         self.server: Child | None = None
         self.agents: list[Child] = []
@@ -78,30 +72,30 @@ class Swarm:
     def start(self, ready_timeout: float = 120.0) -> None:
         out = self.out
         out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps(self.cfg, indent=2))
-        script = script_messages(self.cfg)
+        (out / "config.json").write_text(json.dumps(self.cfg.to_tables(), indent=2))
+        script = script_messages(self.scenario)
         zenoh = None
         if self.acl:
             zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint, self.listen)
             self.router = Child("router", ["router", "--config", str(zenoh["router"])],
-                                out / "logs" / "router.log", env=ROUTER_ENV)
+                                out / "logs" / "router.log", env=transport.router_env())
             if not self.router.wait_line("swarm-router: up", 60):
                 raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}")
-        args = ["server", "--config", str(out / "config.json"), "--seed", str(self.seed),
+        args = ["--config", str(out / "config.json"), "--seed", str(self.seed),
                 "--out", str(out), "--expect-script", str(len(script))]
         args += ["--zenoh-config", str(zenoh["server"])] if zenoh else ["--listen", self.listen]
         if self.duration is not None:
             args += ["--duration", repr(self.duration)]
-        self.server = Child("server", args, out / "logs" / "server.log")
+        self.server = Child("server", args, out / "logs" / "server.log", module="physics_server")
         if not self.server.wait_line("swarm-server: listening", 60):
             raise LaunchError(f"physics server did not start: {self.server.last_lines()}")
         for i, path in write_agent_configs(self.cfg, out / "agents").items():
             link = (["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh
                     else ["--connect", self.endpoint])
             self.agents.append(Child(f"agent{i}", [
-                "agent", "--id", str(i), "--config", str(path), *link,
+                "--id", str(i), "--config", str(path), *link,
                 "--stats", str(out / "agents" / f"agent{i}.stats.json")],
-                out / "logs" / f"agent{i}.log", prefix=self.where.agent_prefix))
+                out / "logs" / f"agent{i}.log", prefix=self.where.agent_prefix, module="agents"))
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
         self.session = (transport.open_from_file(zenoh["monitor"]) if zenoh
                         else transport.open_session(connect=[self.endpoint]))

@@ -7,7 +7,10 @@ import time
 from pathlib import Path
 
 
+from typing import Any
+
 from launch.launcher import Placement, Swarm
+from launch.scenario import Scenario
 from swarm import keys, protocol
 
 
@@ -15,10 +18,10 @@ class Status:
     """Latest world state, from the monitoring topic."""
 
     def __init__(self):
-        self.state: dict | None = None
+        self.state: protocol.WorldState | None = None
         self.prev: tuple[float, float] | None = None
 
-    def __call__(self, sample) -> None:
+    def __call__(self, sample: Any) -> None:
         try:
             self.state = protocol.decode_world_state(sample.payload.to_bytes())
         except protocol.ProtocolError:
@@ -31,17 +34,17 @@ class Status:
         now = time.monotonic()
         rtf = 0.0
         if self.prev is not None and now > self.prev[1]:
-            rtf = (s["t"] - self.prev[0]) / (now - self.prev[1])
-        self.prev = (s["t"], now)
-        f, tq = s["leader_wrench"][:3], s["leader_wrench"][3:]
+            rtf = (s.t - self.prev[0]) / (now - self.prev[1])
+        self.prev = (s.t, now)
+        f, tq = s.leader_wrench[:3], s.leader_wrench[3:]
         fmt = lambda v: "[" + " ".join(f"{x:+.1f}" for x in v) + "]"  # noqa: E731
-        return (f"t={s['t']:8.2f} s  rtf {rtf:4.2f}  robots {s['answering']}/{n}  "
-                f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s['load_pose'][2]:.3f} m")
+        return (f"t={s.t:8.2f} s  rtf {rtf:4.2f}  robots {s.answering}/{n}  "
+                f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s.load_pose[2]:.3f} m")
 
 
-def launch_live(cfg: dict, out: Path, seed: int, port: int, acl: bool = True,
+def launch_live(scn: Scenario, out: Path, seed: int, port: int, acl: bool = True,
                 where: Placement | None = None) -> int:
-    with Swarm(cfg, out, seed=seed, duration=None, port=port, acl=acl, where=where) as swarm:
+    with Swarm(scn, out, seed=seed, duration=None, port=port, acl=acl, where=where) as swarm:
         status = Status()
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
         how = (f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl

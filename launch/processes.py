@@ -23,12 +23,12 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec (Linu
 
 
 class Child:
-    """One `python -m swarm.cli ...` process; its output goes to `log` and is watched for lines.
+    """One `python -m MODULE ...` process; its output goes to `log` and is watched for lines.
     `prefix` goes before the interpreter, e.g. `ip netns exec NS` to start it on another
     (namespace) host; it must exec the command in place, so that `pid` is the Python process."""
 
     def __init__(self, name: str, args: list[str], log: Path, env: dict | None = None,
-                 prefix: Sequence[str] = (), module: str = "swarm.cli"):
+                 prefix: Sequence[str] = (), module: str = "launch.cli"):
         self.name = name
         log.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(log, "w", buffering=1)

@@ -5,53 +5,57 @@ variant, each in DIR/<variant>/, and is judged on all of them together."""
 from __future__ import annotations
 
 import json
+import logging
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from launch.experiments import Run, evaluate, plot
 from launch.launcher import Placement, Swarm
-from swarm.config import variant_config
+from launch.scenario import Scenario, Variant
+
+log = logging.getLogger("swarm")
 
 
-def run_once(cfg: dict, out: Path, seed: int, name: str, log=print, acl: bool = True,
+def run_once(scn: Scenario, out: Path, seed: int, name: str, acl: bool = True,
              where: Placement | None = None) -> Run:
-    duration = cfg["scenario"]["duration"]
+    duration = scn.duration
     t0 = time.perf_counter()
-    with Swarm(cfg, out, seed=seed, duration=duration, acl=acl, where=where) as swarm:
-        log(f"swarm: {cfg['scenario']['name']}{'/' + name if name else ''}: server and {swarm.n} "
-            f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of sim time",
-            flush=True)
+    with Swarm(scn, out, seed=seed, duration=duration, acl=acl, where=where) as swarm:
+        log.info(f"swarm: {scn.name}{'/' + name if name else ''}: server and {swarm.n} "
+                 f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of "
+                 "sim time")
         swarm.wait_server()
     server = json.loads((out / "server.json").read_text())
     with np.load(out / "trajectory.npz") as f:
         traj = {k: f[k] for k in f.files}
     agents = []
-    for i in range(cfg["robots"]["count"]):
+    for i in range(scn.robots):
         stats = out / "agents" / f"agent{i}.stats.json"
         a = json.loads(stats.read_text())
         logs = stats.with_suffix(".logs.npz")
         with np.load(logs) as f:
             a["logs"] = {k: f[k] for k in f.files}
         agents.append(a)
-    return Run(name, cfg, traj, server, agents)
+    return Run(name, scn, traj, server, agents)
 
 
-def run_scenario(cfg: dict, out: Path, seed: int, log=print, acl: bool = True,
+def run_scenario(scn: Scenario, out: Path, seed: int, acl: bool = True,
                  where: Placement | None = None) -> dict:
-    variants = cfg.get("variants") or [{"name": "", "set": [], "report_only": False}]
-    runs = [run_once(variant_config(cfg, v), out / v["name"] if v["name"] else out, seed,
-                     v["name"], log, acl, where) for v in variants]
+    variants = scn.variants or (Variant(""),)
+    runs = [run_once(scn.variant(v), out / v.name if v.name else out, seed, v.name, acl, where)
+            for v in variants]
     for r, v in zip(runs, variants):
-        r.report_only = v.get("report_only", False)
-    kind = cfg["scenario"]["kind"]
+        r.report_only = v.report_only
+    kind = scn.kind
     metrics, checks = evaluate(kind, runs)
-    figure = out / f"{cfg['scenario']['name']}.png"
+    figure = out / f"{scn.name}.png"
     has_figure = plot(kind, runs, figure)
     total = lambda key: sum(r.server[key] for r in runs)  # noqa: E731
     summary = {
-        "scenario": cfg["scenario"]["name"], "robots": cfg["robots"]["count"],
+        "scenario": scn.name, "robots": scn.robots,
         "mode": runs[0].server["mode"], "seed": seed, "sim_time_s": total("sim_time_s"),
         "wall_time_s": total("wall_time_s"), "rtf": metrics["rtf"], "ticks": total("ticks"),
         "missed_commands": total("missed_commands"), "late_commands": total("late_commands"),
@@ -73,7 +77,7 @@ def run_scenario(cfg: dict, out: Path, seed: int, log=print, acl: bool = True,
     return summary
 
 
-def _merge_counts(counts) -> dict:
+def _merge_counts(counts: Iterable[dict[str, int]]) -> dict[str, int]:
     out: dict[str, int] = {}
     for c in counts:
         for k, v in c.items():

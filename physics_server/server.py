@@ -3,23 +3,34 @@
 Lockstep loop per 1 ms tick k: publish every robot's sensors for k, wait (up to the timeout) for
 every command answering k, apply them and step. In `realtime` mode the wait ends at the tick's
 wall-clock deadline instead. A late or missing command reuses the last torque and is counted.
+
+    python -m physics_server --config FILE [--seed K] [--listen tcp/HOST:PORT] [--out DIR]
+                             [--duration S] [--zenoh-config FILE]
+
+`FILE` is a resolved configuration (`SwarmConfig` tables, as the launcher writes `config.json`).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import logging
 import queue
 import signal
-import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from physics_server.simulation import Simulation
 from swarm import keys, transport
-from swarm.config import ConfigError
+from swarm.config import SwarmConfig
+from swarm.errors import UsageError, one_line_errors, setup_logging
+
+log = logging.getLogger("swarm.server")
 
 
 class CommandInbox:
@@ -65,13 +76,13 @@ class TickTimer:
                                 ("mean", np.mean))}
 
 
-def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
-          duration: float | None, expect_script: int = 0, log=print,
+def serve(cfg: SwarmConfig, seed: int, listen: list[str], out_dir: Path | None,
+          duration: float | None, expect_script: int = 0,
           zenoh_config: Path | None = None) -> int:
     """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code."""
     sim = Simulation(cfg, seed)
-    world, n = cfg["scenario"]["world"], sim.n
-    scfg = cfg["server"]
+    world, n = cfg.scenario.world, sim.n
+    scfg = cfg.server
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -90,7 +101,7 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
         subs.append(session.declare_subscriber(keys.leader_wrench(world),
                                                lambda s: leader_q.put(s.payload.to_bytes())))
         where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
-        log(f"swarm-server: listening on {where} world={world} robots={n}", flush=True)
+        log.info(f"swarm-server: listening on {where} world={world} robots={n}")
 
         def drain_leader() -> int:
             got = 0
@@ -100,10 +111,10 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
                 except queue.Empty:
                     return got
                 with inbox.lock:
-                    err = sim.leader_message(payload, cfg["leader"])
+                    err = sim.leader_message(payload)
                 if err:
                     errors.append(err)
-                    log(f"swarm-server: rejected leader message: {err}", flush=True)
+                    log.error(f"swarm-server: rejected leader message: {err}")
                 got += 1
 
         # Ready: offer tick 0 until every agent has answered it (and the script has arrived).
@@ -119,15 +130,15 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
                         sensor_pubs[i].put(offer[i])
             if inbox.all_in.wait(0.05) and scripted >= expect_script:
                 break
-            if time.monotonic() - t_ready > scfg["ready_timeout_s"]:
-                log(f"swarm-server: error: only {int(sim.received.sum())} of {n} agents answered "
-                    f"within {scfg['ready_timeout_s']} s", flush=True)
+            if time.monotonic() - t_ready > scfg.ready_timeout_s:
+                log.error(f"swarm-server: error: only {int(sim.received.sum())} of {n} agents answered "
+                    f"within {scfg.ready_timeout_s} s")
                 return 1
         if stop.is_set():
             return 0
-        log(f"swarm-server: ready, {n} agents answering", flush=True)
+        log.info(f"swarm-server: ready, {n} agents answering")
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
-        timeout, realtime = scfg["command_timeout_s"], scfg["mode"] == "realtime"
+        timeout, realtime = scfg.command_timeout_s, scfg.mode == "realtime"
         dt = sim.world.model.opt.timestep
         wall0 = time.perf_counter()
         first, failure = True, None
@@ -154,26 +165,66 @@ def serve(cfg: dict, seed: int, listen: list[str], out_dir: Path | None,
                     time.sleep(lag)
         except Exception as exc:  # keep what was recorded, report in one line, exit non-zero
             failure = f"{type(exc).__name__}: {exc}"
-            log(f"swarm-server: error at t={sim.time:.3f} s: {failure}", flush=True)
+            log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}")
         wall = time.perf_counter() - wall0
         for s in subs:
             s.undeclare()
     stats = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall if wall > 0 else 0.0,
-                           "mode": scfg["mode"], "seed": seed, "robots": n,
+                           "mode": scfg.mode, "seed": seed, "robots": n,
                            "leader_errors": errors, "timing": timer.summary(), "failure": failure}
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         sim.recorder.save(out_dir / "trajectory.npz")
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
-    log(f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
-        f"missed {sim.missed}, clamped {stats['clamped_commands']}", flush=True)
+    log.info(f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
+        f"missed {sim.missed}, clamped {stats['clamped_commands']}")
     return 0 if failure is None else 1
 
 
-def main(cfg: dict, seed: int, listen: list[str], out_dir: Path | None, duration: float | None,
-         expect_script: int = 0, zenoh_config: Path | None = None) -> int:
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(message)
+
+
+def parser(prog: str = "python -m physics_server") -> argparse.ArgumentParser:
+    p = _Parser(prog=prog, description="the physics server")
+    p.add_argument("--config", type=Path, required=True,
+                   help="a resolved configuration (the launcher's config.json)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--listen", default=None,
+                   help=f"endpoint (default {transport.DEFAULT_ENDPOINT})")
+    p.add_argument("--out", type=Path)
+    p.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
+    p.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--zenoh-config", type=Path, help="a complete Zenoh config (e.g. a router client)")
+    return p
+
+
+def read_config(path: Path) -> SwarmConfig:
+    """A resolved configuration from a JSON file of `SwarmConfig` tables."""
     try:
-        return serve(cfg, seed, listen, out_dir, duration, expect_script, zenoh_config=zenoh_config)
-    except ConfigError as exc:
-        print(f"swarm server: error: {exc}", file=sys.stderr)
-        return 2
+        tables = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"config {path} not found") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UsageError(f"cannot read config {path}: {exc}") from None
+    return SwarmConfig.from_tables(tables, str(path))
+
+
+def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
+    """Serve `cfg` with the process options in `args` (as `parser()` gives them)."""
+    if args.zenoh_config is not None and not args.zenoh_config.is_file():
+        raise UsageError(f"zenoh config {args.zenoh_config} not found")
+    transport.use_endpoint_runtime()
+    return serve(cfg, args.seed, [args.listen or transport.DEFAULT_ENDPOINT], args.out,
+                 args.duration, args.expect_script, args.zenoh_config)
+
+
+def main(argv: list[str] | None = None, prog: str = "swarm-server") -> int:
+    """The server process's entry point; returns its exit code."""
+    setup_logging()
+
+    def call() -> int:
+        args = parser(prog).parse_args(argv)
+        return run(read_config(args.config), args)
+    return one_line_errors(prog, call)

@@ -15,10 +15,10 @@ from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
 from physics_server.layout import LAYOUTS
 from physics_server.leader import LeaderWrench
 from physics_server.recorder import Recorder
-from physics_server.sensors import SensorModel, SensorNoise
-from physics_server.world import TIMESTEP, BaseParams, LoadSpec, WeldParams, World, panda_spec
+from physics_server.sensors import SensorModel
+from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
 from swarm import protocol
-from swarm.config import load_mass
+from swarm.config import LeaderLimits, SwarmConfig
 from swarm.safety import TorqueLimiter
 
 
@@ -31,33 +31,31 @@ def tcp_offset(q: np.ndarray) -> np.ndarray:
     return d.xpos[m.body("panda_hand_tcp").id].copy()
 
 
-def build_world(cfg: dict) -> World:
-    q = np.array(cfg["robots"]["grasp_q"])
+def build_world(cfg: SwarmConfig) -> World:
+    q = np.array(cfg.robots.grasp_q)
     tcp = tcp_offset(q)
-    rc = cfg["robots"]
-    layout = LAYOUTS[rc["layout"]](rc["count"], q, float(tcp[0]), float(tcp[2]), spacing=rc["spacing"])
-    load = LoadSpec(load_mass(cfg), np.array(cfg["load"]["com"]), layout.load_half_size)
-    w = cfg["world"]
-    return World(layout, load, WeldParams(tuple(w["weld_solref"]), tuple(w["weld_solimp"])),
-                 support=w["support"], grasps_open=w["grasp_close_s"] >= 0,
-                 mobile=cfg["robot"]["mobile"], base_params=BaseParams(mass=cfg["robot"]["base_mass"]))
+    team = cfg.robots
+    layout = LAYOUTS[team.layout](team.count, q, float(tcp[0]), float(tcp[2]), spacing=team.spacing)
+    load = LoadSpec(cfg.load_mass, np.array(cfg.load.com), layout.load_half_size)
+    return World(layout, load, cfg.world, cfg.robot)
 
 
 class Simulation:
-    def __init__(self, cfg: dict, seed: int = 0):
+    def __init__(self, cfg: SwarmConfig, seed: int = 0):
+        """Args:
+            cfg: the run's configuration.
+            seed: seeds the sensor noise and biases.
+        """
         self.cfg = cfg
         self.world = build_world(cfg)
-        s = cfg["sensors"]
-        noise = SensorNoise(s["q"], s["dq"], s["tau"], s["tau_bias"], s["force"], s["force_bias"],
-                            s["torque"], s["torque_bias"], s["base_vel"], s["heading"], s["noise"])
-        self.sensors = SensorModel(self.world, noise, seed)
+        self.sensors = SensorModel(self.world, cfg.sensors, seed)
         self.leader = LeaderWrench(self.world)
         self.n = self.world.layout.n
         self.limiters = [TorqueLimiter() for _ in range(self.n)]
         self.tau = np.zeros((self.n, 7))        # torque applied at the last step
         self.base_cmd = np.zeros((self.n, 3))   # base velocity setpoints (own frames)
-        r = cfg["robot"]
-        self.base_limit = np.array([r["base_max_speed"]] * 2 + [r["base_max_yaw_rate"]])
+        r = cfg.robot
+        self.base_limit = np.array([r.base_max_speed] * 2 + [r.base_max_yaw_rate])
         self.base_clamps = 0
         self.received = np.zeros(self.n, bool)  # answered the current tick
         self.status = ["starting"] * self.n
@@ -71,7 +69,7 @@ class Simulation:
         self.rejected: Counter[str] = Counter()
         self.nonfinite_state = False
         self.support_drop = 0.0
-        self.record_every = max(1, round(1.0 / (cfg["server"]["state_rate_hz"] * TIMESTEP)))
+        self.record_every = max(1, round(1.0 / (cfg.server.state_rate_hz * TIMESTEP)))
         self.recorder = Recorder()
         self._record()
 
@@ -82,9 +80,9 @@ class Simulation:
     # --- messages --------------------------------------------------------------------------------
     def sensor_message(self, i: int) -> bytes:
         r = self.sensors.read(i)
-        return protocol.encode_sensors(self.tick, self.time, r[0:7], r[7:14], r[14:21], r[21:27],
-                                       r[27:30], grasp=self.world.grasped(i), base=r[30:36],
-                                       heading=float(r[36]))
+        return protocol.encode_sensors(self.tick, self.time, r.q, r.dq, r.tau, r.ft, r.gravity,
+                                       grasp=self.world.grasped(i), base=r.base,
+                                       heading=r.heading)
 
     def command(self, i: int, payload: bytes) -> bool:
         """Accept robot i's command if it answers the current tick; count and drop it otherwise."""
@@ -96,31 +94,31 @@ class Simulation:
         if not 0 <= i < self.n:
             self.rejected["range"] += 1
             return False
-        if msg["seq"] != self.tick:
+        if msg.seq != self.tick:
             self.late += 1
             return False
         if self.received[i]:  # a repeat answer (the ready phase re-offers tick 0)
             self.duplicates += 1
             return False
-        raw = msg["tau"]
+        raw = msg.tau
         if self.last_answer[i] >= 0:  # largest per-tick change of a commanded torque
             self.cmd_step[i] = max(self.cmd_step[i], float(np.abs(raw - self.raw_prev[i]).max()))
         self.raw_prev[i] = raw
         self.tau[i] = self.limiters[i](raw.copy())
-        if msg["base"] is not None and self.world.mobile:  # the base driver's own speed limits
-            v = np.clip(msg["base"], -self.base_limit, self.base_limit)
-            self.base_clamps += int(not np.array_equal(v, msg["base"]))
+        if msg.base is not None and self.world.mobile:  # the base driver's own speed limits
+            v = np.clip(msg.base, -self.base_limit, self.base_limit)
+            self.base_clamps += int(not np.array_equal(v, msg.base))
             self.base_cmd[i] = v
         self.received[i] = True
-        self.status[i] = msg["status"]
+        self.status[i] = msg.status
         self.last_answer[i] = self.tick
         return True
 
-    def leader_message(self, payload: bytes, limits: dict) -> str | None:
+    def leader_message(self, payload: bytes, limits: LeaderLimits | None = None) -> str | None:
         """Schedule a leader push; returns a one-line error if rejected."""
         try:
             msg = protocol.decode_leader(payload)
-            check_leader_limits(msg, limits)
+            check_leader_limits(msg, self.cfg.leader if limits is None else limits)
         except protocol.ProtocolError as exc:
             self.rejected[exc.reason] += 1
             return str(exc)
@@ -145,11 +143,11 @@ class Simulation:
 
     def _schedule(self) -> None:
         """Scripted world events: the grasps close, the support is lowered away."""
-        wc, t = self.cfg["world"], self.time
-        if 0 <= wc["grasp_close_s"] <= t and not self.world.grasped(0):
+        wc, t = self.cfg.world, self.time
+        if 0 <= wc.grasp_close_s <= t and not self.world.grasped(0):
             self.world.close_grasps()
-        if wc["support"] and t >= wc["support_lower_s"] and self.support_drop < wc["support_drop_m"]:
-            dz = wc["support_speed"] * self.world.model.opt.timestep
+        if wc.support and t >= wc.support_lower_s and self.support_drop < wc.support_drop_m:
+            dz = wc.support_speed * self.world.model.opt.timestep
             self.world.lower_support(dz)
             self.support_drop += dz
 
@@ -197,16 +195,16 @@ class Simulation:
         return {k: int(w[v].number) for k, v in names.items() if w[v].number}
 
 
-def check_leader_limits(msg: dict, limits: dict) -> None:
+def check_leader_limits(msg: protocol.LeaderPush, limits: LeaderLimits) -> None:
     """Raise ProtocolError("range") if a leader push exceeds the configured limits."""
-    f, t = float(np.linalg.norm(msg["force"])), float(np.linalg.norm(msg["torque"]))
-    if f > limits["max_force"]:
-        raise protocol.ProtocolError("range", f"leader force {f:.1f} N exceeds the limit of {limits['max_force']} N")
-    if t > limits["max_torque"]:
-        raise protocol.ProtocolError("range", f"leader torque {t:.1f} N·m exceeds the limit of {limits['max_torque']} N·m")
-    if msg["duration"] != float("inf") and msg["duration"] > limits["max_duration"]:
-        raise protocol.ProtocolError("range", f"leader duration {msg['duration']} s exceeds the limit of {limits['max_duration']} s")
-    if msg["ramp"] < limits["min_ramp"]:
-        raise protocol.ProtocolError("range", f"leader ramp {msg['ramp']} s is below the minimum of {limits['min_ramp']} s")
-    if np.linalg.norm(msg["point"]) > 10.0:
+    f, t = float(np.linalg.norm(msg.force)), float(np.linalg.norm(msg.torque))
+    if f > limits.max_force:
+        raise protocol.ProtocolError("range", f"leader force {f:.1f} N exceeds the limit of {limits.max_force} N")
+    if t > limits.max_torque:
+        raise protocol.ProtocolError("range", f"leader torque {t:.1f} N·m exceeds the limit of {limits.max_torque} N·m")
+    if msg.duration != float("inf") and msg.duration > limits.max_duration:
+        raise protocol.ProtocolError("range", f"leader duration {msg.duration} s exceeds the limit of {limits.max_duration} s")
+    if msg.ramp < limits.min_ramp:
+        raise protocol.ProtocolError("range", f"leader ramp {msg.ramp} s is below the minimum of {limits.min_ramp} s")
+    if np.linalg.norm(msg.point) > 10.0:
         raise protocol.ProtocolError("range", "leader point is more than 10 m from the load")

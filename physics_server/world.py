@@ -2,7 +2,7 @@
 
 N Pandas stand around one free box load; each hand's TCP is welded to the load at its grasp pose.
 The wrist force/torque site sits on the hand at the flange, so it reads the hand plus its share of
-the load (NOTES §5).
+the load (docs/sensor-model.md).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from physics_server.layout import Layout
+from swarm.config import RobotConfig, WorldConfig
 from swarm.robot_description import (FLANGE_LINK, HAND_LINK, PANDA_FINGER_JOINTS, PANDA_JOINTS,
                                      TCP_LINK, TORQUE_LIMITS, panda_urdf_text)
 
@@ -30,18 +31,12 @@ class LoadSpec:
 
 
 @dataclass(frozen=True)
-class WeldParams:
-    solref: tuple[float, float] = (0.004, 1.0)
-    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2.0)
-
-
-@dataclass(frozen=True)
 class BaseParams:
     """An omnidirectional base: planar x, y, yaw joints driven by velocity servos (paper §5.2).
 
     The servo gains put the base's velocity time constant near 20 ms with the arm on it; the
-    force limits cap its acceleration at a few m/s²."""
-    mass: float = 40.0          # kg, the base alone
+    force limits cap its acceleration at a few m/s². The mass is `robot.base_mass`."""
+    mass: float                 # kg, the base alone
     kv_lin: float = 3000.0      # N·s/m
     kv_yaw: float = 150.0       # N·m·s/rad
     force_lin: float = 600.0    # N
@@ -96,12 +91,18 @@ def box_inertia(mass: float, half: np.ndarray) -> np.ndarray:
 class World:
     """A compiled world plus the indices that the server and the sensor model need."""
 
-    def __init__(self, layout: Layout, load: LoadSpec, weld: WeldParams = WeldParams(),
-                 support: bool = False, grasps_open: bool = False, mobile: bool = False,
-                 base_params: BaseParams = BaseParams()):
-        """`support`: a kinematic (mocap) block under the load that the server can lower;
-        `grasps_open`: the welds start inactive and close at run time (`close_grasps`);
-        `mobile`: each Panda stands on an omnidirectional base (`BaseParams`)."""
+    def __init__(self, layout: Layout, load: LoadSpec, cfg: WorldConfig = WorldConfig(),
+                 robot: RobotConfig = RobotConfig()):
+        """Args:
+            layout: where the robots stand and what they hold.
+            load: the load's mass, CoM and size.
+            cfg: the grasp welds' solver parameters; `support`, a kinematic (mocap) block under
+                the load that the server can lower; `grasp_close_s >= 0`, the welds start
+                inactive and close at run time (`close_grasps`).
+            robot: `mobile`, each Panda stands on an omnidirectional base (`BaseParams`).
+        """
+        mobile, support, grasps_open = robot.mobile, cfg.support, cfg.grasp_close_s >= 0
+        base_params = BaseParams(mass=robot.base_mass)
         self.layout, self.load_spec, self.mobile = layout, load, mobile
         spec = mujoco.MjSpec()
         spec.option.timestep = TIMESTEP
@@ -137,7 +138,7 @@ class World:
         for i in range(layout.n):
             spec.add_equality(name=f"r{i}/grasp", type=mujoco.mjtEq.mjEQ_WELD,
                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"r{i}/{TCP_LINK}",
-                              name2="load", solref=list(weld.solref), solimp=list(weld.solimp),
+                              name2="load", solref=list(cfg.weld_solref), solimp=list(cfg.weld_solimp),
                               active=not grasps_open)
         self.spec = spec
         self.model = spec.compile()

@@ -1,5 +1,6 @@
 """No communication, enforced by the transport: a Zenoh router with access control (default
-deny) and per-run user/password authentication (NOTES §7).
+deny) and per-run user/password authentication (docs/access-control.md). Every key comes from
+`swarm.keys`.
 
 Rights:
 - robot<i> (an agent): subscribe to its own sensors only, put its own command only;
@@ -15,28 +16,33 @@ import json
 import os
 import secrets
 from pathlib import Path
+from typing import Any
+
+from swarm import keys
 
 ALL = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable"]
 
 
-def _rule(rid: str, flows: list[str], messages: list[str], keys: list[str]) -> dict:
-    return {"id": rid, "permission": "allow", "flows": flows, "messages": messages, "key_exprs": keys}
+def _rule(rid: str, flows: list[str], messages: list[str], key_exprs: list[str]) -> dict[str, Any]:
+    return {"id": rid, "permission": "allow", "flows": flows, "messages": messages,
+            "key_exprs": key_exprs}
 
 
-def access_control(world: str, n: int) -> dict:
-    base = f"swarm/{world}"
-    rules = [_rule("everything", ["ingress", "egress"], ALL, [f"{base}/**"]),
-             _rule("leader_put", ["ingress"], ["put"], [f"{base}/leader/wrench"]),
-             _rule("leader_matching", ["egress"], ["declare_subscriber"], [f"{base}/leader/wrench"])]
+def access_control(world: str, n: int) -> dict[str, Any]:
+    leader = keys.leader_wrench(world)
+    rules = [_rule("everything", ["ingress", "egress"], ALL, [keys.everything(world)]),
+             _rule("leader_put", ["ingress"], ["put"], [leader]),
+             _rule("leader_matching", ["egress"], ["declare_subscriber"], [leader])]
     subjects = [{"id": "full", "usernames": ["server", "monitor"]},
                 {"id": "leader", "usernames": ["leader"]}]
     policies = [{"id": "full", "rules": ["everything"], "subjects": ["full"]},
                 {"id": "leader", "rules": ["leader_put", "leader_matching"], "subjects": ["leader"]}]
     for i in range(n):
-        own = [_rule(f"r{i}_subscribe", ["ingress"], ["declare_subscriber"], [f"{base}/robot/{i}/sensors"]),
-               _rule(f"r{i}_receive", ["egress"], ["put"], [f"{base}/robot/{i}/sensors"]),
-               _rule(f"r{i}_command", ["ingress"], ["put"], [f"{base}/robot/{i}/cmd"]),
-               _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [f"{base}/robot/{i}/cmd"])]
+        sensors, cmd = keys.sensors(world, i), keys.cmd(world, i)
+        own = [_rule(f"r{i}_subscribe", ["ingress"], ["declare_subscriber"], [sensors]),
+               _rule(f"r{i}_receive", ["egress"], ["put"], [sensors]),
+               _rule(f"r{i}_command", ["ingress"], ["put"], [cmd]),
+               _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [cmd])]
         rules += own
         subjects.append({"id": f"robot{i}", "usernames": [f"robot{i}"]})
         policies.append({"id": f"robot{i}", "rules": [r["id"] for r in own], "subjects": [f"robot{i}"]})
@@ -44,7 +50,7 @@ def access_control(world: str, n: int) -> dict:
             "policies": policies}
 
 
-def _quiet() -> dict:
+def _quiet() -> dict[str, Any]:
     return {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
 
 

@@ -1,304 +1,593 @@
-"""Scenario configuration: TOML files under launch/scenarios/, layered on typed defaults.
+"""Typed, frozen configuration of every component, shared by the launcher, the server and agents.
 
-Every key has a default, so a scenario file and `--set KEY=VALUE` overrides can only name known
-keys, and each value is parsed to the default's type. Problems raise `ConfigError` (one line).
+Each component takes its own dataclass: `DecoupledGains`, `SwitchConfig`, `WrenchEstimatorConfig`,
+`ShareEstimatorConfig`, `BaseDriveConfig`, `BaselineGains`, `LoadBelief` and `AgentConfig` on the
+agent's side; `TeamConfig`, `RobotConfig`, `LoadConfig`, `WorldConfig`, `SensorNoise`,
+`ServerConfig` and `LeaderLimits` on the server's; `SwarmConfig` holds one of each section. Every
+default is defined once, as a field default here, with its unit in the field's comment, and
+every value is validated in `__post_init__`, so an instance is always usable.
+
+On disk (scenario TOML files, `--set KEY=VALUE`, the launcher's JSON files) a configuration is a
+set of flat tables, one per section (`[agent]`, `[load]`, ...): `from_table` and `to_table` turn a
+table into a dataclass and back, coercing each value to its field's type. Nested dataclasses of
+`AgentConfig` are flattened into the one `[agent]` table, so every key keeps its short name
+(`agent.dx_pos`). Problems raise `ConfigError`, one line naming the key.
 """
 
 from __future__ import annotations
 
-import copy
+import dataclasses
+import functools
+import logging
 import math
-import sys
-from pathlib import Path
-from typing import Any
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
+from swarm.keys import DEFAULT_WORLD
 from swarm.robot_description import NEUTRAL_Q
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "launch" / "scenarios"
+log = logging.getLogger(__name__)
 
+MAX_ROBOTS = 16            # robots in one world (ids 0 … MAX_ROBOTS − 1)
+DEFAULT_RAMP_S = 0.05      # s: a leader push's default ramp (a step would trip the rate limit)
+DEFAULT_WOBBLE_PERIOD_S = 4.0
 
-class ConfigError(ValueError):
-    """A bad scenario file, key or value."""
-
-
-DEFAULTS: dict[str, dict[str, Any]] = {
-    "scenario": {"name": "", "kind": "hold", "duration": 4.0, "world": "default"},
-    # layout: "ring" (around a square plate) or "rows" (two rows along a beam's long sides)
-    "robots": {"count": 4, "layout": "ring", "grasp_q": [float(x) for x in NEUTRAL_Q],
-               "spacing": 0.7},
-    # mobile: each Panda on an omnidirectional base (planar x, y, yaw; velocity driven)
-    "robot": {"mobile": False, "base_mass": 40.0, "base_max_speed": 0.5, "base_max_yaw_rate": 0.8},
-    # mass 0 means share_per_robot × count; com is in the load frame (m)
-    "load": {"mass": 0.0, "share_per_robot": 2.0, "com": [0.0, 0.0, 0.0]},
-    # grasp_close_s < 0: the hands hold the load from the start; else the welds close then.
-    # support: a block under the load, lowered from support_lower_s at support_speed (m/s).
-    "world": {"weld_solref": [0.004, 1.0], "weld_solimp": [0.99, 0.999, 0.001, 0.5, 2.0],
-              "grasp_close_s": -1.0, "support": False, "support_lower_s": 1.0,
-              "support_speed": 0.05, "support_drop_m": 0.15},
-    "sensors": {"noise": True, "q": 1e-5, "dq": 1e-3, "tau": 0.05, "tau_bias": 0.1,
-                "force": 0.1, "force_bias": 0.5, "torque": 0.005, "torque_bias": 0.02, "base_vel": 1e-3, "heading": 1e-3},
-    "server": {"mode": "lockstep", "command_timeout_s": 0.5, "state_rate_hz": 100.0,
-               "ready_timeout_s": 60.0},
-    "leader": {"max_force": 200.0, "max_torque": 50.0, "max_duration": 600.0, "min_ramp": 0.0,
-               "script": []},
-    "agent": {
-        "controller": "decoupled", "share_mass": -1.0, "share_com": [0.0, 0.0, 0.0],
-        "mass_bias": 0.0, "preset": "default",
-        # inertial estimation: "none" (the configured share), "excite" (§5.1, one robot) or
-        # "share" (a team member takes over its own share after its grasp closes)
-        "estimation": "none", "excite_s": 5.0, "excite_after_s": 0.3,
-        # decoupled law (SI defaults; the reasons are in README, "Controller gains")
-        "contexts": ["110001"], "alpha": 1.0, "deadband_force": 0.3, "deadband_torque": 0.03, "dx_pos": 100.0, "dx_rot": 5.0,
-        "ke_pos": 800.0, "ke_rot": 2.0, "gamma": 2.5, "ke_window_s": 0.2, "m_max": 3.0,
-        "null_stiffness": "cartesian", "kn_pos": 3000.0, "kn_rot": 60.0, "dn_pos": 100.0,
-        "dn_rot": 8.0, "kv": [240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0], "bv": 0.2,
-        "k_posture": 10.0, "d_self": 4.0,
-        # context switching (§5.1)
-        "t_th": 1.5, "w_th_force": 5.0, "w_th_torque": 0.5, "refractory_s": 1.5,
-        "switch_blend_s": 0.05, "switch_filter_hz": 1.5,
-        # "auto": as `estimation` says; "known": the true share, taken when the grasp closes;
-        # "estimate": the agent's own estimate (estimation = "share")
-        "share": "auto", "mobile": False,  # mobile: copied from robot.mobile by the launcher
-        # mobile base drive (§5.2): the base follows the TCP's offset from its start in the
-        # horizontal task dimensions (1/s), with limited acceleration
-        "base_gain": 1.5, "base_yaw_gain": 1.0, "base_accel": 1.0, "base_yaw_accel": 1.0,
-        # guiding-wrench estimate
-        "wrench_source": "ft", "wrench_filter_hz": 16.0, "observer_gain": 50.0, "tare_s": 0.2,
-        # baselines and the hold law
-        "free_damping": 0.5, "k_pos": 2000.0, "k_rot": 100.0, "d_pos": 150.0, "d_rot": 6.0,
-        "d_posture": 1.0,
-    },
-    "checks": {"drift_max_m": 0.005,
-               # fig2
-               "remain_rejected_max": 0.1, "remain_followed_min": 0.8, "ratio_min": 10.0,
-               "cross_drift_max_m": 0.005, "cross_drift_max_rad": 0.02,
-               # fig3
-               "roll_min_deg": 80.0, "offaxis_max_m": 0.01, "offaxis_ratio_max": 0.2,
-               # fig4
-               "roll_rejected_max_deg": 2.0, "torque_step_max_nm": 1.0, "key_turn_min_deg": 80.0,
-               # estimate
-               "mass_error_max": 0.05, "com_error_max": 0.10, "converge_max_s": 5.0},
-}
 MODES = ("lockstep", "realtime")
-KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share", "fig5", "carry")  # each has its metrics in launch/experiments/
 LAYOUTS = ("ring", "rows")
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
 WRENCH_SOURCES = ("ft", "joint")
-SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action", "wobble",
-               "wobble_period", "until_angle_deg", "label", "per_robot"}
+NULL_STIFFNESS = ("cartesian", "joint")
+ESTIMATIONS = ("none", "excite", "share")
+SHARES = ("auto", "known", "estimate")
 
 
-def scenario_path(name: str) -> Path:
-    p = Path(name)
-    if p.suffix == ".toml" and p.is_file():
-        return p
-    p = SCENARIO_DIR / f"{name}.toml"
-    if not p.is_file():
-        known = ", ".join(sorted(q.stem for q in SCENARIO_DIR.glob("*.toml")))
-        raise ConfigError(f"unknown scenario {name!r} (known: {known})")
-    return p
+class ConfigError(ValueError):
+    """A bad scenario file, key or value (one line)."""
 
 
-def _coerce(key: str, default: Any, value: Any) -> Any:
-    """`value` (from TOML or a --set string) converted to the type of `default`."""
-    if isinstance(value, str) and not isinstance(default, str):
-        text = value.strip()
-        if isinstance(default, bool):
-            if text.lower() not in ("true", "false", "1", "0", "yes", "no", "on", "off"):
-                raise ConfigError(f"{key}: expected true or false, got {value!r}")
-            return text.lower() in ("true", "1", "yes", "on")
-        if isinstance(default, list):
-            value = [v for v in text.split(",") if v.strip()] if text else []
+T = TypeVar("T")
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def one_of(key: str, value: str, choices: tuple[str, ...]) -> None:
+    _require(value in choices, f"{key} must be one of {', '.join(choices)}, got {value!r}")
+
+
+def _positive(section: str, obj: object, *names: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        _require(v > 0, f"{section}.{name} must be positive, got {v}")
+
+
+def _length(key: str, values: tuple[float, ...], n: int) -> None:
+    _require(len(values) == n, f"{key}: expected {n} numbers, got {len(values)}")
+
+
+def _floats(*values: float) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
+# --- the agent's side --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DecoupledGains:
+    """Gains of the decoupled law (paper eqs. 2–6), in SI units (docs/gains.md)."""
+
+    alpha: float = 1.0             # assist ratio on the guiding wrench (1 = 1:1)
+    deadband_force: float = 0.3    # N: soft deadband on the guiding force
+    deadband_torque: float = 0.03  # N·m: soft deadband on the guiding torque
+    dx_pos: float = 100.0          # N·s/m: task damping D_x, translation
+    dx_rot: float = 5.0            # N·m·s/rad: task damping D_x, rotation
+    ke_pos: float = 800.0          # N/m: model-error spring K_e, translation (eq. 9)
+    ke_rot: float = 2.0            # N·m/rad: model-error spring K_e, rotation
+    gamma: float = 2.5             # eq. 9's gain γ (stability needs γ > 2, eq. 13)
+    ke_window_s: float = 0.2       # s: eq. 9's prediction window Δt
+    m_max: float = 3.0             # kg: the largest load share the robot may carry (eq. 9)
+    null_stiffness: str = "cartesian"  # "cartesian" (K_η on the TCP pose) or "joint" (K_v, eq. 3)
+    kn_pos: float = 3000.0         # N/m: null stiffness K_η, translation
+    kn_rot: float = 60.0           # N·m/rad: null stiffness K_η, rotation
+    dn_pos: float = 100.0          # N·s/m: null damping D_η, translation
+    dn_rot: float = 8.0            # N·m·s/rad: null damping D_η, rotation
+    kv: tuple[float, ...] = (240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0)  # N·m/rad: K_v (7)
+    bv: float = 0.2                # B_v of eq. 3 (joint null stiffness only)
+    k_posture: float = 10.0        # N·m/rad: posture stiffness on the self-motion
+    d_self: float = 4.0            # N·m·s/rad: self-motion damping D_ν
+
+    def __post_init__(self) -> None:
+        _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s")
+        one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
+        _length("agent.kv", self.kv, 7)
+        if self.gamma <= 2.0:
+            log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)",
+                        self.gamma)
+
+
+# The paper's Fig. 2/4 gains: the fields it gives, as it gives them (not workable in SI units as
+# they stand, docs/gains.md). The preset replaces these fields and keeps the agent's others.
+PAPER_GAINS = DecoupledGains(dx_pos=5.0, dx_rot=5.0, ke_pos=0.2, ke_rot=0.2, gamma=2.5,
+                             null_stiffness="joint",
+                             kv=(240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0), bv=0.2,
+                             d_self=4.0)
+PAPER_FIELDS = ("dx_pos", "dx_rot", "ke_pos", "ke_rot", "gamma", "null_stiffness", "kv", "bv",
+                "d_self")
+
+
+def with_preset(gains: DecoupledGains, preset: str) -> DecoupledGains:
+    """`gains` with a named preset's fields put in ("default" changes nothing)."""
+    one_of("agent.preset", preset, PRESETS)
+    if preset == "paper":
+        return dataclasses.replace(gains, **{f: getattr(PAPER_GAINS, f) for f in PAPER_FIELDS})
+    return gains
+
+
+def parse_context(text: str) -> tuple[float, ...]:
+    """'110001' → (1, 1, 0, 0, 0, 1) over [x, y, z, roll, pitch, yaw]."""
+    if not isinstance(text, str) or len(text) != 6 or set(text) - {"0", "1"}:
+        raise ConfigError(f"agent.contexts: {text!r} is not six 0/1 digits (x y z roll pitch yaw)")
+    return tuple(float(c) for c in text)
+
+
+@dataclass(frozen=True)
+class SwitchConfig:
+    """Force-signalled context switching (paper §4.4, §5.1)."""
+
+    contexts: tuple[str, ...] = ("110001",)  # d_0, d_1, …: six 0/1 digits (x y z roll pitch yaw)
+    t_th: float = 1.5              # s: how long a wrench must be held to switch
+    w_th_force: float = 5.0        # N: force threshold along a non-task dimension
+    w_th_torque: float = 0.5       # N·m: torque threshold
+    refractory_s: float = 1.5      # s: no new switch this soon after one
+    switch_blend_s: float = 0.05   # s: the transition with compensation only (~50 ms, §5.1)
+    switch_filter_hz: float = 1.5  # Hz: low-pass on the watched wrench (0: none)
+
+    def __post_init__(self) -> None:
+        _require(len(self.contexts) > 0, "agent.contexts: give at least one context, e.g. 110001")
+        for c in self.contexts:
+            parse_context(c)
+        _positive("agent", self, "t_th", "switch_blend_s")
+
+    @property
+    def context_vectors(self) -> tuple[tuple[float, ...], ...]:
+        return tuple(parse_context(c) for c in self.contexts)
+
+
+@dataclass(frozen=True)
+class WrenchEstimatorConfig:
+    """The guiding-wrench estimate (agents/guiding_wrench.py)."""
+
+    wrench_source: str = "ft"      # "ft" (wrist sensor) or "joint" (momentum observer)
+    wrench_filter_hz: float = 16.0  # Hz: low-pass cutoff on the readings
+    observer_gain: float = 50.0    # 1/s: the momentum observer's gain K_o
+    tare_s: float = 0.2            # s: taring at the start (0: none)
+
+    def __post_init__(self) -> None:
+        one_of("agent.wrench_source", self.wrench_source, WRENCH_SOURCES)
+        _positive("agent", self, "wrench_filter_hz")
+        _require(self.tare_s >= 0, f"agent.tare_s must not be negative, got {self.tare_s}")
+
+
+@dataclass(frozen=True)
+class ShareEstimatorConfig:
+    """A team member's estimate of its own share (agents/share_estimator.py). Not in the
+    `[agent]` table: these are the estimator's design constants."""
+
+    gain: float = 3.0              # 1/s: take-over integrator gain
+    rate_kg_s: float = 2.0         # kg/s: rate limit on the mass estimate
+    rate_kgm_s: float = 0.5        # kg·m/s: rate limit on the moment estimate
+    refine_gain: float = 0.05      # 1/s: integrator gain once settled
+    settled_kg: float = 0.05       # kg: residual below which the take-over counts as settled
+    settle_s: float = 0.5          # s: how long it must stay there
+    refine_band_kg: float = 0.15   # kg: a larger force residual is a leader's signal
+    refine_band_kgm: float = 0.02  # kg·m: a larger moment residual is a leader's signal
+    smooth_s: float = 0.1          # s: low-pass time constant of the residual
+    min_take_kg: float = 0.2       # kg: taken over before settling may count
+
+    def __post_init__(self) -> None:
+        _positive("share estimator", self, "gain", "rate_kg_s", "rate_kgm_s", "settle_s",
+                  "smooth_s")
+
+
+@dataclass(frozen=True)
+class BaseDriveConfig:
+    """A mobile base driven from the arm's task motion (paper §5.2)."""
+
+    base_gain: float = 1.5         # 1/s: base velocity per metre of TCP offset
+    base_yaw_gain: float = 1.0     # 1/s: yaw rate per radian of TCP yaw offset
+    base_accel: float = 1.0        # m/s²: setpoint acceleration limit
+    base_yaw_accel: float = 1.0    # rad/s²
+
+    def __post_init__(self) -> None:
+        _positive("agent", self, "base_accel", "base_yaw_accel")
+
+
+@dataclass(frozen=True)
+class BaselineGains:
+    """The laws the decoupled controller is compared with (agents/baselines.py)."""
+
+    free_damping: float = 0.5      # N·m·s/rad: joint damping of the free-floating arm
+    k_pos: float = 2000.0          # N/m: hold law stiffness, translation
+    k_rot: float = 100.0           # N·m/rad: hold law stiffness, rotation
+    d_pos: float = 150.0           # N·s/m: hold law damping
+    d_rot: float = 6.0             # N·m·s/rad
+    d_posture: float = 1.0         # N·m·s/rad: hold law self-motion damping
+
+
+@dataclass(frozen=True)
+class LoadBelief:
+    """What the agent believes of its load share, and how it learns it."""
+
+    share_mass: float = -1.0       # kg: the configured share (< 0: the launcher's mass/N)
+    share_com: tuple[float, ...] = (0.0, 0.0, 0.0)  # m: the share's CoM, TCP frame
+    mass_bias: float = 0.0         # relative error put on the believed mass (e.g. −0.2)
+    # "none" (the configured share), "excite" (§5.1, one robot) or "share" (a team member
+    # takes over its own share after its grasp closes)
+    estimation: str = "none"
+    excite_s: float = 5.0          # s: length of the excitation trajectory
+    excite_after_s: float = 0.3    # s: hold still this long before it
+    # "auto": as `estimation` says; "known": the true share, taken when the grasp closes;
+    # "estimate": the agent's own estimate (estimation = "share")
+    share: str = "auto"
+
+    def __post_init__(self) -> None:
+        one_of("agent.estimation", self.estimation, ESTIMATIONS)
+        one_of("agent.share", self.share, SHARES)
+        _length("agent.share_com", self.share_com, 3)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """One agent's whole configuration: the `[agent]` table."""
+
+    controller: str = "decoupled"  # the law: decoupled, free, amplify or hold
+    preset: str = "default"        # "paper": the paper's gains (docs/gains.md)
+    mobile: bool = False           # on a mobile base (set by the launcher from robot.mobile)
+    gains: DecoupledGains = DecoupledGains()
+    switch: SwitchConfig = SwitchConfig()
+    wrench: WrenchEstimatorConfig = WrenchEstimatorConfig()
+    base: BaseDriveConfig = BaseDriveConfig()
+    baselines: BaselineGains = BaselineGains()
+    load: LoadBelief = LoadBelief()
+
+    def __post_init__(self) -> None:
+        one_of("agent.controller", self.controller, CONTROLLERS)
+        one_of("agent.preset", self.preset, PRESETS)
+
+    @property
+    def law_gains(self) -> DecoupledGains:
+        """The gains in force: the preset applied."""
+        return with_preset(self.gains, self.preset)
+
+
+# --- the server's side -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """The `[scenario]` table."""
+
+    name: str = ""                 # default: the scenario file's name
+    kind: str = "hold"             # which experiment judges the run (launch/experiments/)
+    duration: float = 4.0          # s of sim time
+    world: str = DEFAULT_WORLD     # names the run's keys, so worlds can share a network
+
+    def __post_init__(self) -> None:
+        _require(self.duration > 0, "scenario.duration must be positive")
+        _require(bool(self.world) and "/" not in self.world and "*" not in self.world,
+                 f"scenario.world must be a plain name, got {self.world!r}")
+
+
+@dataclass(frozen=True)
+class TeamConfig:
+    """The `[robots]` table: how many robots and where they stand."""
+
+    count: int = 4                 # robots (1 … MAX_ROBOTS)
+    layout: str = "ring"           # "ring" (around a square plate) or "rows" (along a beam)
+    grasp_q: tuple[float, ...] = tuple(float(x) for x in NEUTRAL_Q)  # rad: grasp configuration
+    spacing: float = 0.7           # m between neighbouring bases
+
+    def __post_init__(self) -> None:
+        _require(1 <= self.count <= MAX_ROBOTS,
+                 f"robots: must be between 1 and {MAX_ROBOTS}, got {self.count}")
+        one_of("robots.layout", self.layout, LAYOUTS)
+        _length("robots.grasp_q", self.grasp_q, 7)
+        _require(self.spacing >= 0.5,
+                 f"robots.spacing must be at least 0.5 m (bases collide), got {self.spacing}")
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The `[robot]` table: each robot's base."""
+
+    mobile: bool = False           # each Panda on an omnidirectional base (planar x, y, yaw)
+    base_mass: float = 40.0        # kg: the base alone
+    base_max_speed: float = 0.5    # m/s: the base driver's speed limit
+    base_max_yaw_rate: float = 0.8  # rad/s
+
+    def __post_init__(self) -> None:
+        if not (self.base_mass > 0 and self.base_max_speed > 0 and self.base_max_yaw_rate > 0):
+            raise ConfigError("robot.base_mass, base_max_speed and base_max_yaw_rate must be positive")
+
+
+@dataclass(frozen=True)
+class LoadConfig:
+    """The `[load]` table."""
+
+    mass: float = 0.0              # kg: 0 means share_per_robot × count
+    share_per_robot: float = 2.0   # kg
+    com: tuple[float, ...] = (0.0, 0.0, 0.0)  # m: centre of mass in the load frame
+
+    def __post_init__(self) -> None:
+        _length("load.com", self.com, 3)
+        _require(self.mass >= 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
+
+    def total(self, count: int) -> float:
+        """The load's mass (kg) for a team of `count`."""
+        return self.mass if self.mass > 0 else self.share_per_robot * count
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The `[world]` table: grasps and the support under the load."""
+
+    weld_solref: tuple[float, ...] = (0.004, 1.0)  # MuJoCo solref of each grasp weld
+    weld_solimp: tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)  # its solimp
+    grasp_close_s: float = -1.0    # s: < 0, the hands hold the load from the start; else close then
+    support: bool = False          # a table under the load
+    support_lower_s: float = 1.0   # s: when it starts going down
+    support_speed: float = 0.05    # m/s
+    support_drop_m: float = 0.15   # m: how far
+
+    def __post_init__(self) -> None:
+        _length("world.weld_solref", self.weld_solref, 2)
+        _length("world.weld_solimp", self.weld_solimp, 5)
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """The `[sensors]` table: Panda-like noise and bias (docs/sensor-model.md)."""
+
+    enabled: bool = field(default=True, metadata={"key": "noise"})  # noise and bias on or off
+    q: float = 1e-5                # rad: joint position noise
+    dq: float = 1e-3               # rad/s: joint velocity noise
+    tau: float = 0.05              # N·m: joint torque noise
+    tau_bias: float = 0.1          # N·m: joint torque bias (std of the per-robot draw)
+    force: float = 0.1             # N: wrist force noise
+    force_bias: float = 0.5        # N: wrist force bias
+    torque: float = 0.005          # N·m: wrist torque noise
+    torque_bias: float = 0.02      # N·m: wrist torque bias
+    base_vel: float = 1e-3         # m/s, rad/s: odometry velocity noise
+    heading: float = 1e-3          # rad: compass noise
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            _require(isinstance(v, bool) or v >= 0,
+                     f"sensors.{f.name} must not be negative, got {v}")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """The `[server]` table: the physics server's loop."""
+
+    mode: str = "lockstep"         # "lockstep" (time waits for every agent) or "realtime"
+    command_timeout_s: float = 0.5  # s: lockstep wait for a tick's commands
+    state_rate_hz: float = 100.0   # Hz: world state and recording rate
+    ready_timeout_s: float = 60.0  # s: wait for every agent to answer at the start
+
+    def __post_init__(self) -> None:
+        one_of("server.mode", self.mode, MODES)
+        _require(self.command_timeout_s > 0, "server.command_timeout_s must be positive")
+        _positive("server", self, "state_rate_hz", "ready_timeout_s")
+
+
+@dataclass(frozen=True)
+class LeaderLimits:
+    """The `[leader]` limits the server enforces on every push, and the CLI's defaults."""
+
+    max_force: float = 200.0       # N
+    max_torque: float = 50.0       # N·m
+    max_duration: float = 600.0    # s
+    min_ramp: float = 0.0          # s
+
+    def __post_init__(self) -> None:
+        _positive("leader", self, "max_force", "max_torque", "max_duration")
+        _require(self.min_ramp >= 0, f"leader.min_ramp must not be negative, got {self.min_ramp}")
+
+
+@dataclass(frozen=True)
+class SwarmConfig:
+    """Everything the processes of one run share: one dataclass per section."""
+
+    scenario: RunInfo = RunInfo()
+    robots: TeamConfig = TeamConfig()
+    robot: RobotConfig = RobotConfig()
+    load: LoadConfig = LoadConfig()
+    world: WorldConfig = WorldConfig()
+    sensors: SensorNoise = SensorNoise()
+    server: ServerConfig = ServerConfig()
+    leader: LeaderLimits = LeaderLimits()
+    agent: AgentConfig = AgentConfig()
+
+    def __post_init__(self) -> None:
+        _require(self.load_mass > 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
+
+    @property
+    def load_mass(self) -> float:
+        """The load's mass (kg)."""
+        return self.load.total(self.robots.count)
+
+    def to_tables(self) -> dict[str, dict[str, Any]]:
+        return {s: to_table(getattr(self, s)) for s in SECTIONS}
+
+    @classmethod
+    def from_tables(cls, tables: Mapping[str, Any], source: str = "config") -> SwarmConfig:
+        """From a table per section; missing sections and keys take their defaults."""
+        if not isinstance(tables, Mapping):
+            raise ConfigError(f"{source}: expected a table of sections")
+        unknown = set(tables) - set(SECTIONS)
+        _require(not unknown, f"{source}: unknown section [{sorted(unknown)[0] if unknown else ''}]")
+        return cls(**{s: from_table(SECTIONS[s], tables.get(s, {}), s, source) for s in SECTIONS})
+
+
+SECTIONS: dict[str, type] = {"scenario": RunInfo, "robots": TeamConfig, "robot": RobotConfig,
+                             "load": LoadConfig, "world": WorldConfig, "sensors": SensorNoise,
+                             "server": ServerConfig, "leader": LeaderLimits, "agent": AgentConfig}
+
+
+# --- tables ↔ dataclasses ----------------------------------------------------------------------
+
+
+@functools.cache
+def table_fields(cls: type) -> dict[str, tuple[str, Any, tuple[str, ...]]]:
+    """Flat key → (type, default, attribute path) of a dataclass, nested ones flattened."""
+    hints = typing.get_type_hints(cls)
+    out: dict[str, tuple[str, Any, tuple[str, ...]]] = {}
+    for f in dataclasses.fields(cls):
+        typ = hints[f.name]
+        if dataclasses.is_dataclass(typ):
+            for key, (t, d, path) in table_fields(typ).items():
+                assert key not in out, f"{cls.__name__}: key {key} twice"
+                out[key] = (t, d, (f.name, *path))
         else:
-            value = text
+            key = f.metadata.get("key", f.name)
+            assert key not in out, f"{cls.__name__}: key {key} twice"
+            out[key] = (typ, f.default, (f.name,))
+    return out
+
+
+def defaults_table(cls: type) -> dict[str, Any]:
+    """The flat table of `cls`'s defaults (lists for tuples, as in TOML and JSON)."""
+    return {k: _plain(d) for k, (_, d, _) in table_fields(cls).items()}
+
+
+def keys_of(cls: type) -> tuple[str, ...]:
+    return tuple(table_fields(cls))
+
+
+def _plain(v: Any) -> Any:
+    return list(v) if isinstance(v, tuple) else v
+
+
+def to_table(obj: Any) -> dict[str, Any]:
+    """A dataclass as its flat table (JSON- and TOML-ready)."""
+    out = {}
+    for key, (_, _, path) in table_fields(type(obj)).items():
+        v = obj
+        for name in path:
+            v = getattr(v, name)
+        out[key] = _plain(v)
+    return out
+
+
+def from_table(cls: type[T], table: Any, section: str, source: str = "config") -> T:
+    """`cls` from its flat table: unknown keys refused, values coerced to the field types,
+    missing keys at their defaults, then validated."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{source}: [{section}] must be a table")
+    spec = table_fields(cls)
+    values: dict[tuple[str, ...], Any] = {}
+    for key, value in table.items():
+        if key not in spec:
+            raise ConfigError(f"{source}: unknown key {section}.{key}")
+        typ, _, path = spec[key]
+        values[path] = coerce(f"{section}.{key}", typ, value)
     try:
-        if isinstance(default, bool):
+        return _build(cls, values, ())
+    except (TypeError, ValueError) as exc:  # a validation in __post_init__
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{source}: [{section}]: {exc}") from None
+
+
+def _build(cls: type[T], values: dict[tuple[str, ...], Any], prefix: tuple[str, ...]) -> T:
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        path = (*prefix, f.name)
+        if dataclasses.is_dataclass(hints[f.name]):
+            kwargs[f.name] = _build(hints[f.name], values, path)
+        elif path in values:
+            kwargs[f.name] = values[path]
+    return cls(**kwargs)
+
+
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def coerce(key: str, typ: Any, value: Any) -> Any:
+    """`value` (from TOML, JSON or a --set string) converted to the field type `typ`."""
+    sequence = typing.get_origin(typ) is tuple
+    if isinstance(value, str) and typ is not str:
+        text = value.strip()
+        if typ is bool:
+            if text.lower() not in _TRUE + _FALSE:
+                raise ConfigError(f"{key}: expected true or false, got {value!r}")
+            return text.lower() in _TRUE
+        value = [v for v in text.split(",") if v.strip()] if sequence else text
+    try:
+        if typ is bool:
             if not isinstance(value, bool):
                 raise TypeError
             return value
-        if isinstance(default, int):
+        if typ is int:
             if isinstance(value, bool) or isinstance(value, float) and not value.is_integer():
                 raise TypeError
             return int(value)
-        if isinstance(default, float):
+        if typ is float:
             if isinstance(value, bool):
                 raise TypeError
             v = float(value)
-            if not math.isfinite(v):
-                raise ConfigError(f"{key}: must be finite, got {value!r}")
+            _require(math.isfinite(v), f"{key}: must be finite, got {value!r}")
             return v
-        if isinstance(default, str):
+        if typ is str:
             if not isinstance(value, str):
                 raise TypeError
             return value
-        if isinstance(default, list):
-            if not isinstance(value, list):
+        if sequence:
+            if not isinstance(value, (list, tuple)):
                 raise TypeError
-            if default and isinstance(default[0], float) or key.endswith(("com", "_q", "solref", "solimp")):
-                out = [float(v) for v in value]
-                if not all(math.isfinite(v) for v in out):
-                    raise ConfigError(f"{key}: must be finite, got {value!r}")
+            item = typing.get_args(typ)[0]
+            if item is float:
+                out = tuple(float(v) for v in value)
+                _require(all(math.isfinite(v) for v in out), f"{key}: must be finite, got {value!r}")
                 return out
-            return list(value)
+            return tuple(v.strip() if isinstance(v, str) else v for v in value)
     except ConfigError:
         raise
     except (TypeError, ValueError):
-        raise ConfigError(f"{key}: cannot use {value!r} as {type(default).__name__}") from None
+        name = "list" if sequence else getattr(typ, "__name__", str(typ))
+        raise ConfigError(f"{key}: cannot use {value!r} as {name}") from None
     raise ConfigError(f"{key}: unsupported type")
 
 
-def _merge(cfg: dict, table: dict, source: str) -> None:
-    for section, values in table.items():
-        if section not in DEFAULTS:
-            raise ConfigError(f"{source}: unknown section [{section}]")
-        if not isinstance(values, dict):
-            raise ConfigError(f"{source}: [{section}] must be a table")
-        for key, value in values.items():
-            if key not in DEFAULTS[section]:
-                raise ConfigError(f"{source}: unknown key {section}.{key}")
-            cfg[section][key] = _coerce(f"{section}.{key}", DEFAULTS[section][key], value)
-
-
-def set_key(cfg: dict, assignment: str) -> None:
-    """Apply one `section.key=value` override."""
+def set_key(tables: dict[str, dict[str, Any]], assignment: str,
+            sections: Mapping[str, type] = SECTIONS) -> None:
+    """Apply one `section.key=value` override to flat tables (checked and coerced)."""
     if "=" not in assignment:
         raise ConfigError(f"--set expects KEY=VALUE, got {assignment!r}")
     dotted, value = assignment.split("=", 1)
     parts = dotted.strip().split(".")
-    if len(parts) != 2 or parts[0] not in DEFAULTS or parts[1] not in DEFAULTS[parts[0]]:
+    if len(parts) != 2 or parts[0] not in sections or parts[1] not in table_fields(sections[parts[0]]):
         raise ConfigError(f"unknown key {dotted.strip()!r}")
     section, key = parts
-    if key == "script":
-        raise ConfigError("leader.script cannot be set from the command line; edit the scenario")
-    cfg[section][key] = _coerce(dotted, DEFAULTS[section][key], value)
+    typ = table_fields(sections[section])[key][0]
+    tables.setdefault(section, {})[key] = _plain(coerce(dotted.strip(), typ, value))
 
 
-def load_scenario(name: str, robots: int | None = None, duration: float | None = None,
-                  sets: list[str] = ()) -> dict:
-    """The resolved configuration of scenario `name` with CLI options and overrides applied."""
-    path = scenario_path(name)
-    try:
-        table = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: invalid TOML ({exc})") from None
-    cfg = copy.deepcopy(DEFAULTS)
-    variants = table.pop("variants", [])
-    _merge(cfg, table, path.name)
-    cfg["variants"] = _variants(variants, path.name)
-    cfg["scenario"]["name"] = cfg["scenario"]["name"] or path.stem
-    for s in sets:
-        set_key(cfg, s)
-    if robots is not None:
-        cfg["robots"]["count"] = robots
-    if duration is not None:
-        cfg["scenario"]["duration"] = duration
-    validate(cfg)
-    return cfg
-
-
-def _variants(variants, source: str) -> list[dict]:
-    """`[[variants]]`: runs of the same scenario with their own overrides, e.g. a baseline."""
-    if not isinstance(variants, list):
-        raise ConfigError(f"{source}: variants must be an array of tables")
-    out = []
-    for i, v in enumerate(variants):
-        if not isinstance(v, dict) or set(v) - {"name", "set", "report_only"} or "name" not in v:
-            raise ConfigError(f"{source}: variants[{i}] needs a name, and optionally a set list "
-                              "and report_only")
-        sets = v.get("set", [])
-        if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
-            raise ConfigError(f"{source}: variants[{i}].set must be a list of KEY=VALUE strings")
-        out.append({"name": str(v["name"]), "set": sets,
-                    "report_only": bool(v.get("report_only", False))})
-    return out
-
-
-def variant_config(cfg: dict, variant: dict) -> dict:
-    """The configuration of one variant: the scenario with the variant's overrides on top."""
-    out = copy.deepcopy({k: v for k, v in cfg.items() if k != "variants"})
-    for s in variant["set"]:
-        set_key(out, s)
-    out["variants"] = []
-    validate(out)
-    return out
-
-
-def validate(cfg: dict) -> None:
-    n = cfg["robots"]["count"]
-    if not 1 <= n <= 16:
-        raise ConfigError(f"robots: must be between 1 and 16, got {n}")
-    for v in cfg.get("variants", []):
-        probe = copy.deepcopy({k: val for k, val in cfg.items() if k != "variants"})
-        for s in v["set"]:
-            set_key(probe, s)
-        check_agent(probe["agent"])
-    if cfg["scenario"]["duration"] <= 0:
-        raise ConfigError("scenario.duration must be positive")
-    if cfg["scenario"]["kind"] not in KINDS:
-        raise ConfigError(f"scenario.kind must be one of {', '.join(KINDS)}, got {cfg['scenario']['kind']!r}")
-    if cfg["server"]["mode"] not in MODES:
-        raise ConfigError(f"server.mode must be one of {', '.join(MODES)}")
-    if cfg["robots"]["layout"] not in LAYOUTS:
-        raise ConfigError(f"robots.layout must be one of {', '.join(LAYOUTS)}")
-    check_agent(cfg["agent"])
-    for key, length in (("load.com", 3), ("robots.grasp_q", 7),
-                        ("world.weld_solref", 2), ("world.weld_solimp", 5)):
-        section, k = key.split(".")
-        if len(cfg[section][k]) != length:
-            raise ConfigError(f"{key}: expected {length} numbers, got {len(cfg[section][k])}")
-    if cfg["load"]["mass"] < 0 or load_mass(cfg) <= 0:
-        raise ConfigError("load.mass must be positive (or 0 for share_per_robot × robots)")
-    r = cfg["robot"]
-    if r["base_mass"] <= 0 or r["base_max_speed"] <= 0 or r["base_max_yaw_rate"] <= 0:
-        raise ConfigError("robot.base_mass, base_max_speed and base_max_yaw_rate must be positive")
-    if cfg["robots"]["spacing"] < 0.5:
-        raise ConfigError(f"robots.spacing must be at least 0.5 m (bases collide), got {cfg['robots']['spacing']}")
-    if cfg["server"]["command_timeout_s"] <= 0:
-        raise ConfigError("server.command_timeout_s must be positive")
-    for i, ev in enumerate(cfg["leader"]["script"]):
-        if not isinstance(ev, dict) or not set(ev) <= SCRIPT_KEYS or "t" not in ev:
-            raise ConfigError(f"leader.script[{i}]: expected a table with t and some of "
-                              f"{', '.join(sorted(SCRIPT_KEYS - {'t'}))}")
-
-
-def load_mass(cfg: dict) -> float:
-    m = cfg["load"]["mass"]
-    return m if m > 0 else cfg["load"]["share_per_robot"] * cfg["robots"]["count"]
-
-
-def agent_config(values: dict) -> dict:
-    """An agent's own table (from the launcher's file) checked against the [agent] defaults."""
-    if not isinstance(values, dict):
+def agent_config(table: Any, sets: tuple[str, ...] | list[str] = ()) -> AgentConfig:
+    """An agent's own table (from the launcher's file) with `agent.KEY=VALUE` overrides."""
+    if not isinstance(table, Mapping):
         raise ConfigError("agent config must be a table")
-    cfg = copy.deepcopy(DEFAULTS)
-    _merge(cfg, {"agent": values}, "agent config")
-    check_agent(cfg["agent"])
-    return cfg["agent"]
-
-
-def check_agent(a: dict) -> None:
-    """Values of the [agent] table that types alone do not check."""
-    for key, choices in (("controller", CONTROLLERS), ("preset", PRESETS),
-                         ("estimation", ("none", "excite", "share")),
-                         ("share", ("auto", "known", "estimate")),
-                         ("wrench_source", WRENCH_SOURCES), ("null_stiffness", ("cartesian", "joint"))):
-        if a[key] not in choices:
-            raise ConfigError(f"agent.{key} must be one of {', '.join(choices)}, got {a[key]!r}")
-    if len(a["share_com"]) != 3:
-        raise ConfigError(f"agent.share_com: expected 3 numbers, got {len(a['share_com'])}")
-    if len(a["kv"]) != 7:
-        raise ConfigError(f"agent.kv: expected 7 numbers, got {len(a['kv'])}")
-    if not a["contexts"]:
-        raise ConfigError("agent.contexts: give at least one context, e.g. 110001")
-    for c in a["contexts"]:
-        if not isinstance(c, str) or len(c) != 6 or set(c) - {"0", "1"}:
-            raise ConfigError(f"agent.contexts: {c!r} is not six 0/1 digits (x y z roll pitch yaw)")
-    for key in ("dx_pos", "dx_rot", "t_th", "wrench_filter_hz", "switch_blend_s", "ke_window_s"):
-        if a[key] <= 0:
-            raise ConfigError(f"agent.{key} must be positive, got {a[key]}")
+    tables = {"agent": dict(table)}
+    for s in sets:
+        if not s.split("=", 1)[0].strip().startswith("agent."):
+            raise ConfigError(f"an agent only takes agent.* keys, got {s.split('=')[0]!r}")
+        set_key(tables, s)
+    return from_table(AgentConfig, tables["agent"], "agent", "agent config")

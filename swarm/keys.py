@@ -1,30 +1,47 @@
-"""Zenoh key expressions. `world` names the run, so several worlds can share a network."""
+"""Zenoh key expressions: the one place the key layout is spelled out. `world` names the run,
+so several worlds can share a network.
+
+    swarm/<world>/robot/<i>/sensors   server → agent i (its own readings only)
+    swarm/<world>/robot/<i>/cmd       agent i → server
+    swarm/<world>/leader/wrench       leader → server
+    swarm/<world>/world/state         server → monitors (ground truth; never an agent)
+"""
 
 from __future__ import annotations
 
 DEFAULT_WORLD = "default"
+ROOT = "swarm"
+
+
+def world_prefix(world: str) -> str:
+    return f"{ROOT}/{world}"
+
+
+def everything(world: str) -> str:
+    """Every key of a world."""
+    return f"{world_prefix(world)}/**"
 
 
 def sensors(world: str, robot: int) -> str:
-    return f"swarm/{world}/robot/{robot}/sensors"
+    return f"{world_prefix(world)}/robot/{robot}/sensors"
 
 
 def cmd(world: str, robot: int) -> str:
-    return f"swarm/{world}/robot/{robot}/cmd"
+    return f"{world_prefix(world)}/robot/{robot}/cmd"
 
 
 def leader_wrench(world: str) -> str:
-    return f"swarm/{world}/leader/wrench"
+    return f"{world_prefix(world)}/leader/wrench"
 
 
 def world_state(world: str) -> str:
     """Ground truth, for monitoring and recording only: no agent may subscribe to it."""
-    return f"swarm/{world}/world/state"
+    return f"{world_prefix(world)}/world/state"
 
 
 def robot_of(key: str) -> int:
     """The robot index in `swarm/<world>/robot/<i>/...`; raises ValueError otherwise."""
     parts = key.split("/")
-    if len(parts) < 5 or parts[0] != "swarm" or parts[2] != "robot":
+    if len(parts) < 5 or parts[0] != ROOT or parts[2] != "robot":
         raise ValueError(f"not a robot key: {key!r}")
     return int(parts[3])

@@ -7,10 +7,12 @@ receiver can count rejections by reason and carry on.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgpack
 import numpy as np
+
+from swarm.config import DEFAULT_RAMP_S, DEFAULT_WOBBLE_PERIOD_S
 
 VERSION = 1
 REASONS = ("malformed", "version", "kind", "missing", "type", "length", "nonfinite", "range")
@@ -99,6 +101,62 @@ def _choice(msg: dict, kind: str, name: str, choices: tuple[str, ...], default: 
     return v
 
 
+# --- records -------------------------------------------------------------------------------------
+
+
+class SensorReading(NamedTuple):
+    """One robot's local readings at tick `seq` (server → agent i)."""
+
+    seq: int              # tick
+    t: float              # s of sim time
+    grasp: bool           # the robot's own gripper is closed on the load
+    heading: float        # rad: the base's yaw in the shared reference frame (compass)
+    q: np.ndarray         # (7,) rad
+    dq: np.ndarray        # (7,) rad/s
+    tau: np.ndarray       # (7,) N·m: joint torque sensors
+    ft: np.ndarray        # (6,) wrist [force N, torque N·m], sensor frame
+    gravity: np.ndarray   # (3,) unit gravity direction, base frame
+    base: np.ndarray      # (6,) odometry [x, y, yaw] since the start, [vx, vy, ω] own frame
+
+
+class Command(NamedTuple):
+    """Robot i's answer to tick `seq` (agent i → server)."""
+
+    seq: int
+    tau: np.ndarray               # (7,) N·m
+    status: str                   # one of AGENT_STATUSES
+    base: np.ndarray | None       # (3,) [vx, vy, ω] base velocity setpoint (m/s, rad/s), own frame
+
+
+class LeaderPush(NamedTuple):
+    """A leader's push or release (leader → server); see `encode_leader`."""
+
+    action: str                   # "push" or "release"
+    force: np.ndarray             # (3,) N
+    torque: np.ndarray            # (3,) N·m
+    point: np.ndarray             # (3,) m: application point on the load, load frame
+    frame: str                    # "world" or "load": the frame of force and torque
+    duration: float               # s from onset to the release ramp (inf: until released)
+    ramp: float                   # s
+    start: float                  # s of sim time (negative: as soon as received)
+    wobble: np.ndarray            # (3,) N: slowly varying force amplitudes
+    wobble_period: float          # s
+    until_angle: float            # rad: end once the load turned this far (0: never)
+
+
+class WorldState(NamedTuple):
+    """Ground truth for monitors (server → monitors)."""
+
+    seq: int
+    t: float
+    n: int
+    load_pose: np.ndarray         # (7,) [position m, quaternion wxyz], world
+    load_twist: np.ndarray        # (6,) [linear m/s, angular rad/s], world
+    leader_wrench: np.ndarray     # (6,) applied [force, torque about the CoM], world
+    hand_poses: np.ndarray        # (n, 7)
+    answering: int                # robots that answered recently
+
+
 # --- sensors: server -> agent i ------------------------------------------------------------------
 
 _NO_BASE = np.zeros(6)
@@ -122,7 +180,7 @@ def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity, grasp: bool = Tr
 _SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("base", 6))
 
 
-def decode_sensors(payload: bytes) -> dict:
+def decode_sensors(payload: bytes) -> SensorReading:
     """Decoded sensor message. This runs every tick in every agent, so the six arrays are
     checked for finiteness at once (a non-finite value anywhere makes the sum non-finite) and
     only searched field by field when that check fails."""
@@ -141,7 +199,6 @@ def decode_sensors(payload: bytes) -> dict:
         if "grasp" not in m:
             raise ProtocolError("missing", f"{k}: missing field 'grasp'")
         raise ProtocolError("type", f"{k}.grasp: expected true or false, got {type(grasp).__name__}")
-    out = {"seq": seq, "t": t, "grasp": grasp, "heading": heading}
     raws = []
     for name, n in _SENSOR_ARRAYS:
         raw = _field(m, k, name)
@@ -152,11 +209,8 @@ def decode_sensors(payload: bytes) -> dict:
     if not math.isfinite(values.sum()):
         for name, n in _SENSOR_ARRAYS:
             _array(m, k, name, n)  # raises for the first non-finite field
-    start = 0
-    for name, n in _SENSOR_ARRAYS:
-        out[name] = values[start:start + n]
-        start += n
-    return out
+    return SensorReading(seq, t, grasp, heading, values[0:7], values[7:14], values[14:21],
+                         values[21:27], values[27:30], values[30:36])
 
 
 # --- command: agent i -> server ------------------------------------------------------------------
@@ -170,19 +224,20 @@ def encode_command(seq: int, tau, status: str = "ok", base=None) -> bytes:
     return msgpack.packb(msg)
 
 
-def decode_command(payload: bytes) -> dict:
+def decode_command(payload: bytes) -> Command:
     k = "cmd"
     m = _loads(payload, k)
-    return {"seq": _int(m, k, "seq"), "tau": _array(m, k, "tau", 7),
-            "status": _choice(m, k, "status", AGENT_STATUSES),
-            "base": _array(m, k, "base", 3) if "base" in m else None}
+    return Command(_int(m, k, "seq"), _array(m, k, "tau", 7),
+                   _choice(m, k, "status", AGENT_STATUSES),
+                   _array(m, k, "base", 3) if "base" in m else None)
 
 
 # --- leader wrench: leader CLI / launcher -> server ---------------------------------------------
 
 def encode_leader(kind: str = "push", force=(0, 0, 0), torque=(0, 0, 0), point=(0, 0, 0),
-                  frame: str = "world", duration: float = math.inf, ramp: float = 0.05,
-                  start: float = -1.0, wobble=(0, 0, 0), wobble_period: float = 4.0,
+                  frame: str = "world", duration: float = math.inf, ramp: float = DEFAULT_RAMP_S,
+                  start: float = -1.0, wobble=(0, 0, 0),
+                  wobble_period: float = DEFAULT_WOBBLE_PERIOD_S,
                   until_angle: float = 0.0) -> bytes:
     """A leader push (or release). `point` is on the load, in the load frame; `duration` is the
     time from onset to the start of the release ramp (inf: until released); `start` is the sim
@@ -198,24 +253,24 @@ def encode_leader(kind: str = "push", force=(0, 0, 0), torque=(0, 0, 0), point=(
     })
 
 
-def decode_leader(payload: bytes) -> dict:
+def decode_leader(payload: bytes) -> LeaderPush:
     k = "leader"
     m = _loads(payload, k)
     duration = _field(m, k, "duration")
     if duration != math.inf:  # inf is the one non-finite value allowed: "until released"
         duration = _float(m, k, "duration")
-    out = {
-        "action": _choice(m, k, "action", LEADER_KINDS),
-        "force": _array(m, k, "force", 3), "torque": _array(m, k, "torque", 3),
-        "point": _array(m, k, "point", 3), "frame": _choice(m, k, "frame", LEADER_FRAMES),
-        "duration": duration, "ramp": _float(m, k, "ramp"), "start": _float(m, k, "start", -1.0),
-        "wobble": _array(m, k, "wobble", 3) if "wobble" in m else np.zeros(3),
-        "wobble_period": _float(m, k, "wobble_period", 4.0),
-        "until_angle": _float(m, k, "until_angle", 0.0),
-    }
-    if out["duration"] < 0 or out["ramp"] < 0:
+    out = LeaderPush(
+        action=_choice(m, k, "action", LEADER_KINDS),
+        force=_array(m, k, "force", 3), torque=_array(m, k, "torque", 3),
+        point=_array(m, k, "point", 3), frame=_choice(m, k, "frame", LEADER_FRAMES),
+        duration=duration, ramp=_float(m, k, "ramp"), start=_float(m, k, "start", -1.0),
+        wobble=_array(m, k, "wobble", 3) if "wobble" in m else np.zeros(3),
+        wobble_period=_float(m, k, "wobble_period", DEFAULT_WOBBLE_PERIOD_S),
+        until_angle=_float(m, k, "until_angle", 0.0),
+    )
+    if out.duration < 0 or out.ramp < 0:
         raise ProtocolError("range", f"{k}: duration and ramp must be non-negative")
-    if out["wobble_period"] <= 0 or out["until_angle"] < 0:
+    if out.wobble_period <= 0 or out.until_angle < 0:
         raise ProtocolError("range", f"{k}: wobble_period must be positive, until_angle non-negative")
     return out
 
@@ -235,14 +290,14 @@ def encode_world_state(seq: int, t: float, load_pose, load_twist, leader_wrench,
     })
 
 
-def decode_world_state(payload: bytes) -> dict:
+def decode_world_state(payload: bytes) -> WorldState:
     k = "world"
     m = _loads(payload, k)
     n = _int(m, k, "n")
-    return {
-        "seq": _int(m, k, "seq"), "t": _float(m, k, "t"), "n": n,
-        "load_pose": _array(m, k, "load_pose", 7), "load_twist": _array(m, k, "load_twist", 6),
-        "leader_wrench": _array(m, k, "leader_wrench", 6),
-        "hand_poses": _array(m, k, "hand_poses", 7 * n).reshape(n, 7),
-        "answering": _int(m, k, "answering"),
-    }
+    return WorldState(
+        seq=_int(m, k, "seq"), t=_float(m, k, "t"), n=n,
+        load_pose=_array(m, k, "load_pose", 7), load_twist=_array(m, k, "load_twist", 6),
+        leader_wrench=_array(m, k, "leader_wrench", 6),
+        hand_poses=_array(m, k, "hand_poses", 7 * n).reshape(n, 7),
+        answering=_int(m, k, "answering"),
+    )

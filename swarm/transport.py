@@ -1,24 +1,49 @@
 """Zenoh session configuration. The default is an embedded peer setup on loopback: multicast and
-gossip scouting off, explicit endpoints, so it works with no network and no router (NOTES §7)."""
+gossip scouting off, explicit endpoints, so it works with no network and no router
+(docs/processes-and-protocol.md)."""
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
+import threading
+from pathlib import Path
+import zenoh
 
-# The most consistent latency on a 2-core machine (NOTES §7); set before zenoh starts its runtime.
-os.environ.setdefault(
-    "ZENOH_RUNTIME",
-    "(app:(worker_threads:1),acc:(handover:app),tx:(handover:app),rx:(handover:app),net:(handover:app))")
+# The most consistent latency on a 2-core machine for a process at either end of a tick: one
+# application thread, every other pool handed over to it (docs/processes-and-protocol.md).
+ENDPOINT_RUNTIME = ("(app:(worker_threads:1),acc:(handover:app),tx:(handover:app),"
+                    "rx:(handover:app),net:(handover:app))")
+# The router forwards every tick's traffic: zenoh's own threaded runtime suits it better.
+ROUTER_RUNTIME = "(app:(worker_threads:2))"
 
-import zenoh  # noqa: E402
+
+def use_endpoint_runtime() -> None:
+    """Select the endpoint runtime for this process (unless ZENOH_RUNTIME is set already). A
+    process entry point calls this before it opens its first session, when zenoh starts its
+    runtime; importing a module never does."""
+    os.environ.setdefault("ZENOH_RUNTIME", ENDPOINT_RUNTIME)
+
+
+def use_router_runtime() -> None:
+    """Select the router's runtime for this process (unless ZENOH_RUNTIME is set already)."""
+    os.environ.setdefault("ZENOH_RUNTIME", ROUTER_RUNTIME)
+
+
+def router_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of a router process (SWARM_ROUTER_RUNTIME overrides its runtime)."""
+    env = dict(os.environ if base is None else base)
+    env["ZENOH_RUNTIME"] = env.get("SWARM_ROUTER_RUNTIME", ROUTER_RUNTIME)
+    return env
 
 DEFAULT_PORT = 7447
 DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 
 
-def config(listen: list[str] = (), connect: list[str] = (), mode: str = "peer",
+def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = (),
+           mode: str = "peer",
            connect_timeout_s: float = 20.0) -> zenoh.Config:
     """A peer (or client) configuration that only uses the given endpoints. A session that
     connects keeps retrying for `connect_timeout_s`, then fails to open."""
@@ -35,7 +60,8 @@ def config(listen: list[str] = (), connect: list[str] = (), mode: str = "peer",
     return conf
 
 
-def open_session(listen: list[str] = (), connect: list[str] = (), mode: str = "peer",
+def open_session(listen: list[str] | tuple[str, ...] = (),
+                 connect: list[str] | tuple[str, ...] = (), mode: str = "peer",
                  connect_timeout_s: float = 20.0) -> zenoh.Session:
     return zenoh.open(config(listen, connect, mode, connect_timeout_s))
 
@@ -53,20 +79,18 @@ def fast_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
                                      congestion_control=zenoh.CongestionControl.BLOCK)
 
 
-def open_from_file(path) -> zenoh.Session:
+def open_from_file(path: Path | str) -> zenoh.Session:
     """A session from a complete config file (e.g. a robot's client config with credentials)."""
     return zenoh.open(zenoh.Config.from_file(str(path)))
 
 
-def run_router(config_path, log=print) -> int:
+def run_router(config_path: Path | str) -> int:
     """A Zenoh router in this process (a Python session in router mode) until SIGINT/SIGTERM."""
-    import signal
-    import threading
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     with open_from_file(config_path):
-        log("swarm-router: up", flush=True)
+        print("swarm-router: up", flush=True)
         while not stop.wait(0.5):
             pass
     return 0

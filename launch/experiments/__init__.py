@@ -8,13 +8,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from launch.scenario import Scenario
+
 
 @dataclass
 class Run:
     """One run of a scenario (a scenario may have several variants)."""
 
     name: str
-    cfg: dict         # this run's own configuration (the scenario with the variant's overrides)
+    cfg: Scenario     # this run's own configuration (the scenario with the variant's overrides)
     traj: dict        # the server's ground-truth trajectory (trajectory.npz)
     server: dict      # the server's counters (server.json)
     agents: list      # each agent's own counters and switch log

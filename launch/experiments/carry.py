@@ -28,7 +28,7 @@ SPEED = 0.2  # m/s
 def straight(run) -> tuple[float, float, float]:
     """(leader force along X, mean X speed over the last second of the straight part, the
     relative change of speed over that second)."""
-    ev = sorted(run.cfg["leader"]["script"], key=lambda e: e["t"])[0]
+    ev = sorted(run.cfg.script, key=lambda e: e["t"])[0]
     t, v = run.traj["t"], run.traj["load_twist"][:, 0]
     end = min(ev["t"] + ev["duration"], float(t[-1]))
     k = (t >= end - 1.0) & (t <= end)
@@ -44,7 +44,7 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     run = by.get("decoupled", runs[0])
     traj, cfg = run.traj, run.cfg
     t, com, twist = traj["t"], traj["load_com"], traj["load_twist"]
-    events = sorted(cfg["leader"]["script"], key=lambda e: e["t"])
+    events = sorted(cfg.script, key=lambda e: e["t"])
     i0 = index_at(t, events[0]["t"])
     i_turn = index_at(t, events[1]["t"]) if len(events) > 1 else len(t) - 1
     step = np.linalg.norm(np.diff(com[i0:], axis=0), axis=1)

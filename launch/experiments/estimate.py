@@ -21,8 +21,8 @@ def truth(run) -> tuple[float, np.ndarray]:
     R_load, R_tcp = np.zeros(9), np.zeros(9)
     mujoco.mju_quat2Mat(R_load, load[3:])
     mujoco.mju_quat2Mat(R_tcp, hand[3:])
-    com_world = load[:3] + R_load.reshape(3, 3) @ np.array(cfg["load"]["com"])
-    return float(cfg["load"]["mass"]), R_tcp.reshape(3, 3).T @ (com_world - hand[:3])
+    com_world = load[:3] + R_load.reshape(3, 3) @ np.array(cfg.config.load.com)
+    return float(cfg.config.load.mass), R_tcp.reshape(3, 3).T @ (com_world - hand[:3])
 
 
 def errors(run) -> dict:
@@ -35,9 +35,9 @@ def errors(run) -> dict:
 
 def evaluate(runs) -> tuple[dict, list[tuple]]:
     run = runs[0]
-    c = run.cfg["checks"]
+    c = run.cfg.checks
     e = errors(run)
-    inside = (e["mass"] <= c["mass_error_max"]) & (e["com"] <= c["com_error_max"])
+    inside = (e["mass"] <= c.mass_error_max) & (e["com"] <= c.com_error_max)
     outside = np.flatnonzero(~inside)
     if not len(e["t"]):
         t_conv = float("inf")
@@ -50,9 +50,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     metrics = {"mass_error_frac": float(e["mass"][-1]), "com_error_frac": float(e["com"][-1]),
                "converge_time_s": t_conv, "mass_true_kg": truth(run)[0],
                "mass_estimated_kg": float(run.agents[0]["estimate"]["mass"])}
-    checks = [at_most("mass_error_frac", metrics["mass_error_frac"], c["mass_error_max"]),
-              at_most("com_error_frac", metrics["com_error_frac"], c["com_error_max"]),
-              at_most("converge_time_s", t_conv, c["converge_max_s"])]
+    checks = [at_most("mass_error_frac", metrics["mass_error_frac"], c.mass_error_max),
+              at_most("com_error_frac", metrics["com_error_frac"], c.com_error_max),
+              at_most("converge_time_s", t_conv, c.converge_max_s)]
     return metrics, checks
 
 
@@ -60,13 +60,13 @@ def plot(runs, path) -> None:
     plt = pyplot()
     run = runs[0]
     e = errors(run)
-    c = run.cfg["checks"]
+    c = run.cfg.checks
     fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
     t = e["t"] - e["t"][0]
     ax.semilogy(t, 100 * e["mass"], color=BLUE, label="mass error (%)")
     ax.semilogy(t, 100 * e["com"], color=ORANGE, label="CoM error (% of offset)")
-    ax.axhline(100 * c["mass_error_max"], color=BLUE, ls="--", lw=0.8)
-    ax.axhline(100 * c["com_error_max"], color=ORANGE, ls="--", lw=0.8)
+    ax.axhline(100 * c.mass_error_max, color=BLUE, ls="--", lw=0.8)
+    ax.axhline(100 * c.com_error_max, color=ORANGE, ls="--", lw=0.8)
     ax.set_xlabel("time since the excitation started (s)")
     ax.set_ylabel("error (%)")
     ax.legend()

@@ -13,16 +13,17 @@ import numpy as np
 from launch.experiments.checks import at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
+from launch.scenario import Scenario
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 UNITS = ("m", "m", "m", "rad", "rad", "rad")
 SETTLE = 2.0
 
 
-def pushes(cfg: dict) -> list[dict]:
+def pushes(cfg: Scenario) -> list[dict]:
     """Each scripted push with its axis (the largest wrench component) and its time window."""
     out = []
-    for ev in cfg["leader"]["script"]:
+    for ev in cfg.script:
         w = np.concatenate([ev.get("force", [0, 0, 0]), ev.get("torque", [0, 0, 0])])
         axis = int(np.argmax(np.abs(w)))
         ramp = ev.get("ramp", 0.05)
@@ -33,7 +34,7 @@ def pushes(cfg: dict) -> list[dict]:
 
 def analyse(run) -> dict:
     t, pose = run.traj["t"], run.traj["load_pose"]
-    d = np.array([float(c) for c in run.cfg["agent"]["contexts"][0]])
+    d = np.array([float(c) for c in run.cfg.config.agent.switch.contexts[0]])
     result = {}
     for p in pushes(run.cfg):
         i0, i1 = index_at(t, p["start"] - 0.01), index_at(t, p["released"] + SETTLE)
@@ -50,16 +51,16 @@ def analyse(run) -> dict:
 
 def evaluate(runs) -> tuple[dict, list[tuple]]:
     run = runs[0]
-    c = run.cfg["checks"]
+    c = run.cfg.checks
     res = analyse(run)
     metrics, checks = {}, []
     for name, r in res.items():
         metrics[f"{name}_peak_{UNITS[AXES.index(name)]}"] = r["peak"]
         metrics[f"{name}_remaining_frac"] = r["remaining"]
         if r["followed"]:
-            checks.append(at_least(f"{name}_remaining_frac", r["remaining"], c["remain_followed_min"]))
+            checks.append(at_least(f"{name}_remaining_frac", r["remaining"], c.remain_followed_min))
         else:
-            checks.append(at_most(f"{name}_remaining_frac", r["remaining"], c["remain_rejected_max"]))
+            checks.append(at_most(f"{name}_remaining_frac", r["remaining"], c.remain_rejected_max))
     ratio = min(res["yaw"]["per_unit"] / res["pitch"]["per_unit"],
                 res["y"]["per_unit"] / res["z"]["per_unit"])
     rejected = [r for r in res.values() if not r["followed"]]
@@ -67,9 +68,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     metrics["cross_drift_max_m"] = max(r["cross_m"] for r in rejected)
     metrics["cross_drift_max_rad"] = max(r["cross_rad"] for r in rejected)
     metrics.update(estimate_error(run))
-    checks += [at_least("follow_to_reject_ratio", ratio, c["ratio_min"]),
-               at_most("cross_drift_max_m", metrics["cross_drift_max_m"], c["cross_drift_max_m"]),
-               at_most("cross_drift_max_rad", metrics["cross_drift_max_rad"], c["cross_drift_max_rad"])]
+    checks += [at_least("follow_to_reject_ratio", ratio, c.ratio_min),
+               at_most("cross_drift_max_m", metrics["cross_drift_max_m"], c.cross_drift_max_m),
+               at_most("cross_drift_max_rad", metrics["cross_drift_max_rad"], c.cross_drift_max_rad)]
     return metrics, checks
 
 
@@ -109,6 +110,6 @@ def plot(runs, path) -> None:
         ax.set_title(f"{p['name']} push: {'followed (task)' if followed else 'rejected (null)'}"
                      f", {100 * res[p['name']]['remaining']:.0f} % remains after 2 s")
         ax.set_xlabel("time (s)")
-    fig.suptitle("fig2: decoupled controller, d = " + run.cfg["agent"]["contexts"][0])
+    fig.suptitle("fig2: decoupled controller, d = " + run.cfg.config.agent.switch.contexts[0])
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -16,7 +16,7 @@ from launch.experiments.plotting import BLUE, ORANGE, TASK, pyplot, shade
 
 def roll_run(run) -> dict:
     t, pose, wrench = run.traj["t"], run.traj["load_pose"], run.traj["leader_wrench"]
-    push = run.cfg["leader"]["script"][0]
+    push = run.cfg.script[0]
     i0 = index_at(t, push["t"] - 0.01)
     active = np.flatnonzero(np.abs(wrench[:, 3]) > 1e-9)
     i1 = int(active[-1]) if len(active) else len(t) - 1  # the leader lets go (90° or time out)
@@ -27,7 +27,7 @@ def roll_run(run) -> dict:
 
 def evaluate(runs) -> tuple[dict, list[tuple]]:
     by = {r.name: roll_run(r) for r in runs}
-    c = runs[0].cfg["checks"]
+    c = runs[0].cfg.checks
     dec, free = by["decoupled"], by["free"]
     metrics = {"roll_decoupled_deg": float(np.degrees(dec["roll"].max())),
                "roll_free_deg": float(np.degrees(free["roll"].max())),
@@ -36,9 +36,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
                "roll_time_decoupled_s": float(dec["t"][-1] - dec["t"][0])}
     ratio = metrics["offaxis_decoupled_m"] / max(metrics["offaxis_free_m"], 1e-12)
     metrics["offaxis_ratio"] = ratio
-    checks = [at_least("roll_decoupled_deg", metrics["roll_decoupled_deg"], c["roll_min_deg"]),
-              at_most("offaxis_decoupled_m", metrics["offaxis_decoupled_m"], c["offaxis_max_m"]),
-              at_most("offaxis_ratio", ratio, c["offaxis_ratio_max"])]
+    checks = [at_least("roll_decoupled_deg", metrics["roll_decoupled_deg"], c.roll_min_deg),
+              at_most("offaxis_decoupled_m", metrics["offaxis_decoupled_m"], c.offaxis_max_m),
+              at_most("offaxis_ratio", ratio, c.offaxis_ratio_max)]
     return metrics, checks
 
 

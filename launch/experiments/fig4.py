@@ -17,7 +17,7 @@ from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
 
 def analyse(run) -> dict:
     t, pose = run.traj["t"], run.traj["load_pose"]
-    script = run.cfg["leader"]["script"]
+    script = run.cfg.script
     signal = next(ev for ev in script if ev.get("label") == "signal")
     first_roll = min(ev["t"] for ev in script if abs(ev.get("torque", [0, 0, 0])[0]) > 0)
     switches = run.agents[0]["switches"]
@@ -36,19 +36,19 @@ def analyse(run) -> dict:
 
 def evaluate(runs) -> tuple[dict, list[tuple]]:
     run = runs[0]
-    a, c = analyse(run), run.cfg["checks"]
+    a, c = analyse(run), run.cfg.checks
     delay = a["t_switch"] - a["signal"]["t"] if a["t_switch"] is not None else float("inf")
     metrics = {"switch_delay_s": delay, "false_switches": a["false"],
                "robots_switched": int(a["t_switch"] is not None),
                "roll_rejected_max_deg": a["roll_rejected"], "max_torque_step_nm": a["step"],
                "key_turn_deg": a["key_turn"]}
-    t_th = run.cfg["agent"]["t_th"]
+    t_th = run.cfg.config.agent.switch.t_th
     checks = [("switched", metrics["robots_switched"], 1, metrics["robots_switched"] == 1),
               ("switch_delay_s", delay, t_th + 0.5, t_th <= delay <= t_th + 0.5),
               ("false_switches", a["false"], 0, a["false"] == 0),
-              at_most("roll_rejected_max_deg", a["roll_rejected"], c["roll_rejected_max_deg"]),
-              at_most("max_torque_step_nm", a["step"], c["torque_step_max_nm"]),
-              at_least("key_turn_deg", a["key_turn"], c["key_turn_min_deg"])]
+              at_most("roll_rejected_max_deg", a["roll_rejected"], c.roll_rejected_max_deg),
+              at_most("max_torque_step_nm", a["step"], c.torque_step_max_nm),
+              at_least("key_turn_deg", a["key_turn"], c.key_turn_min_deg)]
     return metrics, checks
 
 
@@ -60,7 +60,7 @@ def plot(runs, path) -> None:
     fig, axes = plt.subplots(3, 1, figsize=(11, 8), constrained_layout=True, sharex=True)
     end = a["t_switch"] if a["t_switch"] is not None else t[-1]
     disp = displacement(pose, 0)
-    d0, d1 = run.cfg["agent"]["contexts"][:2]
+    d0, d1 = run.cfg.config.agent.switch.contexts[:2]
     for ax, (j, name, unit) in zip(axes, ((3, "roll", "N·m"), (0, "x", "N"), (2, "z", "N"))):
         shade(ax, [(t[0], end)], TASK if d0[j] == "1" else NULL)
         shade(ax, [(end, t[-1])], TASK if d1[j] == "1" else NULL)

@@ -13,7 +13,7 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     run = runs[0]
     traj, cfg = run.traj, run.cfg
     t, pose = traj["t"], traj["load_pose"]
-    t_push = min((ev["t"] for ev in cfg["leader"]["script"]), default=0.0)
+    t_push = min((ev["t"] for ev in cfg.script), default=0.0)
     i0 = max(0, np.searchsorted(t, t_push) - 1)
     settled = t >= t[-1] - 0.2  # the last 0.2 s
     p_final = pose[settled, :3].mean(axis=0)
@@ -24,4 +24,4 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         "push_peak_m": float(disp.max()),
         "final_speed_mps": float(np.linalg.norm(traj["load_twist"][settled, :3], axis=1).max()),
     }
-    return metrics, [at_most("load_drift_m", metrics["load_drift_m"], cfg["checks"]["drift_max_m"])]
+    return metrics, [at_most("load_drift_m", metrics["load_drift_m"], cfg.checks.drift_max_m)]

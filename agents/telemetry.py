@@ -1,0 +1,86 @@
+"""What an agent reports about itself, kept out of its control step: step times, a 100 Hz log of
+its wrench estimate and load belief, and log lines for faults, switches and adopted estimates."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from agents.agent import Action, Agent
+from agents.load_belief import ExcitedEstimate
+
+log = logging.getLogger("swarm.agent")
+
+
+class Ring:
+    """The last `size` rows of a log (fixed memory), oldest first on read."""
+
+    def __init__(self, size: int, width: int):
+        self.rows = np.zeros((size, width))
+        self.n = 0
+
+    def add(self, *values: float) -> None:
+        self.rows[self.n % len(self.rows)] = values
+        self.n += 1
+
+    def read(self) -> np.ndarray:
+        if self.n <= len(self.rows):
+            return self.rows[:self.n].copy()
+        return np.roll(self.rows, -(self.n % len(self.rows)), axis=0)
+
+
+class Telemetry:
+    """Records one agent's steps; `record` is called after every `Agent.step`."""
+
+    def __init__(self, agent: Agent, size: int = 1 << 16):
+        self.agent = agent
+        self.step_us = np.zeros(size)          # ring buffer of recent step times (µs)
+        self.wrench_log = Ring(size, 7)        # [t, ŵ] at 100 Hz, the last ~11 min
+        self.belief_log = Ring(size, 5)        # [t, m, c (TCP frame)] when the belief is revised
+        self.n = 0
+        self._switches = 0
+        self._faults = 0
+        self._adopted = False
+
+    def record(self, t: float, action: Action, step_us: float) -> None:
+        """After a step at sim time `t` (s) that took `step_us` (µs)."""
+        a = self.agent
+        if self.n % 10 == 0 and a.wrench is not None:
+            self.wrench_log.add(t, *a.wrench)
+        if action.belief is not None:
+            b = action.belief
+            self.belief_log.add(b.t, b.mass, *b.com)
+        self.step_us[self.n % len(self.step_us)] = step_us
+        self.n += 1
+        if a.faults and not self._faults:
+            log.warning("agent %d: %s", a.id, a.last_fault)
+        self._faults = a.faults
+        switches = a.law.switches
+        if len(switches) > self._switches:
+            for e in switches[self._switches:]:
+                log.info("agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)",
+                         a.id, e.source, e.target, e.t, e.dimension, e.wrench)
+            self._switches = len(switches)
+        if not self._adopted and isinstance(a.belief, ExcitedEstimate) and a.belief.adopted:
+            s = a.belief.adopted
+            log.info("agent %d: estimated load %.3f kg at %s m (TCP frame)", a.id, s.mass,
+                     np.round(s.com, 4))
+            self._adopted = True
+
+    def logs(self) -> dict[str, np.ndarray]:
+        return {"wrench": self.wrench_log.read(), "inertial": self.belief_log.read()}
+
+    def stats(self) -> dict:
+        a = self.agent
+        n = min(self.n, len(self.step_us))
+        c = self.step_us[1:n] if self.n > 1 else np.zeros(1)
+        out = {"id": a.id, "ticks": a.ticks, "faults": a.faults,
+               "rate_clamps": a.limiter.rate_clamps, "limit_clamps": a.limiter.limit_clamps,
+               "compute_p50_us": float(np.percentile(c, 50)),
+               "compute_p99_us": float(np.percentile(c, 99)),
+               "switches": [s.as_dict() for s in a.law.switches]}
+        estimate = a.belief.estimate()
+        if estimate is not None:
+            out["estimate"] = estimate
+        return out

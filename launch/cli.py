@@ -1,0 +1,233 @@
+"""The `swarm` command line: the top layer, which may start or call every side.
+
+Subcommands import their pieces lazily, so `swarm leader` starts fast. The process entry points
+themselves are `python -m physics_server` and `python -m agents` (what the launcher starts);
+`swarm server` and `swarm agent` run the same code in this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from swarm.config import DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
+from swarm.errors import UsageError, one_line_errors, setup_logging
+
+__all__ = ["Parser", "UsageError", "interruptible", "main", "parser"]
+
+LIMITS = LeaderLimits()
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # type: ignore[no-untyped-def]  # one line, exit 2, no usage dump
+        print(f"swarm: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _scenario_args(p: argparse.ArgumentParser, default_scenario: str | None = None) -> None:
+    if default_scenario is None:
+        p.add_argument("scenario", help="a scenario name from launch/scenarios/ or a .toml path")
+    else:
+        p.add_argument("scenario", nargs="?", default=default_scenario)
+    p.add_argument("--robots", type=int, help=f"number of robots (1 to {MAX_ROBOTS})")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a dotted key of the scenario, e.g. load.mass=8")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = Parser(prog="swarm", description="force-swarm: cooperative manipulation without communication")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+
+    r = sub.add_parser("run", help="run a scenario to completion and write DIR/summary.json")
+    _scenario_args(r)
+    r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
+    r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
+    r.add_argument("--no-acl", action="store_true",
+                   help="embedded peers instead of the access-controlled router")
+
+    la = sub.add_parser("launch", help="start a server and N agents and keep them running")
+    _scenario_args(la, "hold")
+    la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")
+    la.add_argument("--port", type=int, default=7447, help="server port on 127.0.0.1")
+    la.add_argument("--no-acl", action="store_true",
+                    help="embedded peers instead of the access-controlled router")
+
+    ld = sub.add_parser("leader", help="push on (or release) the load of a running world")
+    lsub = ld.add_subparsers(dest="action", required=True, parser_class=Parser)
+    push = lsub.add_parser("push")
+    push.add_argument("--force", type=float, nargs=3, required=True, metavar=("FX", "FY", "FZ"))
+    push.add_argument("--torque", type=float, nargs=3, default=[0, 0, 0], metavar=("TX", "TY", "TZ"))
+    push.add_argument("--at", type=float, nargs=3, default=[0, 0, 0], metavar=("X", "Y", "Z"),
+                      help="application point on the load, load frame (m)")
+    push.add_argument("--frame", choices=("world", "load"), default="world")
+    push.add_argument("--duration", type=float, default=math.inf, help="s (default: until release)")
+    push.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S, help=f"s (default: {DEFAULT_RAMP_S:g})")
+    rel = lsub.add_parser("release")
+    rel.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S)
+    for q in (push, rel):
+        q.add_argument("--connect", default=None, help="server endpoint (default tcp/127.0.0.1:7447)")
+        q.add_argument("--zenoh-config", type=Path,
+                       help="the leader's client config of an access-controlled run (DIR/zenoh/leader.json5)")
+        q.add_argument("--world", default="default")
+        q.add_argument("--max-force", type=float, default=LIMITS.max_force,
+                       help=f"N (default {LIMITS.max_force:g})")
+        q.add_argument("--max-torque", type=float, default=LIMITS.max_torque,
+                       help=f"N·m (default {LIMITS.max_torque:g})")
+        q.add_argument("--max-duration", type=float, default=LIMITS.max_duration,
+                       help=f"s (default {LIMITS.max_duration:g})")
+
+    s = sub.add_parser("server", help="run the physics server alone")
+    _scenario_args(s, "hold")
+    s.add_argument("--config", type=Path, help="a resolved config.json (instead of a scenario)")
+    s.add_argument("--listen", default=None, help="endpoint (default tcp/127.0.0.1:7447)")
+    s.add_argument("--out", type=Path)
+    s.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
+    s.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)
+    s.add_argument("--zenoh-config", type=Path, help="a complete Zenoh config (e.g. a router client)")
+
+    ro = sub.add_parser("router", help="run a Zenoh router (access control, auth) in this process")
+    ro.add_argument("--config", type=Path, required=True, help="DIR/zenoh/router.json5")
+
+    b = sub.add_parser("bench", help="time the agent's control step")
+    bsub = b.add_subparsers(dest="what", required=True, parser_class=Parser)
+    bc = bsub.add_parser("controller", help="the full control step, in-process, p50 and p99")
+    bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
+    bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
+    bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
+
+    a = sub.add_parser("agent", help="run one robot's agent (swarm agent --help for its options)",
+                       add_help=False)
+    a.add_argument("agent_args", nargs=argparse.REMAINDER)
+    return p
+
+
+def _existing(path: Path | None, what: str) -> None:
+    if path is not None and not path.is_file():
+        raise UsageError(f"{what} {path} not found")
+
+
+def _writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the run folder {out}: {exc.strerror}") from None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from launch.run import run_scenario
+    from launch.scenario import load_scenario
+    scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
+    out = args.out or Path("runs") / scn.name
+    _writable(out)
+    summary = run_scenario(scn, out, args.seed, acl=not args.no_acl, where=args.where)
+    for c in summary["checks"]:
+        mark = "PASS" if c["passed"] else "FAIL"
+        print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
+    m = summary["metrics"]
+    print("  " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
+    verdict = "passed" if summary["passed"] else "FAILED"
+    print(f"swarm: {summary['scenario']} with {summary['robots']} robots {verdict}; "
+          f"summary in {out / 'summary.json'}")
+    return 0 if summary["passed"] else 1
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from launch.live import launch_live
+    from launch.scenario import load_scenario
+    scn = load_scenario(args.scenario, args.robots, None, args.sets).without_script()
+    out = args.out or Path("runs") / "launch"
+    _writable(out)
+    return launch_live(scn, out, args.seed, args.port, acl=not args.no_acl, where=args.where)
+
+
+def cmd_leader(args: argparse.Namespace) -> int:
+    from launch.leader_client import push_message, release_message, send
+    limits = LeaderLimits(max_force=args.max_force, max_torque=args.max_torque,
+                          max_duration=args.max_duration)
+    if args.action == "push":
+        msg = push_message(args.force, args.torque, args.at, args.frame, args.duration,
+                           args.ramp, limits)
+    else:
+        msg = release_message(args.ramp)
+    _existing(args.zenoh_config, "zenoh config")
+    where = send(msg, args.world, args.connect, args.zenoh_config)
+    print(f"swarm: leader {args.action} sent to {where}")
+    return 0
+
+
+def cmd_server(args: argparse.Namespace) -> int:
+    from launch.scenario import load_scenario
+    from physics_server import server
+    if args.config:
+        cfg = server.read_config(args.config)
+    else:
+        cfg = load_scenario(args.scenario, args.robots, None, args.sets).config
+    return server.run(cfg, args)
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    from agents.process import main as agent_main
+    return agent_main(args.agent_args, prog="swarm agent")
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from swarm.transport import run_router
+    _existing(args.config, "router config")
+    return run_router(args.config)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from launch.bench import SCENARIOS, bench_controller
+    from launch.scenario import scenario_path
+    names = args.scenario or list(SCENARIOS)
+    for n in names:
+        scenario_path(n)  # unknown names fail before any work
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f"--duration must be positive, got {args.duration}")
+    bench_controller(names, args.duration, args.json)
+    return 0
+
+
+COMMANDS = {"bench": cmd_bench, "router": cmd_router, "run": cmd_run, "launch": cmd_launch,
+            "leader": cmd_leader, "server": cmd_server, "agent": cmd_agent}
+
+
+def interruptible() -> None:
+    """Ctrl-C and SIGTERM stop a run cleanly (children stopped in order, files written), even
+    when the shell started us with SIGINT ignored, as it does for background jobs."""
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+
+
+def main(argv: list[str] | None = None, where: Any = None) -> int:
+    """`where` (a launch.launcher.Placement) places a run's processes on other hosts
+    (`python -m launch.hosts place`); by default everything is on loopback."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["agent"]:  # the agent's own parser reads its options (and its --help)
+        return cmd_agent(argparse.Namespace(agent_args=argv[1:]))
+    args = parser().parse_args(argv)
+    args.where = where
+    setup_logging(logging.INFO)
+    if args.command in ("run", "launch"):
+        interruptible()
+    from swarm import transport
+    if args.command == "router":
+        transport.use_router_runtime()
+    else:
+        transport.use_endpoint_runtime()
+    return one_line_errors("swarm", lambda: COMMANDS[args.command](args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

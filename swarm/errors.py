@@ -1,0 +1,50 @@
+"""The exception hierarchy, and how every process entry point reports an error: one line."""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from collections.abc import Callable
+
+from swarm.config import ConfigError
+from swarm.robot_description import DescriptionNotFound
+
+
+class SwarmError(Exception):
+    """Base of the project's own errors."""
+
+
+class UsageError(SwarmError):
+    """Bad input from the command line (exit 2)."""
+
+
+class LaunchError(SwarmError, RuntimeError):
+    """A child failed to start or died; the message says which and why, in one line."""
+
+
+USAGE_ERRORS: tuple[type[Exception], ...] = (UsageError, ConfigError, DescriptionNotFound)
+
+
+def one_line_errors(prog: str, call: Callable[[], int],
+                    usage: tuple[type[Exception], ...] = USAGE_ERRORS) -> int:
+    """`call()`'s exit code, with every error as one line on stderr: `usage` errors exit 2,
+    Ctrl-C 130, anything else (a launch failure, a crash) 1; SWARM_DEBUG=1 re-raises those."""
+    try:
+        return call()
+    except usage as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if os.environ.get("SWARM_DEBUG"):
+            raise
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+def setup_logging(level: int = logging.INFO) -> None:
+    """Log lines as plain messages on stderr, as a terminal user reads them."""
+    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
