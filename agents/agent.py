@@ -11,7 +11,7 @@ import numpy as np
 from agents.base_drive import BaseDrive
 from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
-from agents.load_belief import BeliefSample, initial_belief, make_belief
+from agents.load_belief import BeliefSample, ExcitedEstimate, initial_belief, make_belief
 from agents.model import GRAVITY, RobotModel
 from swarm.config import AgentConfig
 from swarm.protocol import SensorReading
@@ -23,10 +23,10 @@ DT = 0.001  # the control period (s)
 class Action(NamedTuple):
     """What the agent answers one sensor reading with."""
 
-    tau: np.ndarray                 # (7,) N·m, limited
-    status: str                     # "ok" or "fault"
-    base: np.ndarray | None         # (3,) base velocity setpoint [vx, vy, ω], own frame; None if fixed
-    belief: BeliefSample | None     # the load belief, when it was revised this tick (for logs)
+    tau: np.ndarray  # (7,) N·m, limited
+    status: str  # "ok" or "fault"
+    base: np.ndarray | None  # (3,) base velocity setpoint [vx, vy, ω], own frame; None if fixed
+    belief: BeliefSample | None  # the load belief, when it was revised this tick (for logs)
 
 
 class Agent:
@@ -40,8 +40,8 @@ class Agent:
 
     def __init__(self, robot_id: int, cfg: AgentConfig):
         """Args:
-            robot_id: this robot's index.
-            cfg: the agent's own configuration.
+        robot_id: this robot's index.
+        cfg: the agent's own configuration.
         """
         self.id, self.cfg = robot_id, cfg
         mass, com = initial_belief(cfg.load)
@@ -92,7 +92,7 @@ class Agent:
         sample = belief.after_wrench(tick, s, wrench, self.estimator.tare.done) or sample
         obs = Observation(s.t, s.q, s.dq, self.estimator.ddq, wrench, s.heading)
         tau = None
-        if belief.drives_arm:
+        if isinstance(belief, ExcitedEstimate) and belief.drives_arm:
             tau, excited = belief.torque(tick, s)
             sample = excited or sample
         if tau is None:

@@ -19,13 +19,13 @@ from swarm.config import BaseDriveConfig
 class BaseDrive:
     def __init__(self, cfg: BaseDriveConfig, dt: float):
         """Args:
-            cfg: gains and acceleration limits.
-            dt: the control period (s).
+        cfg: gains and acceleration limits.
+        dt: the control period (s).
         """
         self.k, self.k_yaw, self.dt = cfg.base_gain, cfg.base_yaw_gain, dt
         self.dv_max = np.array([cfg.base_accel] * 2 + [cfg.base_yaw_accel]) * dt
-        self.cmd = np.zeros(3)      # [vx, vy, ω] setpoint, base frame
-        self.accel = np.zeros(3)    # its rate of change this tick
+        self.cmd = np.zeros(3)  # [vx, vy, ω] setpoint, base frame
+        self.accel = np.zeros(3)  # its rate of change this tick
         self._lin_accel = np.zeros(3)  # [ax, ay, 0], base frame
         self.home_p = np.zeros(2)
         self.home_R = np.eye(3)

@@ -21,6 +21,7 @@ from agents.nullspace import NullBasis
 from swarm.config import BaselineGains, DecoupledGains
 
 if TYPE_CHECKING:
+    from agents.context_switch import Switch
     from agents.controller import Observation
 
 
@@ -61,7 +62,8 @@ class SelfMotion:
         Mn = model.M.dot(n)
         nMn = float(n.dot(Mn))
         f = self.k * float(n.dot(self.q0 - q)) - self.d * float(Mn.dot(dq)) / nMn
-        return Mn * (f / nMn)
+        out: np.ndarray = Mn * (f / nMn)
+        return out
 
 
 class HoldController(_Share):
@@ -70,15 +72,15 @@ class HoldController(_Share):
 
     def __init__(self, gains: BaselineGains, k_posture: float):
         """Args:
-            gains: the hold law's stiffness and damping.
-            k_posture: the self-motion's posture stiffness (N·m/rad).
+        gains: the hold law's stiffness and damping.
+        k_posture: the self-motion's posture stiffness (N·m/rad).
         """
         self.K = np.array([gains.k_pos] * 3 + [gains.k_rot] * 3)
         self.D = np.array([gains.d_pos] * 3 + [gains.d_rot] * 3)
         self.posture = SelfMotion(k_posture, gains.d_posture)
         self.p0, self.R0 = np.zeros(3), np.eye(3)
         self._err = np.zeros(6)
-        self.switches: list = []
+        self.switches: list[Switch] = []
 
     def start(self, model: RobotModel, obs: Observation) -> None:
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
@@ -89,19 +91,21 @@ class HoldController(_Share):
         self._err[:3] = self.p0 - model.base_p_tcp
         self._err[3:] = pin.log3(self.R0.dot(model.base_R_tcp.T))  # rotation error, base frame
         wrench = self.K * self._err - self.D * model.base_v_tcp
-        return wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle
+        out: np.ndarray = wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle
+        return out
 
 
 class FreeController(_Share):
     def __init__(self, gains: BaselineGains):
         self.damping = gains.free_damping
-        self.switches: list = []
+        self.switches: list[Switch] = []
 
     def start(self, model: RobotModel, obs: Observation) -> None:
         pass
 
     def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
-        return model.nle - self.damping * obs.dq
+        out: np.ndarray = model.nle - self.damping * obs.dq
+        return out
 
 
 class AmplifyController(_Share):
@@ -110,7 +114,7 @@ class AmplifyController(_Share):
         self.alpha = gains.alpha
         self.D = np.array([gains.dx_pos] * 3 + [gains.dx_rot] * 3)
         self.posture = SelfMotion(gains.k_posture, gains.d_self)
-        self.switches: list = []
+        self.switches: list[Switch] = []
 
     def start(self, model: RobotModel, obs: Observation) -> None:
         self.posture.start(model, obs.q)
@@ -118,4 +122,5 @@ class AmplifyController(_Share):
     def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
         J = model.base_J_tcp
         wrench = self.alpha * obs.wrench - self.D * model.world_v_tcp
-        return wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle
+        out: np.ndarray = wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle
+        return out

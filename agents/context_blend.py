@@ -27,14 +27,14 @@ class ContextBlend:
 
     def __init__(self, blend_s: float, dt: float):
         """Args:
-            blend_s: the transition's length T (s).
-            dt: the control period (s).
+        blend_s: the transition's length T (s).
+        dt: the control period (s).
         """
         if blend_s <= 0 or dt <= 0:
             raise ValueError(f"blend time and period must be positive, got {blend_s}, {dt}")
         self.blend_s, self.dt = blend_s, dt
         self.t0: float | None = None  # when the current transition began
-        self.weight = 1.0             # of the law; the rest is compensation and damping
+        self.weight = 1.0  # of the law; the rest is compensation and damping
 
     @property
     def switching(self) -> bool:

@@ -29,16 +29,21 @@ class Switch:
     dimension: str
     wrench: float
 
-    def as_dict(self) -> dict:
-        return {"t": self.t, "from": self.source, "to": self.target, "cause": self.dimension,
-                "wrench": self.wrench}
+    def as_dict(self) -> dict[str, float | int | str]:
+        return {
+            "t": self.t,
+            "from": self.source,
+            "to": self.target,
+            "cause": self.dimension,
+            "wrench": self.wrench,
+        }
 
 
 class ContextSwitch:
     def __init__(self, cfg: SwitchConfig, dt: float = 0.001):
         """Args:
-            cfg: the contexts d_i and the thresholds.
-            dt: the control period (s), for the low-pass.
+        cfg: the contexts d_i and the thresholds.
+        dt: the control period (s), for the low-pass.
         """
         self.contexts = [np.array(d, dtype=float) for d in cfg.context_vectors]
         self.t_th, self.refractory = cfg.t_th, cfg.refractory_s

@@ -1,4 +1,4 @@
-"""The decoupled force-following / null-space controller (paper eqs. 2–6, NOTES §2).
+"""The decoupled force-following / null-space controller (paper eqs. 2–6, docs/control-law.md).
 
 Task dimensions (selected by d, rows of S) follow the guiding wrench; the others are held at the
 null origin by an impedance in the null space of J_t = S J. d is given in the shared heading frame
@@ -19,16 +19,16 @@ its dynamically consistent inverse,
   0.03 N·m; a soft threshold, continuous) so that residuals of the sensor and load model are not
   followed as a slow drift; α = 1 assists the leader 1:1.
 - f_leak = Λ_x J_t M⁻¹ Jᵀ P_n ŵ cancels what a wrench in the null dimensions would do to
-  the task coordinates through the inertial coupling (NOTES §2, "leak"): with it, a pure
+  the task coordinates through the inertial coupling (docs/leak.md): with it, a pure
   null-dimension wrench gives no task acceleration.
 - x̃ (eq. 9): over a sliding window Δt, the task motion predicted from the lower-bound guiding
   wrench W_min (the sensed wrench less what a load of m_max could explain, |Δm a|) minus the
   motion that happened. γK_e x̃ is a small spring toward that predicted pose: it corrects motion
   that no sensed guiding wrench explains (model error, residual leak). A choice, since the
-  paper's signs are inconsistent (NOTES §2).
+  paper's signs are inconsistent (docs/control-law.md, eq. 9).
 - η̃ is the pose error of the TCP from the null origin, projected onto the non-task dimensions;
   orientation errors come from the SO(3) logarithm. Only the self-motion is damped (D_ν) and
-  held toward the start posture (τ_self), never the whole ν (NOTES §2).
+  held toward the start posture (τ_self), never the whole ν (docs/gains.md, self-motion).
 - `null_stiffness = "joint"` (the paper preset) uses eq. 3 with a joint stiffness K_v instead.
 """
 
@@ -48,15 +48,16 @@ from agents.nullspace import NullBasis
 from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
 from swarm.config import AgentConfig, DecoupledGains, SwitchConfig
 
+
 class Observation(NamedTuple):
     """What a law reads each tick, besides the model."""
 
-    t: float              # s
-    q: np.ndarray         # (7,) rad
-    dq: np.ndarray        # (7,) rad/s
-    ddq: np.ndarray       # (7,) rad/s², from the wrench estimator's filtered q̇
-    wrench: np.ndarray    # (6,) estimated external wrench at the TCP, base frame [N, N·m]
-    heading: float        # rad: the base's yaw in the shared frame
+    t: float  # s
+    q: np.ndarray  # (7,) rad
+    dq: np.ndarray  # (7,) rad/s
+    ddq: np.ndarray  # (7,) rad/s², from the wrench estimator's filtered q̇
+    wrench: np.ndarray  # (6,) estimated external wrench at the TCP, base frame [N, N·m]
+    heading: float  # rad: the base's yaw in the shared frame
 
 
 class ControlLaw(Protocol):
@@ -79,10 +80,10 @@ class ControlLaw(Protocol):
 class DecoupledController:
     def __init__(self, gains: DecoupledGains, switch: SwitchConfig, share_mass: float, dt: float):
         """Args:
-            gains: the law's gains (the preset already applied).
-            switch: the contexts and the switch's thresholds.
-            share_mass: the believed load share (kg), for eq. 9's bound.
-            dt: the control period (s).
+        gains: the law's gains (the preset already applied).
+        switch: the contexts and the switch's thresholds.
+        share_mass: the believed load share (kg), for eq. 9's bound.
+        dt: the control period (s).
         """
         g = gains
         self.dt, self.alpha, self.gamma = dt, g.alpha, g.gamma
@@ -105,7 +106,7 @@ class DecoupledController:
         self.blend = ContextBlend(switch.switch_blend_s, dt)
         self.ke_every = 10  # the model-error term runs at 100 Hz
         self.window = np.zeros((max(1, round(g.ke_window_s / (dt * self.ke_every))), 6))
-        self.heading = 0.0                      # the base's yaw in the shared frame (compass)
+        self.heading = 0.0  # the base's yaw in the shared frame (compass)
         self._watch(0.0)
 
     def base_follows(self) -> tuple[np.ndarray, bool]:
@@ -160,19 +161,22 @@ class DecoupledController:
             self._set_context(model, q)
         weight = blend.weight  # ~50 ms of compensation (and damping) only around a switch (§5.1)
         if weight == 1.0:
-            return model.nle + self._law(model, q, dq, v, w, obs.ddq)
-        tau = model.nle.copy()
+            full: np.ndarray = model.nle + self._law(model, q, dq, v, w, obs.ddq)
+            return full
+        tau: np.ndarray = model.nle.copy()
         if weight > 0.0:
             tau += weight * self._law(model, q, dq, v, w, obs.ddq)
         if weight < 1.0:
             tau -= (1.0 - weight) * (self.Dx * v).dot(J)
         return tau
 
-    def _law(self, model, q, dq, v, w, ddq) -> np.ndarray:
+    def _law(
+        self, model: RobotModel, q: np.ndarray, dq: np.ndarray, v: np.ndarray, w: np.ndarray, ddq: np.ndarray
+    ) -> np.ndarray:
         J, S = model.base_J_tcp, self.S
         Jt = S.dot(J)
         JtMinv = Jt.dot(model.Minv)
-        Lam = inv(JtMinv.dot(Jt.T))                                  # Λ_x
+        Lam = inv(JtMinv.dot(Jt.T))  # Λ_x
         # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space
         # Coriolis (−Λ_x J̇_t q̇) and the leak of null-dimension wrenches (−f_leak)
         w_follow = w - np.minimum(np.maximum(w, self.neg_deadband), self.deadband)
@@ -184,18 +188,24 @@ class DecoupledController:
         # null space (eqs. 3, 4)
         b = self.basis
         b.update(Jt, model.M)
-        nu_bias = (b.Zpinv - self.Zpinv_prev).dot(dq) / self.dt     # Ż# q̇, backward difference
+        nu_bias = (b.Zpinv - self.Zpinv_prev).dot(dq) / self.dt  # Ż# q̇, backward difference
         self.Zpinv_prev = b.Zpinv
         if self.joint_null:
             F_nu = (self.Kv * (self.q0 - q)).dot(b.Z) - self.bv * (
-                b.Lambda.dot(nu_bias) + self.d_self * b.Zpinv.dot(dq))
+                b.Lambda.dot(nu_bias) + self.d_self * b.Zpinv.dot(dq)
+            )
         else:
             err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
             W_null = self.P_null.dot(self.Kn * err - self.Dn * model.base_v_tcp)
             F_nu = W_null.dot(J).dot(b.Z) - b.Lambda.dot(nu_bias)
-        return F_x.dot(Jt) + F_nu.dot(b.Zpinv) + self.self_motion.torque(model, q, dq)  # J_tᵀF_x + Z#ᵀF_ν
+        out: np.ndarray = (
+            F_x.dot(Jt) + F_nu.dot(b.Zpinv) + self.self_motion.torque(model, q, dq)
+        )  # J_tᵀF_x + Z#ᵀF_ν
+        return out
 
-    def _model_error(self, model, dq, v, w, ddq) -> None:
+    def _model_error(
+        self, model: RobotModel, dq: np.ndarray, v: np.ndarray, w: np.ndarray, ddq: np.ndarray
+    ) -> None:
         """γ K_e x̃ of eq. 9, at 100 Hz: over the window, the task motion predicted from the lower
         bound W_min of the guiding wrench minus the motion that happened (see module doc)."""
         bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp.dot(ddq) + model.base_dJdq_tcp)
@@ -214,7 +224,8 @@ class DecoupledController:
 def task_acceleration(JtMinv: np.ndarray, J: np.ndarray, wrench: np.ndarray) -> np.ndarray:
     """J_t M⁻¹ Jᵀ w: the task acceleration a TCP wrench w causes through the arm's inertia.
     For w in the null dimensions, Λ_x times this is the leak that the law cancels."""
-    return JtMinv.dot(wrench.dot(J))
+    out: np.ndarray = JtMinv.dot(wrench.dot(J))
+    return out
 
 
 def make_law(cfg: AgentConfig, share_mass: float, dt: float) -> ControlLaw:
@@ -229,4 +240,3 @@ def make_law(cfg: AgentConfig, share_mass: float, dt: float) -> ControlLaw:
     if cfg.controller == "amplify":
         return AmplifyController(gains)
     raise ValueError(f"unknown controller {cfg.controller!r}")
-

@@ -1,7 +1,7 @@
-"""The paper's excitation trajectory (§5.1, NOTES §1): joint velocities
+"""The paper's excitation trajectory (§5.1, docs/estimators.md): joint velocities
 q̇_i(t) = a_i sin(2π (t − t_L) / ω_i) around the start pose, tracked by a joint velocity
 controller (computed torque on the current load estimate, plus PD), with a short amplitude ramp
-so that its first milliseconds do not step the torque past the rate limit (NOTES §5b)."""
+so that its first milliseconds do not step the torque past the rate limit (docs/estimators.md)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from agents.model import RobotModel
 
 AMPLITUDES = np.array([0.3265, -0.3265, 0.225, -0.3, -0.4435, 0.3, -0.3625])  # rad/s
-PERIODS = np.array([3.68, 2.04, 2.98, 1.75, 4.43, 2.749, 1.4])               # s
+PERIODS = np.array([3.68, 2.04, 2.98, 1.75, 4.43, 2.749, 1.4])  # s
 
 
 class Excitation:
@@ -30,7 +30,9 @@ class Excitation:
         # ∫ r a sin(w t): exact for r = 1; during the ramp, ∫ (t/T) a sin(w t) dt
         if t >= self.ramp:
             tr = self.ramp
-            ramp_part = AMPLITUDES / tr * (np.sin(self.w * tr) / self.w**2 - tr * np.cos(self.w * tr) / self.w)
+            ramp_part = (
+                AMPLITUDES / tr * (np.sin(self.w * tr) / self.w**2 - tr * np.cos(self.w * tr) / self.w)
+            )
             q = ramp_part + AMPLITUDES * (np.cos(self.w * tr) - c) / self.w
         else:
             q = AMPLITUDES / self.ramp * (s / self.w**2 - t * c / self.w)
@@ -43,6 +45,8 @@ class Excitation:
         return self.t0 is not None and t - self.t0 >= self.duration
 
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
+        assert self.t0 is not None, "start() first"
         q_ref, dq_ref, ddq_ref = self.reference(t - self.t0)
         acc = ddq_ref + self.kd * (dq_ref - dq) + self.kp * (q_ref - q)
-        return model.M.dot(acc) + model.nle
+        out: np.ndarray = model.M.dot(acc) + model.nle
+        return out

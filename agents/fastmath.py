@@ -13,14 +13,16 @@ try:  # numpy's gufuncs behind numpy.linalg.inv / solve
     from numpy.linalg import _umath_linalg as _ul
 
     def inv(a: np.ndarray) -> np.ndarray:
-        return _ul.inv(a, signature="d->d")
+        out: np.ndarray = _ul.inv(a, signature="d->d")
+        return out
 
     def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """a⁻¹ b for a matrix (or vector) b."""
         if b.ndim == 1:
-            return _ul.solve1(a, b, signature="dd->d")
-        return _ul.solve(a, b, signature="dd->d")
+            out: np.ndarray = _ul.solve1(a, b, signature="dd->d")
+            return out
+        out = _ul.solve(a, b, signature="dd->d")
+        return out
 except (ImportError, AttributeError):  # pragma: no cover
     inv = np.linalg.inv
     solve = np.linalg.solve
-

@@ -1,6 +1,6 @@
 """Estimates of the external (guiding) wrench on the held load, at the TCP in the base frame.
 
-- `WristWrench` (default, NOTES §2 "Sensing"): the wrist F/T reading, low-pass filtered, minus
+- `WristWrench` (default, docs/estimators.md): the wrist F/T reading, low-pass filtered, minus
   the weight and inertia of everything the sensor carries: the hand and the load share the agent
   believes in. Newton–Euler for that body B in the hand frame, with spatial velocity v and
   acceleration a: f_ext = I_B (a − a_g) + v ×* I_B v − f_sensor, where f_sensor is the flange's
@@ -9,7 +9,7 @@
   the joint torque sensors, r = K_o (p − p₀ − ∫(τ + Cᵀq̇ − g + r) dt), p = M q̇, mapped to a TCP
   wrench by the pseudo-inverse of Jᵀ. M, C and g include the load share, so r excludes it.
 
-q̈ comes from the same low-pass on q̇, then a backward difference (NOTES §5b).
+q̈ comes from the same low-pass on q̇, then a backward difference (docs/estimators.md).
 
 Both tare at start, as one does with a real F/T sensor: for the first `tare_s` the arm is assumed
 free of external wrench, the mean residual is taken as the sensor's bias and subtracted from then
@@ -82,21 +82,20 @@ class WristWrench:
         """The wrench estimate for this tick; `s.gravity` is the apparent gravity direction."""
         mdl, dq = self.model, s.dq
         filtered = self.lp(np.concatenate((s.ft, dq)))
-        self.ddq = self.lp.step[6:] / self.dt                  # derivative of the filtered q̇
-        v, a = mdl.hand_motion(dq, self.ddq, s.gravity)      # hand frame, gravity folded in
+        self.ddq = self.lp.step[6:] / self.dt  # derivative of the filtered q̇
+        v, a = mdl.hand_motion(dq, self.ddq, s.gravity)  # hand frame, gravity folded in
         f = self.I6.dot(a) - filtered[:6]
         w = v[3:]
         if w.dot(w) > 0.0625:  # v ×* I v: under 0.03 N below 0.25 rad/s, so skipped there
             f += self.inertia.vxiv(pin.Motion(v)).vector
         self.tare(f)  # a sensor bias is constant in the sensor's own frame
-        f = self._tcp_X_hand_force.dot(f)                        # about the TCP, TCP frame
+        f = self._tcp_X_hand_force.dot(f)  # about the TCP, TCP frame
         self.wrench = f.reshape(2, 3).dot(mdl.base_R_tcp.T).ravel()  # base frame
         return self.wrench
 
 
 class MomentumObserver:
-    def __init__(self, model: RobotModel, gain: float, cutoff_hz: float, dt: float,
-                 tare_s: float = 0.0):
+    def __init__(self, model: RobotModel, gain: float, cutoff_hz: float, dt: float, tare_s: float = 0.0):
         self.model, self.K, self.dt = model, gain, dt
         self.tare = Tare(7, tare_s, dt)
         self.integral = np.zeros(7)

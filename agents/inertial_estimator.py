@@ -1,5 +1,5 @@
 """Each agent's own estimate of the load it carries: mass first, then centre of mass (and
-inertia), by two-stage recursive least squares on its wrist F/T (paper §4.2, §5.1; NOTES §5b).
+inertia), by two-stage recursive least squares on its wrist F/T (paper §4.2, §5.1; docs/estimators.md).
 
 The sensor (hand frame) carries the hand and the load. With the hand's spatial velocity v and
 acceleration a (gravity folded in as a_g), Newton–Euler for the load alone is linear in its ten
@@ -10,7 +10,7 @@ inertial parameters π = [m, m c, I] (pinocchio's `bodyRegressor`):
 where b is the sensor's constant bias (a column of ones per axis). Stage 1 uses the three force
 rows for [m, m c, b_f]; stage 2, given m, the torque rows for [m c, I, b_τ]. The kinematics come
 from the agent's Pinocchio model and the measured joint states; q̇ and the wrench go through the
-same causal low-pass (10 Hz), and q̈ is the derivative of the filtered q̇ (NOTES §5b: a raw
+same causal low-pass (10 Hz), and q̈ is the derivative of the filtered q̇ (docs/estimators.md: a raw
 finite difference leaves the mass 27–34 % low).
 """
 
@@ -24,13 +24,14 @@ from agents.model import RobotModel
 from agents.rls import RLS
 from swarm.protocol import SensorReading
 
+
 class InertialEstimator:
     def __init__(self, model: RobotModel, dt: float, cutoff_hz: float = 10.0, every: int = 2):
         self.model, self.dt, self.every = model, dt, every
-        self.lp = LowPass(13, cutoff_hz, dt)   # [ft (6), dq (7)]
-        self.hand = model.hand_inertia          # what the sensor carries besides the load
-        self.mass_rls = RLS(7)                  # [m, m c (3), force bias (3)]
-        self.com_rls = RLS(12)                  # [m c (3), I (6), torque bias (3)]
+        self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)]
+        self.hand = model.hand_inertia  # what the sensor carries besides the load
+        self.mass_rls = RLS(7)  # [m, m c (3), force bias (3)]
+        self.com_rls = RLS(12)  # [m c (3), I (6), torque bias (3)]
         self.k = 0
         self._H1 = np.zeros((3, 7))
         self._H1[:, 4:] = np.eye(3)
@@ -75,4 +76,5 @@ class InertialEstimator:
 
     def com_tcp(self) -> np.ndarray:
         """Centre of mass in the TCP frame (the frame the agent's share is given in)."""
-        return self.model.hand_T_tcp.actInv(self.com_hand)
+        out: np.ndarray = self.model.hand_T_tcp.actInv(self.com_hand)
+        return out

@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -58,11 +58,12 @@ class ConfiguredShare:
     def before_wrench(self, tick: int, s: SensorReading) -> BeliefSample | None:
         return None
 
-    def after_wrench(self, tick: int, s: SensorReading, wrench: np.ndarray,
-                     tared: bool) -> BeliefSample | None:
+    def after_wrench(
+        self, tick: int, s: SensorReading, wrench: np.ndarray, tared: bool
+    ) -> BeliefSample | None:
         return None
 
-    def estimate(self) -> dict | None:
+    def estimate(self) -> dict[str, Any] | None:
         return None
 
 
@@ -90,8 +91,9 @@ class KnownShare(ConfiguredShare):
 class ExcitedEstimate(ConfiguredShare):
     """§5.1: hold still for `excite_after_s`, excite for `excite_s` while estimating, adopt."""
 
-    def __init__(self, cfg: LoadBelief, model: RobotModel, believe: Believe,
-                 estimator: WrenchEstimator, dt: float):
+    def __init__(
+        self, cfg: LoadBelief, model: RobotModel, believe: Believe, estimator: WrenchEstimator, dt: float
+    ):
         super().__init__(cfg)
         self.initial_mass, self.initial_com = 0.0, np.zeros(3)
         self.cfg, self.model, self.believe, self.estimator = cfg, model, believe, estimator
@@ -107,6 +109,7 @@ class ExcitedEstimate(ConfiguredShare):
         if ex.t0 is None:
             ex.start(t + self.cfg.excite_after_s, s.q)
         sample = None
+        assert ex.t0 is not None
         if t >= ex.t0:
             est.update(s)
             if tick % 10 == 0:
@@ -126,7 +129,7 @@ class ExcitedEstimate(ConfiguredShare):
         self.adopted = BeliefSample(t, est.mass, est.com_tcp())
         self.drives_arm = False
 
-    def estimate(self) -> dict | None:
+    def estimate(self) -> dict[str, Any] | None:
         return {"mass": self.inertial.mass, "com_tcp": self.inertial.com_tcp().tolist()}
 
 
@@ -139,8 +142,9 @@ class TeamShareEstimate(ConfiguredShare):
         self.model, self.believe = model, believe
         self.share = ShareEstimator(dt)
 
-    def after_wrench(self, tick: int, s: SensorReading, wrench: np.ndarray,
-                     tared: bool) -> BeliefSample | None:
+    def after_wrench(
+        self, tick: int, s: SensorReading, wrench: np.ndarray, tared: bool
+    ) -> BeliefSample | None:
         if not (s.grasp and tared):
             return None
         est = self.share
@@ -151,7 +155,7 @@ class TeamShareEstimate(ConfiguredShare):
             return BeliefSample(s.t, est.mass, com)
         return None
 
-    def estimate(self) -> dict | None:
+    def estimate(self) -> dict[str, Any] | None:
         return {"mass": self.share.mass, "com_tcp": self.share.com_tcp(self.model.base_R_tcp).tolist()}
 
 
@@ -163,8 +167,9 @@ def initial_belief(cfg: LoadBelief) -> tuple[float, np.ndarray]:
     return (0.0 if cfg.share == "known" else mass), np.array(cfg.share_com, dtype=float)
 
 
-def make_belief(cfg: LoadBelief, model: RobotModel, believe: Believe,
-                estimator: WrenchEstimator, dt: float) -> ConfiguredShare:
+def make_belief(
+    cfg: LoadBelief, model: RobotModel, believe: Believe, estimator: WrenchEstimator, dt: float
+) -> ConfiguredShare:
     """The strategy for `cfg.estimation` and `cfg.share`."""
     if cfg.estimation == "excite":
         return ExcitedEstimate(cfg, model, believe, estimator, dt)

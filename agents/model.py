@@ -3,6 +3,8 @@ the agent's belief about its load share lumped into the hand (paper eq. 1)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pinocchio as pin
 
@@ -27,7 +29,7 @@ class RobotModel:
     `hand_J` is the hand's (sensor's) Jacobian in its own frame (LOCAL).
     """
 
-    def __init__(self, share_mass: float = 0.0, share_com=(0.0, 0.0, 0.0)):
+    def __init__(self, share_mass: float = 0.0, share_com: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)):
         self.model = panda_model()
         self._arm_inertia = self.model.inertias[self.model.njoints - 1].copy()
         self.data = self.model.createData()
@@ -46,8 +48,12 @@ class RobotModel:
         joint_T_hand = m.frames[self.hand].placement
         total = pin.Inertia.Zero()
         for f in m.frames:  # inertias of fixed links live on their FIXED_JOINT frames
-            if (f.parentJoint == last and f.type == pin.FrameType.FIXED_JOINT
-                    and f.inertia.mass > 0 and f.name.startswith(("panda_hand", "panda_finger"))):
+            if (
+                f.parentJoint == last
+                and f.type == pin.FrameType.FIXED_JOINT
+                and f.inertia.mass > 0
+                and f.name.startswith(("panda_hand", "panda_finger"))
+            ):
                 total += joint_T_hand.actInv(f.placement).act(f.inertia)
         return total
 
@@ -61,7 +67,7 @@ class RobotModel:
         share = pin.Inertia(self.share_mass, self.share_com, np.zeros((3, 3)))
         return self.hand_inertia + self.hand_T_tcp.act(share)
 
-    def set_share(self, mass: float, tcp_com) -> None:
+    def set_share(self, mass: float, tcp_com: Sequence[float] | np.ndarray) -> None:
         """Lump a point mass `mass` at `tcp_com` (TCP frame) into the last link (eq. 1)."""
         self.share_mass, self.share_com = float(mass), np.asarray(tcp_com, dtype=float).copy()
         last = self.model.njoints - 1
@@ -105,7 +111,9 @@ class RobotModel:
         so that compensation and the wrist's Newton–Euler hold on an accelerating base."""
         self.model.gravity.linear = g
 
-    def hand_motion(self, dq: np.ndarray, ddq: np.ndarray, gravity: np.ndarray):
+    def hand_motion(
+        self, dq: np.ndarray, ddq: np.ndarray, gravity: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The hand's spatial velocity and its acceleration less gravity, both in the hand
         frame: what the wrist sensor's Newton–Euler needs. `gravity` is the unit direction in
         the base frame, from the robot's own sensors."""

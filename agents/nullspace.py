@@ -1,4 +1,4 @@
-"""Task/null decomposition of a redundant arm (paper §4.1, Ott 2008; NOTES §2).
+"""Task/null decomposition of a redundant arm (paper §4.1, Ott 2008; docs/control-law.md).
 
 For a task Jacobian J_t (k×7), Z = P [J_m⁻¹ J_r; −I] spans its null space, where J_m holds the k
 columns chosen when the context changes (the best-conditioned split) and P puts the columns back
@@ -40,14 +40,14 @@ class NullBasis:
         """Z, Λ_ν = ZᵀMZ and Z# at the current configuration."""
         if self.k:
             Jp = J_t.take(self.perm, 1)  # [J_m | J_r]
-            self.Z[self.m_cols] = solve(Jp[:, :self.k], Jp[:, self.k:])
+            self.Z[self.m_cols] = solve(Jp[:, : self.k], Jp[:, self.k :])
         ZtM = self.Z.T.dot(M)
-        self.Lambda = ZtM.dot(self.Z)              # null-space inertia Λ_ν
-        if len(self.Lambda) == 1:                # the self-motion: a scalar inertia
+        self.Lambda = ZtM.dot(self.Z)  # null-space inertia Λ_ν
+        if len(self.Lambda) == 1:  # the self-motion: a scalar inertia
             self.Zpinv = ZtM / self.Lambda[0, 0]
         else:
             self.Zpinv = solve(self.Lambda, ZtM)  # Z#
 
     @classmethod
-    def for_task(cls, J_t: np.ndarray) -> "NullBasis":
+    def for_task(cls, J_t: np.ndarray) -> NullBasis:
         return cls(choose_split(J_t) if J_t.shape[0] else np.array([], dtype=int), J_t.shape[1])

@@ -56,8 +56,7 @@ class Responder:
                 action = self.agent.step(s)
                 self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
                 self.last_seq = s.seq
-                self.last_reply = protocol.encode_command(s.seq, action.tau, action.status,
-                                                          action.base)
+                self.last_reply = protocol.encode_command(s.seq, action.tau, action.status, action.base)
             self.pub.put(self.last_reply)
         except Exception as exc:  # never let a callback die silently
             self.errors += 1
@@ -65,8 +64,14 @@ class Responder:
                 log.error("swarm-agent %d: error: %s: %s", self.agent.id, type(exc).__name__, exc)
 
 
-def run(robot_id: int, cfg: AgentConfig, world: str, connect: list[str],
-        stats_path: Path | None = None, zenoh_config: Path | None = None) -> int:
+def run(
+    robot_id: int,
+    cfg: AgentConfig,
+    world: str,
+    connect: list[str],
+    stats_path: Path | None = None,
+    zenoh_config: Path | None = None,
+) -> int:
     """Run robot `robot_id`'s agent until SIGINT/SIGTERM or the launcher's death."""
     agent = Agent(robot_id, cfg)
     telemetry = Telemetry(agent)
@@ -74,8 +79,11 @@ def run(robot_id: int, cfg: AgentConfig, world: str, connect: list[str],
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     parent = os.getppid()
-    session = (transport.open_from_file(zenoh_config) if zenoh_config is not None
-               else transport.open_session(connect=connect))
+    session = (
+        transport.open_from_file(zenoh_config)
+        if zenoh_config is not None
+        else transport.open_session(connect=connect)
+    )
     with session:
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         responder = Responder(agent, pub, telemetry)
@@ -86,12 +94,12 @@ def run(robot_id: int, cfg: AgentConfig, world: str, connect: list[str],
         while not stop.wait(0.2):
             if os.getppid() != parent:  # the launcher died: do not linger as an orphan
                 break
-        sub.undeclare()
+        sub.undeclare()  # type: ignore[no-untyped-call]
     stats = telemetry.stats() | {"rejected_messages": responder.rejected, "errors": responder.errors}
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))
-        np.savez(stats_path.with_suffix(".logs.npz"), **telemetry.logs())
+        np.savez(stats_path.with_suffix(".logs.npz"), **telemetry.logs())  # type: ignore[arg-type]
     return 0
 
 
@@ -104,8 +112,7 @@ def parser(prog: str = "python -m agents") -> argparse.ArgumentParser:
     a = _Parser(prog=prog, description="one robot's agent")
     a.add_argument("--id", type=int, required=True)
     a.add_argument("--config", type=Path, help="the agent's own JSON config, from the launcher")
-    a.add_argument("--connect", default=None,
-                   help=f"server endpoint (default {transport.DEFAULT_ENDPOINT})")
+    a.add_argument("--connect", default=None, help=f"server endpoint (default {transport.DEFAULT_ENDPOINT})")
     a.add_argument("--world", default=None)
     a.add_argument("--set", dest="sets", action="append", default=[], metavar="agent.KEY=VALUE")
     a.add_argument("--stats", type=Path, help="write the agent's timing and counters here on exit")
@@ -135,8 +142,14 @@ def _main(args: argparse.Namespace) -> int:
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise UsageError(f"zenoh config {args.zenoh_config} not found")
     transport.use_endpoint_runtime()
-    return run(args.id, cfg, args.world or world, [args.connect or transport.DEFAULT_ENDPOINT],
-               args.stats, zenoh_config=args.zenoh_config)
+    return run(
+        args.id,
+        cfg,
+        args.world or world,
+        [args.connect or transport.DEFAULT_ENDPOINT],
+        args.stats,
+        zenoh_config=args.zenoh_config,
+    )
 
 
 def main(argv: list[str] | None = None, prog: str = "swarm agent") -> int:

@@ -19,7 +19,7 @@ class RLS:
         PHt = self.P.dot(H.T)
         S = H.dot(PHt)
         S[np.diag_indices_from(S)] += self.lam
-        K = solve(S, PHt.T).T                     # P Hᵀ (λI + H P Hᵀ)⁻¹
+        K = solve(S, PHt.T).T  # P Hᵀ (λI + H P Hᵀ)⁻¹
         self.theta += K.dot(y - H.dot(self.theta))
         self.P = (self.P - K.dot(PHt.T)) / self.lam
         return self.theta

@@ -35,7 +35,8 @@ def selection(d: np.ndarray, heading: float) -> np.ndarray:
 def horizontal_projector(S: np.ndarray) -> np.ndarray:
     """2×2 projector onto the horizontal directions (base x, y) that the task follows."""
     P = S[:, :3].T.dot(S[:, :3])
-    return P[:2, :2].copy()
+    out: np.ndarray = P[:2, :2].copy()
+    return out
 
 
 def follows_yaw(S: np.ndarray) -> bool:

@@ -4,6 +4,7 @@ its wrench estimate and load belief, and log lines for faults, switches and adop
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ class Ring:
 
     def read(self) -> np.ndarray:
         if self.n <= len(self.rows):
-            return self.rows[:self.n].copy()
+            return self.rows[: self.n].copy()
         return np.roll(self.rows, -(self.n % len(self.rows)), axis=0)
 
 
@@ -35,9 +36,9 @@ class Telemetry:
 
     def __init__(self, agent: Agent, size: int = 1 << 16):
         self.agent = agent
-        self.step_us = np.zeros(size)          # ring buffer of recent step times (µs)
-        self.wrench_log = Ring(size, 7)        # [t, ŵ] at 100 Hz, the last ~11 min
-        self.belief_log = Ring(size, 5)        # [t, m, c (TCP frame)] when the belief is revised
+        self.step_us = np.zeros(size)  # ring buffer of recent step times (µs)
+        self.wrench_log = Ring(size, 7)  # [t, ŵ] at 100 Hz, the last ~11 min
+        self.belief_log = Ring(size, 5)  # [t, m, c (TCP frame)] when the belief is revised
         self.n = 0
         self._switches = 0
         self._faults = 0
@@ -58,28 +59,39 @@ class Telemetry:
         self._faults = a.faults
         switches = a.law.switches
         if len(switches) > self._switches:
-            for e in switches[self._switches:]:
-                log.info("agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)",
-                         a.id, e.source, e.target, e.t, e.dimension, e.wrench)
+            for e in switches[self._switches :]:
+                log.info(
+                    "agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)",
+                    a.id,
+                    e.source,
+                    e.target,
+                    e.t,
+                    e.dimension,
+                    e.wrench,
+                )
             self._switches = len(switches)
         if not self._adopted and isinstance(a.belief, ExcitedEstimate) and a.belief.adopted:
             s = a.belief.adopted
-            log.info("agent %d: estimated load %.3f kg at %s m (TCP frame)", a.id, s.mass,
-                     np.round(s.com, 4))
+            log.info("agent %d: estimated load %.3f kg at %s m (TCP frame)", a.id, s.mass, np.round(s.com, 4))
             self._adopted = True
 
     def logs(self) -> dict[str, np.ndarray]:
         return {"wrench": self.wrench_log.read(), "inertial": self.belief_log.read()}
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         a = self.agent
         n = min(self.n, len(self.step_us))
         c = self.step_us[1:n] if self.n > 1 else np.zeros(1)
-        out = {"id": a.id, "ticks": a.ticks, "faults": a.faults,
-               "rate_clamps": a.limiter.rate_clamps, "limit_clamps": a.limiter.limit_clamps,
-               "compute_p50_us": float(np.percentile(c, 50)),
-               "compute_p99_us": float(np.percentile(c, 99)),
-               "switches": [s.as_dict() for s in a.law.switches]}
+        out = {
+            "id": a.id,
+            "ticks": a.ticks,
+            "faults": a.faults,
+            "rate_clamps": a.limiter.rate_clamps,
+            "limit_clamps": a.limiter.limit_clamps,
+            "compute_p50_us": float(np.percentile(c, 50)),
+            "compute_p99_us": float(np.percentile(c, 99)),
+            "switches": [s.as_dict() for s in a.law.switches],
+        }
         estimate = a.belief.estimate()
         if estimate is not None:
             out["estimate"] = estimate

@@ -25,8 +25,10 @@ from swarm.config import AgentConfig
 SCENARIOS = ("fig2", "fig4", "fig5")  # fig5: a team member on a mobile base, estimating its share
 
 
-def record_messages(scenario: str, seconds: float | None = None,
-                    ) -> tuple[AgentConfig, list[bytes]]:
+def record_messages(
+    scenario: str,
+    seconds: float | None = None,
+) -> tuple[AgentConfig, list[bytes]]:
     """Robot 0's agent config and sensor messages over a closed-loop in-process run (of the whole
     team, for a collective scenario)."""
     cfg = load_scenario(scenario, duration=seconds)
@@ -58,19 +60,27 @@ def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:
     return out
 
 
-def bench_controller(scenarios=SCENARIOS, seconds: float | None = None,
-                     json_path: Path | None = None, log=print) -> dict:
+def bench_controller(
+    scenarios=SCENARIOS, seconds: float | None = None, json_path: Path | None = None, log=print
+) -> dict:
     samples = []
     for name in scenarios:
         t = time_steps(name, seconds)
-        log(f"  {name}: {len(t)} steps, p50 {np.percentile(t, 50):.1f} µs, "
-            f"p99 {np.percentile(t, 99):.1f} µs, max {t.max():.0f} µs")
+        log(
+            f"  {name}: {len(t)} steps, p50 {np.percentile(t, 50):.1f} µs, "
+            f"p99 {np.percentile(t, 99):.1f} µs, max {t.max():.0f} µs"
+        )
         samples.append(t)
     all_t = np.concatenate(samples)
-    result = {"p50_us": float(np.percentile(all_t, 50)), "p99_us": float(np.percentile(all_t, 99)),
-              "samples": int(len(all_t))}
-    log(f"controller step: p50 {result['p50_us']:.1f} µs, p99 {result['p99_us']:.1f} µs "
-        f"over {result['samples']} steps")
+    result = {
+        "p50_us": float(np.percentile(all_t, 50)),
+        "p99_us": float(np.percentile(all_t, 99)),
+        "samples": int(len(all_t)),
+    }
+    log(
+        f"controller step: p50 {result['p50_us']:.1f} µs, p99 {result['p99_us']:.1f} µs "
+        f"over {result['samples']} steps"
+    )
     if json_path is not None:
         json_path.write_text(json.dumps(result, indent=2))
     return result

@@ -37,8 +37,14 @@ def _scenario_args(p: argparse.ArgumentParser, default_scenario: str | None = No
         p.add_argument("scenario", nargs="?", default=default_scenario)
     p.add_argument("--robots", type=int, help=f"number of robots (1 to {MAX_ROBOTS})")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a dotted key of the scenario, e.g. load.mass=8")
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a dotted key of the scenario, e.g. load.mass=8",
+    )
 
 
 def parser() -> argparse.ArgumentParser:
@@ -49,23 +55,31 @@ def parser() -> argparse.ArgumentParser:
     _scenario_args(r)
     r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
-    r.add_argument("--no-acl", action="store_true",
-                   help="embedded peers instead of the access-controlled router")
+    r.add_argument(
+        "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
+    )
 
     la = sub.add_parser("launch", help="start a server and N agents and keep them running")
     _scenario_args(la, "hold")
     la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")
     la.add_argument("--port", type=int, default=7447, help="server port on 127.0.0.1")
-    la.add_argument("--no-acl", action="store_true",
-                    help="embedded peers instead of the access-controlled router")
+    la.add_argument(
+        "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
+    )
 
     ld = sub.add_parser("leader", help="push on (or release) the load of a running world")
     lsub = ld.add_subparsers(dest="action", required=True, parser_class=Parser)
     push = lsub.add_parser("push")
     push.add_argument("--force", type=float, nargs=3, required=True, metavar=("FX", "FY", "FZ"))
     push.add_argument("--torque", type=float, nargs=3, default=[0, 0, 0], metavar=("TX", "TY", "TZ"))
-    push.add_argument("--at", type=float, nargs=3, default=[0, 0, 0], metavar=("X", "Y", "Z"),
-                      help="application point on the load, load frame (m)")
+    push.add_argument(
+        "--at",
+        type=float,
+        nargs=3,
+        default=[0, 0, 0],
+        metavar=("X", "Y", "Z"),
+        help="application point on the load, load frame (m)",
+    )
     push.add_argument("--frame", choices=("world", "load"), default="world")
     push.add_argument("--duration", type=float, default=math.inf, help="s (default: until release)")
     push.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S, help=f"s (default: {DEFAULT_RAMP_S:g})")
@@ -73,15 +87,24 @@ def parser() -> argparse.ArgumentParser:
     rel.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S)
     for q in (push, rel):
         q.add_argument("--connect", default=None, help="server endpoint (default tcp/127.0.0.1:7447)")
-        q.add_argument("--zenoh-config", type=Path,
-                       help="the leader's client config of an access-controlled run (DIR/zenoh/leader.json5)")
+        q.add_argument(
+            "--zenoh-config",
+            type=Path,
+            help="the leader's client config of an access-controlled run (DIR/zenoh/leader.json5)",
+        )
         q.add_argument("--world", default="default")
-        q.add_argument("--max-force", type=float, default=LIMITS.max_force,
-                       help=f"N (default {LIMITS.max_force:g})")
-        q.add_argument("--max-torque", type=float, default=LIMITS.max_torque,
-                       help=f"N·m (default {LIMITS.max_torque:g})")
-        q.add_argument("--max-duration", type=float, default=LIMITS.max_duration,
-                       help=f"s (default {LIMITS.max_duration:g})")
+        q.add_argument(
+            "--max-force", type=float, default=LIMITS.max_force, help=f"N (default {LIMITS.max_force:g})"
+        )
+        q.add_argument(
+            "--max-torque", type=float, default=LIMITS.max_torque, help=f"N·m (default {LIMITS.max_torque:g})"
+        )
+        q.add_argument(
+            "--max-duration",
+            type=float,
+            default=LIMITS.max_duration,
+            help=f"s (default {LIMITS.max_duration:g})",
+        )
 
     s = sub.add_parser("server", help="run the physics server alone")
     _scenario_args(s, "hold")
@@ -102,8 +125,9 @@ def parser() -> argparse.ArgumentParser:
     bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
     bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
 
-    a = sub.add_parser("agent", help="run one robot's agent (swarm agent --help for its options)",
-                       add_help=False)
+    a = sub.add_parser(
+        "agent", help="run one robot's agent (swarm agent --help for its options)", add_help=False
+    )
     a.add_argument("agent_args", nargs=argparse.REMAINDER)
     return p
 
@@ -123,6 +147,7 @@ def _writable(out: Path) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from launch.run import run_scenario
     from launch.scenario import load_scenario
+
     scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     out = args.out or Path("runs") / scn.name
     _writable(out)
@@ -133,14 +158,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     m = summary["metrics"]
     print("  " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
     verdict = "passed" if summary["passed"] else "FAILED"
-    print(f"swarm: {summary['scenario']} with {summary['robots']} robots {verdict}; "
-          f"summary in {out / 'summary.json'}")
+    print(
+        f"swarm: {summary['scenario']} with {summary['robots']} robots {verdict}; "
+        f"summary in {out / 'summary.json'}"
+    )
     return 0 if summary["passed"] else 1
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
     from launch.live import launch_live
     from launch.scenario import load_scenario
+
     scn = load_scenario(args.scenario, args.robots, None, args.sets).without_script()
     out = args.out or Path("runs") / "launch"
     _writable(out)
@@ -149,11 +177,12 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 def cmd_leader(args: argparse.Namespace) -> int:
     from launch.leader_client import push_message, release_message, send
-    limits = LeaderLimits(max_force=args.max_force, max_torque=args.max_torque,
-                          max_duration=args.max_duration)
+
+    limits = LeaderLimits(
+        max_force=args.max_force, max_torque=args.max_torque, max_duration=args.max_duration
+    )
     if args.action == "push":
-        msg = push_message(args.force, args.torque, args.at, args.frame, args.duration,
-                           args.ramp, limits)
+        msg = push_message(args.force, args.torque, args.at, args.frame, args.duration, args.ramp, limits)
     else:
         msg = release_message(args.ramp)
     _existing(args.zenoh_config, "zenoh config")
@@ -165,6 +194,7 @@ def cmd_leader(args: argparse.Namespace) -> int:
 def cmd_server(args: argparse.Namespace) -> int:
     from launch.scenario import load_scenario
     from physics_server import server
+
     if args.config:
         cfg = server.read_config(args.config)
     else:
@@ -174,11 +204,13 @@ def cmd_server(args: argparse.Namespace) -> int:
 
 def cmd_agent(args: argparse.Namespace) -> int:
     from agents.process import main as agent_main
+
     return agent_main(args.agent_args, prog="swarm agent")
 
 
 def cmd_router(args: argparse.Namespace) -> int:
     from swarm.transport import run_router
+
     _existing(args.config, "router config")
     return run_router(args.config)
 
@@ -186,6 +218,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from launch.bench import SCENARIOS, bench_controller
     from launch.scenario import scenario_path
+
     names = args.scenario or list(SCENARIOS)
     for n in names:
         scenario_path(n)  # unknown names fail before any work
@@ -195,8 +228,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"bench": cmd_bench, "router": cmd_router, "run": cmd_run, "launch": cmd_launch,
-            "leader": cmd_leader, "server": cmd_server, "agent": cmd_agent}
+COMMANDS = {
+    "bench": cmd_bench,
+    "router": cmd_router,
+    "run": cmd_run,
+    "launch": cmd_launch,
+    "leader": cmd_leader,
+    "server": cmd_server,
+    "agent": cmd_agent,
+}
 
 
 def interruptible() -> None:
@@ -222,6 +262,7 @@ def main(argv: list[str] | None = None, where: Any = None) -> int:
     if args.command in ("run", "launch"):
         interruptible()
     from swarm import transport
+
     if args.command == "router":
         transport.use_router_runtime()
     else:

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import argparse
-import copy
 import ipaddress
 import json
 import os
@@ -61,8 +60,9 @@ def check_host(host: str, listen: bool = False) -> str:
             raise HostsError(f"not an IP address or host name: {host!r}") from None
         return host
     if ip.is_unspecified and not listen:
-        raise HostsError(f"--host is the address clients connect to, {host} is none "
-                         "(listen on it with --listen-host)")
+        raise HostsError(
+            f"--host is the address clients connect to, {host} is none (listen on it with --listen-host)"
+        )
     return host
 
 
@@ -73,19 +73,20 @@ def check_port(port: int) -> int:
 
 
 # --- by hand on several hosts ----------------------------------------------------------------------
-def prepare(scn: Scenario, out: Path, host: str, port: int,
-            listen_host: str = "0.0.0.0") -> dict[str, Path]:
+def prepare(scn: Scenario, out: Path, host: str, port: int, listen_host: str = "0.0.0.0") -> dict[str, Path]:
     """The files of a run started by hand: DIR/config.json (the server's, no leader script: the
     leader pushes by hand), DIR/agents/agent<i>.json and DIR/zenoh/*.json5 (clients connect to
     HOST:PORT, the router listens on LISTEN_HOST:PORT)."""
     from launch.plan import write_agent_configs
     from swarm.acl import write_configs
+
     cfg = scn.config
     out.mkdir(parents=True, exist_ok=True)
     paths = {"config": out / "config.json"}
     paths["config"].write_text(json.dumps(cfg.to_tables(), indent=2))
-    paths |= write_configs(out / "zenoh", cfg.scenario.world, cfg.robots.count,
-                           endpoint(host, port), endpoint(listen_host, port))
+    paths |= write_configs(
+        out / "zenoh", cfg.scenario.world, cfg.robots.count, endpoint(host, port), endpoint(listen_host, port)
+    )
     paths |= {f"agent{i}": p for i, p in write_agent_configs(cfg, out / "agents").items()}
     return paths
 
@@ -107,7 +108,7 @@ class TwoHosts:
         self.a_addr, self.b_addr = f"{base}{block % 64 * 4 + 1}", f"{base}{block % 64 * 4 + 2}"
         self.created: list[str] = []
 
-    def __enter__(self) -> "TwoHosts":
+    def __enter__(self) -> TwoHosts:
         self.create()
         return self
 
@@ -122,8 +123,22 @@ class TwoHosts:
             for ns in (self.a, self.b):
                 self._must(NetnsUnavailable, "netns", "add", ns)
                 self.created.append(ns)
-            self._must(NetnsUnavailable, "link", "add", "name", self.a, "netns", self.a, "type",
-                       "veth", "peer", "name", self.b, "netns", self.b)
+            self._must(
+                NetnsUnavailable,
+                "link",
+                "add",
+                "name",
+                self.a,
+                "netns",
+                self.a,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                self.b,
+                "netns",
+                self.b,
+            )
             for ns, addr in ((self.a, self.a_addr), (self.b, self.b_addr)):
                 self._must(RuntimeError, "-n", ns, "addr", "add", f"{addr}/30", "dev", ns)
                 self._must(RuntimeError, "-n", ns, "link", "set", "lo", "up")
@@ -148,8 +163,11 @@ class TwoHosts:
 
     def peers(self, ns: str, of: str) -> list[tuple[int, str]]:
         """(local port, peer address) of every established TCP connection in `ns` from `of`."""
-        r = subprocess.run([*self.prefix(ns), "ss", "-Htn", "state", "established", "dst", of],
-                           capture_output=True, text=True)
+        r = subprocess.run(
+            [*self.prefix(ns), "ss", "-Htn", "state", "established", "dst", of],
+            capture_output=True,
+            text=True,
+        )
         out = []
         for line in r.stdout.splitlines():
             local, peer = line.split()[2:4]
@@ -168,6 +186,7 @@ class TwoHostRun:
     """What `run_two_hosts` saw: `swarm run`'s exit code and output, its summary (None if it
     wrote none), the router-side connections from host b while the agents answered, and b's
     veth counters after the run."""
+
     returncode: int
     lines: list[str]
     summary: dict | None
@@ -175,18 +194,39 @@ class TwoHostRun:
     b_link: dict = field(default_factory=dict)
 
 
-def run_two_hosts(net: TwoHosts, out: Path, run_args: Sequence[str] = (), scenario: str = SCENARIO,
-                  robots: int = 4, timeout: float = 600.0,
-                  echo: Callable[[str], None] | None = None) -> TwoHostRun:
+def run_two_hosts(
+    net: TwoHosts,
+    out: Path,
+    run_args: Sequence[str] = (),
+    scenario: str = SCENARIO,
+    robots: int = 4,
+    timeout: float = 600.0,
+    echo: Callable[[str], None] | None = None,
+) -> TwoHostRun:
     """`swarm run SCENARIO --robots N --out OUT RUN_ARGS` on host a with its agents on host b:
     the router listens on 0.0.0.0, every client (agents, server, launcher) connects to a's veth
     address. Every process it started is stopped by PID before it returns."""
     out.mkdir(parents=True, exist_ok=True)
-    args = ["place", "--host", net.a_addr, "--listen-host", "0.0.0.0", "--agents-netns", net.b,
-            "--", "run", scenario, "--robots", str(robots), "--out", str(out), *run_args]
-    host_a = Child("host-a", args, out / "host-a.log", prefix=net.prefix(net.a),
-                   module="launch.hosts")
-    peers, shown = [], 0
+    args = [
+        "place",
+        "--host",
+        net.a_addr,
+        "--listen-host",
+        "0.0.0.0",
+        "--agents-netns",
+        net.b,
+        "--",
+        "run",
+        scenario,
+        "--robots",
+        str(robots),
+        "--out",
+        str(out),
+        *run_args,
+    ]
+    host_a = Child("host-a", args, out / "host-a.log", prefix=net.prefix(net.a), module="launch.hosts")
+    peers: list[tuple[int, str]] = []
+    shown = 0
     try:
         deadline = time.monotonic() + timeout
         while host_a.alive() and time.monotonic() < deadline:
@@ -206,9 +246,13 @@ def run_two_hosts(net: TwoHosts, out: Path, run_args: Sequence[str] = (), scenar
         for ln in host_a.lines[shown:]:
             echo(ln)
     summary = out / "summary.json"
-    return TwoHostRun(code if code is not None else -1, host_a.lines,
-                      json.loads(summary.read_text()) if summary.is_file() else None,
-                      peers, net.link_stats(net.b))
+    return TwoHostRun(
+        code if code is not None else -1,
+        host_a.lines,
+        json.loads(summary.read_text()) if summary.is_file() else None,
+        peers,
+        net.link_stats(net.b),
+    )
 
 
 def _stop_leftovers(pids_file: Path) -> None:
@@ -231,13 +275,13 @@ def _stop_leftovers(pids_file: Path) -> None:
 # --- command line ----------------------------------------------------------------------------------
 def _parser() -> argparse.ArgumentParser:
     from launch.cli import Parser  # one-line usage errors, exit 2
+
     p = Parser(prog="python -m launch.hosts", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     pr = sub.add_parser("prepare", help="write a run's files for starting it by hand on several hosts")
     pr.add_argument("--host", required=True, help="host A's address, as the other hosts reach it")
     pr.add_argument("--port", type=int, default=7447)
-    pr.add_argument("--listen-host", default="0.0.0.0",
-                    help="the router's listen address (default 0.0.0.0)")
+    pr.add_argument("--listen-host", default="0.0.0.0", help="the router's listen address (default 0.0.0.0)")
     ns = sub.add_parser("netns", help="run a scenario with host a and host b as network namespaces")
     ns.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     ns.add_argument("--no-acl", action="store_true", help="embedded peers instead of the router")
@@ -262,9 +306,11 @@ def _prepare(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{scn.name}-hosts"
     listen = check_host(args.listen_host, listen=True)
     prepare(scn, out, host, port, listen)
-    print(f"launch.hosts: wrote {out} for {scn.robots} robots; clients connect to "
-          f"{endpoint(host, port)}, the router listens on {endpoint(listen, port)}; robot i needs "
-          f"agents/agent<i>.json and zenoh/robot<i>.json5")
+    print(
+        f"launch.hosts: wrote {out} for {scn.robots} robots; clients connect to "
+        f"{endpoint(host, port)}, the router listens on {endpoint(listen, port)}; robot i needs "
+        f"agents/agent<i>.json and zenoh/robot<i>.json5"
+    )
     return 0
 
 
@@ -276,23 +322,38 @@ def _netns(args: argparse.Namespace) -> int:
         run_args.append("--no-acl")
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-netns"
     with TwoHosts() as net:
-        print(f"launch.hosts: host a = netns {net.a} ({net.a_addr}: router, server, launcher), "
-              f"host b = netns {net.b} ({net.b_addr}: agents)", flush=True)
-        r = run_two_hosts(net, out.resolve(), run_args, args.scenario, args.robots or 4,
-                          args.timeout, echo=lambda ln: print(ln, flush=True))
+        print(
+            f"launch.hosts: host a = netns {net.a} ({net.a_addr}: router, server, launcher), "
+            f"host b = netns {net.b} ({net.b_addr}: agents)",
+            flush=True,
+        )
+        r = run_two_hosts(
+            net,
+            out.resolve(),
+            run_args,
+            args.scenario,
+            args.robots or 4,
+            args.timeout,
+            echo=lambda ln: print(ln, flush=True),
+        )
     from_b = len([p for p in r.peers if p[1] == net.b_addr])
-    print(f"launch.hosts: {from_b} connections from host b while the agents answered; b's veth sent "
-          f"{r.b_link['tx']['bytes']} B in {r.b_link['tx']['packets']} packets, received "
-          f"{r.b_link['rx']['bytes']} B in {r.b_link['rx']['packets']} packets")
+    print(
+        f"launch.hosts: {from_b} connections from host b while the agents answered; b's veth sent "
+        f"{r.b_link['tx']['bytes']} B in {r.b_link['tx']['packets']} packets, received "
+        f"{r.b_link['rx']['bytes']} B in {r.b_link['rx']['packets']} packets"
+    )
     if r.summary is not None:
         s = r.summary
-        print(f"launch.hosts: passed={s['passed']} robots={s['robots']} ticks={s['ticks']} "
-              f"missed={s['missed_commands']} rtf={s['rtf']:.3g}; summary in {out / 'summary.json'}")
+        print(
+            f"launch.hosts: passed={s['passed']} robots={s['robots']} ticks={s['ticks']} "
+            f"missed={s['missed_commands']} rtf={s['rtf']:.3g}; summary in {out / 'summary.json'}"
+        )
     return r.returncode
 
 
 def _place(args: argparse.Namespace) -> int:
     from launch import cli
+
     rest = args.swarm_args[1:] if args.swarm_args[:1] == ["--"] else args.swarm_args
     listen = args.listen_host and check_host(args.listen_host, listen=True)
     agents = ("ip", "netns", "exec", args.agents_netns) if args.agents_netns else ()
@@ -301,6 +362,7 @@ def _place(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from launch.cli import interruptible
+
     argv = sys.argv[1:] if argv is None else argv
     if not argv or argv[0] not in ("prepare", "netns", "place", "-h", "--help"):
         argv = ["netns", *argv]
@@ -308,8 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "netns":
         interruptible()  # SIGTERM too unwinds, so the namespaces are deleted
     command = {"prepare": _prepare, "netns": _netns, "place": _place}[args.command]
-    return one_line_errors("launch.hosts", lambda: command(args),
-                           (HostsError, NetnsUnavailable, ConfigError))
+    return one_line_errors("launch.hosts", lambda: command(args), (HostsError, NetnsUnavailable, ConfigError))
 
 
 if __name__ == "__main__":

@@ -15,9 +15,11 @@ from physics_server.simulation import Simulation
 from swarm import protocol
 
 
-def run_inprocess(scn: Scenario, seed: int = 0,
-                  on_sensors: Callable[[int, bytes], None] | None = None,
-                  ) -> tuple[Simulation, list[Agent], list[Telemetry]]:
+def run_inprocess(
+    scn: Scenario,
+    seed: int = 0,
+    on_sensors: Callable[[int, bytes], None] | None = None,
+) -> tuple[Simulation, list[Agent], list[Telemetry]]:
     """Run the scenario to its end; `on_sensors(i, payload)` sees every sensor message."""
     sim = Simulation(scn.config, seed)
     agents = [Agent(i, a) for i, a in agent_configs(scn.config, sim.world)]

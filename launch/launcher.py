@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from launch.plan import script_messages, write_agent_configs
 from launch.processes import Child
@@ -23,6 +23,7 @@ class Placement:
     `listen_host` where the router (or, without access control, the server) listens, default
     `host`; `agent_prefix` the command that starts each agent on another host, e.g.
     ("ip", "netns", "exec", "B") (launch/hosts.py)."""
+
     host: str = "127.0.0.1"
     listen_host: str | None = None
     agent_prefix: tuple[str, ...] = ()
@@ -35,8 +36,16 @@ def endpoint(host: str, port: int) -> str:
 class Swarm:
     """The set of processes of one run. Use as a context manager: everything stops on exit."""
 
-    def __init__(self, scn: Scenario, out: Path, seed: int = 0, duration: float | None = None,
-                 port: int | None = None, acl: bool = True, where: Placement | None = None):
+    def __init__(
+        self,
+        scn: Scenario,
+        out: Path,
+        seed: int = 0,
+        duration: float | None = None,
+        port: int | None = None,
+        acl: bool = True,
+        where: Placement | None = None,
+    ):
         """With `acl` (the default) every process goes through a router with access control
         and per-run credentials (swarm/acl.py); without, they are embedded peers. `where` (default:
         everything on loopback) says which address clients connect to, where the router listens
@@ -52,10 +61,10 @@ class Swarm:
         self.router: Child | None = None
         self.server: Child | None = None
         self.agents: list[Child] = []
-        self.session = None
+        self.session: Any = None  # the launcher's own Zenoh session, once started
 
     # --- lifecycle ---------------------------------------------------------------------------------
-    def __enter__(self) -> "Swarm":
+    def __enter__(self) -> Swarm:
         try:
             self.start()
         except BaseException:
@@ -77,12 +86,24 @@ class Swarm:
         zenoh = None
         if self.acl:
             zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint, self.listen)
-            self.router = Child("router", ["router", "--config", str(zenoh["router"])],
-                                out / "logs" / "router.log", env=transport.router_env())
+            self.router = Child(
+                "router",
+                ["router", "--config", str(zenoh["router"])],
+                out / "logs" / "router.log",
+                env=transport.router_env(),
+            )
             if not self.router.wait_line("swarm-router: up", 60):
                 raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}")
-        args = ["--config", str(out / "config.json"), "--seed", str(self.seed),
-                "--out", str(out), "--expect-script", str(len(script))]
+        args = [
+            "--config",
+            str(out / "config.json"),
+            "--seed",
+            str(self.seed),
+            "--out",
+            str(out),
+            "--expect-script",
+            str(len(script)),
+        ]
         args += ["--zenoh-config", str(zenoh["server"])] if zenoh else ["--listen", self.listen]
         if self.duration is not None:
             args += ["--duration", repr(self.duration)]
@@ -90,21 +111,37 @@ class Swarm:
         if not self.server.wait_line("swarm-server: listening", 60):
             raise LaunchError(f"physics server did not start: {self.server.last_lines()}")
         for i, path in write_agent_configs(self.cfg, out / "agents").items():
-            link = (["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh
-                    else ["--connect", self.endpoint])
-            self.agents.append(Child(f"agent{i}", [
-                "--id", str(i), "--config", str(path), *link,
-                "--stats", str(out / "agents" / f"agent{i}.stats.json")],
-                out / "logs" / f"agent{i}.log", prefix=self.where.agent_prefix, module="agents"))
+            link = ["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh else ["--connect", self.endpoint]
+            self.agents.append(
+                Child(
+                    f"agent{i}",
+                    [
+                        "--id",
+                        str(i),
+                        "--config",
+                        str(path),
+                        *link,
+                        "--stats",
+                        str(out / "agents" / f"agent{i}.stats.json"),
+                    ],
+                    out / "logs" / f"agent{i}.log",
+                    prefix=self.where.agent_prefix,
+                    module="agents",
+                )
+            )
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
-        self.session = (transport.open_from_file(zenoh["monitor"]) if zenoh
-                        else transport.open_session(connect=[self.endpoint]))
+        self.session = (
+            transport.open_from_file(zenoh["monitor"])
+            if zenoh
+            else transport.open_session(connect=[self.endpoint])
+        )
         self.leader = self.session.declare_publisher(keys.leader_wrench(self.world))
         self._wait(lambda: self.leader.matching_status, 30, "the server's leader subscription")
         for msg in script:
             self.leader.put(msg)
-        if not self._wait(lambda: self.server.wait_line("swarm-server: ready", 0.2),
-                          ready_timeout, "all agents to answer"):
+        if not self._wait(
+            lambda: self.server.wait_line("swarm-server: ready", 0.2), ready_timeout, "all agents to answer"
+        ):
             raise LaunchError("timed out waiting for the agents to answer")
 
     def _wait(self, cond, timeout: float, what: str) -> bool:
@@ -126,6 +163,7 @@ class Swarm:
     def wait_server(self, timeout: float = math.inf) -> int:
         """Block until the server finishes its run, watching for crashed agents meanwhile."""
         deadline = time.monotonic() + timeout
+        assert self.server is not None, "start() first"
         while self.server.alive():
             self.check()
             if time.monotonic() > deadline:

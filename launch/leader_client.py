@@ -22,8 +22,15 @@ def _ramp(ramp: float) -> None:
         raise UsageError(f"--ramp must be a non-negative number, got {ramp}")
 
 
-def push_message(force: Sequence[float], torque: Sequence[float], at: Sequence[float],
-                 frame: str, duration: float, ramp: float, limits: LeaderLimits) -> bytes:
+def push_message(
+    force: Sequence[float],
+    torque: Sequence[float],
+    at: Sequence[float],
+    frame: str,
+    duration: float,
+    ramp: float,
+    limits: LeaderLimits,
+) -> bytes:
     """A push checked against `limits` (the server checks again against its own)."""
     for name, v in (("force", force), ("torque", torque), ("at", at)):
         _finite(name, v)
@@ -46,8 +53,9 @@ def release_message(ramp: float) -> bytes:
     return protocol.encode_leader("release", ramp=ramp)
 
 
-def send(msg: bytes, world: str, connect: str | None = None,
-         zenoh_config: Path | None = None, wait_s: float = 3.0) -> str:
+def send(
+    msg: bytes, world: str, connect: str | None = None, zenoh_config: Path | None = None, wait_s: float = 3.0
+) -> str:
     """Put `msg` on the world's leader topic once a server listens; returns where it went."""
     endpoint = connect or transport.DEFAULT_ENDPOINT
     try:

@@ -5,8 +5,6 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-
-
 from typing import Any
 
 from launch.launcher import Placement, Swarm
@@ -38,20 +36,25 @@ class Status:
         self.prev = (s.t, now)
         f, tq = s.leader_wrench[:3], s.leader_wrench[3:]
         fmt = lambda v: "[" + " ".join(f"{x:+.1f}" for x in v) + "]"  # noqa: E731
-        return (f"t={s.t:8.2f} s  rtf {rtf:4.2f}  robots {s.answering}/{n}  "
-                f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s.load_pose[2]:.3f} m")
+        return (
+            f"t={s.t:8.2f} s  rtf {rtf:4.2f}  robots {s.answering}/{n}  "
+            f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s.load_pose[2]:.3f} m"
+        )
 
 
-def launch_live(scn: Scenario, out: Path, seed: int, port: int, acl: bool = True,
-                where: Placement | None = None) -> int:
+def launch_live(
+    scn: Scenario, out: Path, seed: int, port: int, acl: bool = True, where: Placement | None = None
+) -> int:
     with Swarm(scn, out, seed=seed, duration=None, port=port, acl=acl, where=where) as swarm:
         status = Status()
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
-        how = (f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl
-               else f"--connect {swarm.endpoint}")
-        print(f"swarm: {swarm.n} robots running on {swarm.endpoint} (world {swarm.world!r}, "
-              f"{'access control on' if acl else 'no access control'}); push with "
-              f"`swarm leader push --force 10 0 0 --duration 1 {how}`; Ctrl-C stops", flush=True)
+        how = f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl else f"--connect {swarm.endpoint}"
+        print(
+            f"swarm: {swarm.n} robots running on {swarm.endpoint} (world {swarm.world!r}, "
+            f"{'access control on' if acl else 'no access control'}); push with "
+            f"`swarm leader push --force 10 0 0 --duration 1 {how}`; Ctrl-C stops",
+            flush=True,
+        )
         try:
             while True:
                 swarm.check()

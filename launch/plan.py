@@ -40,8 +40,9 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
         if load.share_mass < 0:
             mujoco.mju_quat2Mat(R, hands[i, 3:])
             com = tuple(float(x) for x in R.reshape(3, 3).T @ (com_world - centroid))
-            a = dataclasses.replace(team, load=dataclasses.replace(
-                load, share_mass=cfg.load_mass / n, share_com=com))
+            a = dataclasses.replace(
+                team, load=dataclasses.replace(load, share_mass=cfg.load_mass / n, share_com=com)
+            )
         out.append((i, a))
     return out
 
@@ -49,12 +50,14 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
 def write_agent_configs(cfg: SwarmConfig, folder: Path) -> dict[int, Path]:
     """Each agent's own file, `folder/agent<i>.json`, as `swarm agent --config` reads it."""
     from physics_server.simulation import build_world
+
     folder.mkdir(parents=True, exist_ok=True)
     paths = {}
     for i, a in agent_configs(cfg, build_world(cfg)):
         paths[i] = folder / f"agent{i}.json"
-        paths[i].write_text(json.dumps({"id": i, "world": cfg.scenario.world, "agent": to_table(a)},
-                                       indent=2))
+        paths[i].write_text(
+            json.dumps({"id": i, "world": cfg.scenario.world, "agent": to_table(a)}, indent=2)
+        )
     return paths
 
 
@@ -65,11 +68,19 @@ def script_messages(scn: Scenario) -> list[bytes]:
     msgs = []
     for ev in scn.script:
         scale = scn.robots if ev.get("per_robot", False) else 1  # a team-sized push
-        msgs.append(protocol.encode_leader(
-            kind=ev.get("action", "push"), force=np.multiply(ev.get("force", [0, 0, 0]), scale),
-            torque=np.multiply(ev.get("torque", [0, 0, 0]), scale), point=ev.get("at", [0, 0, 0]),
-            frame=ev.get("frame", "world"), duration=event_duration(ev),
-            ramp=event_ramp(ev), start=float(ev["t"]), wobble=ev.get("wobble", [0, 0, 0]),
-            wobble_period=event_wobble_period(ev),
-            until_angle=math.radians(ev.get("until_angle_deg", 0.0))))
+        msgs.append(
+            protocol.encode_leader(
+                kind=ev.get("action", "push"),
+                force=np.multiply(ev.get("force", [0, 0, 0]), scale),
+                torque=np.multiply(ev.get("torque", [0, 0, 0]), scale),
+                point=ev.get("at", [0, 0, 0]),
+                frame=ev.get("frame", "world"),
+                duration=event_duration(ev),
+                ramp=event_ramp(ev),
+                start=float(ev["t"]),
+                wobble=ev.get("wobble", [0, 0, 0]),
+                wobble_period=event_wobble_period(ev),
+                until_angle=math.radians(ev.get("until_angle_deg", 0.0)),
+            )
+        )
     return msgs

@@ -27,18 +27,31 @@ class Child:
     `prefix` goes before the interpreter, e.g. `ip netns exec NS` to start it on another
     (namespace) host; it must exec the command in place, so that `pid` is the Python process."""
 
-    def __init__(self, name: str, args: list[str], log: Path, env: dict | None = None,
-                 prefix: Sequence[str] = (), module: str = "launch.cli"):
+    def __init__(
+        self,
+        name: str,
+        args: list[str],
+        log: Path,
+        env: dict | None = None,
+        prefix: Sequence[str] = (),
+        module: str = "launch.cli",
+    ):
         self.name = name
         log.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(log, "w", buffering=1)
         self.lines: list[str] = []
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
-            [*prefix, sys.executable, "-m", module, *args], stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-            env=env, preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
-            start_new_session=True)  # Ctrl-C reaches the launcher only; it stops us in order
+            [*prefix, sys.executable, "-m", module, *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            bufsize=1,
+            env=env,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            start_new_session=True,
+        )  # Ctrl-C reaches the launcher only; it stops us in order
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -47,6 +60,7 @@ class Child:
         return self.proc.pid
 
     def _read(self) -> None:
+        assert self.proc.stdout is not None
         for line in self.proc.stdout:
             self._log.write(line)
             with self._cond:

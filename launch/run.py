@@ -19,14 +19,17 @@ from launch.scenario import Scenario, Variant
 log = logging.getLogger("swarm")
 
 
-def run_once(scn: Scenario, out: Path, seed: int, name: str, acl: bool = True,
-             where: Placement | None = None) -> Run:
+def run_once(
+    scn: Scenario, out: Path, seed: int, name: str, acl: bool = True, where: Placement | None = None
+) -> Run:
     duration = scn.duration
     t0 = time.perf_counter()
     with Swarm(scn, out, seed=seed, duration=duration, acl=acl, where=where) as swarm:
-        log.info(f"swarm: {scn.name}{'/' + name if name else ''}: server and {swarm.n} "
-                 f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of "
-                 "sim time")
+        log.info(
+            f"swarm: {scn.name}{'/' + name if name else ''}: server and {swarm.n} "
+            f"agents ready ({time.perf_counter() - t0:.1f} s), running {duration:g} s of "
+            "sim time"
+        )
         swarm.wait_server()
     server = json.loads((out / "server.json").read_text())
     with np.load(out / "trajectory.npz") as f:
@@ -42,11 +45,13 @@ def run_once(scn: Scenario, out: Path, seed: int, name: str, acl: bool = True,
     return Run(name, scn, traj, server, agents)
 
 
-def run_scenario(scn: Scenario, out: Path, seed: int, acl: bool = True,
-                 where: Placement | None = None) -> dict:
+def run_scenario(
+    scn: Scenario, out: Path, seed: int, acl: bool = True, where: Placement | None = None
+) -> dict:
     variants = scn.variants or (Variant(""),)
-    runs = [run_once(scn.variant(v), out / v.name if v.name else out, seed, v.name, acl, where)
-            for v in variants]
+    runs = [
+        run_once(scn.variant(v), out / v.name if v.name else out, seed, v.name, acl, where) for v in variants
+    ]
     for r, v in zip(runs, variants):
         r.report_only = v.report_only
     kind = scn.kind
@@ -55,23 +60,36 @@ def run_scenario(scn: Scenario, out: Path, seed: int, acl: bool = True,
     has_figure = plot(kind, runs, figure)
     total = lambda key: sum(r.server[key] for r in runs)  # noqa: E731
     summary = {
-        "scenario": scn.name, "robots": scn.robots,
-        "mode": runs[0].server["mode"], "seed": seed, "sim_time_s": total("sim_time_s"),
-        "wall_time_s": total("wall_time_s"), "rtf": metrics["rtf"], "ticks": total("ticks"),
-        "missed_commands": total("missed_commands"), "late_commands": total("late_commands"),
+        "scenario": scn.name,
+        "robots": scn.robots,
+        "mode": runs[0].server["mode"],
+        "seed": seed,
+        "sim_time_s": total("sim_time_s"),
+        "wall_time_s": total("wall_time_s"),
+        "rtf": metrics["rtf"],
+        "ticks": total("ticks"),
+        "missed_commands": total("missed_commands"),
+        "late_commands": total("late_commands"),
         "clamped_commands": total("clamped_commands"),
         "rejected_messages": _merge_counts(r.server["rejected_messages"] for r in runs),
         "metrics": metrics,
         "checks": [{"name": n, "value": v, "limit": lim, "passed": bool(p)} for n, v, lim, p in checks],
         "passed": all(p for *_, p in checks),
-        "switches": {r.name or "run": [s | {"robot": a["id"]} for a in r.agents for s in a["switches"]]
-                     for r in runs},
+        "switches": {
+            r.name or "run": [s | {"robot": a["id"]} for a in r.agents for s in a["switches"]] for r in runs
+        },
         "figure": str(figure) if has_figure else None,
         "access_control": acl,
-        "runs": [{"name": r.name, "ticks": r.server["ticks"], "rtf": r.server["rtf"],
-                  "timing_us": r.server["timing"],
-                  "agents": [{k: v for k, v in a.items() if k != "logs"} for a in r.agents]}
-                 for r in runs],
+        "runs": [
+            {
+                "name": r.name,
+                "ticks": r.server["ticks"],
+                "rtf": r.server["rtf"],
+                "timing_us": r.server["timing"],
+                "agents": [{k: v for k, v in a.items() if k != "logs"} for a in r.agents],
+            }
+            for r in runs
+        ],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

@@ -22,40 +22,64 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from swarm.config import (DEFAULT_RAMP_S, DEFAULT_WOBBLE_PERIOD_S, SECTIONS, ConfigError,
-                          SwarmConfig, coerce, defaults_table, from_table, one_of, set_key,
-                          table_fields, to_table)
+from swarm.config import (
+    DEFAULT_RAMP_S,
+    DEFAULT_WOBBLE_PERIOD_S,
+    SECTIONS,
+    ConfigError,
+    SwarmConfig,
+    coerce,
+    defaults_table,
+    from_table,
+    one_of,
+    set_key,
+    table_fields,
+    to_table,
+)
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 # each kind has its metrics and checks in launch/experiments/<kind>.py
 KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share", "fig5", "carry")
-SCRIPT_KEYS = {"t", "force", "torque", "at", "frame", "duration", "ramp", "action", "wobble",
-               "wobble_period", "until_angle_deg", "label", "per_robot"}
+SCRIPT_KEYS = {
+    "t",
+    "force",
+    "torque",
+    "at",
+    "frame",
+    "duration",
+    "ramp",
+    "action",
+    "wobble",
+    "wobble_period",
+    "until_angle_deg",
+    "label",
+    "per_robot",
+}
 
 
 @dataclass(frozen=True)
 class Checks:
     """The `[checks]` table: pass/fail thresholds of the experiments (launch/experiments/)."""
 
-    drift_max_m: float = 0.005            # m: hold, largest load drift
+    drift_max_m: float = 0.005  # m: hold, largest load drift
     # fig2
-    remain_rejected_max: float = 0.1      # fraction of a rejected push's motion that remains
-    remain_followed_min: float = 0.8      # fraction of a followed push's motion that remains
-    ratio_min: float = 10.0               # followed / rejected remaining motion
-    cross_drift_max_m: float = 0.005      # m: motion along dimensions not pushed
-    cross_drift_max_rad: float = 0.02     # rad
+    remain_rejected_max: float = 0.1  # fraction of a rejected push's motion that remains
+    remain_followed_min: float = 0.8  # fraction of a followed push's motion that remains
+    ratio_min: float = 10.0  # followed / rejected remaining motion
+    cross_drift_max_m: float = 0.005  # m: motion along dimensions not pushed
+    cross_drift_max_rad: float = 0.02  # rad
     # fig3
-    roll_min_deg: float = 80.0            # deg: the roll the leader achieves
-    offaxis_max_m: float = 0.01           # m: off-axis motion of the decoupled arm
-    offaxis_ratio_max: float = 0.2        # decoupled / free off-axis motion
+    roll_min_deg: float = 80.0  # deg: the roll the leader achieves
+    offaxis_max_m: float = 0.01  # m: off-axis motion of the decoupled arm
+    offaxis_ratio_max: float = 0.2  # decoupled / free off-axis motion
     # fig4
-    roll_rejected_max_deg: float = 2.0    # deg: a roll push in d0
-    torque_step_max_nm: float = 1.0       # N·m: largest commanded torque step
-    key_turn_min_deg: float = 80.0        # deg: the key's turn in d1
+    roll_rejected_max_deg: float = 2.0  # deg: a roll push in d0
+    torque_step_max_nm: float = 1.0  # N·m: largest commanded torque step
+    key_turn_min_deg: float = 80.0  # deg: the key's turn in d1
     # estimate
-    mass_error_max: float = 0.05          # relative
-    com_error_max: float = 0.10           # relative
-    converge_max_s: float = 5.0           # s
+    mass_error_max: float = 0.05  # relative
+    com_error_max: float = 0.10  # relative
+    converge_max_s: float = 5.0  # s
 
 
 @dataclass(frozen=True)
@@ -129,8 +153,12 @@ def scenario_names() -> list[str]:
     return sorted(q.stem for q in SCENARIO_DIR.glob("*.toml"))
 
 
-def load_scenario(name: str, robots: int | None = None, duration: float | None = None,
-                  sets: tuple[str, ...] | list[str] = ()) -> Scenario:
+def load_scenario(
+    name: str,
+    robots: int | None = None,
+    duration: float | None = None,
+    sets: tuple[str, ...] | list[str] = (),
+) -> Scenario:
     """Scenario `name` (or a .toml path) with CLI options and overrides applied."""
     path = scenario_path(name)
     try:
@@ -155,8 +183,12 @@ def load_scenario(name: str, robots: int | None = None, duration: float | None =
     return scn
 
 
-def _build(tables: dict[str, dict[str, Any]], script: tuple[dict[str, Any], ...],
-           variants: tuple[Variant, ...], source: str) -> Scenario:
+def _build(
+    tables: dict[str, dict[str, Any]],
+    script: tuple[dict[str, Any], ...],
+    variants: tuple[Variant, ...],
+    source: str,
+) -> Scenario:
     checks = from_table(Checks, tables.get("checks", {}), "checks", source)
     config = SwarmConfig.from_tables({k: v for k, v in tables.items() if k != "checks"}, source)
     one_of("scenario.kind", config.scenario.kind, KINDS)
@@ -190,8 +222,10 @@ def _script(events: Any, source: str) -> tuple[dict[str, Any], ...]:
     out = []
     for i, ev in enumerate(events):
         if not isinstance(ev, dict) or not set(ev) <= SCRIPT_KEYS or "t" not in ev:
-            raise ConfigError(f"leader.script[{i}]: expected a table with t and some of "
-                              f"{', '.join(sorted(SCRIPT_KEYS - {'t'}))}")
+            raise ConfigError(
+                f"leader.script[{i}]: expected a table with t and some of "
+                f"{', '.join(sorted(SCRIPT_KEYS - {'t'}))}"
+            )
         out.append(copy.deepcopy(ev))
     return tuple(out)
 
@@ -202,8 +236,9 @@ def _variants(variants: Any, source: str) -> tuple[Variant, ...]:
     out = []
     for i, v in enumerate(variants):
         if not isinstance(v, dict) or set(v) - {"name", "set", "report_only"} or "name" not in v:
-            raise ConfigError(f"{source}: variants[{i}] needs a name, and optionally a set list "
-                              "and report_only")
+            raise ConfigError(
+                f"{source}: variants[{i}] needs a name, and optionally a set list and report_only"
+            )
         sets = v.get("set", [])
         if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
             raise ConfigError(f"{source}: variants[{i}].set must be a list of KEY=VALUE strings")

@@ -59,11 +59,12 @@ def weld_load_qfrc(world) -> np.ndarray:
         idx = np.repeat(adr - first, nnz) + np.arange(int(nnz.sum()))
         cols = d.efc_J_colind[idx]
         sel = (cols >= a) & (cols < a + 6)
-        np.add.at(out, (np.repeat(robot, nnz)[sel], cols[sel] - a),
-                  d.efc_J[idx[sel]] * np.repeat(force, nnz)[sel])
+        np.add.at(
+            out, (np.repeat(robot, nnz)[sel], cols[sel] - a), d.efc_J[idx[sel]] * np.repeat(force, nnz)[sel]
+        )
     else:
-        J = d.efc_J[:nefc * m.nv].reshape(nefc, m.nv)
-        np.add.at(out, robot, J[rows, a:a + 6] * force[:, None])
+        J = d.efc_J[: nefc * m.nv].reshape(nefc, m.nv)
+        np.add.at(out, robot, J[rows, a : a + 6] * force[:, None])
     return out
 
 
@@ -83,7 +84,7 @@ def qfrc_to_wrench(world, qfrc: np.ndarray, points: np.ndarray) -> np.ndarray:
     R = d.xmat[b].reshape(3, 3)
     qfrc = np.atleast_2d(qfrc)
     f = qfrc[:, :3]
-    m_origin = qfrc[:, 3:] @ R.T                       # load frame → world, about the load origin
+    m_origin = qfrc[:, 3:] @ R.T  # load frame → world, about the load origin
     m_point = m_origin + np.cross(d.xpos[b] - points, f)  # M_p = M_o + (o − p) × f
     return np.hstack([f, m_point])
 

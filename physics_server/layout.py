@@ -13,27 +13,27 @@ import numpy as np
 
 # Horizontal and vertical offset of the Panda's TCP from its base at the neutral pose
 # (hand pointing down); computed from the URDF by `world.tcp_offset()` and checked in the tests.
-BASE_SPACING = 0.7      # m between neighbouring bases on a ring
-MIN_BASE_RADIUS = 0.6   # m from the load centre to a base
+BASE_SPACING = 0.7  # m between neighbouring bases on a ring
+MIN_BASE_RADIUS = 0.6  # m from the load centre to a base
 PLATE_THICKNESS = 0.04  # m
 SINGLE_BOX = (0.08, 0.08, 0.05)  # half-sizes of the box one robot holds (m)
 BEAM_HALF_WIDTH = 0.25  # m: half the width of the beam two rows of robots carry
-BEAM_THICKNESS = 0.06   # m
+BEAM_THICKNESS = 0.06  # m
 
 
 @dataclass(frozen=True)
 class Placement:
     """One robot's base in the world (planar pose) and its joint configuration at the grasp."""
 
-    base_pos: np.ndarray   # (3,) world
-    base_yaw: float        # rad, about world z
-    q_grasp: np.ndarray    # (7,)
+    base_pos: np.ndarray  # (3,) world
+    base_yaw: float  # rad, about world z
+    q_grasp: np.ndarray  # (7,)
 
 
 @dataclass(frozen=True)
 class Layout:
     placements: tuple[Placement, ...]
-    load_center: np.ndarray   # (3,) world position of the load frame's origin
+    load_center: np.ndarray  # (3,) world position of the load frame's origin
     load_half_size: np.ndarray  # (3,) box half-sizes
 
     @property
@@ -41,8 +41,9 @@ class Layout:
         return len(self.placements)
 
 
-def ring(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float,
-         spacing: float = BASE_SPACING) -> Layout:
+def ring(
+    n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float, spacing: float = BASE_SPACING
+) -> Layout:
     """n robots evenly spaced on a circle, each facing the centre, gripping a square plate.
 
     With one robot the load is a small box held at its centre.
@@ -64,8 +65,14 @@ def ring(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float,
     return Layout(tuple(placements), np.array([0.0, 0.0, tcp_height]), half)
 
 
-def rows(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float,
-         spacing: float = BASE_SPACING, half_width: float = BEAM_HALF_WIDTH) -> Layout:
+def rows(
+    n: int,
+    q_grasp: np.ndarray,
+    tcp_reach: float,
+    tcp_height: float,
+    spacing: float = BASE_SPACING,
+    half_width: float = BEAM_HALF_WIDTH,
+) -> Layout:
     """Two rows facing each other across a beam (or table) whose long axis is world x.
 
     ⌈n/2⌉ robots stand on the −y side facing +y (heading +90°), the rest on the +y side facing

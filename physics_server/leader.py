@@ -20,11 +20,11 @@ WOBBLE_PHASES = np.array([0.0, np.pi / 2, np.pi])
 class LeaderWrench:
     def __init__(self, world: World):
         self.world = world
-        self.pending: list[LeaderPush] = []   # pushes scheduled for a later sim time
-        self.push: LeaderPush | None = None   # the active target
+        self.pending: list[LeaderPush] = []  # pushes scheduled for a later sim time
+        self.push: LeaderPush | None = None  # the active target
         self.t0 = 0.0
         self.from_wrench = np.zeros(6)
-        self.applied = np.zeros(6)      # [force, torque about the CoM], world frame
+        self.applied = np.zeros(6)  # [force, torque about the CoM], world frame
         self.onset_quat = np.array([1.0, 0, 0, 0])
 
     def submit(self, msg: LeaderPush, now: float) -> None:
@@ -56,8 +56,9 @@ class LeaderWrench:
             mujoco.mju_quat2Mat(R0, self.onset_quat)
             axis = R0.reshape(3, 3) @ axis
         dq = np.empty(4)
-        mujoco.mju_mulQuat(dq, self.world.data.xquat[self.world.load_body],
-                           self.onset_quat * np.array([1, -1, -1, -1]))
+        mujoco.mju_mulQuat(
+            dq, self.world.data.xquat[self.world.load_body], self.onset_quat * np.array([1, -1, -1, -1])
+        )
         rot = np.empty(3)
         mujoco.mju_quat2Vel(rot, dq, 1.0)  # rotation vector of R_now R_onsetᵀ (world frame)
         return float(rot @ axis) >= p.until_angle

@@ -20,5 +20,5 @@ class Recorder:
 
     def save(self, path: Path) -> None:
         tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, **self.arrays())
+        np.savez_compressed(tmp, **self.arrays())  # type: ignore[arg-type]
         tmp.replace(path)

@@ -17,22 +17,22 @@ from swarm.config import SensorNoise
 _Q, _DQ, _TAU = slice(0, 7), slice(7, 14), slice(14, 21)
 _FORCE, _TORQUE, _FT = slice(21, 24), slice(24, 27), slice(21, 27)
 _GRAVITY, _BASE, _HEADING = slice(27, 30), slice(30, 36), 36
-_NOISY = slice(0, 27)          # q … wrist torque: white noise on each
-_BIASED = slice(14, 27)        # joint torques and wrist F/T: a constant bias on each
+_NOISY = slice(0, 27)  # q … wrist torque: white noise on each
+_BIASED = slice(14, 27)  # joint torques and wrist F/T: a constant bias on each
 _ODOMETRY_NOISY = slice(33, 37)  # odometry velocity and heading
-_WIDTH = 40                    # (3 spare)
+_WIDTH = 40  # (3 spare)
 
 
 class Readings(NamedTuple):
     """One robot's readings (views into the sensor model's buffer, valid until its next read)."""
 
-    q: np.ndarray          # (7,) rad
-    dq: np.ndarray         # (7,) rad/s
-    tau: np.ndarray        # (7,) N·m
-    ft: np.ndarray         # (6,) wrist [force, torque], sensor frame
-    gravity: np.ndarray    # (3,) unit gravity direction, base frame
-    base: np.ndarray       # (6,) odometry [x, y, yaw] in the start frame, [vx, vy, ω] own frame
-    heading: float         # rad: the base's yaw in the shared frame (compass)
+    q: np.ndarray  # (7,) rad
+    dq: np.ndarray  # (7,) rad/s
+    tau: np.ndarray  # (7,) N·m
+    ft: np.ndarray  # (6,) wrist [force, torque], sensor frame
+    gravity: np.ndarray  # (3,) unit gravity direction, base frame
+    base: np.ndarray  # (6,) odometry [x, y, yaw] in the start frame, [vx, vy, ω] own frame
+    heading: float  # rad: the base's yaw in the shared frame (compass)
 
 
 class SensorModel:
@@ -43,10 +43,10 @@ class SensorModel:
         n = world.layout.n
         self.rngs = [np.random.default_rng([seed, i]) for i in range(n)]
         bias_std = np.array([noise.tau_bias] * 7 + [noise.force_bias] * 3 + [noise.torque_bias] * 3)
-        self.bias = [(rng.normal(size=13) * bias_std if noise.enabled else np.zeros(13))
-                     for rng in self.rngs]
-        self.std = np.array([noise.q] * 7 + [noise.dq] * 7 + [noise.tau] * 7
-                            + [noise.force] * 3 + [noise.torque] * 3)
+        self.bias = [(rng.normal(size=13) * bias_std if noise.enabled else np.zeros(13)) for rng in self.rngs]
+        self.std = np.array(
+            [noise.q] * 7 + [noise.dq] * 7 + [noise.tau] * 7 + [noise.force] * 3 + [noise.torque] * 3
+        )
         g = world.model.opt.gravity
         self._g_world = g / np.linalg.norm(g)
         self.out = np.zeros((n, _WIDTH))
@@ -63,8 +63,8 @@ class SensorModel:
         row[_Q] = d.qpos[r.qpos]
         row[_DQ] = d.qvel[r.dof]
         row[_TAU] = d.qfrc_actuator[r.dof]
-        row[_FORCE] = d.sensordata[r.force_adr:r.force_adr + 3]
-        row[_TORQUE] = d.sensordata[r.torque_adr:r.torque_adr + 3]
+        row[_FORCE] = d.sensordata[r.force_adr : r.force_adr + 3]
+        row[_TORQUE] = d.sensordata[r.torque_adr : r.torque_adr + 3]
         base_R = d.xmat[r.base_body].reshape(3, 3)
         row[_GRAVITY] = base_R.T @ self._g_world
         if w.mobile:
@@ -76,8 +76,9 @@ class SensorModel:
             row[_BIASED] += self.bias[i]
             if w.mobile:
                 row[_ODOMETRY_NOISY] += self.rngs[i].standard_normal(4) * self.odom_std
-        return Readings(row[_Q], row[_DQ], row[_TAU], row[_FT], row[_GRAVITY], row[_BASE],
-                        float(row[_HEADING]))
+        return Readings(
+            row[_Q], row[_DQ], row[_TAU], row[_FT], row[_GRAVITY], row[_BASE], float(row[_HEADING])
+        )
 
     def _odometry(self, i: int, row: np.ndarray) -> None:
         r, d = self.world.robots[i], self.world.data
@@ -86,5 +87,12 @@ class SensorModel:
         c0, s0 = np.cos(yaw0), np.sin(yaw0)
         vx, vy, wz = d.qvel[r.base_dof]
         c, s = np.cos(yaw), np.sin(yaw)
-        row[_BASE.start:_HEADING + 1] = (c0 * x + s0 * y, -s0 * x + c0 * y, yaw - yaw0,
-                      c * vx + s * vy, -s * vx + c * vy, wz, yaw)
+        row[_BASE.start : _HEADING + 1] = (
+            c0 * x + s0 * y,
+            -s0 * x + c0 * y,
+            yaw - yaw0,
+            c * vx + s * vy,
+            -s * vx + c * vy,
+            wz,
+            yaw,
+        )

@@ -19,9 +19,7 @@ import queue
 import signal
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -68,17 +66,25 @@ class TickTimer:
         self.n += 1
 
     def summary(self) -> dict:
-        b = self.buf[:min(self.n, len(self.buf))] * 1e6
+        b = self.buf[: min(self.n, len(self.buf))] * 1e6
         if not len(b):
             return {}
-        return {f"{p}_{stat}_us": float(f(b[:, j])) for j, p in enumerate(self.PHASES)
-                for stat, f in (("p50", np.median), ("p99", lambda x: np.percentile(x, 99)),
-                                ("mean", np.mean))}
+        return {
+            f"{p}_{stat}_us": float(f(b[:, j]))
+            for j, p in enumerate(self.PHASES)
+            for stat, f in (("p50", np.median), ("p99", lambda x: np.percentile(x, 99)), ("mean", np.mean))
+        }
 
 
-def serve(cfg: SwarmConfig, seed: int, listen: list[str], out_dir: Path | None,
-          duration: float | None, expect_script: int = 0,
-          zenoh_config: Path | None = None) -> int:
+def serve(
+    cfg: SwarmConfig,
+    seed: int,
+    listen: list[str],
+    out_dir: Path | None,
+    duration: float | None,
+    expect_script: int = 0,
+    zenoh_config: Path | None = None,
+) -> int:
     """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code."""
     sim = Simulation(cfg, seed)
     world, n = cfg.scenario.world, sim.n
@@ -90,16 +96,22 @@ def serve(cfg: SwarmConfig, seed: int, listen: list[str], out_dir: Path | None,
     inbox = CommandInbox(sim)
     timer = TickTimer()
     errors: list[str] = []
-    session = (transport.open_from_file(zenoh_config) if zenoh_config is not None
-               else transport.open_session(listen=listen))
+    session = (
+        transport.open_from_file(zenoh_config)
+        if zenoh_config is not None
+        else transport.open_session(listen=listen)
+    )
     with session:
         sensor_pubs = [transport.fast_publisher(session, keys.sensors(world, i)) for i in range(n)]
         state_pub = session.declare_publisher(keys.world_state(world))
         # one subscription per robot, not a wildcard: under access control a robot may only
         # learn of subscribers on its own command key, and a publisher that hears of none drops
         subs = [session.declare_subscriber(keys.cmd(world, i), inbox) for i in range(n)]
-        subs.append(session.declare_subscriber(keys.leader_wrench(world),
-                                               lambda s: leader_q.put(s.payload.to_bytes())))
+        subs.append(
+            session.declare_subscriber(
+                keys.leader_wrench(world), lambda s: leader_q.put(s.payload.to_bytes())
+            )
+        )
         where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
         log.info(f"swarm-server: listening on {where} world={world} robots={n}")
 
@@ -131,8 +143,10 @@ def serve(cfg: SwarmConfig, seed: int, listen: list[str], out_dir: Path | None,
             if inbox.all_in.wait(0.05) and scripted >= expect_script:
                 break
             if time.monotonic() - t_ready > scfg.ready_timeout_s:
-                log.error(f"swarm-server: error: only {int(sim.received.sum())} of {n} agents answered "
-                    f"within {scfg.ready_timeout_s} s")
+                log.error(
+                    f"swarm-server: error: only {int(sim.received.sum())} of {n} agents answered "
+                    f"within {scfg.ready_timeout_s} s"
+                )
                 return 1
         if stop.is_set():
             return 0
@@ -169,15 +183,24 @@ def serve(cfg: SwarmConfig, seed: int, listen: list[str], out_dir: Path | None,
         wall = time.perf_counter() - wall0
         for s in subs:
             s.undeclare()
-    stats = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall if wall > 0 else 0.0,
-                           "mode": scfg.mode, "seed": seed, "robots": n,
-                           "leader_errors": errors, "timing": timer.summary(), "failure": failure}
+    stats = sim.stats() | {
+        "wall_time_s": wall,
+        "rtf": sim.time / wall if wall > 0 else 0.0,
+        "mode": scfg.mode,
+        "seed": seed,
+        "robots": n,
+        "leader_errors": errors,
+        "timing": timer.summary(),
+        "failure": failure,
+    }
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         sim.recorder.save(out_dir / "trajectory.npz")
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
-    log.info(f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
-        f"missed {sim.missed}, clamped {stats['clamped_commands']}")
+    log.info(
+        f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
+        f"missed {sim.missed}, clamped {stats['clamped_commands']}"
+    )
     return 0 if failure is None else 1
 
 
@@ -188,11 +211,11 @@ class _Parser(argparse.ArgumentParser):
 
 def parser(prog: str = "python -m physics_server") -> argparse.ArgumentParser:
     p = _Parser(prog=prog, description="the physics server")
-    p.add_argument("--config", type=Path, required=True,
-                   help="a resolved configuration (the launcher's config.json)")
+    p.add_argument(
+        "--config", type=Path, required=True, help="a resolved configuration (the launcher's config.json)"
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--listen", default=None,
-                   help=f"endpoint (default {transport.DEFAULT_ENDPOINT})")
+    p.add_argument("--listen", default=None, help=f"endpoint (default {transport.DEFAULT_ENDPOINT})")
     p.add_argument("--out", type=Path)
     p.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
     p.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)
@@ -216,8 +239,15 @@ def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
     if args.zenoh_config is not None and not args.zenoh_config.is_file():
         raise UsageError(f"zenoh config {args.zenoh_config} not found")
     transport.use_endpoint_runtime()
-    return serve(cfg, args.seed, [args.listen or transport.DEFAULT_ENDPOINT], args.out,
-                 args.duration, args.expect_script, args.zenoh_config)
+    return serve(
+        cfg,
+        args.seed,
+        [args.listen or transport.DEFAULT_ENDPOINT],
+        args.out,
+        args.duration,
+        args.expect_script,
+        args.zenoh_config,
+    )
 
 
 def main(argv: list[str] | None = None, prog: str = "swarm-server") -> int:
@@ -227,4 +257,5 @@ def main(argv: list[str] | None = None, prog: str = "swarm-server") -> int:
     def call() -> int:
         args = parser(prog).parse_args(argv)
         return run(read_config(args.config), args)
+
     return one_line_errors(prog, call)

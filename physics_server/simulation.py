@@ -43,8 +43,8 @@ def build_world(cfg: SwarmConfig) -> World:
 class Simulation:
     def __init__(self, cfg: SwarmConfig, seed: int = 0):
         """Args:
-            cfg: the run's configuration.
-            seed: seeds the sensor noise and biases.
+        cfg: the run's configuration.
+        seed: seeds the sensor noise and biases.
         """
         self.cfg = cfg
         self.world = build_world(cfg)
@@ -52,16 +52,16 @@ class Simulation:
         self.leader = LeaderWrench(self.world)
         self.n = self.world.layout.n
         self.limiters = [TorqueLimiter() for _ in range(self.n)]
-        self.tau = np.zeros((self.n, 7))        # torque applied at the last step
-        self.base_cmd = np.zeros((self.n, 3))   # base velocity setpoints (own frames)
+        self.tau = np.zeros((self.n, 7))  # torque applied at the last step
+        self.base_cmd = np.zeros((self.n, 3))  # base velocity setpoints (own frames)
         r = cfg.robot
         self.base_limit = np.array([r.base_max_speed] * 2 + [r.base_max_yaw_rate])
         self.base_clamps = 0
         self.received = np.zeros(self.n, bool)  # answered the current tick
         self.status = ["starting"] * self.n
         self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
-        self.raw_prev = np.zeros((self.n, 7))   # the last command as sent, before limiting
-        self.cmd_step = np.zeros(self.n)        # its largest per-tick change since the last record
+        self.raw_prev = np.zeros((self.n, 7))  # the last command as sent, before limiting
+        self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
         self.missed = 0
         self.late = 0
@@ -80,9 +80,18 @@ class Simulation:
     # --- messages --------------------------------------------------------------------------------
     def sensor_message(self, i: int) -> bytes:
         r = self.sensors.read(i)
-        return protocol.encode_sensors(self.tick, self.time, r.q, r.dq, r.tau, r.ft, r.gravity,
-                                       grasp=self.world.grasped(i), base=r.base,
-                                       heading=r.heading)
+        return protocol.encode_sensors(
+            self.tick,
+            self.time,
+            r.q,
+            r.dq,
+            r.tau,
+            r.ft,
+            r.gravity,
+            grasp=self.world.grasped(i),
+            base=r.base,
+            heading=r.heading,
+        )
 
     def command(self, i: int, payload: bytes) -> bool:
         """Accept robot i's command if it answers the current tick; count and drop it otherwise."""
@@ -157,41 +166,64 @@ class Simulation:
         if not np.isfinite(pose).all():
             self.nonfinite_state = True
         points = grasp_points(w)
-        self.recorder.add(t=self.time, load_pose=pose, load_twist=w.load_twist(),
-                          load_com=w.load_com(), leader_wrench=self.leader.applied,
-                          hand_poses=w.hand_poses(), tau=self.tau, cmd_step=self.cmd_step,
-                          ft_world=w.wrist_wrenches(), hand_mass=w.hand_mass,
-                          base_poses=w.base_poses(), grasp_wrenches=grasp_wrenches(w, points),
-                          grasp_points=points, load_half_size=w.layout.load_half_size)
+        self.recorder.add(
+            t=self.time,
+            load_pose=pose,
+            load_twist=w.load_twist(),
+            load_com=w.load_com(),
+            leader_wrench=self.leader.applied,
+            hand_poses=w.hand_poses(),
+            tau=self.tau,
+            cmd_step=self.cmd_step,
+            ft_world=w.wrist_wrenches(),
+            hand_mass=w.hand_mass,
+            base_poses=w.base_poses(),
+            grasp_wrenches=grasp_wrenches(w, points),
+            grasp_points=points,
+            load_half_size=w.layout.load_half_size,
+        )
         self.cmd_step[:] = 0.0
 
     def world_state_message(self) -> bytes:
         w = self.world
-        return protocol.encode_world_state(self.tick, self.time, w.load_pose(), w.load_twist(),
-                                           self.leader.applied, w.hand_poses(),
-                                           self.answering())
+        return protocol.encode_world_state(
+            self.tick,
+            self.time,
+            w.load_pose(),
+            w.load_twist(),
+            self.leader.applied,
+            w.hand_poses(),
+            self.answering(),
+        )
 
     def answering(self, window: int = 100) -> int:
         """Robots whose command for one of the last `window` ticks was accepted."""
         return int((self.last_answer >= self.tick - window).sum()) if self.tick else int(self.received.sum())
 
     def stats(self) -> dict:
-        clamps = sum(l.limit_clamps + l.rate_clamps for l in self.limiters)
-        return {"ticks": self.tick, "sim_time_s": self.time, "missed_commands": self.missed,
-                "late_commands": self.late, "clamped_commands": clamps,
-                "limit_clamps": sum(l.limit_clamps for l in self.limiters),
-                "rate_clamps": sum(l.rate_clamps for l in self.limiters),
-                "base_clamps": self.base_clamps,
-                "rejected_messages": dict(self.rejected),
-                "nonfinite_state": self.nonfinite_state,
-                "physics_warnings": self.physics_warnings()}
+        clamps = sum(lim.limit_clamps + lim.rate_clamps for lim in self.limiters)
+        return {
+            "ticks": self.tick,
+            "sim_time_s": self.time,
+            "missed_commands": self.missed,
+            "late_commands": self.late,
+            "clamped_commands": clamps,
+            "limit_clamps": sum(lim.limit_clamps for lim in self.limiters),
+            "rate_clamps": sum(lim.rate_clamps for lim in self.limiters),
+            "base_clamps": self.base_clamps,
+            "rejected_messages": dict(self.rejected),
+            "nonfinite_state": self.nonfinite_state,
+            "physics_warnings": self.physics_warnings(),
+        }
 
     def physics_warnings(self) -> dict:
         """MuJoCo's own counters of diverging states (it resets the state when they occur)."""
         w = self.world.data.warning
-        names = {"bad_qacc": mujoco.mjtWarning.mjWARN_BADQACC,
-                 "bad_qvel": mujoco.mjtWarning.mjWARN_BADQVEL,
-                 "bad_qpos": mujoco.mjtWarning.mjWARN_BADQPOS}
+        names = {
+            "bad_qacc": mujoco.mjtWarning.mjWARN_BADQACC,
+            "bad_qvel": mujoco.mjtWarning.mjWARN_BADQVEL,
+            "bad_qpos": mujoco.mjtWarning.mjWARN_BADQPOS,
+        }
         return {k: int(w[v].number) for k, v in names.items() if w[v].number}
 
 
@@ -199,12 +231,20 @@ def check_leader_limits(msg: protocol.LeaderPush, limits: LeaderLimits) -> None:
     """Raise ProtocolError("range") if a leader push exceeds the configured limits."""
     f, t = float(np.linalg.norm(msg.force)), float(np.linalg.norm(msg.torque))
     if f > limits.max_force:
-        raise protocol.ProtocolError("range", f"leader force {f:.1f} N exceeds the limit of {limits.max_force} N")
+        raise protocol.ProtocolError(
+            "range", f"leader force {f:.1f} N exceeds the limit of {limits.max_force} N"
+        )
     if t > limits.max_torque:
-        raise protocol.ProtocolError("range", f"leader torque {t:.1f} N·m exceeds the limit of {limits.max_torque} N·m")
+        raise protocol.ProtocolError(
+            "range", f"leader torque {t:.1f} N·m exceeds the limit of {limits.max_torque} N·m"
+        )
     if msg.duration != float("inf") and msg.duration > limits.max_duration:
-        raise protocol.ProtocolError("range", f"leader duration {msg.duration} s exceeds the limit of {limits.max_duration} s")
+        raise protocol.ProtocolError(
+            "range", f"leader duration {msg.duration} s exceeds the limit of {limits.max_duration} s"
+        )
     if msg.ramp < limits.min_ramp:
-        raise protocol.ProtocolError("range", f"leader ramp {msg.ramp} s is below the minimum of {limits.min_ramp} s")
+        raise protocol.ProtocolError(
+            "range", f"leader ramp {msg.ramp} s is below the minimum of {limits.min_ramp} s"
+        )
     if np.linalg.norm(msg.point) > 10.0:
         raise protocol.ProtocolError("range", "leader point is more than 10 m from the load")

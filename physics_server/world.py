@@ -15,8 +15,15 @@ import numpy as np
 
 from physics_server.layout import Layout
 from swarm.config import RobotConfig, WorldConfig
-from swarm.robot_description import (FLANGE_LINK, HAND_LINK, PANDA_FINGER_JOINTS, PANDA_JOINTS,
-                                     TCP_LINK, TORQUE_LIMITS, panda_urdf_text)
+from swarm.robot_description import (
+    FLANGE_LINK,
+    HAND_LINK,
+    PANDA_FINGER_JOINTS,
+    PANDA_JOINTS,
+    TCP_LINK,
+    TORQUE_LIMITS,
+    panda_urdf_text,
+)
 
 TIMESTEP = 0.001
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
@@ -25,9 +32,9 @@ _MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" stripp
 
 @dataclass(frozen=True)
 class LoadSpec:
-    mass: float             # kg
-    com: np.ndarray         # (3,) centre of mass in the load frame (m)
-    half_size: np.ndarray   # (3,) box half-sizes (m)
+    mass: float  # kg
+    com: np.ndarray  # (3,) centre of mass in the load frame (m)
+    half_size: np.ndarray  # (3,) box half-sizes (m)
 
 
 @dataclass(frozen=True)
@@ -36,28 +43,29 @@ class BaseParams:
 
     The servo gains put the base's velocity time constant near 20 ms with the arm on it; the
     force limits cap its acceleration at a few m/s². The mass is `robot.base_mass`."""
-    mass: float                 # kg, the base alone
-    kv_lin: float = 3000.0      # N·s/m
-    kv_yaw: float = 150.0       # N·m·s/rad
-    force_lin: float = 600.0    # N
-    torque_yaw: float = 100.0   # N·m
+
+    mass: float  # kg, the base alone
+    kv_lin: float = 3000.0  # N·s/m
+    kv_yaw: float = 150.0  # N·m·s/rad
+    force_lin: float = 600.0  # N
+    torque_yaw: float = 100.0  # N·m
 
 
 @dataclass(frozen=True)
 class RobotIndex:
     """Addresses of one robot's pieces in the compiled model."""
 
-    qpos: np.ndarray      # (7,) qpos addresses
-    dof: np.ndarray       # (7,) dof addresses
+    qpos: np.ndarray  # (7,) qpos addresses
+    dof: np.ndarray  # (7,) dof addresses
     actuators: np.ndarray  # (7,) actuator ids
-    force_adr: int        # sensordata address of the wrist force (3)
-    torque_adr: int       # sensordata address of the wrist torque (3)
+    force_adr: int  # sensordata address of the wrist force (3)
+    torque_adr: int  # sensordata address of the wrist torque (3)
     ft_site: int
     tcp_body: int
     base_body: int
-    base_qpos: np.ndarray   # (3,) x, y, yaw qpos addresses of a mobile base (empty if fixed)
-    base_dof: np.ndarray    # (3,)
-    base_act: np.ndarray    # (3,) velocity servo ids
+    base_qpos: np.ndarray  # (3,) x, y, yaw qpos addresses of a mobile base (empty if fixed)
+    base_dof: np.ndarray  # (3,)
+    base_act: np.ndarray  # (3,) velocity servo ids
 
 
 def panda_spec() -> mujoco.MjSpec:
@@ -72,14 +80,22 @@ def panda_spec() -> mujoco.MjSpec:
         geom.contype = 0
         geom.conaffinity = 0
     for name, limit in zip(PANDA_JOINTS, TORQUE_LIMITS):
-        spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          ctrllimited=True, ctrlrange=[-limit, limit],
-                          forcelimited=True, forcerange=[-limit, limit])
+        spec.add_actuator(
+            name=name,
+            target=name,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            ctrllimited=True,
+            ctrlrange=[-limit, limit],
+            forcelimited=True,
+            forcerange=[-limit, limit],
+        )
     spec.body(HAND_LINK).add_site(name="ft", size=[0.01, 0, 0])
-    spec.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
-    spec.add_sensor(name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
+    spec.add_sensor(
+        name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft"
+    )
+    spec.add_sensor(
+        name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft"
+    )
     return spec
 
 
@@ -91,15 +107,20 @@ def box_inertia(mass: float, half: np.ndarray) -> np.ndarray:
 class World:
     """A compiled world plus the indices that the server and the sensor model need."""
 
-    def __init__(self, layout: Layout, load: LoadSpec, cfg: WorldConfig = WorldConfig(),
-                 robot: RobotConfig = RobotConfig()):
+    def __init__(
+        self,
+        layout: Layout,
+        load: LoadSpec,
+        cfg: WorldConfig = WorldConfig(),
+        robot: RobotConfig = RobotConfig(),
+    ):
         """Args:
-            layout: where the robots stand and what they hold.
-            load: the load's mass, CoM and size.
-            cfg: the grasp welds' solver parameters; `support`, a kinematic (mocap) block under
-                the load that the server can lower; `grasp_close_s >= 0`, the welds start
-                inactive and close at run time (`close_grasps`).
-            robot: `mobile`, each Panda stands on an omnidirectional base (`BaseParams`).
+        layout: where the robots stand and what they hold.
+        load: the load's mass, CoM and size.
+        cfg: the grasp welds' solver parameters; `support`, a kinematic (mocap) block under
+            the load that the server can lower; `grasp_close_s >= 0`, the welds start
+            inactive and close at run time (`close_grasps`).
+        robot: `mobile`, each Panda stands on an omnidirectional base (`BaseParams`).
         """
         mobile, support, grasps_open = robot.mobile, cfg.support, cfg.grasp_close_s >= 0
         base_params = BaseParams(mass=robot.base_mass)
@@ -107,8 +128,9 @@ class World:
         spec = mujoco.MjSpec()
         spec.option.timestep = TIMESTEP
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-        spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                                rgba=[0.85, 0.85, 0.82, 1])
+        spec.worldbody.add_geom(
+            name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], rgba=[0.85, 0.85, 0.82, 1]
+        )
         spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1])
         body = spec.worldbody.add_body(name="load", pos=layout.load_center)
         body.add_freejoint(name="load")
@@ -116,15 +138,16 @@ class World:
         body.mass = load.mass
         body.ipos = np.asarray(load.com, dtype=float)
         body.inertia = box_inertia(load.mass, load.half_size)
-        body.add_geom(name="load", type=mujoco.mjtGeom.mjGEOM_BOX, size=load.half_size,
-                      rgba=[0.8, 0.5, 0.2, 1], mass=0)
+        body.add_geom(
+            name="load", type=mujoco.mjtGeom.mjGEOM_BOX, size=load.half_size, rgba=[0.8, 0.5, 0.2, 1], mass=0
+        )
         if support:  # a table top under the load, a little smaller, touching its underside
             top = layout.load_center[2] - load.half_size[2]
             half = np.array([load.half_size[0] * 0.6, load.half_size[1] * 0.6, 0.02])
-            body = spec.worldbody.add_body(name="support", mocap=True,
-                                           pos=[layout.load_center[0], layout.load_center[1], top - half[2]])
-            body.add_geom(name="support", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
-                          rgba=[0.4, 0.4, 0.45, 1])
+            body = spec.worldbody.add_body(
+                name="support", mocap=True, pos=[layout.load_center[0], layout.load_center[1], top - half[2]]
+            )
+            body.add_geom(name="support", type=mujoco.mjtGeom.mjGEOM_BOX, size=half, rgba=[0.4, 0.4, 0.45, 1])
         for i, p in enumerate(layout.placements):
             if mobile:  # yaw is a joint, set at reset
                 base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos)
@@ -136,10 +159,16 @@ class World:
             frame = base.add_frame()
             spec.attach(panda_spec(), prefix=f"r{i}/", frame=frame)
         for i in range(layout.n):
-            spec.add_equality(name=f"r{i}/grasp", type=mujoco.mjtEq.mjEQ_WELD,
-                              objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"r{i}/{TCP_LINK}",
-                              name2="load", solref=list(cfg.weld_solref), solimp=list(cfg.weld_solimp),
-                              active=not grasps_open)
+            spec.add_equality(
+                name=f"r{i}/grasp",
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=f"r{i}/{TCP_LINK}",
+                name2="load",
+                solref=list(cfg.weld_solref),
+                solimp=list(cfg.weld_solimp),
+                active=not grasps_open,
+            )
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -151,20 +180,28 @@ class World:
         self.robots: list[RobotIndex] = []
         for i in range(self.layout.n):
             jids = [m.joint(f"r{i}/{j}").id for j in PANDA_JOINTS]
-            self.robots.append(RobotIndex(
-                qpos=m.jnt_qposadr[jids].copy(), dof=m.jnt_dofadr[jids].copy(),
-                actuators=np.array([m.actuator(f"r{i}/{j}").id for j in PANDA_JOINTS]),
-                force_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_force").id]),
-                torque_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_torque").id]),
-                ft_site=m.site(f"r{i}/ft").id, tcp_body=m.body(f"r{i}/{TCP_LINK}").id,
-                base_body=m.body(f"r{i}/base").id, **self._base_index(i)))
+            self.robots.append(
+                RobotIndex(
+                    qpos=m.jnt_qposadr[jids].copy(),
+                    dof=m.jnt_dofadr[jids].copy(),
+                    actuators=np.array([m.actuator(f"r{i}/{j}").id for j in PANDA_JOINTS]),
+                    force_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_force").id]),
+                    torque_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_torque").id]),
+                    ft_site=m.site(f"r{i}/ft").id,
+                    tcp_body=m.body(f"r{i}/{TCP_LINK}").id,
+                    base_body=m.body(f"r{i}/base").id,
+                    **self._base_index(i),
+                )
+            )
         self.load_body = m.body("load").id
         self.load_qpos = int(m.jnt_qposadr[m.joint("load").id])
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
         self.flange_bodies = [m.body(f"r{i}/{FLANGE_LINK}").id for i in range(self.layout.n)]
         self.act_ids = np.concatenate([r.actuators for r in self.robots])
-        beyond = [_body_id(m, f"r0/{b}") for b in ("panda_hand", "panda_leftfinger",
-                                                    "panda_rightfinger", "panda_hand_tcp")]
+        beyond = [
+            _body_id(m, f"r0/{b}")
+            for b in ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
+        ]
         self.hand_mass = float(sum(m.body_mass[b] for b in beyond if b >= 0))
         self.grasp_eqs = np.array([m.equality(f"r{i}/grasp").id for i in range(self.layout.n)])
         support = _body_id(m, "support")
@@ -176,8 +213,11 @@ class World:
             empty = np.zeros(0, dtype=int)
             return {"base_qpos": empty, "base_dof": empty, "base_act": empty}
         jids = [m.joint(f"r{i}/{j}").id for j in BASE_JOINTS]
-        return {"base_qpos": m.jnt_qposadr[jids].copy(), "base_dof": m.jnt_dofadr[jids].copy(),
-                "base_act": np.array([m.actuator(f"r{i}/{j}").id for j in BASE_JOINTS])}
+        return {
+            "base_qpos": m.jnt_qposadr[jids].copy(),
+            "base_dof": m.jnt_dofadr[jids].copy(),
+            "base_act": np.array([m.actuator(f"r{i}/{j}").id for j in BASE_JOINTS]),
+        }
 
     def reset(self) -> None:
         """Robots at their grasp configurations, load at rest, welds set to that relative pose."""
@@ -187,8 +227,8 @@ class World:
             d.qpos[r.qpos] = p.q_grasp
             if self.mobile:
                 d.qpos[r.base_qpos[2]] = p.base_yaw
-        d.qpos[self.load_qpos:self.load_qpos + 3] = self.layout.load_center
-        d.qpos[self.load_qpos + 3:self.load_qpos + 7] = [1, 0, 0, 0]
+        d.qpos[self.load_qpos : self.load_qpos + 3] = self.layout.load_center
+        d.qpos[self.load_qpos + 3 : self.load_qpos + 7] = [1, 0, 0, 0]
         mujoco.mj_kinematics(m, d)
         for i, r in enumerate(self.robots):
             # eq_data for a weld: anchor on body2 (the load, its frame), the same point on body1
@@ -239,12 +279,12 @@ class World:
     # --- ground truth ----------------------------------------------------------------------------
     def load_pose(self) -> np.ndarray:
         """[position of the load frame's origin, quaternion wxyz] in the world."""
-        return self.data.qpos[self.load_qpos:self.load_qpos + 7].copy()
+        return self.data.qpos[self.load_qpos : self.load_qpos + 7].copy()
 
     def load_twist(self) -> np.ndarray:
         """[linear velocity of the load origin, angular velocity], world frame."""
         d = self.data
-        v = d.qvel[self.load_dof:self.load_dof + 6]  # free joint: linear world, angular body frame
+        v = d.qvel[self.load_dof : self.load_dof + 6]  # free joint: linear world, angular body frame
         w_world = d.xmat[self.load_body].reshape(3, 3) @ v[3:]
         return np.concatenate([v[:3], w_world])
 
@@ -260,8 +300,8 @@ class World:
         out = np.empty((self.layout.n, 6))
         for i, r in enumerate(self.robots):
             R = d.site_xmat[r.ft_site].reshape(3, 3)
-            out[i, :3] = R @ d.sensordata[r.force_adr:r.force_adr + 3]
-            out[i, 3:] = R @ d.sensordata[r.torque_adr:r.torque_adr + 3]
+            out[i, :3] = R @ d.sensordata[r.force_adr : r.force_adr + 3]
+            out[i, 3:] = R @ d.sensordata[r.torque_adr : r.torque_adr + 3]
         return out
 
     def load_com(self) -> np.ndarray:
@@ -275,16 +315,34 @@ def _body_id(m: mujoco.MjModel, name: str) -> int:
 
 def _add_mobile_base(spec: mujoco.MjSpec, body, prefix: str, p: BaseParams) -> None:
     """Planar x, y (world axes) and yaw joints on `body`, each with a velocity servo."""
-    body.add_geom(name=f"{prefix}base", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.25, 0.05],
-                  pos=[0, 0, -0.05], mass=p.mass, contype=0, conaffinity=0, rgba=[0.3, 0.3, 0.35, 1])
-    for name, kind, axis in zip(BASE_JOINTS, (mujoco.mjtJoint.mjJNT_SLIDE,) * 2 + (mujoco.mjtJoint.mjJNT_HINGE,),
-                                ([1, 0, 0], [0, 1, 0], [0, 0, 1])):
+    body.add_geom(
+        name=f"{prefix}base",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.3, 0.25, 0.05],
+        pos=[0, 0, -0.05],
+        mass=p.mass,
+        contype=0,
+        conaffinity=0,
+        rgba=[0.3, 0.3, 0.35, 1],
+    )
+    for name, kind, axis in zip(
+        BASE_JOINTS,
+        (mujoco.mjtJoint.mjJNT_SLIDE,) * 2 + (mujoco.mjtJoint.mjJNT_HINGE,),
+        ([1, 0, 0], [0, 1, 0], [0, 0, 1]),
+    ):
         body.add_joint(name=f"{prefix}{name}", type=kind, axis=axis)
         kv, limit = (p.kv_yaw, p.torque_yaw) if name == "base_yaw" else (p.kv_lin, p.force_lin)
-        spec.add_actuator(name=f"{prefix}{name}", target=f"{prefix}{name}",
-                          trntype=mujoco.mjtTrn.mjTRN_JOINT, gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-                          biastype=mujoco.mjtBias.mjBIAS_AFFINE, gainprm=[kv] + [0] * 9,
-                          biasprm=[0, 0, -kv] + [0] * 7, forcelimited=True, forcerange=[-limit, limit])
+        spec.add_actuator(
+            name=f"{prefix}{name}",
+            target=f"{prefix}{name}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+            gainprm=[kv] + [0] * 9,
+            biasprm=[0, 0, -kv] + [0] * 7,
+            forcelimited=True,
+            forcerange=[-limit, limit],
+        )
 
 
 def _conj(q: np.ndarray) -> np.ndarray:

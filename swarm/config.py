@@ -17,7 +17,6 @@ table into a dataclass and back, coercing each value to its field's type. Nested
 from __future__ import annotations
 
 import dataclasses
-import functools
 import logging
 import math
 import typing
@@ -30,8 +29,8 @@ from swarm.robot_description import NEUTRAL_Q
 
 log = logging.getLogger(__name__)
 
-MAX_ROBOTS = 16            # robots in one world (ids 0 … MAX_ROBOTS − 1)
-DEFAULT_RAMP_S = 0.05      # s: a leader push's default ramp (a step would trip the rate limit)
+MAX_ROBOTS = 16  # robots in one world (ids 0 … MAX_ROBOTS − 1)
+DEFAULT_RAMP_S = 0.05  # s: a leader push's default ramp (a step would trip the rate limit)
 DEFAULT_WOBBLE_PERIOD_S = 4.0
 
 MODES = ("lockstep", "realtime")
@@ -81,43 +80,48 @@ def _floats(*values: float) -> tuple[float, ...]:
 class DecoupledGains:
     """Gains of the decoupled law (paper eqs. 2–6), in SI units (docs/gains.md)."""
 
-    alpha: float = 1.0             # assist ratio on the guiding wrench (1 = 1:1)
-    deadband_force: float = 0.3    # N: soft deadband on the guiding force
+    alpha: float = 1.0  # assist ratio on the guiding wrench (1 = 1:1)
+    deadband_force: float = 0.3  # N: soft deadband on the guiding force
     deadband_torque: float = 0.03  # N·m: soft deadband on the guiding torque
-    dx_pos: float = 100.0          # N·s/m: task damping D_x, translation
-    dx_rot: float = 5.0            # N·m·s/rad: task damping D_x, rotation
-    ke_pos: float = 800.0          # N/m: model-error spring K_e, translation (eq. 9)
-    ke_rot: float = 2.0            # N·m/rad: model-error spring K_e, rotation
-    gamma: float = 2.5             # eq. 9's gain γ (stability needs γ > 2, eq. 13)
-    ke_window_s: float = 0.2       # s: eq. 9's prediction window Δt
-    m_max: float = 3.0             # kg: the largest load share the robot may carry (eq. 9)
+    dx_pos: float = 100.0  # N·s/m: task damping D_x, translation
+    dx_rot: float = 5.0  # N·m·s/rad: task damping D_x, rotation
+    ke_pos: float = 800.0  # N/m: model-error spring K_e, translation (eq. 9)
+    ke_rot: float = 2.0  # N·m/rad: model-error spring K_e, rotation
+    gamma: float = 2.5  # eq. 9's gain γ (stability needs γ > 2, eq. 13)
+    ke_window_s: float = 0.2  # s: eq. 9's prediction window Δt
+    m_max: float = 3.0  # kg: the largest load share the robot may carry (eq. 9)
     null_stiffness: str = "cartesian"  # "cartesian" (K_η on the TCP pose) or "joint" (K_v, eq. 3)
-    kn_pos: float = 3000.0         # N/m: null stiffness K_η, translation
-    kn_rot: float = 60.0           # N·m/rad: null stiffness K_η, rotation
-    dn_pos: float = 100.0          # N·s/m: null damping D_η, translation
-    dn_rot: float = 8.0            # N·m·s/rad: null damping D_η, rotation
+    kn_pos: float = 3000.0  # N/m: null stiffness K_η, translation
+    kn_rot: float = 60.0  # N·m/rad: null stiffness K_η, rotation
+    dn_pos: float = 100.0  # N·s/m: null damping D_η, translation
+    dn_rot: float = 8.0  # N·m·s/rad: null damping D_η, rotation
     kv: tuple[float, ...] = (240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0)  # N·m/rad: K_v (7)
-    bv: float = 0.2                # B_v of eq. 3 (joint null stiffness only)
-    k_posture: float = 10.0        # N·m/rad: posture stiffness on the self-motion
-    d_self: float = 4.0            # N·m·s/rad: self-motion damping D_ν
+    bv: float = 0.2  # B_v of eq. 3 (joint null stiffness only)
+    k_posture: float = 10.0  # N·m/rad: posture stiffness on the self-motion
+    d_self: float = 4.0  # N·m·s/rad: self-motion damping D_ν
 
     def __post_init__(self) -> None:
         _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s")
         one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
         _length("agent.kv", self.kv, 7)
         if self.gamma <= 2.0:
-            log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)",
-                        self.gamma)
+            log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)", self.gamma)
 
 
 # The paper's Fig. 2/4 gains: the fields it gives, as it gives them (not workable in SI units as
 # they stand, docs/gains.md). The preset replaces these fields and keeps the agent's others.
-PAPER_GAINS = DecoupledGains(dx_pos=5.0, dx_rot=5.0, ke_pos=0.2, ke_rot=0.2, gamma=2.5,
-                             null_stiffness="joint",
-                             kv=(240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0), bv=0.2,
-                             d_self=4.0)
-PAPER_FIELDS = ("dx_pos", "dx_rot", "ke_pos", "ke_rot", "gamma", "null_stiffness", "kv", "bv",
-                "d_self")
+PAPER_GAINS = DecoupledGains(
+    dx_pos=5.0,
+    dx_rot=5.0,
+    ke_pos=0.2,
+    ke_rot=0.2,
+    gamma=2.5,
+    null_stiffness="joint",
+    kv=(240.0, 120.0, 120.0, 120.0, 120.0, 120.0, 120.0),
+    bv=0.2,
+    d_self=4.0,
+)
+PAPER_FIELDS = ("dx_pos", "dx_rot", "ke_pos", "ke_rot", "gamma", "null_stiffness", "kv", "bv", "d_self")
 
 
 def with_preset(gains: DecoupledGains, preset: str) -> DecoupledGains:
@@ -140,11 +144,11 @@ class SwitchConfig:
     """Force-signalled context switching (paper §4.4, §5.1)."""
 
     contexts: tuple[str, ...] = ("110001",)  # d_0, d_1, …: six 0/1 digits (x y z roll pitch yaw)
-    t_th: float = 1.5              # s: how long a wrench must be held to switch
-    w_th_force: float = 5.0        # N: force threshold along a non-task dimension
-    w_th_torque: float = 0.5       # N·m: torque threshold
-    refractory_s: float = 1.5      # s: no new switch this soon after one
-    switch_blend_s: float = 0.05   # s: the transition with compensation only (~50 ms, §5.1)
+    t_th: float = 1.5  # s: how long a wrench must be held to switch
+    w_th_force: float = 5.0  # N: force threshold along a non-task dimension
+    w_th_torque: float = 0.5  # N·m: torque threshold
+    refractory_s: float = 1.5  # s: no new switch this soon after one
+    switch_blend_s: float = 0.05  # s: the transition with compensation only (~50 ms, §5.1)
     switch_filter_hz: float = 1.5  # Hz: low-pass on the watched wrench (0: none)
 
     def __post_init__(self) -> None:
@@ -162,10 +166,10 @@ class SwitchConfig:
 class WrenchEstimatorConfig:
     """The guiding-wrench estimate (agents/guiding_wrench.py)."""
 
-    wrench_source: str = "ft"      # "ft" (wrist sensor) or "joint" (momentum observer)
+    wrench_source: str = "ft"  # "ft" (wrist sensor) or "joint" (momentum observer)
     wrench_filter_hz: float = 16.0  # Hz: low-pass cutoff on the readings
-    observer_gain: float = 50.0    # 1/s: the momentum observer's gain K_o
-    tare_s: float = 0.2            # s: taring at the start (0: none)
+    observer_gain: float = 50.0  # 1/s: the momentum observer's gain K_o
+    tare_s: float = 0.2  # s: taring at the start (0: none)
 
     def __post_init__(self) -> None:
         one_of("agent.wrench_source", self.wrench_source, WRENCH_SOURCES)
@@ -178,30 +182,29 @@ class ShareEstimatorConfig:
     """A team member's estimate of its own share (agents/share_estimator.py). Not in the
     `[agent]` table: these are the estimator's design constants."""
 
-    gain: float = 3.0              # 1/s: take-over integrator gain
-    rate_kg_s: float = 2.0         # kg/s: rate limit on the mass estimate
-    rate_kgm_s: float = 0.5        # kg·m/s: rate limit on the moment estimate
-    refine_gain: float = 0.05      # 1/s: integrator gain once settled
-    settled_kg: float = 0.05       # kg: residual below which the take-over counts as settled
-    settle_s: float = 0.5          # s: how long it must stay there
-    refine_band_kg: float = 0.15   # kg: a larger force residual is a leader's signal
+    gain: float = 3.0  # 1/s: take-over integrator gain
+    rate_kg_s: float = 2.0  # kg/s: rate limit on the mass estimate
+    rate_kgm_s: float = 0.5  # kg·m/s: rate limit on the moment estimate
+    refine_gain: float = 0.05  # 1/s: integrator gain once settled
+    settled_kg: float = 0.05  # kg: residual below which the take-over counts as settled
+    settle_s: float = 0.5  # s: how long it must stay there
+    refine_band_kg: float = 0.15  # kg: a larger force residual is a leader's signal
     refine_band_kgm: float = 0.02  # kg·m: a larger moment residual is a leader's signal
-    smooth_s: float = 0.1          # s: low-pass time constant of the residual
-    min_take_kg: float = 0.2       # kg: taken over before settling may count
+    smooth_s: float = 0.1  # s: low-pass time constant of the residual
+    min_take_kg: float = 0.2  # kg: taken over before settling may count
 
     def __post_init__(self) -> None:
-        _positive("share estimator", self, "gain", "rate_kg_s", "rate_kgm_s", "settle_s",
-                  "smooth_s")
+        _positive("share estimator", self, "gain", "rate_kg_s", "rate_kgm_s", "settle_s", "smooth_s")
 
 
 @dataclass(frozen=True)
 class BaseDriveConfig:
     """A mobile base driven from the arm's task motion (paper §5.2)."""
 
-    base_gain: float = 1.5         # 1/s: base velocity per metre of TCP offset
-    base_yaw_gain: float = 1.0     # 1/s: yaw rate per radian of TCP yaw offset
-    base_accel: float = 1.0        # m/s²: setpoint acceleration limit
-    base_yaw_accel: float = 1.0    # rad/s²
+    base_gain: float = 1.5  # 1/s: base velocity per metre of TCP offset
+    base_yaw_gain: float = 1.0  # 1/s: yaw rate per radian of TCP yaw offset
+    base_accel: float = 1.0  # m/s²: setpoint acceleration limit
+    base_yaw_accel: float = 1.0  # rad/s²
 
     def __post_init__(self) -> None:
         _positive("agent", self, "base_accel", "base_yaw_accel")
@@ -211,26 +214,26 @@ class BaseDriveConfig:
 class BaselineGains:
     """The laws the decoupled controller is compared with (agents/baselines.py)."""
 
-    free_damping: float = 0.5      # N·m·s/rad: joint damping of the free-floating arm
-    k_pos: float = 2000.0          # N/m: hold law stiffness, translation
-    k_rot: float = 100.0           # N·m/rad: hold law stiffness, rotation
-    d_pos: float = 150.0           # N·s/m: hold law damping
-    d_rot: float = 6.0             # N·m·s/rad
-    d_posture: float = 1.0         # N·m·s/rad: hold law self-motion damping
+    free_damping: float = 0.5  # N·m·s/rad: joint damping of the free-floating arm
+    k_pos: float = 2000.0  # N/m: hold law stiffness, translation
+    k_rot: float = 100.0  # N·m/rad: hold law stiffness, rotation
+    d_pos: float = 150.0  # N·s/m: hold law damping
+    d_rot: float = 6.0  # N·m·s/rad
+    d_posture: float = 1.0  # N·m·s/rad: hold law self-motion damping
 
 
 @dataclass(frozen=True)
 class LoadBelief:
     """What the agent believes of its load share, and how it learns it."""
 
-    share_mass: float = -1.0       # kg: the configured share (< 0: the launcher's mass/N)
+    share_mass: float = -1.0  # kg: the configured share (< 0: the launcher's mass/N)
     share_com: tuple[float, ...] = (0.0, 0.0, 0.0)  # m: the share's CoM, TCP frame
-    mass_bias: float = 0.0         # relative error put on the believed mass (e.g. −0.2)
+    mass_bias: float = 0.0  # relative error put on the believed mass (e.g. −0.2)
     # "none" (the configured share), "excite" (§5.1, one robot) or "share" (a team member
     # takes over its own share after its grasp closes)
     estimation: str = "none"
-    excite_s: float = 5.0          # s: length of the excitation trajectory
-    excite_after_s: float = 0.3    # s: hold still this long before it
+    excite_s: float = 5.0  # s: length of the excitation trajectory
+    excite_after_s: float = 0.3  # s: hold still this long before it
     # "auto": as `estimation` says; "known": the true share, taken when the grasp closes;
     # "estimate": the agent's own estimate (estimation = "share")
     share: str = "auto"
@@ -246,8 +249,8 @@ class AgentConfig:
     """One agent's whole configuration: the `[agent]` table."""
 
     controller: str = "decoupled"  # the law: decoupled, free, amplify or hold
-    preset: str = "default"        # "paper": the paper's gains (docs/gains.md)
-    mobile: bool = False           # on a mobile base (set by the launcher from robot.mobile)
+    preset: str = "default"  # "paper": the paper's gains (docs/gains.md)
+    mobile: bool = False  # on a mobile base (set by the launcher from robot.mobile)
     gains: DecoupledGains = DecoupledGains()
     switch: SwitchConfig = SwitchConfig()
     wrench: WrenchEstimatorConfig = WrenchEstimatorConfig()
@@ -272,42 +275,46 @@ class AgentConfig:
 class RunInfo:
     """The `[scenario]` table."""
 
-    name: str = ""                 # default: the scenario file's name
-    kind: str = "hold"             # which experiment judges the run (launch/experiments/)
-    duration: float = 4.0          # s of sim time
-    world: str = DEFAULT_WORLD     # names the run's keys, so worlds can share a network
+    name: str = ""  # default: the scenario file's name
+    kind: str = "hold"  # which experiment judges the run (launch/experiments/)
+    duration: float = 4.0  # s of sim time
+    world: str = DEFAULT_WORLD  # names the run's keys, so worlds can share a network
 
     def __post_init__(self) -> None:
         _require(self.duration > 0, "scenario.duration must be positive")
-        _require(bool(self.world) and "/" not in self.world and "*" not in self.world,
-                 f"scenario.world must be a plain name, got {self.world!r}")
+        _require(
+            bool(self.world) and "/" not in self.world and "*" not in self.world,
+            f"scenario.world must be a plain name, got {self.world!r}",
+        )
 
 
 @dataclass(frozen=True)
 class TeamConfig:
     """The `[robots]` table: how many robots and where they stand."""
 
-    count: int = 4                 # robots (1 … MAX_ROBOTS)
-    layout: str = "ring"           # "ring" (around a square plate) or "rows" (along a beam)
+    count: int = 4  # robots (1 … MAX_ROBOTS)
+    layout: str = "ring"  # "ring" (around a square plate) or "rows" (along a beam)
     grasp_q: tuple[float, ...] = tuple(float(x) for x in NEUTRAL_Q)  # rad: grasp configuration
-    spacing: float = 0.7           # m between neighbouring bases
+    spacing: float = 0.7  # m between neighbouring bases
 
     def __post_init__(self) -> None:
-        _require(1 <= self.count <= MAX_ROBOTS,
-                 f"robots: must be between 1 and {MAX_ROBOTS}, got {self.count}")
+        _require(
+            1 <= self.count <= MAX_ROBOTS, f"robots: must be between 1 and {MAX_ROBOTS}, got {self.count}"
+        )
         one_of("robots.layout", self.layout, LAYOUTS)
         _length("robots.grasp_q", self.grasp_q, 7)
-        _require(self.spacing >= 0.5,
-                 f"robots.spacing must be at least 0.5 m (bases collide), got {self.spacing}")
+        _require(
+            self.spacing >= 0.5, f"robots.spacing must be at least 0.5 m (bases collide), got {self.spacing}"
+        )
 
 
 @dataclass(frozen=True)
 class RobotConfig:
     """The `[robot]` table: each robot's base."""
 
-    mobile: bool = False           # each Panda on an omnidirectional base (planar x, y, yaw)
-    base_mass: float = 40.0        # kg: the base alone
-    base_max_speed: float = 0.5    # m/s: the base driver's speed limit
+    mobile: bool = False  # each Panda on an omnidirectional base (planar x, y, yaw)
+    base_mass: float = 40.0  # kg: the base alone
+    base_max_speed: float = 0.5  # m/s: the base driver's speed limit
     base_max_yaw_rate: float = 0.8  # rad/s
 
     def __post_init__(self) -> None:
@@ -319,8 +326,8 @@ class RobotConfig:
 class LoadConfig:
     """The `[load]` table."""
 
-    mass: float = 0.0              # kg: 0 means share_per_robot × count
-    share_per_robot: float = 2.0   # kg
+    mass: float = 0.0  # kg: 0 means share_per_robot × count
+    share_per_robot: float = 2.0  # kg
     com: tuple[float, ...] = (0.0, 0.0, 0.0)  # m: centre of mass in the load frame
 
     def __post_init__(self) -> None:
@@ -338,11 +345,11 @@ class WorldConfig:
 
     weld_solref: tuple[float, ...] = (0.004, 1.0)  # MuJoCo solref of each grasp weld
     weld_solimp: tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)  # its solimp
-    grasp_close_s: float = -1.0    # s: < 0, the hands hold the load from the start; else close then
-    support: bool = False          # a table under the load
-    support_lower_s: float = 1.0   # s: when it starts going down
-    support_speed: float = 0.05    # m/s
-    support_drop_m: float = 0.15   # m: how far
+    grasp_close_s: float = -1.0  # s: < 0, the hands hold the load from the start; else close then
+    support: bool = False  # a table under the load
+    support_lower_s: float = 1.0  # s: when it starts going down
+    support_speed: float = 0.05  # m/s
+    support_drop_m: float = 0.15  # m: how far
 
     def __post_init__(self) -> None:
         _length("world.weld_solref", self.weld_solref, 2)
@@ -354,31 +361,30 @@ class SensorNoise:
     """The `[sensors]` table: Panda-like noise and bias (docs/sensor-model.md)."""
 
     enabled: bool = field(default=True, metadata={"key": "noise"})  # noise and bias on or off
-    q: float = 1e-5                # rad: joint position noise
-    dq: float = 1e-3               # rad/s: joint velocity noise
-    tau: float = 0.05              # N·m: joint torque noise
-    tau_bias: float = 0.1          # N·m: joint torque bias (std of the per-robot draw)
-    force: float = 0.1             # N: wrist force noise
-    force_bias: float = 0.5        # N: wrist force bias
-    torque: float = 0.005          # N·m: wrist torque noise
-    torque_bias: float = 0.02      # N·m: wrist torque bias
-    base_vel: float = 1e-3         # m/s, rad/s: odometry velocity noise
-    heading: float = 1e-3          # rad: compass noise
+    q: float = 1e-5  # rad: joint position noise
+    dq: float = 1e-3  # rad/s: joint velocity noise
+    tau: float = 0.05  # N·m: joint torque noise
+    tau_bias: float = 0.1  # N·m: joint torque bias (std of the per-robot draw)
+    force: float = 0.1  # N: wrist force noise
+    force_bias: float = 0.5  # N: wrist force bias
+    torque: float = 0.005  # N·m: wrist torque noise
+    torque_bias: float = 0.02  # N·m: wrist torque bias
+    base_vel: float = 1e-3  # m/s, rad/s: odometry velocity noise
+    heading: float = 1e-3  # rad: compass noise
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            _require(isinstance(v, bool) or v >= 0,
-                     f"sensors.{f.name} must not be negative, got {v}")
+            _require(isinstance(v, bool) or v >= 0, f"sensors.{f.name} must not be negative, got {v}")
 
 
 @dataclass(frozen=True)
 class ServerConfig:
     """The `[server]` table: the physics server's loop."""
 
-    mode: str = "lockstep"         # "lockstep" (time waits for every agent) or "realtime"
+    mode: str = "lockstep"  # "lockstep" (time waits for every agent) or "realtime"
     command_timeout_s: float = 0.5  # s: lockstep wait for a tick's commands
-    state_rate_hz: float = 100.0   # Hz: world state and recording rate
+    state_rate_hz: float = 100.0  # Hz: world state and recording rate
     ready_timeout_s: float = 60.0  # s: wait for every agent to answer at the start
 
     def __post_init__(self) -> None:
@@ -391,10 +397,10 @@ class ServerConfig:
 class LeaderLimits:
     """The `[leader]` limits the server enforces on every push, and the CLI's defaults."""
 
-    max_force: float = 200.0       # N
-    max_torque: float = 50.0       # N·m
-    max_duration: float = 600.0    # s
-    min_ramp: float = 0.0          # s
+    max_force: float = 200.0  # N
+    max_torque: float = 50.0  # N·m
+    max_duration: float = 600.0  # s
+    min_ramp: float = 0.0  # s
 
     def __post_init__(self) -> None:
         _positive("leader", self, "max_force", "max_torque", "max_duration")
@@ -436,29 +442,43 @@ class SwarmConfig:
         return cls(**{s: from_table(SECTIONS[s], tables.get(s, {}), s, source) for s in SECTIONS})
 
 
-SECTIONS: dict[str, type] = {"scenario": RunInfo, "robots": TeamConfig, "robot": RobotConfig,
-                             "load": LoadConfig, "world": WorldConfig, "sensors": SensorNoise,
-                             "server": ServerConfig, "leader": LeaderLimits, "agent": AgentConfig}
+SECTIONS: dict[str, type] = {
+    "scenario": RunInfo,
+    "robots": TeamConfig,
+    "robot": RobotConfig,
+    "load": LoadConfig,
+    "world": WorldConfig,
+    "sensors": SensorNoise,
+    "server": ServerConfig,
+    "leader": LeaderLimits,
+    "agent": AgentConfig,
+}
 
 
 # --- tables ↔ dataclasses ----------------------------------------------------------------------
 
 
-@functools.cache
-def table_fields(cls: type) -> dict[str, tuple[str, Any, tuple[str, ...]]]:
+FieldSpec = tuple[Any, Any, tuple[str, ...]]  # (type, default, attribute path)
+_FIELD_CACHE: dict[type, dict[str, FieldSpec]] = {}
+
+
+def table_fields(cls: type) -> dict[str, FieldSpec]:
     """Flat key → (type, default, attribute path) of a dataclass, nested ones flattened."""
+    if cls in _FIELD_CACHE:
+        return _FIELD_CACHE[cls]
     hints = typing.get_type_hints(cls)
-    out: dict[str, tuple[str, Any, tuple[str, ...]]] = {}
+    out: dict[str, FieldSpec] = {}
     for f in dataclasses.fields(cls):
         typ = hints[f.name]
         if dataclasses.is_dataclass(typ):
-            for key, (t, d, path) in table_fields(typ).items():
+            for key, (t, d, path) in table_fields(typing.cast(type, typ)).items():
                 assert key not in out, f"{cls.__name__}: key {key} twice"
                 out[key] = (t, d, (f.name, *path))
         else:
             key = f.metadata.get("key", f.name)
             assert key not in out, f"{cls.__name__}: key {key} twice"
             out[key] = (typ, f.default, (f.name,))
+    _FIELD_CACHE[cls] = out
     return out
 
 
@@ -509,7 +529,7 @@ def from_table(cls: type[T], table: Any, section: str, source: str = "config") -
 def _build(cls: type[T], values: dict[tuple[str, ...], Any], prefix: tuple[str, ...]) -> T:
     hints = typing.get_type_hints(cls)
     kwargs = {}
-    for f in dataclasses.fields(cls):
+    for f in dataclasses.fields(typing.cast(Any, cls)):
         path = (*prefix, f.name)
         if dataclasses.is_dataclass(hints[f.name]):
             kwargs[f.name] = _build(hints[f.name], values, path)
@@ -567,8 +587,9 @@ def coerce(key: str, typ: Any, value: Any) -> Any:
     raise ConfigError(f"{key}: unsupported type")
 
 
-def set_key(tables: dict[str, dict[str, Any]], assignment: str,
-            sections: Mapping[str, type] = SECTIONS) -> None:
+def set_key(
+    tables: dict[str, dict[str, Any]], assignment: str, sections: Mapping[str, type] = SECTIONS
+) -> None:
     """Apply one `section.key=value` override to flat tables (checked and coerced)."""
     if "=" not in assignment:
         raise ConfigError(f"--set expects KEY=VALUE, got {assignment!r}")

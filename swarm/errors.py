@@ -26,8 +26,9 @@ class LaunchError(SwarmError, RuntimeError):
 USAGE_ERRORS: tuple[type[Exception], ...] = (UsageError, ConfigError, DescriptionNotFound)
 
 
-def one_line_errors(prog: str, call: Callable[[], int],
-                    usage: tuple[type[Exception], ...] = USAGE_ERRORS) -> int:
+def one_line_errors(
+    prog: str, call: Callable[[], int], usage: tuple[type[Exception], ...] = USAGE_ERRORS
+) -> int:
     """`call()`'s exit code, with every error as one line on stderr: `usage` errors exit 2,
     Ctrl-C 130, anything else (a launch failure, a crash) 1; SWARM_DEBUG=1 re-raises those."""
     try:

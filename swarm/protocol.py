@@ -11,6 +11,7 @@ from typing import Any, NamedTuple
 
 import msgpack
 import numpy as np
+from numpy.typing import ArrayLike
 
 from swarm.config import DEFAULT_RAMP_S, DEFAULT_WOBBLE_PERIOD_S
 
@@ -31,11 +32,16 @@ class ProtocolError(ValueError):
         self.reason = reason
 
 
-def pack_array(a: np.ndarray) -> bytes:
+def _packb(msg: dict[str, Any]) -> bytes:
+    out: bytes = msgpack.packb(msg)
+    return out
+
+
+def pack_array(a: ArrayLike) -> bytes:
     return np.ascontiguousarray(a, dtype=_F64).tobytes()
 
 
-def _unpack(msg: dict, kind: str) -> dict:
+def _unpack(msg: Any, kind: str) -> dict[str, Any]:
     if not isinstance(msg, dict):
         raise ProtocolError("malformed", f"{kind}: not a msgpack map")
     if msg.get("v") != VERSION:
@@ -45,7 +51,7 @@ def _unpack(msg: dict, kind: str) -> dict:
     return msg
 
 
-def _loads(payload: bytes, kind: str) -> dict:
+def _loads(payload: bytes, kind: str) -> dict[str, Any]:
     try:
         msg = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
@@ -53,14 +59,14 @@ def _loads(payload: bytes, kind: str) -> dict:
     return _unpack(msg, kind)
 
 
-def _field(msg: dict, kind: str, name: str) -> Any:
+def _field(msg: dict[str, Any], kind: str, name: str) -> Any:
     try:
         return msg[name]
     except KeyError:
         raise ProtocolError("missing", f"{kind}: missing field {name!r}") from None
 
 
-def _array(msg: dict, kind: str, name: str, n: int) -> np.ndarray:
+def _array(msg: dict[str, Any], kind: str, name: str, n: int) -> np.ndarray:
     raw = _field(msg, kind, name)
     if not isinstance(raw, bytes):
         raise ProtocolError("type", f"{kind}.{name}: expected float64 bytes, got {type(raw).__name__}")
@@ -72,7 +78,7 @@ def _array(msg: dict, kind: str, name: str, n: int) -> np.ndarray:
     return a
 
 
-def _int(msg: dict, kind: str, name: str) -> int:
+def _int(msg: dict[str, Any], kind: str, name: str) -> int:
     v = _field(msg, kind, name)
     if not isinstance(v, int) or isinstance(v, bool):
         raise ProtocolError("type", f"{kind}.{name}: expected an integer, got {type(v).__name__}")
@@ -81,7 +87,7 @@ def _int(msg: dict, kind: str, name: str) -> int:
     return v
 
 
-def _float(msg: dict, kind: str, name: str, default: float | None = None) -> float:
+def _float(msg: dict[str, Any], kind: str, name: str, default: float | None = None) -> float:
     if default is not None and name not in msg:
         return default
     v = _field(msg, kind, name)
@@ -92,7 +98,9 @@ def _float(msg: dict, kind: str, name: str, default: float | None = None) -> flo
     return float(v)
 
 
-def _choice(msg: dict, kind: str, name: str, choices: tuple[str, ...], default: str | None = None) -> str:
+def _choice(
+    msg: dict[str, Any], kind: str, name: str, choices: tuple[str, ...], default: str | None = None
+) -> str:
     v = msg.get(name, default) if default is not None else _field(msg, kind, name)
     if not isinstance(v, str):
         raise ProtocolError("type", f"{kind}.{name}: expected a string, got {type(v).__name__}")
@@ -107,41 +115,41 @@ def _choice(msg: dict, kind: str, name: str, choices: tuple[str, ...], default: 
 class SensorReading(NamedTuple):
     """One robot's local readings at tick `seq` (server → agent i)."""
 
-    seq: int              # tick
-    t: float              # s of sim time
-    grasp: bool           # the robot's own gripper is closed on the load
-    heading: float        # rad: the base's yaw in the shared reference frame (compass)
-    q: np.ndarray         # (7,) rad
-    dq: np.ndarray        # (7,) rad/s
-    tau: np.ndarray       # (7,) N·m: joint torque sensors
-    ft: np.ndarray        # (6,) wrist [force N, torque N·m], sensor frame
-    gravity: np.ndarray   # (3,) unit gravity direction, base frame
-    base: np.ndarray      # (6,) odometry [x, y, yaw] since the start, [vx, vy, ω] own frame
+    seq: int  # tick
+    t: float  # s of sim time
+    grasp: bool  # the robot's own gripper is closed on the load
+    heading: float  # rad: the base's yaw in the shared reference frame (compass)
+    q: np.ndarray  # (7,) rad
+    dq: np.ndarray  # (7,) rad/s
+    tau: np.ndarray  # (7,) N·m: joint torque sensors
+    ft: np.ndarray  # (6,) wrist [force N, torque N·m], sensor frame
+    gravity: np.ndarray  # (3,) unit gravity direction, base frame
+    base: np.ndarray  # (6,) odometry [x, y, yaw] since the start, [vx, vy, ω] own frame
 
 
 class Command(NamedTuple):
     """Robot i's answer to tick `seq` (agent i → server)."""
 
     seq: int
-    tau: np.ndarray               # (7,) N·m
-    status: str                   # one of AGENT_STATUSES
-    base: np.ndarray | None       # (3,) [vx, vy, ω] base velocity setpoint (m/s, rad/s), own frame
+    tau: np.ndarray  # (7,) N·m
+    status: str  # one of AGENT_STATUSES
+    base: np.ndarray | None  # (3,) [vx, vy, ω] base velocity setpoint (m/s, rad/s), own frame
 
 
 class LeaderPush(NamedTuple):
     """A leader's push or release (leader → server); see `encode_leader`."""
 
-    action: str                   # "push" or "release"
-    force: np.ndarray             # (3,) N
-    torque: np.ndarray            # (3,) N·m
-    point: np.ndarray             # (3,) m: application point on the load, load frame
-    frame: str                    # "world" or "load": the frame of force and torque
-    duration: float               # s from onset to the release ramp (inf: until released)
-    ramp: float                   # s
-    start: float                  # s of sim time (negative: as soon as received)
-    wobble: np.ndarray            # (3,) N: slowly varying force amplitudes
-    wobble_period: float          # s
-    until_angle: float            # rad: end once the load turned this far (0: never)
+    action: str  # "push" or "release"
+    force: np.ndarray  # (3,) N
+    torque: np.ndarray  # (3,) N·m
+    point: np.ndarray  # (3,) m: application point on the load, load frame
+    frame: str  # "world" or "load": the frame of force and torque
+    duration: float  # s from onset to the release ramp (inf: until released)
+    ramp: float  # s
+    start: float  # s of sim time (negative: as soon as received)
+    wobble: np.ndarray  # (3,) N: slowly varying force amplitudes
+    wobble_period: float  # s
+    until_angle: float  # rad: end once the load turned this far (0: never)
 
 
 class WorldState(NamedTuple):
@@ -150,11 +158,11 @@ class WorldState(NamedTuple):
     seq: int
     t: float
     n: int
-    load_pose: np.ndarray         # (7,) [position m, quaternion wxyz], world
-    load_twist: np.ndarray        # (6,) [linear m/s, angular rad/s], world
-    leader_wrench: np.ndarray     # (6,) applied [force, torque about the CoM], world
-    hand_poses: np.ndarray        # (n, 7)
-    answering: int                # robots that answered recently
+    load_pose: np.ndarray  # (7,) [position m, quaternion wxyz], world
+    load_twist: np.ndarray  # (6,) [linear m/s, angular rad/s], world
+    leader_wrench: np.ndarray  # (6,) applied [force, torque about the CoM], world
+    hand_poses: np.ndarray  # (n, 7)
+    answering: int  # robots that answered recently
 
 
 # --- sensors: server -> agent i ------------------------------------------------------------------
@@ -162,19 +170,39 @@ class WorldState(NamedTuple):
 _NO_BASE = np.zeros(6)
 
 
-def encode_sensors(seq: int, t: float, q, dq, tau, ft, gravity, grasp: bool = True,
-                   base=_NO_BASE, heading: float = 0.0) -> bytes:
+def encode_sensors(
+    seq: int,
+    t: float,
+    q: ArrayLike,
+    dq: ArrayLike,
+    tau: ArrayLike,
+    ft: ArrayLike,
+    gravity: ArrayLike,
+    grasp: bool = True,
+    base: ArrayLike = _NO_BASE,
+    heading: float = 0.0,
+) -> bytes:
     """One robot's local readings at tick `seq`. `ft` is [force, torque] in the sensor frame;
     `gravity` is the unit gravity direction in the robot's base frame; `grasp` is the robot's own
     gripper state (closed on the load or not); `base` is the base's odometry, [x, y, yaw] since
     the start in its start frame and [vx, vy, ω] in its own frame (zeros for a fixed base);
     `heading` is the base's yaw in the shared reference frame (rad)."""
-    return msgpack.packb({
-        "v": VERSION, "kind": "sensors", "seq": seq, "t": t, "grasp": bool(grasp),
-        "q": pack_array(q), "dq": pack_array(dq), "tau": pack_array(tau),
-        "ft": pack_array(ft), "gravity": pack_array(gravity), "base": pack_array(base),
-        "heading": float(heading),
-    })
+    return _packb(
+        {
+            "v": VERSION,
+            "kind": "sensors",
+            "seq": seq,
+            "t": t,
+            "grasp": bool(grasp),
+            "q": pack_array(q),
+            "dq": pack_array(dq),
+            "tau": pack_array(tau),
+            "ft": pack_array(ft),
+            "gravity": pack_array(gravity),
+            "base": pack_array(base),
+            "heading": float(heading),
+        }
+    )
 
 
 _SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("base", 6))
@@ -209,48 +237,82 @@ def decode_sensors(payload: bytes) -> SensorReading:
     if not math.isfinite(values.sum()):
         for name, n in _SENSOR_ARRAYS:
             _array(m, k, name, n)  # raises for the first non-finite field
-    return SensorReading(seq, t, grasp, heading, values[0:7], values[7:14], values[14:21],
-                         values[21:27], values[27:30], values[30:36])
+    assert isinstance(seq, int)
+    return SensorReading(
+        seq,
+        t,
+        grasp,
+        heading,
+        values[0:7],
+        values[7:14],
+        values[14:21],
+        values[21:27],
+        values[27:30],
+        values[30:36],
+    )
 
 
 # --- command: agent i -> server ------------------------------------------------------------------
 
-def encode_command(seq: int, tau, status: str = "ok", base=None) -> bytes:
+
+def encode_command(seq: int, tau: ArrayLike, status: str = "ok", base: ArrayLike | None = None) -> bytes:
     """Joint torques for tick `seq`, and for a mobile base its velocity setpoint [vx, vy, ω] in
     its own frame (m/s, rad/s)."""
     msg = {"v": VERSION, "kind": "cmd", "seq": seq, "tau": pack_array(tau), "status": status}
     if base is not None:
         msg["base"] = pack_array(base)
-    return msgpack.packb(msg)
+    return _packb(msg)
 
 
 def decode_command(payload: bytes) -> Command:
     k = "cmd"
     m = _loads(payload, k)
-    return Command(_int(m, k, "seq"), _array(m, k, "tau", 7),
-                   _choice(m, k, "status", AGENT_STATUSES),
-                   _array(m, k, "base", 3) if "base" in m else None)
+    return Command(
+        _int(m, k, "seq"),
+        _array(m, k, "tau", 7),
+        _choice(m, k, "status", AGENT_STATUSES),
+        _array(m, k, "base", 3) if "base" in m else None,
+    )
 
 
 # --- leader wrench: leader CLI / launcher -> server ---------------------------------------------
 
-def encode_leader(kind: str = "push", force=(0, 0, 0), torque=(0, 0, 0), point=(0, 0, 0),
-                  frame: str = "world", duration: float = math.inf, ramp: float = DEFAULT_RAMP_S,
-                  start: float = -1.0, wobble=(0, 0, 0),
-                  wobble_period: float = DEFAULT_WOBBLE_PERIOD_S,
-                  until_angle: float = 0.0) -> bytes:
+
+def encode_leader(
+    kind: str = "push",
+    force: ArrayLike = (0, 0, 0),
+    torque: ArrayLike = (0, 0, 0),
+    point: ArrayLike = (0, 0, 0),
+    frame: str = "world",
+    duration: float = math.inf,
+    ramp: float = DEFAULT_RAMP_S,
+    start: float = -1.0,
+    wobble: ArrayLike = (0, 0, 0),
+    wobble_period: float = DEFAULT_WOBBLE_PERIOD_S,
+    until_angle: float = 0.0,
+) -> bytes:
     """A leader push (or release). `point` is on the load, in the load frame; `duration` is the
     time from onset to the start of the release ramp (inf: until released); `start` is the sim
     time of onset (negative: as soon as received). A human-like push may add a slowly varying
     force `wobble` (amplitudes along x, y, z, phases 0, π/2, π, period `wobble_period`) and end
     early once the load has turned `until_angle` rad about the torque's axis (0: never)."""
-    return msgpack.packb({
-        "v": VERSION, "kind": "leader", "action": kind,
-        "force": pack_array(force), "torque": pack_array(torque), "point": pack_array(point),
-        "frame": frame, "duration": float(duration), "ramp": float(ramp), "start": float(start),
-        "wobble": pack_array(wobble), "wobble_period": float(wobble_period),
-        "until_angle": float(until_angle),
-    })
+    return _packb(
+        {
+            "v": VERSION,
+            "kind": "leader",
+            "action": kind,
+            "force": pack_array(force),
+            "torque": pack_array(torque),
+            "point": pack_array(point),
+            "frame": frame,
+            "duration": float(duration),
+            "ramp": float(ramp),
+            "start": float(start),
+            "wobble": pack_array(wobble),
+            "wobble_period": float(wobble_period),
+            "until_angle": float(until_angle),
+        }
+    )
 
 
 def decode_leader(payload: bytes) -> LeaderPush:
@@ -261,9 +323,13 @@ def decode_leader(payload: bytes) -> LeaderPush:
         duration = _float(m, k, "duration")
     out = LeaderPush(
         action=_choice(m, k, "action", LEADER_KINDS),
-        force=_array(m, k, "force", 3), torque=_array(m, k, "torque", 3),
-        point=_array(m, k, "point", 3), frame=_choice(m, k, "frame", LEADER_FRAMES),
-        duration=duration, ramp=_float(m, k, "ramp"), start=_float(m, k, "start", -1.0),
+        force=_array(m, k, "force", 3),
+        torque=_array(m, k, "torque", 3),
+        point=_array(m, k, "point", 3),
+        frame=_choice(m, k, "frame", LEADER_FRAMES),
+        duration=duration,
+        ramp=_float(m, k, "ramp"),
+        start=_float(m, k, "start", -1.0),
         wobble=_array(m, k, "wobble", 3) if "wobble" in m else np.zeros(3),
         wobble_period=_float(m, k, "wobble_period", DEFAULT_WOBBLE_PERIOD_S),
         until_angle=_float(m, k, "until_angle", 0.0),
@@ -277,17 +343,33 @@ def decode_leader(payload: bytes) -> LeaderPush:
 
 # --- ground-truth world state: server -> monitors ------------------------------------------------
 
-def encode_world_state(seq: int, t: float, load_pose, load_twist, leader_wrench, hand_poses,
-                       answering: int) -> bytes:
+
+def encode_world_state(
+    seq: int,
+    t: float,
+    load_pose: ArrayLike,
+    load_twist: ArrayLike,
+    leader_wrench: ArrayLike,
+    hand_poses: ArrayLike,
+    answering: int,
+) -> bytes:
     """`load_pose` is [pos, quat wxyz]; `load_twist` [linear, angular] in the world frame;
     `leader_wrench` the applied [force, torque] about the load's CoM (world); `hand_poses` N×7."""
     hp = np.asarray(hand_poses, dtype=_F64)
-    return msgpack.packb({
-        "v": VERSION, "kind": "world", "seq": seq, "t": t, "n": int(hp.shape[0]),
-        "load_pose": pack_array(load_pose), "load_twist": pack_array(load_twist),
-        "leader_wrench": pack_array(leader_wrench), "hand_poses": pack_array(hp),
-        "answering": answering,
-    })
+    return _packb(
+        {
+            "v": VERSION,
+            "kind": "world",
+            "seq": seq,
+            "t": t,
+            "n": int(hp.shape[0]),
+            "load_pose": pack_array(load_pose),
+            "load_twist": pack_array(load_twist),
+            "leader_wrench": pack_array(leader_wrench),
+            "hand_poses": pack_array(hp),
+            "answering": answering,
+        }
+    )
 
 
 def decode_world_state(payload: bytes) -> WorldState:
@@ -295,8 +377,11 @@ def decode_world_state(payload: bytes) -> WorldState:
     m = _loads(payload, k)
     n = _int(m, k, "n")
     return WorldState(
-        seq=_int(m, k, "seq"), t=_float(m, k, "t"), n=n,
-        load_pose=_array(m, k, "load_pose", 7), load_twist=_array(m, k, "load_twist", 6),
+        seq=_int(m, k, "seq"),
+        t=_float(m, k, "t"),
+        n=n,
+        load_pose=_array(m, k, "load_pose", 7),
+        load_twist=_array(m, k, "load_twist", 6),
         leader_wrench=_array(m, k, "leader_wrench", 6),
         hand_poses=_array(m, k, "hand_poses", 7 * n).reshape(n, 7),
         answering=_int(m, k, "answering"),

@@ -15,7 +15,7 @@ FLANGE_LINK = "panda_link8"
 HAND_LINK = "panda_hand"
 TCP_LINK = "panda_hand_tcp"
 
-# Panda limits from the Franka Control Interface (NOTES §4); the URDF's effort limits agree.
+# Panda limits from the Franka Control Interface (docs/sensor-model.md); the URDF's effort limits agree.
 TORQUE_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 TORQUE_RATE_LIMIT = 1.0  # N·m per 1 ms tick (1000 N·m/s)
 VELOCITY_LIMITS = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])

@@ -1,4 +1,5 @@
-"""Torque safety as the Panda enforces it: magnitude limits and a per-tick rate limit (NOTES §4)."""
+"""Torque safety as the Panda enforces it: magnitude limits and a per-tick rate limit
+(docs/sensor-model.md)."""
 
 from __future__ import annotations
 

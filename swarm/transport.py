@@ -10,12 +10,14 @@ import signal
 import socket
 import threading
 from pathlib import Path
+
 import zenoh
 
 # The most consistent latency on a 2-core machine for a process at either end of a tick: one
 # application thread, every other pool handed over to it (docs/processes-and-protocol.md).
-ENDPOINT_RUNTIME = ("(app:(worker_threads:1),acc:(handover:app),tx:(handover:app),"
-                    "rx:(handover:app),net:(handover:app))")
+ENDPOINT_RUNTIME = (
+    "(app:(worker_threads:1),acc:(handover:app),tx:(handover:app),rx:(handover:app),net:(handover:app))"
+)
 # The router forwards every tick's traffic: zenoh's own threaded runtime suits it better.
 ROUTER_RUNTIME = "(app:(worker_threads:2))"
 
@@ -38,13 +40,17 @@ def router_env(base: dict[str, str] | None = None) -> dict[str, str]:
     env["ZENOH_RUNTIME"] = env.get("SWARM_ROUTER_RUNTIME", ROUTER_RUNTIME)
     return env
 
+
 DEFAULT_PORT = 7447
 DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 
 
-def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = (),
-           mode: str = "peer",
-           connect_timeout_s: float = 20.0) -> zenoh.Config:
+def config(
+    listen: list[str] | tuple[str, ...] = (),
+    connect: list[str] | tuple[str, ...] = (),
+    mode: str = "peer",
+    connect_timeout_s: float = 20.0,
+) -> zenoh.Config:
     """A peer (or client) configuration that only uses the given endpoints. A session that
     connects keeps retrying for `connect_timeout_s`, then fails to open."""
     conf = zenoh.Config()
@@ -60,9 +66,12 @@ def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[
     return conf
 
 
-def open_session(listen: list[str] | tuple[str, ...] = (),
-                 connect: list[str] | tuple[str, ...] = (), mode: str = "peer",
-                 connect_timeout_s: float = 20.0) -> zenoh.Session:
+def open_session(
+    listen: list[str] | tuple[str, ...] = (),
+    connect: list[str] | tuple[str, ...] = (),
+    mode: str = "peer",
+    connect_timeout_s: float = 20.0,
+) -> zenoh.Session:
     return zenoh.open(config(listen, connect, mode, connect_timeout_s))
 
 
@@ -70,13 +79,13 @@ def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port that was free a moment ago (bind to 0, read it, release it)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
-        return s.getsockname()[1]
+        out: int = s.getsockname()[1]
+        return out
 
 
 def fast_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """Lockstep traffic: sent at once (no batching), never dropped."""
-    return session.declare_publisher(key, express=True,
-                                     congestion_control=zenoh.CongestionControl.BLOCK)
+    return session.declare_publisher(key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
 def open_from_file(path: Path | str) -> zenoh.Session:

@@ -16,21 +16,25 @@ class Run:
     """One run of a scenario (a scenario may have several variants)."""
 
     name: str
-    cfg: Scenario     # this run's own configuration (the scenario with the variant's overrides)
-    traj: dict        # the server's ground-truth trajectory (trajectory.npz)
-    server: dict      # the server's counters (server.json)
-    agents: list      # each agent's own counters and switch log
+    cfg: Scenario  # this run's own configuration (the scenario with the variant's overrides)
+    traj: dict  # the server's ground-truth trajectory (trajectory.npz)
+    server: dict  # the server's counters (server.json)
+    agents: list  # each agent's own counters and switch log
     report_only: bool = False  # a variant that is measured but not checked (e.g. an ablation)
 
 
 def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
     """Every run finite, with no missed command."""
-    finite = all(all(np.isfinite(v).all() for v in r.traj.values()) and not r.server["nonfinite_state"]
-                 for r in runs) and all(math.isfinite(v) for v in metrics.values())
+    finite = all(
+        all(np.isfinite(v).all() for v in r.traj.values()) and not r.server["nonfinite_state"] for r in runs
+    ) and all(math.isfinite(v) for v in metrics.values())
     missed = sum(r.server["missed_commands"] for r in runs)
     diverged = sum(sum(r.server.get("physics_warnings", {}).values()) for r in runs)
-    return [("finite", int(finite), 1, finite), ("missed_commands", missed, 0, missed == 0),
-            ("physics_diverged", diverged, 0, diverged == 0)]
+    return [
+        ("finite", int(finite), 1, finite),
+        ("missed_commands", missed, 0, missed == 0),
+        ("physics_diverged", diverged, 0, diverged == 0),
+    ]
 
 
 def _module(kind: str):

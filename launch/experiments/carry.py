@@ -68,8 +68,10 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         metrics[f"steady_speed_{name}_mps"] = speed
         metrics[f"leader_force_at_0.2mps_{name}_n"] = force * SPEED / speed if speed > 1e-6 else float("inf")
         metrics[f"speed_change_last_s_{name}"] = growth
-    checks = [at_most("height_change_max_m", metrics["height_change_max_m"], 0.05),
-              at_most("heading_error_deg", metrics["heading_error_deg"], 10.0),
-              at_least("turn_deg", metrics["turn_deg"], 0.5),
-              at_most("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0)]
+    checks = [
+        at_most("height_change_max_m", metrics["height_change_max_m"], 0.05),
+        at_most("heading_error_deg", metrics["heading_error_deg"], 10.0),
+        at_least("turn_deg", metrics["turn_deg"], 0.5),
+        at_most("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0),
+    ]
     return metrics, checks

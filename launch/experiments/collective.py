@@ -14,11 +14,11 @@ def internal(run, t0: float, t1: float) -> dict:
     traj = run.traj
     k = (traj["t"] >= t0) & (traj["t"] <= t1)
     half = traj["load_half_size"][0]
-    d = decompose(traj["grasp_wrenches"][k], traj["grasp_points"][k], traj["load_com"][k],
-                  characteristic_length(half))
+    d = decompose(
+        traj["grasp_wrenches"][k], traj["grasp_points"][k], traj["load_com"][k], characteristic_length(half)
+    )
     s = summary(d)
-    return {key: s[key] for key in ("internal_force_rms_n", "internal_force_max_n",
-                                    "internal_moment_rms_nm")}
+    return {key: s[key] for key in ("internal_force_rms_n", "internal_force_max_n", "internal_moment_rms_nm")}
 
 
 def local_pose(traj: dict, i: int) -> tuple[np.ndarray, np.ndarray]:

@@ -47,12 +47,18 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         t_conv = float("inf")
     else:
         t_conv = float(e["t"][outside[-1] + 1] - e["t"][0])
-    metrics = {"mass_error_frac": float(e["mass"][-1]), "com_error_frac": float(e["com"][-1]),
-               "converge_time_s": t_conv, "mass_true_kg": truth(run)[0],
-               "mass_estimated_kg": float(run.agents[0]["estimate"]["mass"])}
-    checks = [at_most("mass_error_frac", metrics["mass_error_frac"], c.mass_error_max),
-              at_most("com_error_frac", metrics["com_error_frac"], c.com_error_max),
-              at_most("converge_time_s", t_conv, c.converge_max_s)]
+    metrics = {
+        "mass_error_frac": float(e["mass"][-1]),
+        "com_error_frac": float(e["com"][-1]),
+        "converge_time_s": t_conv,
+        "mass_true_kg": truth(run)[0],
+        "mass_estimated_kg": float(run.agents[0]["estimate"]["mass"]),
+    }
+    checks = [
+        at_most("mass_error_frac", metrics["mass_error_frac"], c.mass_error_max),
+        at_most("com_error_frac", metrics["com_error_frac"], c.com_error_max),
+        at_most("converge_time_s", t_conv, c.converge_max_s),
+    ]
     return metrics, checks
 
 
@@ -71,7 +77,9 @@ def plot(runs, path) -> None:
     ax.set_ylabel("error (%)")
     ax.legend()
     m, com = truth(run)
-    ax.set_title(f"estimate: {m:g} kg load, CoM {np.round(1000 * com).astype(int).tolist()} mm "
-                 f"from the grasp (TCP frame)")
+    ax.set_title(
+        f"estimate: {m:g} kg load, CoM {np.round(1000 * com).astype(int).tolist()} mm "
+        f"from the grasp (TCP frame)"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)

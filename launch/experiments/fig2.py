@@ -27,8 +27,15 @@ def pushes(cfg: Scenario) -> list[dict]:
         w = np.concatenate([ev.get("force", [0, 0, 0]), ev.get("torque", [0, 0, 0])])
         axis = int(np.argmax(np.abs(w)))
         ramp = ev.get("ramp", 0.05)
-        out.append({"axis": axis, "name": AXES[axis], "magnitude": float(abs(w[axis])),
-                    "start": ev["t"], "released": ev["t"] + ev["duration"] + ramp})
+        out.append(
+            {
+                "axis": axis,
+                "name": AXES[axis],
+                "magnitude": float(abs(w[axis])),
+                "start": ev["t"],
+                "released": ev["t"] + ev["duration"] + ramp,
+            }
+        )
     return out
 
 
@@ -38,13 +45,16 @@ def analyse(run) -> dict:
     result = {}
     for p in pushes(run.cfg):
         i0, i1 = index_at(t, p["start"] - 0.01), index_at(t, p["released"] + SETTLE)
-        disp = displacement(pose[i0:i1 + 1], 0)
+        disp = displacement(pose[i0 : i1 + 1], 0)
         along = disp[:, p["axis"]]
         peak = float(np.abs(along).max())
         result[p["name"]] = {
-            "followed": bool(d[p["axis"]]), "peak": peak, "per_unit": peak / p["magnitude"],
+            "followed": bool(d[p["axis"]]),
+            "peak": peak,
+            "per_unit": peak / p["magnitude"],
             "remaining": float(abs(along[-1]) / peak) if peak > 0 else 0.0,
-            "cross_m": float(np.linalg.norm(disp[-1, :2])), "cross_rad": float(abs(disp[-1, 5])),
+            "cross_m": float(np.linalg.norm(disp[-1, :2])),
+            "cross_rad": float(abs(disp[-1, 5])),
         }
     return result
 
@@ -61,16 +71,19 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
             checks.append(at_least(f"{name}_remaining_frac", r["remaining"], c.remain_followed_min))
         else:
             checks.append(at_most(f"{name}_remaining_frac", r["remaining"], c.remain_rejected_max))
-    ratio = min(res["yaw"]["per_unit"] / res["pitch"]["per_unit"],
-                res["y"]["per_unit"] / res["z"]["per_unit"])
+    ratio = min(
+        res["yaw"]["per_unit"] / res["pitch"]["per_unit"], res["y"]["per_unit"] / res["z"]["per_unit"]
+    )
     rejected = [r for r in res.values() if not r["followed"]]
     metrics["follow_to_reject_ratio"] = ratio
     metrics["cross_drift_max_m"] = max(r["cross_m"] for r in rejected)
     metrics["cross_drift_max_rad"] = max(r["cross_rad"] for r in rejected)
     metrics.update(estimate_error(run))
-    checks += [at_least("follow_to_reject_ratio", ratio, c.ratio_min),
-               at_most("cross_drift_max_m", metrics["cross_drift_max_m"], c.cross_drift_max_m),
-               at_most("cross_drift_max_rad", metrics["cross_drift_max_rad"], c.cross_drift_max_rad)]
+    checks += [
+        at_least("follow_to_reject_ratio", ratio, c.ratio_min),
+        at_most("cross_drift_max_m", metrics["cross_drift_max_m"], c.cross_drift_max_m),
+        at_most("cross_drift_max_rad", metrics["cross_drift_max_rad"], c.cross_drift_max_rad),
+    ]
     return metrics, checks
 
 
@@ -86,8 +99,10 @@ def estimate_error(run) -> dict:
     err = est[:, 1:] - truth[idx]
     active = np.linalg.norm(truth[idx], axis=1) > 0
     err = err[active]
-    return {"estimate_rms_force_n": float(np.sqrt((err[:, :3] ** 2).sum(1).mean())),
-            "estimate_rms_torque_nm": float(np.sqrt((err[:, 3:] ** 2).sum(1).mean()))}
+    return {
+        "estimate_rms_force_n": float(np.sqrt((err[:, :3] ** 2).sum(1).mean())),
+        "estimate_rms_torque_nm": float(np.sqrt((err[:, 3:] ** 2).sum(1).mean())),
+    }
 
 
 def plot(runs, path) -> None:
@@ -105,10 +120,18 @@ def plot(runs, path) -> None:
         unit = "N·m" if p["axis"] >= 3 else "N"
         followed = res[p["name"]]["followed"]
         shade(ax, [(t[i0], t[i1])], TASK if followed else NULL)
-        twin(ax, t[span], wrench[span, p["axis"]], disp, f"{p['name']} wrench ({unit})",
-             f"{p['name']} ({UNITS[p['axis']]})")
-        ax.set_title(f"{p['name']} push: {'followed (task)' if followed else 'rejected (null)'}"
-                     f", {100 * res[p['name']]['remaining']:.0f} % remains after 2 s")
+        twin(
+            ax,
+            t[span],
+            wrench[span, p["axis"]],
+            disp,
+            f"{p['name']} wrench ({unit})",
+            f"{p['name']} ({UNITS[p['axis']]})",
+        )
+        ax.set_title(
+            f"{p['name']} push: {'followed (task)' if followed else 'rejected (null)'}"
+            f", {100 * res[p['name']]['remaining']:.0f} % remains after 2 s"
+        )
         ax.set_xlabel("time (s)")
     fig.suptitle("fig2: decoupled controller, d = " + run.cfg.config.agent.switch.contexts[0])
     fig.savefig(path, dpi=110)

@@ -20,25 +20,33 @@ def roll_run(run) -> dict:
     i0 = index_at(t, push["t"] - 0.01)
     active = np.flatnonzero(np.abs(wrench[:, 3]) > 1e-9)
     i1 = int(active[-1]) if len(active) else len(t) - 1  # the leader lets go (90° or time out)
-    disp = displacement(pose[i0:i1 + 1], 0)
-    return {"t": t[i0:i1 + 1], "roll": disp[:, 3], "offaxis": np.linalg.norm(disp[:, 1:3], axis=1),
-            "wrench": wrench[i0:i1 + 1]}
+    disp = displacement(pose[i0 : i1 + 1], 0)
+    return {
+        "t": t[i0 : i1 + 1],
+        "roll": disp[:, 3],
+        "offaxis": np.linalg.norm(disp[:, 1:3], axis=1),
+        "wrench": wrench[i0 : i1 + 1],
+    }
 
 
 def evaluate(runs) -> tuple[dict, list[tuple]]:
     by = {r.name: roll_run(r) for r in runs}
     c = runs[0].cfg.checks
     dec, free = by["decoupled"], by["free"]
-    metrics = {"roll_decoupled_deg": float(np.degrees(dec["roll"].max())),
-               "roll_free_deg": float(np.degrees(free["roll"].max())),
-               "offaxis_decoupled_m": float(dec["offaxis"].max()),
-               "offaxis_free_m": float(free["offaxis"].max()),
-               "roll_time_decoupled_s": float(dec["t"][-1] - dec["t"][0])}
+    metrics = {
+        "roll_decoupled_deg": float(np.degrees(dec["roll"].max())),
+        "roll_free_deg": float(np.degrees(free["roll"].max())),
+        "offaxis_decoupled_m": float(dec["offaxis"].max()),
+        "offaxis_free_m": float(free["offaxis"].max()),
+        "roll_time_decoupled_s": float(dec["t"][-1] - dec["t"][0]),
+    }
     ratio = metrics["offaxis_decoupled_m"] / max(metrics["offaxis_free_m"], 1e-12)
     metrics["offaxis_ratio"] = ratio
-    checks = [at_least("roll_decoupled_deg", metrics["roll_decoupled_deg"], c.roll_min_deg),
-              at_most("offaxis_decoupled_m", metrics["offaxis_decoupled_m"], c.offaxis_max_m),
-              at_most("offaxis_ratio", ratio, c.offaxis_ratio_max)]
+    checks = [
+        at_least("roll_decoupled_deg", metrics["roll_decoupled_deg"], c.roll_min_deg),
+        at_most("offaxis_decoupled_m", metrics["offaxis_decoupled_m"], c.offaxis_max_m),
+        at_most("offaxis_ratio", ratio, c.offaxis_ratio_max),
+    ]
     return metrics, checks
 
 

@@ -27,28 +27,40 @@ def analyse(run) -> dict:
     in_d0 = (t >= first_roll) & (t < (t_switch if t_switch is not None else t[-1]))
     after = t >= (t_switch if t_switch is not None else t[-1])
     window = np.abs(t - (t_switch if t_switch is not None else -10)) <= 0.5
-    return {"t": t, "roll": roll, "signal": signal, "t_switch": t_switch, "switches": switches,
-            "false": len(switches) - len(true),
-            "roll_rejected": float(np.degrees(np.abs(roll[in_d0]).max())) if in_d0.any() else 0.0,
-            "key_turn": float(np.degrees(roll[after].max() - roll[after][0])) if after.any() else 0.0,
-            "step": float(run.traj["cmd_step"][window, 0].max()) if window.any() else 0.0}
+    return {
+        "t": t,
+        "roll": roll,
+        "signal": signal,
+        "t_switch": t_switch,
+        "switches": switches,
+        "false": len(switches) - len(true),
+        "roll_rejected": float(np.degrees(np.abs(roll[in_d0]).max())) if in_d0.any() else 0.0,
+        "key_turn": float(np.degrees(roll[after].max() - roll[after][0])) if after.any() else 0.0,
+        "step": float(run.traj["cmd_step"][window, 0].max()) if window.any() else 0.0,
+    }
 
 
 def evaluate(runs) -> tuple[dict, list[tuple]]:
     run = runs[0]
     a, c = analyse(run), run.cfg.checks
     delay = a["t_switch"] - a["signal"]["t"] if a["t_switch"] is not None else float("inf")
-    metrics = {"switch_delay_s": delay, "false_switches": a["false"],
-               "robots_switched": int(a["t_switch"] is not None),
-               "roll_rejected_max_deg": a["roll_rejected"], "max_torque_step_nm": a["step"],
-               "key_turn_deg": a["key_turn"]}
+    metrics = {
+        "switch_delay_s": delay,
+        "false_switches": a["false"],
+        "robots_switched": int(a["t_switch"] is not None),
+        "roll_rejected_max_deg": a["roll_rejected"],
+        "max_torque_step_nm": a["step"],
+        "key_turn_deg": a["key_turn"],
+    }
     t_th = run.cfg.config.agent.switch.t_th
-    checks = [("switched", metrics["robots_switched"], 1, metrics["robots_switched"] == 1),
-              ("switch_delay_s", delay, t_th + 0.5, t_th <= delay <= t_th + 0.5),
-              ("false_switches", a["false"], 0, a["false"] == 0),
-              at_most("roll_rejected_max_deg", a["roll_rejected"], c.roll_rejected_max_deg),
-              at_most("max_torque_step_nm", a["step"], c.torque_step_max_nm),
-              at_least("key_turn_deg", a["key_turn"], c.key_turn_min_deg)]
+    checks = [
+        ("switched", metrics["robots_switched"], 1, metrics["robots_switched"] == 1),
+        ("switch_delay_s", delay, t_th + 0.5, t_th <= delay <= t_th + 0.5),
+        ("false_switches", a["false"], 0, a["false"] == 0),
+        at_most("roll_rejected_max_deg", a["roll_rejected"], c.roll_rejected_max_deg),
+        at_most("max_torque_step_nm", a["step"], c.torque_step_max_nm),
+        at_least("key_turn_deg", a["key_turn"], c.key_turn_min_deg),
+    ]
     return metrics, checks
 
 
@@ -68,11 +80,16 @@ def plot(runs, path) -> None:
         twin(ax, t, wrench[:, j], scale(disp[:, j]), f"{name} wrench ({unit})", f"{name} ({runit})")
         if a["t_switch"] is not None:
             ax.axvline(a["t_switch"], color="k", lw=0.8, ls="--")
-    axes[0].set_title(f"roll: distractors rejected ({a['false']} false switches), switch "
-                      f"{a['t_switch'] - a['signal']['t']:.2f} s after the signal, then a "
-                      f"{a['key_turn']:.0f}° turn" if a["t_switch"] else "no switch")
+    axes[0].set_title(
+        f"roll: distractors rejected ({a['false']} false switches), switch "
+        f"{a['t_switch'] - a['signal']['t']:.2f} s after the signal, then a "
+        f"{a['key_turn']:.0f}° turn"
+        if a["t_switch"]
+        else "no switch"
+    )
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"fig4: the key task, d0 = {d0} (insert) → d1 = {d1} (turn); "
-                 "green: followed, grey: rejected")
+    fig.suptitle(
+        f"fig4: the key task, d0 = {d0} (insert) → d1 = {d1} (turn); green: followed, grey: rejected"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)

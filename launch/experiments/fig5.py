@@ -21,9 +21,14 @@ from launch.experiments.geometry import index_at, rotation_from
 from launch.experiments.plotting import pyplot
 from launch.scenario import Scenario
 
-LIMITS = {"stage1_travel_m": (0.5, at_least), "stage1_offaxis_m": (0.03, at_most),
-          "stage1_rotation_deg": (2.0, at_most), "stage2_rotation_deg": (20.0, at_least),
-          "stage2_drift_m": (0.03, at_most), "internal_force_rms_n": (20.0, at_most)}
+LIMITS = {
+    "stage1_travel_m": (0.5, at_least),
+    "stage1_offaxis_m": (0.03, at_most),
+    "stage1_rotation_deg": (2.0, at_most),
+    "stage2_rotation_deg": (20.0, at_least),
+    "stage2_drift_m": (0.03, at_most),
+    "internal_force_rms_n": (20.0, at_most),
+}
 
 
 def stages(cfg: Scenario, t_end: float) -> tuple[tuple[float, float], tuple[float, float]]:

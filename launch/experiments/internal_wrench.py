@@ -38,8 +38,7 @@ def _skew(v: np.ndarray) -> np.ndarray:
     """(..., 3) → (..., 3, 3) cross-product matrices: _skew(a) @ b = a × b."""
     z = np.zeros(v.shape[:-1])
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1),
-                     np.stack([-y, x, z], -1)], -2)
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
 def decompose(wrenches, grasp_points, com, length: float) -> dict:
@@ -64,14 +63,15 @@ def decompose(wrenches, grasp_points, com, length: float) -> dict:
     if w.ndim == 2:
         w, p, c = w[None], p[None], c[None]
     if w.ndim != 3 or w.shape[2] != 6 or p.shape != w.shape[:2] + (3,) or c.shape != (w.shape[0], 3):
-        raise ValueError(f"shapes: wrenches {w.shape} (T,N,6), grasp_points {p.shape} (T,N,3), "
-                         f"com {c.shape} (T,3)")
+        raise ValueError(
+            f"shapes: wrenches {w.shape} (T,N,6), grasp_points {p.shape} (T,N,3), com {c.shape} (T,3)"
+        )
     if not length > 0:
         raise ValueError(f"length must be positive, got {length}")
     L = float(length)
     n = w.shape[1]
-    r = (p - c[:, None, :]) / L                          # scaled lever arms (T, N, 3)
-    f, m = w[..., :3], w[..., 3:] / L                    # scaled wrenches
+    r = (p - c[:, None, :]) / L  # scaled lever arms (T, N, 3)
+    f, m = w[..., :3], w[..., 3:] / L  # scaled wrenches
     net_s = np.concatenate([f.sum(1), (m + np.cross(r, f)).sum(1)], -1)  # G̃ w̃   (T, 6)
     # G̃ G̃ᵀ = Σ_i [[I, −S_i], [S_i, I − S_i S_i]] with S_i = [r_i]×
     S = _skew(r)
@@ -81,7 +81,7 @@ def decompose(wrenches, grasp_points, com, length: float) -> dict:
     A[:, 3:, :3] = S.sum(1)
     A[:, :3, 3:] = -A[:, 3:, :3]
     A[:, 3:, 3:] = n * eye - np.einsum("tnij,tnjk->tik", S, S)
-    y = np.linalg.solve(A, net_s[..., None])[..., 0]     # (G̃ G̃ᵀ)⁻¹ G̃ w̃
+    y = np.linalg.solve(A, net_s[..., None])[..., 0]  # (G̃ G̃ᵀ)⁻¹ G̃ w̃
     yf, ym = y[:, None, :3], y[:, None, 3:]
     manip = np.concatenate([yf + np.cross(ym, r), np.broadcast_to(ym, r.shape)], -1)  # G̃ᵀ y
     internal = np.concatenate([f, m], -1) - manip
@@ -89,21 +89,32 @@ def decompose(wrenches, grasp_points, com, length: float) -> dict:
     internal[..., 3:] *= L
     net = net_s.copy()
     net[:, 3:] *= L
-    return {"net": net, "manipulating": manip, "internal": internal,
-            "internal_force": np.linalg.norm(internal[..., :3], axis=-1),
-            "internal_moment": np.linalg.norm(internal[..., 3:], axis=-1)}
+    return {
+        "net": net,
+        "manipulating": manip,
+        "internal": internal,
+        "internal_force": np.linalg.norm(internal[..., :3], axis=-1),
+        "internal_moment": np.linalg.norm(internal[..., 3:], axis=-1),
+    }
 
 
 def summary(decomposition: dict) -> dict:
     """RMS (over time and robots) and max of the per-robot internal force and moment norms."""
     fn, mn = decomposition["internal_force"], decomposition["internal_moment"]
-    return {"internal_force_rms_n": float(np.sqrt(np.mean(fn ** 2))),
-            "internal_force_max_n": float(fn.max()),
-            "internal_moment_rms_nm": float(np.sqrt(np.mean(mn ** 2))),
-            "internal_moment_max_nm": float(mn.max())}
+    return {
+        "internal_force_rms_n": float(np.sqrt(np.mean(fn**2))),
+        "internal_force_max_n": float(fn.max()),
+        "internal_moment_rms_nm": float(np.sqrt(np.mean(mn**2))),
+        "internal_moment_max_nm": float(mn.max()),
+    }
 
 
-def from_trajectory(traj: dict, length: float, wrench_key: str = "grasp_wrenches",
-                    point_key: str = "grasp_points", com_key: str = "load_com") -> dict:
+def from_trajectory(
+    traj: dict,
+    length: float,
+    wrench_key: str = "grasp_wrenches",
+    point_key: str = "grasp_points",
+    com_key: str = "load_com",
+) -> dict:
     """`decompose` on a recorded trajectory holding those three series (names as recorded)."""
     return decompose(traj[wrench_key], traj[point_key], traj[com_key], length)

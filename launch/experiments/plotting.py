@@ -12,8 +12,10 @@ TASK, NULL = "#e3f4e1", "#eeeeee"
 def pyplot():
     os.environ.setdefault("MPLBACKEND", "Agg")
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 

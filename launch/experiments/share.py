@@ -36,22 +36,32 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     end = t >= t[-1] - 0.2
     sum_err = abs(est[end].sum(axis=1).mean() - mass) / mass
     each_err = np.abs(est[end].mean(axis=0) - sup[end].mean(axis=0)) / np.maximum(sup[end].mean(axis=0), 1e-3)
-    err_t = np.maximum(np.abs(est.sum(axis=1) - mass) / mass,
-                       (np.abs(est - sup) / np.maximum(sup, 1e-3)).max(axis=1))
+    err_t = np.maximum(
+        np.abs(est.sum(axis=1) - mass) / mass, (np.abs(est - sup) / np.maximum(sup, 1e-3)).max(axis=1)
+    )
     t0 = cfg.config.world.support_lower_s
     bad = np.flatnonzero((err_t > BOUND) & (t >= t0))
-    settle = float(t[bad[-1] + 1] - t0) if len(bad) and bad[-1] + 1 < len(t) else (
-        0.0 if not len(bad) else float("inf"))
+    settle = (
+        float(t[bad[-1] + 1] - t0)
+        if len(bad) and bad[-1] + 1 < len(t)
+        else (0.0 if not len(bad) else float("inf"))
+    )
     z = run.traj["load_pose"][:, 2]
-    metrics = {"share_sum_error_frac": float(sum_err), "share_error_max_frac": float(each_err.max()),
-               "settle_time_s": settle, "load_drop_max_m": float(z[0] - z.min()),
-               "load_final_offset_m": float(abs(z[-1] - z[0])),
-               "max_torque_step_nm": float(run.traj["cmd_step"].max())}
+    metrics = {
+        "share_sum_error_frac": float(sum_err),
+        "share_error_max_frac": float(each_err.max()),
+        "settle_time_s": settle,
+        "load_drop_max_m": float(z[0] - z.min()),
+        "load_final_offset_m": float(abs(z[-1] - z[0])),
+        "max_torque_step_nm": float(run.traj["cmd_step"].max()),
+    }
     c = cfg.checks
-    checks = [at_most("share_sum_error_frac", metrics["share_sum_error_frac"], BOUND),
-              at_most("share_error_max_frac", metrics["share_error_max_frac"], BOUND),
-              at_most("settle_time_s", settle, c.converge_max_s),
-              at_most("max_torque_step_nm", metrics["max_torque_step_nm"], c.torque_step_max_nm)]
+    checks = [
+        at_most("share_sum_error_frac", metrics["share_sum_error_frac"], BOUND),
+        at_most("share_error_max_frac", metrics["share_error_max_frac"], BOUND),
+        at_most("settle_time_s", settle, c.converge_max_s),
+        at_most("max_torque_step_nm", metrics["max_torque_step_nm"], c.torque_step_max_nm),
+    ]
     return metrics, checks
 
 
@@ -61,7 +71,7 @@ def plot(runs, path) -> None:
     s = shares(run)
     fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
     for i in range(s["supported"].shape[1]):
-        line, = ax.plot(s["t"], s["estimated"][:, i], lw=1.3, label=f"robot {i} estimate")
+        (line,) = ax.plot(s["t"], s["estimated"][:, i], lw=1.3, label=f"robot {i} estimate")
         ax.plot(s["t"], s["supported"][:, i], color=line.get_color(), ls=":", lw=1.0)
     ax.axvline(run.cfg.config.world.grasp_close_s, color="k", lw=0.8, ls="--")
     ax.axvline(run.cfg.config.world.support_lower_s, color="k", lw=0.8, ls="-.")

@@ -1,0 +1,128 @@
+"""Compare two sets of runs metric by metric: the proof that a change left behaviour alone.
+
+    python -m launch.compare OLD_DIR NEW_DIR [--tol 1e-9] [--ignore rtf ...]
+
+Each DIR is one run folder (with summary.json) or a folder of run folders (each with its own
+summary.json, matched by name). For every run it compares each metric, each check's value, limit
+and verdict, the tick and command counters and every context switch (robot, time, from, to).
+Wall-clock figures (`rtf` by default, and all timings) are left out. The relative difference of
+two numbers a, b is |a − b| / max(|a|, |b|) (0 when both are 0). Prints one line per run and the
+largest difference overall; exits 1 if it exceeds `--tol` or anything is missing on one side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, NamedTuple
+
+COUNTERS = ("robots", "ticks", "missed_commands", "late_commands", "clamped_commands", "passed")
+
+
+class Difference(NamedTuple):
+    """The largest relative difference found in one run, and where."""
+
+    run: str
+    value: float
+    where: str
+    missing: tuple[str, ...]
+
+
+def relative(a: float, b: float) -> float:
+    if a == b:
+        return 0.0
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return math.inf
+    return abs(a - b) / max(abs(a), abs(b))
+
+
+def flatten(summary: dict[str, Any], ignore: set[str]) -> dict[str, float]:
+    """The comparable numbers of one summary, by name."""
+    out: dict[str, float] = {}
+    for k, v in summary.get("metrics", {}).items():
+        if k not in ignore:
+            out[f"metric {k}"] = float(v)
+    for c in summary.get("checks", []):
+        if c["name"] in ignore:
+            continue
+        out[f"check {c['name']} value"] = float(c["value"])
+        out[f"check {c['name']} limit"] = float(c["limit"])
+        out[f"check {c['name']} passed"] = float(bool(c["passed"]))
+    for k in COUNTERS:
+        if k in summary:
+            out[k] = float(summary[k])
+    for run, switches in (summary.get("switches") or {}).items():
+        for j, s in enumerate(sorted(switches, key=lambda s: (s["robot"], s["t"]))):
+            for k in ("robot", "t", "from", "to"):
+                out[f"switch {run}[{j}] {k}"] = float(s[k])
+    return out
+
+
+def compare_summaries(name: str, old: dict[str, Any], new: dict[str, Any], ignore: set[str]) -> Difference:
+    a, b = flatten(old, ignore), flatten(new, ignore)
+    missing = tuple(sorted(set(a) ^ set(b)))
+    worst, where = 0.0, ""
+    for k in sorted(set(a) & set(b)):
+        d = relative(a[k], b[k])
+        if d > worst:
+            worst, where = d, k
+    return Difference(name, worst, where, missing)
+
+
+def runs_in(folder: Path) -> dict[str, Path]:
+    """Run name → summary.json in `folder` (itself a run, or a folder of runs)."""
+    if (folder / "summary.json").is_file():
+        return {folder.name: folder / "summary.json"}
+    return {p.parent.name: p for p in sorted(folder.glob("*/summary.json"))}
+
+
+def compare(old_dir: Path, new_dir: Path, ignore: set[str]) -> list[Difference]:
+    old, new = runs_in(old_dir), runs_in(new_dir)
+    if not old:
+        raise FileNotFoundError(f"no summary.json in {old_dir} or its subfolders")
+    out = []
+    for name in sorted(set(old) | set(new)):
+        if name not in old or name not in new:
+            out.append(Difference(name, math.inf, "", (f"run only in {'old' if name in old else 'new'}",)))
+            continue
+        out.append(
+            compare_summaries(
+                name, json.loads(old[name].read_text()), json.loads(new[name].read_text()), ignore
+            )
+        )
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m launch.compare", description=__doc__.split("\n")[0])
+    p.add_argument("old", type=Path)
+    p.add_argument("new", type=Path)
+    p.add_argument("--tol", type=float, default=1e-9, help="largest relative difference allowed")
+    p.add_argument("--ignore", nargs="*", default=["rtf"], help="metrics and checks to leave out")
+    args = p.parse_args(argv)
+    try:
+        diffs = compare(args.old, args.new, set(args.ignore))
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"compare: error: {exc}", file=sys.stderr)
+        return 2
+    ok = True
+    for d in diffs:
+        bad = d.value > args.tol or bool(d.missing)
+        ok &= not bad
+        where = f" at {d.where}" if d.where else ""
+        extra = f"; only on one side: {', '.join(d.missing)}" if d.missing else ""
+        print(f"{'DIFF' if bad else 'same'} {d.run}: largest relative difference {d.value:.3g}{where}{extra}")
+    worst = max(diffs, key=lambda d: d.value)
+    print(
+        f"compare: {len(diffs)} runs, largest relative difference {worst.value:.3g}"
+        f"{' in ' + worst.run if worst.value > 0 else ''} (tolerance {args.tol:g}): "
+        f"{'same' if ok else 'DIFFERENT'}"
+    )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
