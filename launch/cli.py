@@ -16,7 +16,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from swarm.config import DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
+from swarm.config import DEFAULT_ENDPOINT, DEFAULT_PORT, DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
 __all__ = ["Parser", "UsageError", "interruptible", "main", "parser"]
@@ -62,7 +62,7 @@ def parser() -> argparse.ArgumentParser:
     la = sub.add_parser("launch", help="start a server and N agents and keep them running")
     _scenario_args(la, "hold")
     la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")
-    la.add_argument("--port", type=int, default=7447, help="server port on 127.0.0.1")
+    la.add_argument("--port", type=int, default=DEFAULT_PORT, help="server port on 127.0.0.1")
     la.add_argument(
         "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
     )
@@ -86,7 +86,7 @@ def parser() -> argparse.ArgumentParser:
     rel = lsub.add_parser("release")
     rel.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S)
     for q in (push, rel):
-        q.add_argument("--connect", default=None, help="server endpoint (default tcp/127.0.0.1:7447)")
+        q.add_argument("--connect", default=None, help=f"server endpoint (default {DEFAULT_ENDPOINT})")
         q.add_argument(
             "--zenoh-config",
             type=Path,
@@ -109,7 +109,7 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("server", help="run the physics server alone")
     _scenario_args(s, "hold")
     s.add_argument("--config", type=Path, help="a resolved config.json (instead of a scenario)")
-    s.add_argument("--listen", default=None, help="endpoint (default tcp/127.0.0.1:7447)")
+    s.add_argument("--listen", default=None, help=f"endpoint (default {DEFAULT_ENDPOINT})")
     s.add_argument("--out", type=Path)
     s.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
     s.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)

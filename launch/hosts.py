@@ -32,7 +32,7 @@ from pathlib import Path
 from launch.launcher import Placement, endpoint
 from launch.processes import Child
 from launch.scenario import Scenario, load_scenario
-from swarm.config import ConfigError
+from swarm.config import DEFAULT_PORT, ConfigError
 from swarm.errors import one_line_errors
 
 SCENARIO = "hold"
@@ -280,7 +280,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     pr = sub.add_parser("prepare", help="write a run's files for starting it by hand on several hosts")
     pr.add_argument("--host", required=True, help="host A's address, as the other hosts reach it")
-    pr.add_argument("--port", type=int, default=7447)
+    pr.add_argument("--port", type=int, default=DEFAULT_PORT)
     pr.add_argument("--listen-host", default="0.0.0.0", help="the router's listen address (default 0.0.0.0)")
     ns = sub.add_parser("netns", help="run a scenario with host a and host b as network namespaces")
     ns.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm.config import MAX_ROBOTS
+
 # Horizontal and vertical offset of the Panda's TCP from its base at the neutral pose
 # (hand pointing down); computed from the URDF by `world.tcp_offset()` and checked in the tests.
 BASE_SPACING = 0.7  # m between neighbouring bases on a ring
@@ -48,8 +50,8 @@ def ring(
 
     With one robot the load is a small box held at its centre.
     """
-    if not 1 <= n <= 16:
-        raise ValueError(f"robots must be between 1 and 16, got {n}")
+    if not 1 <= n <= MAX_ROBOTS:
+        raise ValueError(f"robots must be between 1 and {MAX_ROBOTS}, got {n}")
     q = np.asarray(q_grasp, dtype=float)
     if n == 1:
         center = np.array([tcp_reach, 0.0, tcp_height])
@@ -79,8 +81,8 @@ def rows(
     −y (heading −90°), `spacing` apart along x; the beam is as long as the longer row and
     2·`half_width` wide, each hand gripping its long edge. One robot holds a small box.
     """
-    if not 1 <= n <= 16:
-        raise ValueError(f"robots must be between 1 and 16, got {n}")
+    if not 1 <= n <= MAX_ROBOTS:
+        raise ValueError(f"robots must be between 1 and {MAX_ROBOTS}, got {n}")
     q = np.asarray(q_grasp, dtype=float)
     if n == 1:
         return ring(1, q, tcp_reach, tcp_height)

@@ -30,6 +30,8 @@ from swarm.robot_description import NEUTRAL_Q
 log = logging.getLogger(__name__)
 
 MAX_ROBOTS = 16  # robots in one world (ids 0 … MAX_ROBOTS − 1)
+DEFAULT_PORT = 7447  # the router's (or server's) TCP port on loopback
+DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 DEFAULT_RAMP_S = 0.05  # s: a leader push's default ramp (a step would trip the rate limit)
 DEFAULT_WOBBLE_PERIOD_S = 4.0
 

@@ -5,6 +5,7 @@ gossip scouting off, explicit endpoints, so it works with no network and no rout
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 import socket
@@ -12,6 +13,11 @@ import threading
 from pathlib import Path
 
 import zenoh
+
+from swarm.config import DEFAULT_ENDPOINT as DEFAULT_ENDPOINT  # re-exported
+from swarm.config import DEFAULT_PORT as DEFAULT_PORT
+
+log = logging.getLogger("swarm.router")
 
 # The most consistent latency on a 2-core machine for a process at either end of a tick: one
 # application thread, every other pool handed over to it (docs/processes-and-protocol.md).
@@ -39,10 +45,6 @@ def router_env(base: dict[str, str] | None = None) -> dict[str, str]:
     env = dict(os.environ if base is None else base)
     env["ZENOH_RUNTIME"] = env.get("SWARM_ROUTER_RUNTIME", ROUTER_RUNTIME)
     return env
-
-
-DEFAULT_PORT = 7447
-DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
 
 
 def config(
@@ -99,7 +101,7 @@ def run_router(config_path: Path | str) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     with open_from_file(config_path):
-        print("swarm-router: up", flush=True)
+        log.info("swarm-router: up")
         while not stop.wait(0.5):
             pass
     return 0

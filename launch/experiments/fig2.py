@@ -13,7 +13,7 @@ import numpy as np
 from launch.experiments.checks import at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
-from launch.scenario import Scenario
+from launch.scenario import Scenario, event_ramp
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 UNITS = ("m", "m", "m", "rad", "rad", "rad")
@@ -26,7 +26,7 @@ def pushes(cfg: Scenario) -> list[dict]:
     for ev in cfg.script:
         w = np.concatenate([ev.get("force", [0, 0, 0]), ev.get("torque", [0, 0, 0])])
         axis = int(np.argmax(np.abs(w)))
-        ramp = ev.get("ramp", 0.05)
+        ramp = event_ramp(ev)
         out.append(
             {
                 "axis": axis,
