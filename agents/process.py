@@ -152,8 +152,9 @@ def _main(args: argparse.Namespace) -> int:
     )
 
 
-def main(argv: list[str] | None = None, prog: str = "swarm agent") -> int:
-    """The agent process's entry point; returns its exit code."""
+def main(argv: list[str] | None = None, prog: str = "python -m agents", errors: str = "swarm") -> int:
+    """The agent process's entry point; returns its exit code. `prog` names it in its usage,
+    `errors` prefixes its one-line errors."""
     setup_logging()
     call: Callable[[], int] = lambda: _main(parser(prog).parse_args(argv))  # noqa: E731
-    return one_line_errors(prog, call)
+    return one_line_errors(errors, call)

@@ -205,7 +205,7 @@ def cmd_server(args: argparse.Namespace) -> int:
 def cmd_agent(args: argparse.Namespace) -> int:
     from agents.process import main as agent_main
 
-    return agent_main(args.agent_args, prog="swarm agent")
+    return agent_main(args.agent_args, prog="swarm agent", errors="swarm")
 
 
 def cmd_router(args: argparse.Namespace) -> int:

@@ -5,7 +5,8 @@
 Each DIR is one run folder (with summary.json) or a folder of run folders (each with its own
 summary.json, matched by name). For every run it compares each metric, each check's value, limit
 and verdict, the tick and command counters and every context switch (robot, time, from, to).
-Wall-clock figures (`rtf` by default, and all timings) are left out. The relative difference of
+Wall-clock figures are left out: by default `rtf` and every `*_us` timing (`--ignore` takes
+shell-style patterns). The relative difference of
 two numbers a, b is |a − b| / max(|a|, |b|) (0 when both are 0). Prints one line per run and the
 largest difference overall; exits 1 if it exceeds `--tol` or anything is missing on one side.
 """
@@ -13,6 +14,7 @@ largest difference overall; exits 1 if it exceeds `--tol` or anything is missing
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import math
 import sys
@@ -39,14 +41,18 @@ def relative(a: float, b: float) -> float:
     return abs(a - b) / max(abs(a), abs(b))
 
 
+def ignored(name: str, patterns: set[str]) -> bool:
+    return any(fnmatch.fnmatchcase(name, p) for p in patterns)
+
+
 def flatten(summary: dict[str, Any], ignore: set[str]) -> dict[str, float]:
     """The comparable numbers of one summary, by name."""
     out: dict[str, float] = {}
     for k, v in summary.get("metrics", {}).items():
-        if k not in ignore:
+        if not ignored(k, ignore):
             out[f"metric {k}"] = float(v)
     for c in summary.get("checks", []):
-        if c["name"] in ignore:
+        if ignored(c["name"], ignore):
             continue
         out[f"check {c['name']} value"] = float(c["value"])
         out[f"check {c['name']} limit"] = float(c["limit"])
@@ -81,6 +87,12 @@ def runs_in(folder: Path) -> dict[str, Path]:
 
 def compare(old_dir: Path, new_dir: Path, ignore: set[str]) -> list[Difference]:
     old, new = runs_in(old_dir), runs_in(new_dir)
+    if (
+        len(old) == len(new) == 1
+        and (old_dir / "summary.json").is_file()
+        and (new_dir / "summary.json").is_file()
+    ):  # two runs: compare them whatever their names
+        new = {next(iter(old)): next(iter(new.values()))}
     if not old:
         raise FileNotFoundError(f"no summary.json in {old_dir} or its subfolders")
     out = []
@@ -101,7 +113,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("old", type=Path)
     p.add_argument("new", type=Path)
     p.add_argument("--tol", type=float, default=1e-9, help="largest relative difference allowed")
-    p.add_argument("--ignore", nargs="*", default=["rtf"], help="metrics and checks to leave out")
+    p.add_argument(
+        "--ignore",
+        nargs="*",
+        default=["rtf", "*_us"],
+        help="metrics and checks to leave out (patterns; default: rtf *_us)",
+    )
     args = p.parse_args(argv)
     try:
         diffs = compare(args.old, args.new, set(args.ignore))

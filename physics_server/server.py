@@ -227,8 +227,6 @@ def read_config(path: Path) -> SwarmConfig:
     """A resolved configuration from a JSON file of `SwarmConfig` tables."""
     try:
         tables = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise UsageError(f"config {path} not found") from None
     except (OSError, json.JSONDecodeError) as exc:
         raise UsageError(f"cannot read config {path}: {exc}") from None
     return SwarmConfig.from_tables(tables, str(path))
@@ -250,7 +248,7 @@ def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
     )
 
 
-def main(argv: list[str] | None = None, prog: str = "swarm-server") -> int:
+def main(argv: list[str] | None = None, prog: str = "swarm") -> int:
     """The server process's entry point; returns its exit code."""
     setup_logging()
 

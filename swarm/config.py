@@ -75,6 +75,9 @@ def _floats(*values: float) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
 
+_WARNED_GAMMAS: set[float] = set()
+
+
 # --- the agent's side --------------------------------------------------------------------------
 
 
@@ -106,7 +109,8 @@ class DecoupledGains:
         _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s")
         one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
         _length("agent.kv", self.kv, 7)
-        if self.gamma <= 2.0:
+        if self.gamma <= 2.0 and self.gamma not in _WARNED_GAMMAS:  # once per process and value
+            _WARNED_GAMMAS.add(self.gamma)
             log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)", self.gamma)
 
 

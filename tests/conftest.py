@@ -1,4 +1,6 @@
-"""Helpers for tests that run the real `swarm` command and real processes on loopback."""
+"""Shared helpers of tests/unit and tests/system, for tests that run the real `swarm` command
+(`python -m launch.cli`) and real processes on loopback. pytest loads this file first, with
+tests/ on sys.path, so test modules import these helpers with `from conftest import ...`."""
 
 from __future__ import annotations
 
@@ -18,8 +20,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def swarm(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
     """Run `swarm ARGS...` to completion and capture its output."""
-    return subprocess.run([sys.executable, "-m", "swarm.cli", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=ROOT, stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [sys.executable, "-m", "launch.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def alive(pid: int) -> bool:
@@ -67,9 +75,14 @@ class Started:
 
     def swarm(self, *args: str, out: Path | None = None) -> subprocess.Popen:
         """Start `swarm ARGS...`; its output lines collect in `proc.lines`."""
-        p = subprocess.Popen([sys.executable, "-m", "swarm.cli", *args], cwd=ROOT,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             stdin=subprocess.DEVNULL)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "launch.cli", *args],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            stdin=subprocess.DEVNULL,
+        )
         p.lines = []
         threading.Thread(target=lambda: [p.lines.append(ln) for ln in p.stdout], daemon=True).start()
         self.procs.append(p)
@@ -101,6 +114,7 @@ def started():
 
 def free_port() -> int:
     from swarm.transport import free_port as fp
+
     return fp()
 
 

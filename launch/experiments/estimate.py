@@ -22,7 +22,7 @@ def truth(run) -> tuple[float, np.ndarray]:
     mujoco.mju_quat2Mat(R_load, load[3:])
     mujoco.mju_quat2Mat(R_tcp, hand[3:])
     com_world = load[:3] + R_load.reshape(3, 3) @ np.array(cfg.config.load.com)
-    return float(cfg.config.load.mass), R_tcp.reshape(3, 3).T @ (com_world - hand[:3])
+    return float(cfg.config.load_mass), R_tcp.reshape(3, 3).T @ (com_world - hand[:3])
 
 
 def errors(run) -> dict:

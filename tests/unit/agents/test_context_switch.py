@@ -3,17 +3,25 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-from agents.context_switch import ContextSwitch, parse_context
+from agents.context_switch import ContextSwitch
+from swarm.config import SwitchConfig
 
 DT = 0.001
 D0, D1 = "111001", "010110"  # the key task (eq. 14): roll is null in d0, task in d1
 
 
-def machine(contexts=(D0, D1), refractory=1.5):
-    return ContextSwitch([parse_context(c) for c in contexts], t_th=1.5, w_th_force=5.0,
-                         w_th_torque=0.5, refractory=refractory)
+def machine(contexts=(D0, D1), refractory=1.5, filter_hz=0.0):
+    """The switch on raw wrenches (no low-pass, unless `filter_hz`)."""
+    cfg = SwitchConfig(
+        contexts=tuple(contexts),
+        t_th=1.5,
+        w_th_force=5.0,
+        w_th_torque=0.5,
+        refractory_s=refractory,
+        switch_filter_hz=filter_hz,
+    )
+    return ContextSwitch(cfg, DT)
 
 
 def feed(sw, roll, t0=0.0, noise=0.0, seed=0):
@@ -105,7 +113,24 @@ def test_no_context_follows_the_dimension():
     assert [e for k in range(4000) if (e := sw.update(k * DT, w, DT))] == []
 
 
-@pytest.mark.parametrize("bad", ["11000", "11000x", "1100012"])
-def test_parse_context_rejects_bad_strings(bad):
-    with pytest.raises(ValueError):
-        parse_context(bad)
+def test_contexts_come_from_the_config_as_arrays():
+    sw = machine(contexts=("110001", "000110"))
+    assert isinstance(sw.d, np.ndarray)
+    np.testing.assert_array_equal(sw.d, [1, 1, 0, 0, 0, 1])
+    np.testing.assert_array_equal(sw.contexts[1], [0, 0, 0, 1, 1, 0])
+    np.testing.assert_array_equal(sw.w_th, [5.0] * 3 + [0.5] * 3)
+    assert sw.lp is None and machine(filter_hz=1.5).lp is not None
+
+
+def test_the_low_pass_delays_a_switch_but_still_switches():
+    raw = feed(machine(), seconds(0.5, 0.0) + seconds(3.0, 1.0))
+    filtered = feed(machine(filter_hz=1.5), seconds(0.5, 0.0) + seconds(3.0, 1.0))
+    assert len(raw) == len(filtered) == 1
+    assert filtered[0].t > raw[0].t
+    assert filtered[0].as_dict() == {
+        "t": filtered[0].t,
+        "from": 0,
+        "to": 1,
+        "cause": "roll",
+        "wrench": filtered[0].wrench,
+    }

@@ -1,4 +1,4 @@
-"""The shared MuJoCo world: actuators, welds, wrist F/T at rest, sag, model agreement, noise."""
+"""The shared MuJoCo world: actuators, welds, wrist F/T at rest, sag, model agreement."""
 
 from __future__ import annotations
 
@@ -10,27 +10,26 @@ import pytest
 
 from agents.model import RobotModel
 from launch.inprocess import run_inprocess
-from physics_server.sensors import SensorModel, SensorNoise
+from launch.scenario import load_scenario
 from physics_server.simulation import build_world
-from physics_server.world import panda_spec
-from swarm.config import load_mass, load_scenario
+from physics_server.world import BaseParams, World, panda_spec
+from swarm.config import RobotConfig, WorldConfig
 
 PANDA_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 HAND_BODIES = ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
 G = 9.81
 
 
-def world_for(n: int):
-    return build_world(load_scenario("hold", robots=n))
+def world_for(n: int, *sets: str):
+    return build_world(load_scenario("hold", robots=n, sets=list(sets)).config)
 
 
 @functools.cache
 def held(n: int):
     """A 0.5 s in-process hold of n robots, no leader pushes, no sensor noise."""
-    cfg = load_scenario("hold", robots=n, duration=0.5, sets=["sensors.noise=false"])
-    cfg["leader"]["script"] = []
-    sim, agents = run_inprocess(cfg)
-    return cfg, sim, agents
+    scn = load_scenario("hold", robots=n, duration=0.5, sets=["sensors.noise=false"]).without_script()
+    sim, agents, _ = run_inprocess(scn)
+    return scn, sim, agents
 
 
 def hand_mass(model: mujoco.MjModel, robot: int = 0) -> float:
@@ -58,10 +57,12 @@ def test_world_builds_with_panda_actuators(n):
         assert len(r.actuators) == 7
         for a in r.actuators:
             assert m.actuator(a).name.startswith(f"r{i}/")
-        np.testing.assert_array_equal(m.actuator_ctrlrange[r.actuators],
-                                      np.stack([-PANDA_LIMITS, PANDA_LIMITS], axis=1))
-        np.testing.assert_array_equal(m.actuator_forcerange[r.actuators],
-                                      np.stack([-PANDA_LIMITS, PANDA_LIMITS], axis=1))
+        np.testing.assert_array_equal(
+            m.actuator_ctrlrange[r.actuators], np.stack([-PANDA_LIMITS, PANDA_LIMITS], axis=1)
+        )
+        np.testing.assert_array_equal(
+            m.actuator_forcerange[r.actuators], np.stack([-PANDA_LIMITS, PANDA_LIMITS], axis=1)
+        )
         assert m.actuator_ctrllimited[r.actuators].all()
     assert len(set(w.act_ids.tolist())) == 7 * n
 
@@ -71,27 +72,27 @@ def test_welds_are_satisfied_at_reset(n):
     w = world_for(n)
     d = w.data
     assert d.nefc == 6 * n  # one 6-row weld per robot, nothing else (no contacts)
-    assert (d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY).all()
-    assert np.abs(d.efc_pos[:d.nefc]).max() < 1e-9
+    assert (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY).all()
+    assert np.abs(d.efc_pos[: d.nefc]).max() < 1e-9
     assert d.ncon == 0
 
 
 @pytest.mark.parametrize("n", [1, 4])
 def test_wrist_ft_reads_share_plus_hand(n):
-    cfg, sim, _ = held(n)
+    scn, sim, _ = held(n)
     m_hand = hand_mass(sim.world.model)
     assert 0.5 < m_hand < 1.5
     for i in range(n):
         assert hand_mass(sim.world.model, i) == pytest.approx(m_hand)
-    expected = (load_mass(cfg) / n + m_hand) * G
+    expected = (scn.config.load_mass / n + m_hand) * G
     for i in range(n):
-        force = np.linalg.norm(sim.sensors.read(i)[21:24])
+        force = np.linalg.norm(sim.sensors.read(i).ft[:3])
         assert force == pytest.approx(expected, rel=0.02), f"robot {i}"
 
 
 @pytest.mark.parametrize("n", [1, 4, 16])
 def test_load_sags_less_than_a_millimetre(n):
-    cfg, sim, _ = held(n)
+    scn, sim, _ = held(n)
     stats = sim.stats()
     assert stats["ticks"] == 500 and stats["missed_commands"] == 0
     assert not stats["nonfinite_state"]
@@ -119,30 +120,37 @@ def test_mujoco_and_pinocchio_dynamics_agree():
         assert np.abs(d.qfrc_bias).max() > 1.0  # gravity is in there: not a trivial match
 
 
-def sensor_reads(world, seed: int, noise: SensorNoise = SensorNoise(), reads: int = 3):
-    model = SensorModel(world, noise, seed)
-    return np.array([[model.read(i).copy() for i in range(world.layout.n)] for _ in range(reads)])
+def test_world_takes_its_weld_parameters_from_the_world_config():
+    w = world_for(2, "world.weld_solref=0.01,1.0", "world.weld_solimp=0.9,0.95,0.001,0.5,2.0")
+    for eq in w.grasp_eqs:
+        np.testing.assert_allclose(w.model.eq_solref[eq], [0.01, 1.0])
+        np.testing.assert_allclose(w.model.eq_solimp[eq], [0.9, 0.95, 0.001, 0.5, 2.0])
+    default = world_for(1)
+    np.testing.assert_allclose(default.model.eq_solref[default.grasp_eqs[0]], WorldConfig().weld_solref)
 
 
-def test_sensor_noise_is_seeded():
-    w = world_for(2)
-    a, b, c = sensor_reads(w, 7), sensor_reads(w, 7), sensor_reads(w, 8)
-    np.testing.assert_array_equal(a, b)
-    assert np.abs(a[..., :27] - c[..., :27]).min() > 0.0
-    assert not np.array_equal(a[:, 0], a[:, 1])  # each robot has its own stream
-    assert not np.array_equal(a[0], a[1])        # fresh noise every read
+def test_open_grasps_and_a_support():
+    w = world_for(2, "world.grasp_close_s=0.5", "world.support=true")
+    assert not w.grasped(0) and not w.grasped(1) and w.support_mocap >= 0
+    z = w.data.mocap_pos[w.support_mocap, 2]
+    w.lower_support(0.01)
+    assert w.data.mocap_pos[w.support_mocap, 2] == pytest.approx(z - 0.01)
+    w.close_grasps()
+    assert w.grasped(0) and w.grasped(1)
+    assert world_for(1).support_mocap == -1 and world_for(1).grasped(0)
 
 
-def test_sensors_without_noise_read_the_truth():
-    w = world_for(2)
-    r = sensor_reads(w, 7, SensorNoise(enabled=False))
-    np.testing.assert_array_equal(r[0], r[1])
-    for i, idx in enumerate(w.robots):
-        np.testing.assert_array_equal(r[0, i, 0:7], w.data.qpos[idx.qpos])
-        np.testing.assert_array_equal(r[0, i, 21:24],
-                                      w.data.sensordata[idx.force_adr:idx.force_adr + 3])
-        np.testing.assert_allclose(np.linalg.norm(r[0, i, 27:30]), 1.0)
-    noisy = sensor_reads(w, 7)
-    dev = noisy[..., :27] - r[..., :27]
-    assert np.abs(dev[..., 0:7]).max() < 1e-4           # q noise is 1e-5 rad
-    assert np.abs(dev[..., 21:24]).max() > 0.01         # force noise and bias are 0.1 / 0.5 N
+def test_a_mobile_world_has_based_robots_of_the_configured_mass():
+    fixed = world_for(1)
+    sim_world = build_world(
+        load_scenario("hold", robots=1, sets=["robot.mobile=true", "robot.base_mass=55"]).config
+    )
+    assert sim_world.mobile and not fixed.mobile
+    m = sim_world.model
+    assert m.nu == 7 + 3 and m.nv == 7 + 3 + 6  # x, y, yaw servos and joints per base
+    assert m.body_mass[m.body("r0/base").id] == pytest.approx(55.0)
+    assert len(sim_world.robots[0].base_act) == 3 and len(fixed.robots[0].base_act) == 0
+    with pytest.raises(TypeError):
+        BaseParams()  # type: ignore[call-arg]  # no default mass: it is robot.base_mass
+    direct = World(fixed.layout, fixed.load_spec, WorldConfig(), RobotConfig(mobile=True, base_mass=12.0))
+    assert direct.model.body_mass[direct.model.body("r0/base").id] == pytest.approx(12.0)

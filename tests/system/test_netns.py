@@ -11,13 +11,10 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, wait_dead
+
 from launch.hosts import NetnsUnavailable, TwoHosts, run_two_hosts
-from launch.launcher import Placement, Swarm
 from launch.processes import Child
-from swarm.acl import write_configs
-from swarm.config import load_scenario
 
 SCENARIO = "fig5"  # the issue asks for fig5 across hosts: 17 s of sim time, ~45 s on 2 cores
 ROBOTS = 4
@@ -43,8 +40,14 @@ def _endpoints(path, section):
 
 
 def hosts_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "launch.hosts", *args], capture_output=True,
-                          text=True, timeout=120, cwd=ROOT, stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [sys.executable, "-m", "launch.hosts", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def test_a_scenario_with_its_agents_on_another_host(net, tmp_path):
@@ -76,31 +79,73 @@ def test_a_scenario_with_its_agents_on_another_host(net, tmp_path):
 def test_by_hand_as_the_readme_says(net, tmp_path):
     """prepare; router and server on host a; the leader's push; the agents on host b."""
     out, n = tmp_path / "hosts", 2
-    r = hosts_cli("prepare", "--scenario", "hold", "--robots", str(n), "--host", net.a_addr,
-                  "--out", str(out))
+    r = hosts_cli(
+        "prepare", "--scenario", "hold", "--robots", str(n), "--host", net.a_addr, "--out", str(out)
+    )
     assert r.returncode == 0, r.stderr
     z, a, b = out / "zenoh", net.prefix(net.a), net.prefix(net.b)
     children = []
     try:
-        router = Child("router", ["router", "--config", str(z / "router.json5")],
-                       out / "router.log", prefix=a)
+        router = Child(
+            "router", ["router", "--config", str(z / "router.json5")], out / "router.log", prefix=a
+        )
         children.append(router)
         assert router.wait_line("swarm-router: up", 60), router.last_lines()
-        server = Child("server", ["server", "--config", str(out / "config.json"), "--zenoh-config",
-                                  str(z / "server.json5"), "--out", str(out), "--duration", "1"],
-                       out / "server.log", prefix=a)
+        server = Child(
+            "server",
+            [
+                "server",
+                "--config",
+                str(out / "config.json"),
+                "--zenoh-config",
+                str(z / "server.json5"),
+                "--out",
+                str(out),
+                "--duration",
+                "1",
+            ],
+            out / "server.log",
+            prefix=a,
+        )
         children.append(server)
         assert server.wait_line("swarm-server: listening", 60), server.last_lines()
         # pushed before the agents join, so that it lands at sim time 0 of a 1 s run
-        push = Child("leader", ["leader", "push", "--force", "10", "5", "0", "--duration", "0.5",
-                                "--zenoh-config", str(z / "leader.json5")],
-                     out / "leader.log", prefix=a)
+        push = Child(
+            "leader",
+            [
+                "leader",
+                "push",
+                "--force",
+                "10",
+                "5",
+                "0",
+                "--duration",
+                "0.5",
+                "--zenoh-config",
+                str(z / "leader.json5"),
+            ],
+            out / "leader.log",
+            prefix=a,
+        )
         children.append(push)
         assert push.proc.wait(60) == 0, push.last_lines()
         for i in range(n):
-            children.append(Child(f"agent{i}", [
-                "agent", "--id", str(i), "--config", str(out / "agents" / f"agent{i}.json"),
-                "--zenoh-config", str(z / f"robot{i}.json5")], out / f"agent{i}.log", prefix=b))
+            children.append(
+                Child(
+                    f"agent{i}",
+                    [
+                        "agent",
+                        "--id",
+                        str(i),
+                        "--config",
+                        str(out / "agents" / f"agent{i}.json"),
+                        "--zenoh-config",
+                        str(z / f"robot{i}.json5"),
+                    ],
+                    out / f"agent{i}.log",
+                    prefix=b,
+                )
+            )
         assert server.wait_line("swarm-server: ready", 60), server.last_lines()
         peers = net.peers(net.a, net.b_addr)
         assert server.proc.wait(60) == 0, server.last_lines()
@@ -116,23 +161,12 @@ def test_by_hand_as_the_readme_says(net, tmp_path):
 
 
 def test_bad_host_input_is_one_line(tmp_path):
-    for args, needle in ((["--host", "0.0.0.0"], "--listen-host"), (["--host", "a b"], "host name"),
-                         (["--host", "10.0.0.1", "--port", "0"], "--port"),
-                         (["--host", "10.0.0.1", "--robots", "99"], "robots")):
+    for args, needle in (
+        (["--host", "0.0.0.0"], "--listen-host"),
+        (["--host", "a b"], "host name"),
+        (["--host", "10.0.0.1", "--port", "0"], "--port"),
+        (["--host", "10.0.0.1", "--robots", "99"], "robots"),
+    ):
         r = hosts_cli("prepare", *args, "--out", str(tmp_path / "x"))
         assert r.returncode == 2 and needle in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
-
-
-def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
-    same = write_configs(tmp_path / "same", "default", 1, "tcp/127.0.0.1:7447")
-    assert _endpoints(same["router"], "listen") == ["tcp/127.0.0.1:7447"]
-    apart = write_configs(tmp_path / "apart", "default", 1, "tcp/10.0.0.1:7447", "tcp/0.0.0.0:7447")
-    assert _endpoints(apart["router"], "listen") == ["tcp/0.0.0.0:7447"]
-    assert all(_endpoints(apart[u], "connect") == ["tcp/10.0.0.1:7447"] for u in ("robot0", "leader"))
-    cfg = load_scenario("hold", robots=1)
-    local = Swarm(cfg, tmp_path / "s", port=7447)
-    assert local.endpoint == local.listen == "tcp/127.0.0.1:7447" and local.where == Placement()
-    there = Swarm(cfg, tmp_path / "s", port=7447,
-                  where=Placement("10.0.0.1", "0.0.0.0", ("ip", "netns", "exec", "b")))
-    assert (there.endpoint, there.listen) == ("tcp/10.0.0.1:7447", "tcp/0.0.0.0:7447")

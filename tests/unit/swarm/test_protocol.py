@@ -26,21 +26,33 @@ def command_payload() -> bytes:
 
 
 def leader_payload(**kw) -> bytes:
-    args = dict(kind="push", force=(10.0, -5.0, 2.5), torque=(0.5, 0.25, -1.0),
-                point=(0.1, -0.05, 0.02), frame="load", duration=0.75, ramp=0.125, start=1.5)
+    args = dict(
+        kind="push",
+        force=(10.0, -5.0, 2.5),
+        torque=(0.5, 0.25, -1.0),
+        point=(0.1, -0.05, 0.02),
+        frame="load",
+        duration=0.75,
+        ramp=0.125,
+        start=1.5,
+    )
     args.update(kw)
     return protocol.encode_leader(**args)
 
 
 def world_payload() -> bytes:
-    return protocol.encode_world_state(7, 0.007, RNG.normal(size=7), RNG.normal(size=6),
-                                       RNG.normal(size=6), HANDS, 3)
+    return protocol.encode_world_state(
+        7, 0.007, RNG.normal(size=7), RNG.normal(size=6), RNG.normal(size=6), HANDS, 3
+    )
 
 
-DECODERS = {"sensors": protocol.decode_sensors, "cmd": protocol.decode_command,
-            "leader": protocol.decode_leader, "world": protocol.decode_world_state}
-GOOD = {"sensors": sensors_payload, "cmd": command_payload, "leader": leader_payload,
-        "world": world_payload}
+DECODERS = {
+    "sensors": protocol.decode_sensors,
+    "cmd": protocol.decode_command,
+    "leader": protocol.decode_leader,
+    "world": protocol.decode_world_state,
+}
+GOOD = {"sensors": sensors_payload, "cmd": command_payload, "leader": leader_payload, "world": world_payload}
 
 
 DELETE = object()
@@ -82,13 +94,17 @@ def assert_raw_arrays(payload: bytes, arrays: dict) -> None:
 
 # --- round trips ---------------------------------------------------------------------------------
 
+
 def test_sensors_round_trip():
     payload = sensors_payload()
     s = protocol.decode_sensors(payload)
-    assert set(s) == {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity", "base", "heading"}
-    assert s["seq"] == 42 and s["t"] == 0.042 and s["grasp"] is True
+    assert isinstance(s, protocol.SensorReading)
+    assert set(s._fields) == {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity", "base", "heading"}
+    assert s.seq == 42 and s.t == 0.042 and s.grasp is True
+    assert s.heading == 0.0
+    np.testing.assert_array_equal(s.base, np.zeros(6))
     for name, value in (("q", Q), ("dq", DQ), ("tau", TAU), ("ft", FT), ("gravity", GRAVITY)):
-        np.testing.assert_array_equal(s[name], value)
+        np.testing.assert_array_equal(getattr(s, name), value)
     assert_raw_arrays(payload, {"q": Q, "dq": DQ, "tau": TAU, "ft": FT, "gravity": GRAVITY})
     assert raw(payload)["v"] == protocol.VERSION and raw(payload)["kind"] == "sensors"
 
@@ -109,53 +125,82 @@ def test_sensors_grasp_flag_is_strict():
 def test_command_round_trip(status):
     payload = protocol.encode_command(9, TAU, status)
     c = protocol.decode_command(payload)
-    assert c["seq"] == 9 and c["status"] == status
-    np.testing.assert_array_equal(c["tau"], TAU)
+    assert isinstance(c, protocol.Command)
+    assert c.seq == 9 and c.status == status and c.base is None
+    np.testing.assert_array_equal(c.tau, TAU)
     assert_raw_arrays(payload, {"tau": TAU})
 
 
 def test_leader_push_round_trip():
     payload = leader_payload()
     m = protocol.decode_leader(payload)
-    assert m["action"] == "push" and m["frame"] == "load"
-    assert (m["duration"], m["ramp"], m["start"]) == (0.75, 0.125, 1.5)
-    np.testing.assert_array_equal(m["force"], [10.0, -5.0, 2.5])
-    np.testing.assert_array_equal(m["torque"], [0.5, 0.25, -1.0])
-    np.testing.assert_array_equal(m["point"], [0.1, -0.05, 0.02])
-    assert_raw_arrays(payload, {"force": [10.0, -5.0, 2.5], "torque": [0.5, 0.25, -1.0],
-                                "point": [0.1, -0.05, 0.02]})
+    assert isinstance(m, protocol.LeaderPush)
+    assert m.action == "push" and m.frame == "load"
+    assert (m.duration, m.ramp, m.start) == (0.75, 0.125, 1.5)
+    np.testing.assert_array_equal(m.force, [10.0, -5.0, 2.5])
+    np.testing.assert_array_equal(m.torque, [0.5, 0.25, -1.0])
+    np.testing.assert_array_equal(m.point, [0.1, -0.05, 0.02])
+    assert_raw_arrays(
+        payload, {"force": [10.0, -5.0, 2.5], "torque": [0.5, 0.25, -1.0], "point": [0.1, -0.05, 0.02]}
+    )
 
 
 def test_leader_release_round_trip():
     m = protocol.decode_leader(protocol.encode_leader(kind="release", ramp=0.2))
-    assert m["action"] == "release" and m["frame"] == "world"
-    assert m["ramp"] == 0.2 and m["start"] == -1.0 and m["duration"] == math.inf
+    assert m.action == "release" and m.frame == "world"
+    assert m.ramp == 0.2 and m.start == -1.0 and m.duration == math.inf
     for name in ("force", "torque", "point"):
-        np.testing.assert_array_equal(m[name], np.zeros(3))
+        np.testing.assert_array_equal(getattr(m, name), np.zeros(3))
 
 
 def test_leader_start_defaults_to_now_when_absent():
     m = protocol.decode_leader(mutated("leader", start=DELETE))
-    assert m["start"] == -1.0
+    assert m.start == -1.0
 
 
 def test_leader_infinite_duration_is_accepted():
     m = protocol.decode_leader(leader_payload(duration=math.inf))
-    assert m["duration"] == math.inf
+    assert m.duration == math.inf
 
 
 def test_world_state_round_trip():
     pose, twist, wrench = RNG.normal(size=7), RNG.normal(size=6), RNG.normal(size=6)
     payload = protocol.encode_world_state(11, 0.011, pose, twist, wrench, HANDS, 3)
     w = protocol.decode_world_state(payload)
-    assert (w["seq"], w["t"], w["n"], w["answering"]) == (11, 0.011, 4, 3)
-    np.testing.assert_array_equal(w["load_pose"], pose)
-    np.testing.assert_array_equal(w["load_twist"], twist)
-    np.testing.assert_array_equal(w["leader_wrench"], wrench)
-    assert w["hand_poses"].shape == (4, 7)
-    np.testing.assert_array_equal(w["hand_poses"], HANDS)
-    assert_raw_arrays(payload, {"load_pose": pose, "load_twist": twist, "leader_wrench": wrench,
-                                "hand_poses": HANDS})
+    assert isinstance(w, protocol.WorldState)
+    assert (w.seq, w.t, w.n, w.answering) == (11, 0.011, 4, 3)
+    np.testing.assert_array_equal(w.load_pose, pose)
+    np.testing.assert_array_equal(w.load_twist, twist)
+    np.testing.assert_array_equal(w.leader_wrench, wrench)
+    assert w.hand_poses.shape == (4, 7)
+    np.testing.assert_array_equal(w.hand_poses, HANDS)
+    assert_raw_arrays(
+        payload, {"load_pose": pose, "load_twist": twist, "leader_wrench": wrench, "hand_poses": HANDS}
+    )
+
+
+def test_sensors_carry_base_odometry_and_heading():
+    base = np.arange(6, dtype=float) * 0.1
+    s = protocol.decode_sensors(
+        protocol.encode_sensors(3, 0.003, Q, DQ, TAU, FT, GRAVITY, grasp=False, base=base, heading=1.25)
+    )
+    assert s.grasp is False and s.heading == 1.25
+    np.testing.assert_array_equal(s.base, base)
+    assert s._replace(seq=4).seq == 4 and s.seq == 3  # a record: replaced, not mutated
+
+
+def test_command_with_a_base_setpoint():
+    c = protocol.decode_command(protocol.encode_command(5, TAU, "ok", base=[0.1, -0.2, 0.3]))
+    np.testing.assert_array_equal(c.base, [0.1, -0.2, 0.3])
+
+
+def test_leader_wobble_and_until_angle_round_trip():
+    m = protocol.decode_leader(leader_payload(wobble=(0.0, 3.0, 3.0), wobble_period=2.0, until_angle=1.5))
+    np.testing.assert_array_equal(m.wobble, [0.0, 3.0, 3.0])
+    assert (m.wobble_period, m.until_angle) == (2.0, 1.5)
+    d = protocol.decode_leader(mutated("leader", wobble=DELETE, wobble_period=DELETE, until_angle=DELETE))
+    np.testing.assert_array_equal(d.wobble, np.zeros(3))
+    assert d.wobble_period == protocol.DEFAULT_WOBBLE_PERIOD_S and d.until_angle == 0.0
 
 
 # --- rejections ----------------------------------------------------------------------------------
@@ -181,8 +226,7 @@ BAD = [
     ("long-ft", "sensors", lambda: mutated("sensors", ft=f64(*range(7))), "length"),
     ("hands-vs-n", "world", lambda: mutated("world", n=5), "length"),
     ("nan-array", "cmd", lambda: mutated("cmd", tau=f64(0, 0, math.nan, 0, 0, 0, 0)), "nonfinite"),
-    ("inf-array", "sensors", lambda: mutated("sensors", dq=f64(0, 0, 0, 0, 0, 0, math.inf)),
-     "nonfinite"),
+    ("inf-array", "sensors", lambda: mutated("sensors", dq=f64(0, 0, 0, 0, 0, 0, math.inf)), "nonfinite"),
     ("-inf-force", "leader", lambda: mutated("leader", force=f64(0, -math.inf, 0)), "nonfinite"),
     ("nan-t", "sensors", lambda: mutated("sensors", t=math.nan), "nonfinite"),
     ("inf-t", "world", lambda: mutated("world", t=math.inf), "nonfinite"),

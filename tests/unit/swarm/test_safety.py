@@ -89,10 +89,13 @@ def test_rate_limit_is_per_call_step_of_one():
     assert counts(lim) == (0, 2)
 
 
-@pytest.mark.parametrize("first,second", [
-    ([0.0] * 7, [0.5, -0.5, 1.0, -1.0, 0.0, 0.25, 0.999]),
-    ([80.0, 0.0, 0.0, 0.0, 11.0, 0.0, 0.0], [80.5, 0.0, 0.0, 0.0, 11.5, 0.0, 0.0]),
-])
+@pytest.mark.parametrize(
+    "first,second",
+    [
+        ([0.0] * 7, [0.5, -0.5, 1.0, -1.0, 0.0, 0.25, 0.999]),
+        ([80.0, 0.0, 0.0, 0.0, 11.0, 0.0, 0.0], [80.5, 0.0, 0.0, 0.0, 11.5, 0.0, 0.0]),
+    ],
+)
 def test_within_limits_passes_unchanged(first, second):
     lim = TorqueLimiter()
     lim(np.array(first))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from conftest import swarm
 
 
@@ -52,6 +51,8 @@ def test_fig4_switches_once_on_the_signal(tmp_path):
     (switch,) = s["switches"]["run"]
     assert switch["cause"] == "roll" and (switch["from"], switch["to"]) == (0, 1)
     assert switch["robot"] == 0 and switch["t"] > 14.0
+    log = (tmp_path / "fig4" / "logs" / "agent0.log").read_text()
+    assert f"agent 0: context 0 -> 1 at t={switch['t']:.3f} s (roll" in log, log[-2000:]
 
 
 @pytest.mark.parametrize("source", ["joint"])

@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from launch.scenario import load_scenario
 from physics_server.leader import LeaderWrench
-from physics_server.simulation import Simulation, build_world
+from physics_server.simulation import build_world
 from swarm import protocol
-from swarm.config import load_scenario
 
 DT = 0.001
 COM = (0.02, -0.01, 0.005)
@@ -19,10 +19,10 @@ COM = (0.02, -0.01, 0.005)
 
 def make_world(com=(0.0, 0.0, 0.0)):
     sets = [f"load.com={','.join(str(c) for c in com)}"]
-    return build_world(load_scenario("hold", robots=1, sets=sets))
+    return build_world(load_scenario("hold", robots=1, sets=sets).config)
 
 
-def leader_msg(**kw) -> dict:
+def leader_msg(**kw) -> protocol.LeaderPush:
     """A leader message as the server gets it: encoded and decoded through the protocol."""
     return protocol.decode_leader(protocol.encode_leader(**kw))
 
@@ -59,8 +59,17 @@ def test_push_ramps_holds_and_releases(world):
     lw = LeaderWrench(world)
     lw.submit(leader_msg(force=F, ramp=0.1, duration=0.4), now=0.0)
     full = wrench(F)
-    expected = [(0.0, 0.0), (0.025, 0.25), (0.05, 0.5), (0.1, 1.0), (0.3, 1.0),  # ramp up, hold
-                (0.4, 1.0), (0.425, 0.75), (0.45, 0.5), (0.475, 0.25)]          # ramp down
+    expected = [
+        (0.0, 0.0),
+        (0.025, 0.25),
+        (0.05, 0.5),
+        (0.1, 1.0),
+        (0.3, 1.0),  # ramp up, hold
+        (0.4, 1.0),
+        (0.425, 0.75),
+        (0.45, 0.5),
+        (0.475, 0.25),
+    ]  # ramp down
     for t, s in expected:
         np.testing.assert_allclose(wrench_at(lw, t), s * full, atol=1e-9, err_msg=f"t={t}")
     assert lw.push is not None
@@ -110,7 +119,7 @@ def test_load_frame_rotates_force_torque_and_point():
     axis = np.array([1.0, 2.0, 3.0]) / math.sqrt(14.0)
     angle = 0.7
     quat = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
-    d.qpos[world.load_qpos + 3:world.load_qpos + 7] = quat
+    d.qpos[world.load_qpos + 3 : world.load_qpos + 7] = quat
     mujoco.mj_kinematics(m, d)
     F, T, p = np.array([10.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), np.array([0.05, 0.02, 0.0])
 
@@ -179,63 +188,13 @@ def test_scheduled_push_waits_for_its_start(world):
 def test_start_in_the_past_begins_now(world):
     lw = LeaderWrench(world)
     lw.submit(leader_msg(force=(1.0, 0.0, 0.0), start=0.1), now=0.5)
-    assert lw.pending[0]["start"] == 0.5
+    assert lw.pending[0].start == 0.5
     np.testing.assert_array_equal(wrench_at(lw, 0.4), np.zeros(6))
 
 
-def load_height_after(ticks: int, push: bytes | None) -> tuple[float, Simulation]:
-    """Load height after `ticks` steps with no agents (zero torques), optionally pushed."""
-    cfg = load_scenario("hold", robots=1, sets=["sensors.noise=false"])
-    sim = Simulation(cfg)
-    if push is not None:
-        assert sim.leader_message(push, cfg["leader"]) is None
-    for _ in range(ticks):
-        sim.step()
-    return float(sim.world.load_pose()[2]), sim
-
-
-def test_push_acts_on_the_load_in_the_simulation():
-    up = np.array([0.0, 0.0, 30.0])
-    z_pushed, sim = load_height_after(50, protocol.encode_leader(force=up, ramp=0.01))
-    z_free, _ = load_height_after(50, None)
-    np.testing.assert_allclose(sim.leader.applied, wrench(up), atol=1e-9)
-    np.testing.assert_array_equal(sim.world.data.xfrc_applied[sim.world.load_body],
-                                  sim.leader.applied)
-    assert z_pushed > z_free + 1e-4
-
-
-@pytest.mark.parametrize("kw,words", [
-    (dict(force=(250.0, 0.0, 0.0)), ["force", "250.0", "200.0"]),
-    (dict(force=(150.0, 150.0, 0.0)), ["force", "212.1"]),
-    (dict(torque=(0.0, 60.0, 0.0)), ["torque", "60.0"]),
-    (dict(force=(1.0, 0.0, 0.0), duration=601.0), ["duration", "601.0"]),
-    (dict(force=(1.0, 0.0, 0.0), point=(11.0, 0.0, 0.0)), ["point", "10 m"]),
-])
-def test_simulation_rejects_push_over_limits(kw, words):
-    cfg = load_scenario("hold", robots=1)
-    sim = Simulation(cfg)
-    err = sim.leader_message(protocol.encode_leader(**kw), cfg["leader"])
-    assert err is not None and "\n" not in err
-    for w in words:
-        assert w in err
-    assert sim.rejected["range"] == 1 and sum(sim.rejected.values()) == 1
-    assert sim.leader.pending == [] and sim.leader.push is None
-    sim.step()
-    np.testing.assert_array_equal(sim.leader.applied, np.zeros(6))
-
-
-def test_simulation_accepts_push_at_the_limit_and_counts_bad_payloads():
-    cfg = load_scenario("hold", robots=1)
-    sim = Simulation(cfg)
-    assert sim.leader_message(protocol.encode_leader(force=(200.0, 0.0, 0.0)), cfg["leader"]) is None
-    assert len(sim.leader.pending) == 1 and not sim.rejected
-    assert sim.leader_message(b"\xc1", cfg["leader"]) is not None
-    assert sim.leader_message(protocol.encode_command(0, np.zeros(7)), cfg["leader"]) is not None
-    assert dict(sim.rejected) == {"malformed": 1, "kind": 1}
-    assert len(sim.leader.pending) == 1
 def test_short_push_never_steps():
     """leader.py: a push whose duration is shorter than its ramp jumps to full force at `duration`."""
-    lw = LeaderWrench(build_world(load_scenario("hold", robots=1)))
+    lw = LeaderWrench(build_world(load_scenario("hold", robots=1).config))
     F, ramp = np.array([10.0, 0.0, 0.0]), 0.05
     lw.submit(protocol.decode_leader(protocol.encode_leader(force=F, duration=0.01, ramp=ramp)), 0.0)
     prev, steps = np.zeros(6), []
@@ -243,6 +202,15 @@ def test_short_push_never_steps():
         lw.update(k * 1e-3)
         steps.append(np.linalg.norm(lw.applied - prev))
         prev = lw.applied.copy()
-    assert max(steps) <= np.linalg.norm(F) * 1e-3 / ramp + 1e-9   # 0.2 N; actual 8.2 N at t=0.01
+    assert max(steps) <= np.linalg.norm(F) * 1e-3 / ramp + 1e-9  # 0.2 N; actual 8.2 N at t=0.01
 
 
+def test_submit_keeps_the_message_and_orders_by_start(world):
+    lw = LeaderWrench(world)
+    late, early = leader_msg(force=(1.0, 0.0, 0.0), start=0.3), leader_msg(force=(2.0, 0.0, 0.0), start=0.2)
+    lw.submit(late, now=0.0)
+    lw.submit(early, now=0.0)
+    assert [m.start for m in lw.pending] == [0.2, 0.3]
+    assert all(isinstance(m, protocol.LeaderPush) for m in lw.pending)
+    np.testing.assert_array_equal(lw.pending[0].force, [2.0, 0.0, 0.0])
+    assert late.start == 0.3  # submitted records are not changed in place

@@ -9,8 +9,8 @@ import time
 
 import pytest
 import zenoh
-
 from conftest import free_port, wait_for
+
 from swarm import keys, transport
 from swarm.acl import write_configs
 
@@ -22,8 +22,9 @@ def router(started, tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     paths = write_configs(tmp_path / "zenoh", W, 2, endpoint)
     p = started.swarm("router", "--config", str(paths["router"]))
-    wait_for(lambda: any("swarm-router: up" in ln for ln in p.lines) or p.poll() is not None, 60,
-             "the router")
+    wait_for(
+        lambda: any("swarm-router: up" in ln for ln in p.lines) or p.poll() is not None, 60, "the router"
+    )
     assert p.poll() is None, "".join(p.lines)
     sessions = {}
 
@@ -80,8 +81,10 @@ def test_a_robot_receives_only_its_own_sensors(router):
 def test_a_robot_writes_only_its_own_command(router):
     _, session = router
     server = session("server")
-    inbox = {k: Inbox(server, k) for k in (keys.cmd(W, 0), keys.cmd(W, 1), keys.sensors(W, 0),
-                                             keys.leader_wrench(W))}
+    inbox = {
+        k: Inbox(server, k)
+        for k in (keys.cmd(W, 0), keys.cmd(W, 1), keys.sensors(W, 0), keys.leader_wrench(W))
+    }
     settle()
     robot0 = session("robot0")
     for _ in range(5):
@@ -119,12 +122,3 @@ def test_a_wrong_password_cannot_connect(router, tmp_path):
     bad.write_text(json.dumps(cfg))
     with pytest.raises(zenoh.ZError):
         transport.open_from_file(bad)
-
-
-def test_credentials_are_per_run_and_private(tmp_path):
-    a = write_configs(tmp_path / "a", W, 2, "tcp/127.0.0.1:1")
-    b = write_configs(tmp_path / "b", W, 2, "tcp/127.0.0.1:1")
-    assert a["robot0"].read_text() != b["robot0"].read_text()
-    assert (a["robot0"].stat().st_mode & 0o077) == 0
-    users = (tmp_path / "a" / "users.txt").read_text().split()
-    assert sorted(u.split(":")[0] for u in users) == ["leader", "monitor", "robot0", "robot1", "server"]

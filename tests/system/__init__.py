@@ -1,0 +1,1 @@
+"""Tests that start real processes: the `swarm` CLI, the launcher, routers, servers and agents."""

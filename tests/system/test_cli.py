@@ -1,0 +1,96 @@
+"""CLI errors: exit code 2 and exactly one line, never a traceback."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import free_port, swarm
+
+
+def one_line_error(r, *needles):
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("swarm: error:"), lines[0]
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+@pytest.mark.parametrize(
+    "args,needles",
+    [
+        (["run", "nosuch"], ["unknown scenario", "hold"]),
+        (["run", "hold", "--set", "load.mas=3"], ["unknown key", "load.mas"]),
+        (["run", "hold", "--set", "load.mass=heavy"], ["load.mass"]),
+        (["run", "hold", "--set", "load.mass=nan"], ["finite"]),
+        (["run", "hold", "--set", "load.com=1,2"], ["load.com", "3"]),
+        (["run", "hold", "--set", "novalue"], ["KEY=VALUE"]),
+        (["run", "hold", "--robots", "17"], ["between 1 and 16"]),
+        (["run", "hold", "--robots", "many"], ["--robots"]),
+        (["run", "hold", "--duration", "-1"], ["duration"]),
+        (["run"], ["scenario"]),
+        (["frobnicate"], ["frobnicate"]),
+        (["leader", "push", "--force", "nan", "0", "0"], ["finite"]),
+        (["leader", "push", "--force", "1", "inf", "0"], ["finite"]),
+        (["leader", "push", "--force", "500", "0", "0"], ["500.0 N", "max-force"]),
+        (["leader", "push", "--force", "5", "0", "0", "--torque", "0", "0", "80"], ["max-torque"]),
+        (["leader", "push", "--force", "5", "0", "0", "--max-force", "2"], ["max-force 2"]),
+        (["leader", "push", "--force", "5", "0", "0", "--ramp", "-1"], ["ramp"]),
+        (["leader", "push", "--force", "5", "0", "0", "--frame", "base"], ["frame"]),
+        (["leader", "push", "--force", "5", "0"], ["force"]),
+        (["agent", "--id", "0", "--config", "/nonexistent/agent0.json"], ["not found"]),
+        (["agent", "--id", "0", "--set", "load.mass=3"], ["agent.*"]),
+        (["agent", "--id", "99"], ["--id"]),
+        (["server", "--config", "/nonexistent/config.json"], ["cannot read config"]),
+        (["run", "hold", "--out", "/proc/no/such/dir"], ["cannot create the run folder"]),
+        (["run", "hold", "--set", "agent.contexts=12"], ["agent.contexts"]),
+        (["run", "hold", "--set", "agent.controller=pid"], ["agent.controller"]),
+        (["bench", "controller", "--scenario", "nosuch"], ["unknown scenario"]),
+    ],
+)
+def test_usage_errors(args, needles):
+    one_line_error(swarm(*args, timeout=60), *needles)
+
+
+def test_leader_without_a_server():
+    one_line_error(
+        swarm(
+            "leader",
+            "push",
+            "--force",
+            "5",
+            "0",
+            "0",
+            "--connect",
+            f"tcp/127.0.0.1:{free_port()}",
+            timeout=60,
+        ),
+        "no physics server",
+    )
+
+
+def test_bad_agent_config_file(tmp_path):
+    bad = tmp_path / "agent.json"
+    bad.write_text('{"id": 0, "world": "default", "agent": {"controller": "hold", "k_pos": "stiff"}}')
+    one_line_error(swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "k_pos")
+    bad.write_text("{not json")
+    one_line_error(swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "bad agent config")
+
+
+def test_unknown_scenario_kind(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scenario]\nkind = "nope"\n')
+    one_line_error(swarm("run", str(bad), timeout=60), "scenario.kind")
+
+
+def test_bench_controller_writes_json(tmp_path):
+    import json
+
+    out = tmp_path / "bench.json"
+    r = swarm(
+        "bench", "controller", "--scenario", "fig2", "--duration", "0.5", "--json", str(out), timeout=120
+    )
+    assert r.returncode == 0, r.stderr
+    result = json.loads(out.read_text())
+    assert set(result) == {"p50_us", "p99_us", "samples"} and result["samples"] == 500
+    assert 0 < result["p50_us"] <= result["p99_us"]
+    assert "p50" in r.stdout and "p99" in r.stdout

@@ -1,0 +1,47 @@
+"""The access-control configs of a run: fresh credentials, private files, who may do what."""
+
+from __future__ import annotations
+
+import json
+
+from swarm import keys
+from swarm.acl import access_control, write_configs
+
+W = "default"
+
+
+def _endpoints(path, section):
+    return json.loads(path.read_text())[section]["endpoints"]
+
+
+def test_credentials_are_per_run_and_private(tmp_path):
+    a = write_configs(tmp_path / "a", W, 2, "tcp/127.0.0.1:1")
+    b = write_configs(tmp_path / "b", W, 2, "tcp/127.0.0.1:1")
+    assert a["robot0"].read_text() != b["robot0"].read_text()
+    assert (a["robot0"].stat().st_mode & 0o077) == 0
+    users = (tmp_path / "a" / "users.txt").read_text().split()
+    assert sorted(u.split(":")[0] for u in users) == ["leader", "monitor", "robot0", "robot1", "server"]
+
+
+def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
+    same = write_configs(tmp_path / "same", "default", 1, "tcp/127.0.0.1:7447")
+    assert _endpoints(same["router"], "listen") == ["tcp/127.0.0.1:7447"]
+    apart = write_configs(tmp_path / "apart", "default", 1, "tcp/10.0.0.1:7447", "tcp/0.0.0.0:7447")
+    assert _endpoints(apart["router"], "listen") == ["tcp/0.0.0.0:7447"]
+    assert all(_endpoints(apart[u], "connect") == ["tcp/10.0.0.1:7447"] for u in ("robot0", "leader"))
+
+
+def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command():
+    acl = access_control(W, 2)
+    assert acl["enabled"] and acl["default_permission"] == "deny"
+    rules = {r["id"]: r for r in acl["rules"]}
+    policies = {p["id"]: p for p in acl["policies"]}
+    for i in range(2):
+        own = [rules[r] for r in policies[f"robot{i}"]["rules"]]
+        exprs = {e for r in own for e in r["key_exprs"]}
+        assert exprs == {keys.sensors(W, i), keys.cmd(W, i)}
+        puts = [r for r in own if r["flows"] == ["ingress"] and r["messages"] == ["put"]]
+        assert [r["key_exprs"] for r in puts] == [[keys.cmd(W, i)]]
+    leader = [rules[r] for r in policies["leader"]["rules"]]
+    assert {e for r in leader for e in r["key_exprs"]} == {keys.leader_wrench(W)}
+    assert rules["everything"]["key_exprs"] == [keys.everything(W)]
