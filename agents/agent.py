@@ -13,11 +13,11 @@ from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
 from agents.load_belief import BeliefSample, ExcitedEstimate, initial_belief, make_belief
 from agents.model import GRAVITY, RobotModel
-from swarm.config import AgentConfig
+from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
 from swarm.safety import TorqueLimiter
 
-DT = 0.001  # the control period (s)
+DT = CONTROL_PERIOD_S  # the control period (s)
 
 
 class Action(NamedTuple):
@@ -79,31 +79,32 @@ class Agent:
         return Action(self.tau, status, self.base_cmd, sample)
 
     def _control(self, s: SensorReading) -> tuple[np.ndarray, BeliefSample | None]:
-        model, tick = self.model, self.ticks
-        if self.base is not None:  # the base's known acceleration folded into gravity
-            s = s._replace(gravity=s.gravity - self.base.linear_acceleration() / GRAVITY)
-            model.set_gravity(GRAVITY * s.gravity)
+        model, tick, base = self.model, self.ticks, self.base
+        gravity = s.gravity  # the apparent gravity direction (unit, base frame)
+        if base is not None:  # the base's known acceleration folded into gravity
+            gravity = gravity - base.linear_acceleration() / GRAVITY
+            model.set_gravity(GRAVITY * gravity)
         model.update(s.q, s.dq)
-        if self.base is not None:
+        if base is not None:
             model.add_base_motion(s.base[3:6])
-        belief = self.belief
+        belief, estimator = self.belief, self.estimator
         sample = belief.before_wrench(tick, s)
-        self.wrench = wrench = self.estimator.update(s)
-        sample = belief.after_wrench(tick, s, wrench, self.estimator.tare.done) or sample
-        obs = Observation(s.t, s.q, s.dq, self.estimator.ddq, wrench, s.heading)
+        self.wrench = wrench = estimator.update(s, gravity)
+        sample = belief.after_wrench(tick, s, wrench, gravity, estimator.tare.done) or sample
+        obs = Observation(s.t, s.q, s.dq, estimator.ddq, wrench, s.heading)
         tau = None
-        if isinstance(belief, ExcitedEstimate) and belief.drives_arm:
-            tau, excited = belief.torque(tick, s)
+        if belief.drives_arm and isinstance(belief, ExcitedEstimate):
+            tau, excited = belief.torque(tick, s, gravity)
             sample = excited or sample
         if tau is None:
             if not self.started:
                 self.law.start(model, obs)
-                if self.base is not None:
-                    self.base.start(model)
+                if base is not None:
+                    base.start(model)
                 self.started = True
             tau = self.law.torque(model, obs)
-        if self.base is not None:
-            self.base_cmd = self.base.update(model, *self.law.base_follows())
+        if base is not None:
+            self.base_cmd = base.update(model, *self.law.base_follows())
         return tau, sample
 
     def _believe(self, mass: float, tcp_com: np.ndarray) -> None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.filters import LowPass
-from swarm.config import SwitchConfig
+from swarm.config import CONTROL_PERIOD_S, SwitchConfig
 
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
 
@@ -40,7 +40,7 @@ class Switch:
 
 
 class ContextSwitch:
-    def __init__(self, cfg: SwitchConfig, dt: float = 0.001):
+    def __init__(self, cfg: SwitchConfig, dt: float = CONTROL_PERIOD_S):
         """Args:
         cfg: the contexts d_i and the thresholds.
         dt: the control period (s), for the low-pass.

@@ -155,10 +155,12 @@ class DecoupledController:
         if abs(self.heading - self._watched_heading) > 0.01:  # the base has turned
             self._watch(self.heading)
         blend = self.blend
-        if not blend.switching and self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
-            blend.begin(t)
-        if blend.advance(t):  # new null origin at the current pose; the new law fades in
-            self._set_context(model, q)
+        if blend.t0 is None:  # not switching: watch for a switch
+            if self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
+                blend.begin(t)
+        if blend.weight < 1.0 or blend.t0 is not None:  # in a transition
+            if blend.advance(t):  # new null origin at the current pose; the new law fades in
+                self._set_context(model, q)
         weight = blend.weight  # ~50 ms of compensation (and damping) only around a switch (§5.1)
         if weight == 1.0:
             full: np.ndarray = model.nle + self._law(model, q, dq, v, w, obs.ddq)

@@ -78,12 +78,13 @@ class WristWrench:
         """Use a sensor bias found elsewhere (the inertial estimate) instead of taring."""
         self.tare.finish(-np.asarray(bias, dtype=float))  # a reading's bias enters f_ext negated
 
-    def update(self, s: SensorReading) -> np.ndarray:
-        """The wrench estimate for this tick; `s.gravity` is the apparent gravity direction."""
+    def update(self, s: SensorReading, gravity: np.ndarray) -> np.ndarray:
+        """The wrench estimate for this tick; `gravity` is the apparent gravity direction (unit,
+        base frame: the sensed one, less a mobile base's known acceleration)."""
         mdl, dq = self.model, s.dq
         filtered = self.lp(np.concatenate((s.ft, dq)))
         self.ddq = self.lp.step[6:] / self.dt  # derivative of the filtered q̇
-        v, a = mdl.hand_motion(dq, self.ddq, s.gravity)  # hand frame, gravity folded in
+        v, a = mdl.hand_motion(dq, self.ddq, gravity)  # hand frame, gravity folded in
         f = self.I6.dot(a) - filtered[:6]
         w = v[3:]
         if w.dot(w) > 0.0625:  # v ×* I v: under 0.03 N below 0.25 rad/s, so skipped there
@@ -112,7 +113,8 @@ class MomentumObserver:
         """The F/T bias does not concern the joint sensors: re-tare them, the model now right."""
         self.tare = Tare(7, 0.2, self.dt, settle=0.0)
 
-    def update(self, s: SensorReading) -> np.ndarray:
+    def update(self, s: SensorReading, gravity: np.ndarray) -> np.ndarray:
+        """The wrench estimate for this tick (gravity enters through the model's g)."""
         q, dq, tau = s.q, s.dq, s.tau
         m, d = self.model.model, self.model.data
         self.dq(dq)

@@ -38,7 +38,7 @@ class InertialEstimator:
         self._H2 = np.zeros((3, 12))
         self._H2[:, 9:] = np.eye(3)
 
-    def update(self, s: SensorReading) -> None:
+    def update(self, s: SensorReading, gravity: np.ndarray) -> None:
         """One tick of readings (the model already updated at q, q̇)."""
         mdl = self.model
         filtered = self.lp(np.concatenate((s.ft, s.dq)))
@@ -47,7 +47,7 @@ class InertialEstimator:
             return
         dqf = filtered[6:]
         ddq = self.lp.step[6:] / self.dt
-        v, a = mdl.hand_motion(dqf, ddq, s.gravity)
+        v, a = mdl.hand_motion(dqf, ddq, gravity)
         v, a = pin.Motion(v), pin.Motion(a)
         y = filtered[:6] - (self.hand * a + v.cross(self.hand * v)).vector
         self.fit(pin.bodyRegressor(v, a), y)

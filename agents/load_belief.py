@@ -59,7 +59,7 @@ class ConfiguredShare:
         return None
 
     def after_wrench(
-        self, tick: int, s: SensorReading, wrench: np.ndarray, tared: bool
+        self, tick: int, s: SensorReading, wrench: np.ndarray, gravity: np.ndarray, tared: bool
     ) -> BeliefSample | None:
         return None
 
@@ -102,7 +102,9 @@ class ExcitedEstimate(ConfiguredShare):
         self.drives_arm = True
         self.adopted: BeliefSample | None = None
 
-    def torque(self, tick: int, s: SensorReading) -> tuple[np.ndarray | None, BeliefSample | None]:
+    def torque(
+        self, tick: int, s: SensorReading, gravity: np.ndarray
+    ) -> tuple[np.ndarray | None, BeliefSample | None]:
         """The excitation's torque, and a sample of the running estimate; torque None once the
         excitation is over and the estimate adopted (the law takes over this tick)."""
         ex, est, t = self.excitation, self.inertial, s.t
@@ -111,7 +113,7 @@ class ExcitedEstimate(ConfiguredShare):
         sample = None
         assert ex.t0 is not None
         if t >= ex.t0:
-            est.update(s)
+            est.update(s, gravity)
             if tick % 10 == 0:
                 sample = BeliefSample(t, est.mass, est.com_tcp())
             if tick % 100 == 0 and est.mass > 0:  # feed the running estimate forward
@@ -143,12 +145,12 @@ class TeamShareEstimate(ConfiguredShare):
         self.share = ShareEstimator(dt)
 
     def after_wrench(
-        self, tick: int, s: SensorReading, wrench: np.ndarray, tared: bool
+        self, tick: int, s: SensorReading, wrench: np.ndarray, gravity: np.ndarray, tared: bool
     ) -> BeliefSample | None:
         if not (s.grasp and tared):
             return None
         est = self.share
-        est.update(wrench, s.gravity)
+        est.update(wrench, gravity)
         if tick % 10 == 0:
             com = est.com_tcp(self.model.base_R_tcp)
             self.believe(est.mass, com)

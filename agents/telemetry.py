@@ -36,7 +36,10 @@ class Telemetry:
 
     def __init__(self, agent: Agent, size: int = 1 << 16):
         self.agent = agent
+        if size & (size - 1):
+            raise ValueError(f"size must be a power of two, got {size}")
         self.step_us = np.zeros(size)  # ring buffer of recent step times (µs)
+        self._mask = size - 1
         self.wrench_log = Ring(size, 7)  # [t, ŵ] at 100 Hz, the last ~11 min
         self.belief_log = Ring(size, 5)  # [t, m, c (TCP frame)] when the belief is revised
         self.n = 0
@@ -46,34 +49,38 @@ class Telemetry:
 
     def record(self, t: float, action: Action, step_us: float) -> None:
         """After a step at sim time `t` (s) that took `step_us` (µs)."""
-        a = self.agent
-        if self.n % 10 == 0 and a.wrench is not None:
+        a, n = self.agent, self.n
+        if n % 10 == 0 and a.wrench is not None:
             self.wrench_log.add(t, *a.wrench)
-        if action.belief is not None:
-            b = action.belief
-            self.belief_log.add(b.t, b.mass, *b.com)
-        self.step_us[self.n % len(self.step_us)] = step_us
-        self.n += 1
-        if a.faults and not self._faults:
-            log.warning("agent %d: %s", a.id, a.last_fault)
-        self._faults = a.faults
-        switches = a.law.switches
-        if len(switches) > self._switches:
-            for e in switches[self._switches :]:
-                log.info(
-                    "agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)",
-                    a.id,
-                    e.source,
-                    e.target,
-                    e.t,
-                    e.dimension,
-                    e.wrench,
-                )
-            self._switches = len(switches)
+        belief = action.belief
+        if belief is not None:
+            self.belief_log.add(belief.t, belief.mass, *belief.com)
+        self.step_us[n & self._mask] = step_us
+        self.n = n + 1
+        if a.faults != self._faults:
+            if not self._faults:
+                log.warning("agent %d: %s", a.id, a.last_fault)
+            self._faults = a.faults
+        if len(a.law.switches) > self._switches:
+            self._log_switches()
         if not self._adopted and isinstance(a.belief, ExcitedEstimate) and a.belief.adopted:
             s = a.belief.adopted
             log.info("agent %d: estimated load %.3f kg at %s m (TCP frame)", a.id, s.mass, np.round(s.com, 4))
             self._adopted = True
+
+    def _log_switches(self) -> None:
+        a = self.agent
+        for e in a.law.switches[self._switches :]:
+            log.info(
+                "agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)",
+                a.id,
+                e.source,
+                e.target,
+                e.t,
+                e.dimension,
+                e.wrench,
+            )
+        self._switches = len(a.law.switches)
 
     def logs(self) -> dict[str, np.ndarray]:
         return {"wrench": self.wrench_log.read(), "inertial": self.belief_log.read()}

@@ -13,9 +13,8 @@ import numpy as np
 
 from swarm.config import MAX_ROBOTS
 
-# Horizontal and vertical offset of the Panda's TCP from its base at the neutral pose
-# (hand pointing down); computed from the URDF by `world.tcp_offset()` and checked in the tests.
-BASE_SPACING = 0.7  # m between neighbouring bases on a ring
+# The TCP's reach and height at the grasp pose come from the URDF (`simulation.tcp_offset`); the
+# spacing between bases is `robots.spacing` (swarm.config.TeamConfig).
 MIN_BASE_RADIUS = 0.6  # m from the load centre to a base
 PLATE_THICKNESS = 0.04  # m
 SINGLE_BOX = (0.08, 0.08, 0.05)  # half-sizes of the box one robot holds (m)
@@ -43,9 +42,7 @@ class Layout:
         return len(self.placements)
 
 
-def ring(
-    n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float, spacing: float = BASE_SPACING
-) -> Layout:
+def ring(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float, spacing: float) -> Layout:
     """n robots evenly spaced on a circle, each facing the centre, gripping a square plate.
 
     With one robot the load is a small box held at its centre.
@@ -72,7 +69,7 @@ def rows(
     q_grasp: np.ndarray,
     tcp_reach: float,
     tcp_height: float,
-    spacing: float = BASE_SPACING,
+    spacing: float,
     half_width: float = BEAM_HALF_WIDTH,
 ) -> Layout:
     """Two rows facing each other across a beam (or table) whose long axis is world x.
@@ -85,7 +82,7 @@ def rows(
         raise ValueError(f"robots must be between 1 and {MAX_ROBOTS}, got {n}")
     q = np.asarray(q_grasp, dtype=float)
     if n == 1:
-        return ring(1, q, tcp_reach, tcp_height)
+        return ring(1, q, tcp_reach, tcp_height, spacing)
     base_y = half_width + tcp_reach
     placements = []
     for side, count, yaw in ((-1.0, (n + 1) // 2, math.pi / 2), (1.0, n // 2, -math.pi / 2)):

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from physics_server.layout import Layout
-from swarm.config import RobotConfig, WorldConfig
+from swarm.config import CONTROL_PERIOD_S, RobotConfig, WorldConfig
 from swarm.robot_description import (
     FLANGE_LINK,
     HAND_LINK,
@@ -25,7 +25,7 @@ from swarm.robot_description import (
     panda_urdf_text,
 )
 
-TIMESTEP = 0.001
+TIMESTEP = CONTROL_PERIOD_S  # s: the physics step is one control tick
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 _MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/></mujoco>'
 

@@ -29,6 +29,7 @@ from swarm.robot_description import NEUTRAL_Q
 
 log = logging.getLogger(__name__)
 
+CONTROL_PERIOD_S = 0.001  # s: one tick, the physics step and every agent's control period (1 kHz)
 MAX_ROBOTS = 16  # robots in one world (ids 0 … MAX_ROBOTS − 1)
 DEFAULT_PORT = 7447  # the router's (or server's) TCP port on loopback
 DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"

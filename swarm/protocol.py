@@ -227,14 +227,17 @@ def decode_sensors(payload: bytes) -> SensorReading:
         if "grasp" not in m:
             raise ProtocolError("missing", f"{k}: missing field 'grasp'")
         raise ProtocolError("type", f"{k}.grasp: expected true or false, got {type(grasp).__name__}")
-    raws = []
+    raws: list[bytes] = []
+    get = m.get
     for name, n in _SENSOR_ARRAYS:
-        raw = _field(m, k, name)
+        raw = get(name)
         if type(raw) is not bytes or len(raw) != 8 * n:
-            _array(m, k, name, n)  # raises the precise type or length error
-        raws.append(raw)
+            _array(m, k, name, n)  # raises the precise missing, type or length error
+        raws.append(raw)  # type: ignore[arg-type]  # checked just above
     values = np.frombuffer(b"".join(raws), dtype=_F64)
-    if not math.isfinite(values.sum()):
+    # v·v is non-finite if any value is (or, harmlessly, if one is beyond 1e154: the field
+    # check below then finds nothing and the message is accepted)
+    if not math.isfinite(values.dot(values)):
         for name, n in _SENSOR_ARRAYS:
             _array(m, k, name, n)  # raises for the first non-finite field
     assert isinstance(seq, int)

@@ -25,6 +25,7 @@ from swarm.protocol import SensorReading
 from swarm.robot_description import NEUTRAL_Q
 
 DT = 0.001
+G = np.array([0.0, 0.0, -1.0])  # unit gravity, base frame
 
 
 def reading(t: float, grasp: bool = True) -> SensorReading:
@@ -98,7 +99,7 @@ def test_the_configured_share_is_never_revised():
     for k in range(100):
         r = reading(k * DT)
         assert s.before_wrench(k, r) is None
-        assert s.after_wrench(k, r, np.zeros(6), True) is None
+        assert s.after_wrench(k, r, np.zeros(6), r.gravity, True) is None
     assert beliefs.calls == [] and s.initial_mass == pytest.approx(2.4)
 
 
@@ -129,10 +130,10 @@ def test_a_known_share_ramps_in_when_the_grasp_closes():
 def test_a_team_share_estimate_waits_for_the_grasp_and_the_tare():
     s, _, beliefs = strategy(LoadBelief(estimation="share"))
     down = np.array([0.0, 0.0, -9.81 * 2.0, 0.0, 0.0, 0.0])  # 2 kg its model misses
-    assert s.after_wrench(0, reading(0.0, grasp=False), down, True) is None
-    assert s.after_wrench(0, reading(0.0), down, False) is None
+    assert s.after_wrench(0, reading(0.0, grasp=False), down, G, True) is None
+    assert s.after_wrench(0, reading(0.0), down, G, False) is None
     assert s.share.mass == 0.0 and beliefs.calls == []
-    samples = [s.after_wrench(k, reading(k * DT), down, True) for k in range(1, 101)]
+    samples = [s.after_wrench(k, reading(k * DT), down, G, True) for k in range(1, 101)]
     got = [x for x in samples if x is not None]
     assert len(got) == 10 and all(isinstance(x, BeliefSample) for x in got)  # every 10th tick
     assert s.share.mass > 0 and beliefs.calls[-1][0] == s.share.mass

@@ -10,6 +10,7 @@ import pytest
 from launch.scenario import load_scenario
 from physics_server.layout import LAYOUTS, ring, rows
 from physics_server.simulation import Simulation, tcp_offset
+from swarm.config import TeamConfig
 from swarm.robot_description import NEUTRAL_Q
 
 
@@ -33,7 +34,7 @@ def test_rows_layout_puts_robots_facing_each_other_along_a_beam(n):
 @pytest.mark.parametrize("n", [2, 3, 4, 8])
 def test_ring_layout_faces_the_centre(n):
     tcp = tcp_offset(NEUTRAL_Q)
-    layout = ring(n, NEUTRAL_Q, float(tcp[0]), float(tcp[2]))
+    layout = ring(n, NEUTRAL_Q, float(tcp[0]), float(tcp[2]), TeamConfig().spacing)
     assert layout.n == n and LAYOUTS["ring"] is ring and LAYOUTS["rows"] is rows
     for p in layout.placements:
         towards = math.atan2(-p.base_pos[1], -p.base_pos[0])
@@ -47,4 +48,4 @@ def test_ring_layout_faces_the_centre(n):
 def test_layouts_refuse_bad_team_sizes(layout):
     for n in (0, 17):
         with pytest.raises(ValueError):
-            layout(n, NEUTRAL_Q, 0.5, 0.4)
+            layout(n, NEUTRAL_Q, 0.5, 0.4, TeamConfig().spacing)
