@@ -40,6 +40,8 @@ class Responder:
         self.last_seq, self.last_reply = -1, b""
         self.rejected = 0
         self.errors = 0
+        self.last_rx: float | None = None  # monotonic time of the latest sensor message
+        self.source = transport.source_info(publisher)  # so the server can tell two controllers apart
         self._clock = time.perf_counter
 
     def __call__(self, sample: Any) -> None:
@@ -50,6 +52,7 @@ class Responder:
             if self.rejected == 1:
                 log.warning("swarm-agent %d: rejected sensor message: %s", self.agent.id, exc)
             return
+        self.last_rx = time.monotonic()
         try:
             if s.seq != self.last_seq:
                 t0 = self._clock()
@@ -57,7 +60,7 @@ class Responder:
                 self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
                 self.last_seq = s.seq
                 self.last_reply = protocol.encode_command(s.seq, action.tau, action.status, action.base)
-            self.pub.put(self.last_reply)
+            self.pub.put(self.last_reply, source_info=self.source)
         except Exception as exc:  # never let a callback die silently
             self.errors += 1
             if self.errors == 1:
@@ -72,7 +75,9 @@ def run(
     stats_path: Path | None = None,
     zenoh_config: Path | None = None,
 ) -> int:
-    """Run robot `robot_id`'s agent until SIGINT/SIGTERM or the launcher's death."""
+    """Run robot `robot_id`'s agent until SIGINT/SIGTERM, the launcher's death, or the server's
+    silence: no first sensor message within `start_timeout_s`, or none for `sensor_timeout_s`
+    after it (then it says so in one line and exits with 1)."""
     agent = Agent(robot_id, cfg)
     telemetry = Telemetry(agent)
     stop = threading.Event()
@@ -91,15 +96,41 @@ def run(
         gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
         sub = session.declare_subscriber(keys.sensors(world, robot_id), responder)
         log.info("swarm-agent %d: up, share %.3f kg", robot_id, agent.model.share_mass)
-        while not stop.wait(0.2):
-            if os.getppid() != parent:  # the launcher died: do not linger as an orphan
-                break
+        code = _watch(robot_id, cfg, responder, stop, parent)
         sub.undeclare()  # type: ignore[no-untyped-call]
     stats = telemetry.stats() | {"rejected_messages": responder.rejected, "errors": responder.errors}
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))
         np.savez(stats_path.with_suffix(".logs.npz"), **telemetry.logs())  # type: ignore[arg-type]
+    return code
+
+
+def _watch(robot_id: int, cfg: AgentConfig, responder: Responder, stop: threading.Event, parent: int) -> int:
+    """Wait for a stop; 1 if the server fell silent, 0 otherwise."""
+    t_start = last_note = time.monotonic()
+    while not stop.wait(0.2):
+        if os.getppid() != parent:  # the launcher died: do not linger as an orphan
+            return 0
+        now, last = time.monotonic(), responder.last_rx
+        if last is None:
+            if now - t_start > cfg.start_timeout_s:
+                log.error(
+                    "swarm-agent %d: no sensor message within %g s; is the server running? Exiting",
+                    robot_id,
+                    cfg.start_timeout_s,
+                )
+                return 1
+            if now - last_note >= 10.0:
+                log.info("swarm-agent %d: waiting for the server's first sensor message", robot_id)
+                last_note = now
+        elif now - last > cfg.sensor_timeout_s:
+            log.error(
+                "swarm-agent %d: no sensor message for %g s; the server is gone. Exiting",
+                robot_id,
+                cfg.sensor_timeout_s,
+            )
+            return 1
     return 0
 
 

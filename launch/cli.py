@@ -106,6 +106,18 @@ def parser() -> argparse.ArgumentParser:
             help=f"s (default {LIMITS.max_duration:g})",
         )
 
+    rb = sub.add_parser("robot", help="an operator's command to a running world's server")
+    rbsub = rb.add_subparsers(dest="action", required=True, parser_class=Parser)
+    reset = rbsub.add_parser("reset", help="reset robot I's safe stop")
+    reset.add_argument("robot", type=int, metavar="I", help=f"the robot's id (0 to {MAX_ROBOTS - 1})")
+    reset.add_argument("--world", default="default")
+    reset.add_argument("--connect", default=None, help=f"server endpoint (default {DEFAULT_ENDPOINT})")
+    reset.add_argument(
+        "--zenoh-config",
+        type=Path,
+        help="the operator's client config of an access-controlled run (DIR/zenoh/operator.json5)",
+    )
+
     s = sub.add_parser("server", help="run the physics server alone")
     _scenario_args(s, "hold")
     s.add_argument("--config", type=Path, help="a resolved config.json (instead of a scenario)")
@@ -157,6 +169,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
     m = summary["metrics"]
     print("  " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
+    for run, stops in summary["stopped_robots"].items():
+        for s in stops:
+            where = f"{run}: " if len(summary["stopped_robots"]) > 1 else ""
+            print(f"  STOP {where}robot {s['robot']} at t={s['t']:.3f} s: {s['reason']}")
+    for f in summary["failures"]:
+        print(f"  FAILURE {f}")
     verdict = "passed" if summary["passed"] else "FAILED"
     print(
         f"swarm: {summary['scenario']} with {summary['robots']} robots {verdict}; "
@@ -188,6 +206,16 @@ def cmd_leader(args: argparse.Namespace) -> int:
     _existing(args.zenoh_config, "zenoh config")
     where = send(msg, args.world, args.connect, args.zenoh_config)
     print(f"swarm: leader {args.action} sent to {where}")
+    return 0
+
+
+def cmd_robot(args: argparse.Namespace) -> int:
+    from launch.operator_client import reset_message, send
+
+    msg = reset_message(args.robot)
+    _existing(args.zenoh_config, "zenoh config")
+    where = send(msg, args.world, args.connect, args.zenoh_config)
+    print(f"swarm: robot {args.robot} {args.action} sent to {where}")
     return 0
 
 
@@ -234,6 +262,7 @@ COMMANDS = {
     "run": cmd_run,
     "launch": cmd_launch,
     "leader": cmd_leader,
+    "robot": cmd_robot,
     "server": cmd_server,
     "agent": cmd_agent,
 }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -15,6 +16,8 @@ from launch.scenario import Scenario
 from swarm import keys, transport
 from swarm.acl import write_configs
 from swarm.errors import LaunchError
+
+log = logging.getLogger("swarm")
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,9 @@ class Swarm:
         self.n = self.cfg.robots.count
         self.router: Child | None = None
         self.server: Child | None = None
+        self.leader_session: Any = None  # the session the leader script is put with
+        self.running = False  # the world runs: every agent answered
+        self.exited: dict[str, int] = {}  # agents that exited while it ran, and their codes
         self.agents: list[Child] = []
         self.session: Any = None  # the launcher's own Zenoh session, once started
 
@@ -130,19 +136,24 @@ class Swarm:
                 )
             )
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
-        self.session = (
-            transport.open_from_file(zenoh["monitor"])
-            if zenoh
-            else transport.open_session(connect=[self.endpoint])
-        )
-        self.leader = self.session.declare_publisher(keys.leader_wrench(self.world))
-        self._wait(lambda: self.leader.matching_status, 30, "the server's leader subscription")
+        # least privilege (swarm/acl.py): the monitor session only reads (launch/live.py subscribes
+        # to the world state on it); the scripted pushes go out with the leader's own credential.
+        # Without access control one embedded session does both.
+        self.leader_session = None
+        if zenoh:
+            self.session = transport.open_from_file(zenoh["monitor"])
+            self.leader_session = transport.open_from_file(zenoh["leader"])
+        else:
+            self.session = self.leader_session = transport.open_session(connect=[self.endpoint])
+        self.leader = self.leader_session.declare_publisher(keys.leader_wrench(self.world))
+        self._wait(lambda: transport.matched(self.leader), 30, "the server's leader subscription")
         for msg in script:
             self.leader.put(msg)
         if not self._wait(
             lambda: self.server.wait_line("swarm-server: ready", 0.2), ready_timeout, "all agents to answer"
         ):
             raise LaunchError("timed out waiting for the agents to answer")
+        self.running = True
 
     def _wait(self, cond, timeout: float, what: str) -> bool:
         deadline = time.monotonic() + timeout
@@ -154,11 +165,22 @@ class Swarm:
         raise LaunchError(f"timed out after {timeout:.0f} s waiting for {what}")
 
     def check(self) -> None:
-        """Raise LaunchError if any child has exited (the server may exit 0 at the end of a run)."""
+        """Raise LaunchError if the router or the server has exited (the server may exit 0 at
+        the end of a run), or an agent before the world runs. Once it runs, an agent's exit does
+        not end the world: the server's watchdog stops that robot, and it is logged here once."""
         for c in self.children():
             code = c.proc.poll()
-            if code is not None and not (c is self.server and code == 0):
-                raise LaunchError(f"{c.name} (pid {c.pid}) exited with code {code}: {c.last_lines()}")
+            if code is None or (c is self.server and code == 0):
+                continue
+            if self.running and c in self.agents:
+                if c.name not in self.exited:
+                    self.exited[c.name] = code
+                    log.warning(
+                        f"swarm: {c.name} (pid {c.pid}) exited with code {code} "
+                        f"({c.last_lines(1)}); the server's watchdog stops its robot"
+                    )
+                continue
+            raise LaunchError(f"{c.name} (pid {c.pid}) exited with code {code}: {c.last_lines()}")
 
     def wait_server(self, timeout: float = math.inf) -> int:
         """Block until the server finishes its run, watching for crashed agents meanwhile."""
@@ -171,21 +193,25 @@ class Swarm:
             time.sleep(0.05)
         code = self.server.proc.wait()
         self.server.wait_line("swarm-server: stopped", 2)
-        if code != 0:
+        if code != 0 and not (self.out / "server.json").is_file():  # it wrote nothing: a crash
             raise LaunchError(f"physics server exited with code {code}: {self.server.last_lines()}")
         return code
 
     def stop(self) -> None:
-        """Stop agents, then the server, by PID; close the launcher's own session."""
-        if self.session is not None:
-            try:
-                self.session.close()
-            except Exception:
-                pass
-            self.session = None
-        for c in self.agents:
-            c.stop()
+        """Stop the server, then the agents, then the router, by PID; close the launcher's own
+        sessions. The server goes first, so that its watchdog does not see agents leave before
+        it has written its files."""
+        leader_session = self.leader_session
+        for session in (self.session, leader_session if leader_session is not self.session else None):
+            if session is not None:
+                try:
+                    session.close()
+                except Exception:
+                    pass
+        self.session = self.leader_session = None
         if self.server is not None:
             self.server.stop(timeout=30)
+        for c in self.agents:
+            c.stop()
         if self.router is not None:
             self.router.stop()

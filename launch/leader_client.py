@@ -69,9 +69,9 @@ def send(
     with session:
         pub = session.declare_publisher(keys.leader_wrench(world))
         deadline = time.monotonic() + wait_s
-        while not pub.matching_status and time.monotonic() < deadline:
+        while not transport.matched(pub) and time.monotonic() < deadline:
             time.sleep(0.02)
-        if not pub.matching_status:
+        if not transport.matched(pub):
             raise UsageError(f"no physics server for world {world!r} at {endpoint}")
         pub.put(msg)
         time.sleep(0.05)  # let the put leave before the session closes

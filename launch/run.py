@@ -37,6 +37,9 @@ def run_once(
     agents = []
     for i in range(scn.robots):
         stats = out / "agents" / f"agent{i}.stats.json"
+        if not stats.is_file():  # the agent died (its robot's stop is in server.json)
+            agents.append({"id": i, "lost": True, "switches": [], "logs": {}})
+            continue
         a = json.loads(stats.read_text())
         logs = stats.with_suffix(".logs.npz")
         with np.load(logs) as f:
@@ -71,7 +74,14 @@ def run_scenario(
         "missed_commands": total("missed_commands"),
         "late_commands": total("late_commands"),
         "clamped_commands": total("clamped_commands"),
+        "duplicate_commands": total("duplicate_commands"),
         "rejected_messages": _merge_counts(r.server["rejected_messages"] for r in runs),
+        "stopped_robots": {r.name or "run": r.server["stopped_robots"] for r in runs},
+        "resets": {r.name or "run": r.server["resets"] for r in runs},
+        "missed_by_robot": {r.name or "run": r.server["missed_by_robot"] for r in runs},
+        "overruns": total("overruns"),
+        "failures": [r.server["failure"] for r in runs if r.server.get("failure")],
+        "agents_lost": {r.name or "run": [a["id"] for a in r.agents if a.get("lost")] for r in runs},
         "metrics": metrics,
         "checks": [{"name": n, "value": v, "limit": lim, "passed": bool(p)} for n, v, lim, p in checks],
         "passed": all(p for *_, p in checks),

@@ -80,6 +80,8 @@ class Checks:
     mass_error_max: float = 0.05  # relative
     com_error_max: float = 0.10  # relative
     converge_max_s: float = 5.0  # s
+    # every run: robots latched into a safe stop that the scenario expects (e.g. a fault test)
+    expected_stops: int = 0
 
 
 @dataclass(frozen=True)

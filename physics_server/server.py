@@ -15,31 +15,36 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import queue
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from physics_server.leader import ERROR_LINES
 from physics_server.simulation import Simulation
-from swarm import keys, transport
-from swarm.config import SwarmConfig
+from swarm import keys, protocol, transport
+from swarm.config import ServerConfig, SwarmConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
 log = logging.getLogger("swarm.server")
 
 
 class CommandInbox:
-    """Zenoh callback side: hands each command to the spine and wakes the loop when all are in."""
+    """Zenoh callback side: hands each command to the spine and wakes the loop when every
+    robot the tick waits for has answered."""
 
     def __init__(self, sim: Simulation):
         self.sim = sim
         self.lock = threading.Lock()
         self.all_in = threading.Event()
 
-    def __call__(self, sample) -> None:
+    def __call__(self, sample: Any) -> None:
         try:
             robot = keys.robot_of(str(sample.key_expr))
         except ValueError:
@@ -47,9 +52,29 @@ class CommandInbox:
                 self.sim.rejected["range"] += 1
             return
         payload = sample.payload.to_bytes()
+        info = sample.source_info
+        source = str(info.source_id) if info is not None else None
         with self.lock:
-            if self.sim.command(robot, payload) and self.sim.received.all():
+            if self.sim.command(robot, payload, source) and not self.sim.waiting_for.any():
                 self.all_in.set()
+
+
+class Overruns:
+    """Real time: which of the last `window` ticks overran their period."""
+
+    def __init__(self, window: int):
+        self.ring = np.zeros(window, bool)
+        self.k = 0
+        self.total = 0
+
+    def add(self, overran: bool) -> None:
+        self.ring[self.k % len(self.ring)] = overran
+        self.k += 1
+        self.total += overran
+
+    def fraction(self) -> float:
+        """Over the last full window (0 before one has passed)."""
+        return float(self.ring.mean()) if self.k >= len(self.ring) else 0.0
 
 
 class TickTimer:
@@ -93,14 +118,15 @@ def serve(
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     leader_q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    operator_q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
     inbox = CommandInbox(sim)
     timer = TickTimer()
-    errors: list[str] = []
     session = (
         transport.open_from_file(zenoh_config)
         if zenoh_config is not None
         else transport.open_session(listen=listen)
     )
+    via_router = zenoh_config is not None
     with session:
         sensor_pubs = [transport.fast_publisher(session, keys.sensors(world, i)) for i in range(n)]
         state_pub = session.declare_publisher(keys.world_state(world))
@@ -111,6 +137,9 @@ def serve(
             session.declare_subscriber(
                 keys.leader_wrench(world), lambda s: leader_q.put(s.payload.to_bytes())
             )
+        )
+        subs.append(
+            session.declare_subscriber(keys.operator(world), lambda s: operator_q.put(s.payload.to_bytes()))
         )
         where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
         log.info(f"swarm-server: listening on {where} world={world} robots={n}")
@@ -124,50 +153,89 @@ def serve(
                     return got
                 with inbox.lock:
                     err = sim.leader_message(payload)
-                if err:
-                    errors.append(err)
+                    count = sim.leader.error_count
+                if err and count <= ERROR_LINES:  # the first few in a line each, then only counted
                     log.error(f"swarm-server: rejected leader message: {err}")
+                    if count == ERROR_LINES:
+                        log.error("swarm-server: further rejected leader messages are only counted")
                 got += 1
+
+        def drain_operator() -> None:
+            while True:
+                try:
+                    payload = operator_q.get_nowait()
+                except queue.Empty:
+                    return
+                try:
+                    cmd = protocol.decode_operator(payload)
+                except protocol.ProtocolError as exc:
+                    with inbox.lock:
+                        sim.rejected[exc.reason] += 1
+                    continue
+                with inbox.lock:
+                    err = sim.reset_robot(cmd.robot)
+                if err:
+                    log.error(f"swarm-server: operator {cmd.action} refused: {err}")
+
+        def router_gone() -> bool:
+            return via_router and not session.info.routers_zid()
 
         # Ready: offer tick 0 until every agent has answered it (and the script has arrived).
         t_ready = time.monotonic()
         scripted = 0
         with inbox.lock:  # read once: re-reading would draw new noise and break determinism
             offer = [sim.sensor_message(i) for i in range(n)]
+        last_offer = -math.inf
         while not stop.is_set():
             scripted += drain_leader()
-            with inbox.lock:
+            now = time.monotonic()
+            with inbox.lock:  # the unanswered at once; everyone now and then, to keep them alive
+                everyone = now - last_offer >= scfg.command_timeout_s
                 for i in range(n):
-                    if not sim.received[i]:
+                    if everyone or not sim.received[i]:
                         sensor_pubs[i].put(offer[i])
+                last_offer = now if everyone else last_offer
             if inbox.all_in.wait(0.05) and scripted >= expect_script:
                 break
-            if time.monotonic() - t_ready > scfg.ready_timeout_s:
+            if now - t_ready > scfg.ready_timeout_s:
                 log.error(
                     f"swarm-server: error: only {int(sim.received.sum())} of {n} agents answered "
-                    f"within {scfg.ready_timeout_s} s"
+                    f"within {scfg.ready_timeout_s:g} s"
                 )
+                return 1
+            if router_gone():
+                log.error("swarm-server: error: the router is gone")
                 return 1
         if stop.is_set():
             return 0
         log.info(f"swarm-server: ready, {n} agents answering")
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
-        timeout, realtime = scfg.command_timeout_s, scfg.mode == "realtime"
+        realtime = scfg.mode == "realtime"
         dt = sim.world.model.opt.timestep
+        overruns = Overruns(round(1.0 / dt))
+        step_estimate = 0.0  # s: a running estimate of the time a step takes (real time)
         wall0 = time.perf_counter()
+        start = wall0  # real time: when the current tick is scheduled to start
         first, failure = True, None
         try:
             while not stop.is_set() and (ticks is None or sim.tick < ticks):
                 t0 = time.perf_counter()
                 drain_leader()
+                drain_operator()
                 if not first:  # tick 0's sensors went out and were answered in the ready phase
                     inbox.all_in.clear()
+                    with inbox.lock:
+                        offer = [sim.sensor_message(i) for i in range(n)]
                     for i in range(n):
-                        sensor_pubs[i].put(sim.sensor_message(i))
+                        sensor_pubs[i].put(offer[i])
                 first = False
                 t1 = time.perf_counter()
-                wait = (wall0 + (sim.tick + 1) * dt - t1) if realtime else timeout
-                inbox.all_in.wait(max(wait, 0.0))
+                if realtime:  # wait at most until the tick's deadline, less the step's own time
+                    inbox.all_in.wait(max(start + dt - step_estimate - t1, 0.0))
+                elif not _wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
+                    failure = "the router is gone"
+                    log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
+                    break
                 t2 = time.perf_counter()
                 with inbox.lock:
                     sim.step()
@@ -175,8 +243,16 @@ def serve(
                         state_pub.put(sim.world_state_message())
                 t3 = time.perf_counter()
                 timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
-                if realtime and (lag := wall0 + sim.tick * dt - time.perf_counter()) > 0:
-                    time.sleep(lag)
+                if realtime:
+                    step_estimate += 0.05 * (t3 - t2 - step_estimate)
+                    start, failure = _pace(start, dt, overruns, scfg.overrun_limit)
+                    if failure is not None:
+                        log.error(f"swarm-server: {failure}")
+                        break
+                if sim.tick % 500 == 0 and router_gone():
+                    failure = "the router is gone"
+                    log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
+                    break
         except Exception as exc:  # keep what was recorded, report in one line, exit non-zero
             failure = f"{type(exc).__name__}: {exc}"
             log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}")
@@ -189,19 +265,76 @@ def serve(
         "mode": scfg.mode,
         "seed": seed,
         "robots": n,
-        "leader_errors": errors,
+        "leader_errors": sim.leader.errors,
         "timing": timer.summary(),
+        "overruns": overruns.total,
         "failure": failure,
     }
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         sim.recorder.save(out_dir / "trajectory.npz")
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
+    stopped = len(stats["stopped_robots"])
     log.info(
         f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
         f"missed {sim.missed}, clamped {stats['clamped_commands']}"
+        + (f", overran {overruns.total} ticks" if realtime else "")
+        + (f", {stopped} robot(s) in a safe stop" if stopped else "")
     )
     return 0 if failure is None else 1
+
+
+def _wait_lockstep(
+    sim: Simulation,
+    inbox: CommandInbox,
+    pubs: list[Any],
+    offer: list[bytes],
+    cfg: ServerConfig,
+    router_gone: Callable[[], bool],
+) -> bool:
+    """Lockstep: wait for every active robot's answer to this tick. Every `command_timeout_s`
+    the tick's sensors go out again to every active robot (the same bytes: a lost message is
+    re-offered, and the agents that answered hear from the server). After `watchdog_s` the robots
+    still silent are latched into a safe stop and the rest go on. False if the router is gone."""
+    t_start = time.monotonic()
+    while not inbox.all_in.wait(cfg.command_timeout_s):
+        waited = time.monotonic() - t_start
+        with inbox.lock:
+            silent = np.flatnonzero(sim.waiting_for)
+            if not len(silent):
+                return True
+            if waited >= cfg.watchdog_s:
+                for i in silent:
+                    sim.stop(int(i), f"no answer for {cfg.watchdog_s:g} s")
+                return True
+            active = np.flatnonzero(~sim.guards.stopped)
+        for i in active:
+            pubs[i].put(offer[i])
+        if router_gone():
+            return False
+    return True
+
+
+def _pace(start: float, dt: float, overruns: Overruns, limit: float) -> tuple[float, str | None]:
+    """Real time: the next tick's start, and a failure once the machine cannot keep up. A tick
+    that ran past its period is an overrun: the schedule slips (the next tick starts now), it
+    never runs a burst of ticks to catch up."""
+    now = time.perf_counter()
+    deadline = start + dt
+    overran = now > deadline
+    overruns.add(overran)
+    if overran:
+        if overruns.total == 1:
+            log.warning("swarm-server: a tick overran its period; the schedule slips (counted as overruns)")
+        frac = overruns.fraction()
+        if frac > limit:
+            return now, (
+                f"real time not held: {100 * frac:.0f} % of the ticks of the last second overran; "
+                "use lockstep or fewer robots"
+            )
+        return now, None
+    time.sleep(max(deadline - time.perf_counter(), 0.0))
+    return deadline, None
 
 
 class _Parser(argparse.ArgumentParser):

@@ -7,6 +7,7 @@ Per tick k: `sensor_message(i)` for every robot, `command(i, payload)` for each 
 from __future__ import annotations
 
 from collections import Counter
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -15,6 +16,7 @@ from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
 from physics_server.layout import LAYOUTS
 from physics_server.leader import LeaderWrench
 from physics_server.recorder import Recorder
+from physics_server.safe_stop import Guards
 from physics_server.sensors import SensorModel
 from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
 from swarm import protocol
@@ -49,7 +51,7 @@ class Simulation:
         self.cfg = cfg
         self.world = build_world(cfg)
         self.sensors = SensorModel(self.world, cfg.sensors, seed)
-        self.leader = LeaderWrench(self.world)
+        self.leader = LeaderWrench(self.world, cfg.leader)
         self.n = self.world.layout.n
         self.limiters = [TorqueLimiter() for _ in range(self.n)]
         self.tau = np.zeros((self.n, 7))  # torque applied at the last step
@@ -66,7 +68,12 @@ class Simulation:
         self.missed = 0
         self.late = 0
         self.duplicates = 0
+        self.ignored_while_stopped = 0
         self.rejected: Counter[str] = Counter()
+        self.guards = Guards(self.n, cfg.server.missed_ticks_limit)
+        self.stop_mode = cfg.server.stop_mode
+        self._injected = False
+        self.realtime = cfg.server.mode == "realtime"
         self.nonfinite_state = False
         self.support_drop = 0.0
         self.record_every = max(1, round(1.0 / (cfg.server.state_rate_hz * TIMESTEP)))
@@ -93,27 +100,54 @@ class Simulation:
             heading=r.heading,
         )
 
-    def command(self, i: int, payload: bytes) -> bool:
-        """Accept robot i's command if it answers the current tick; count and drop it otherwise."""
+    def command(self, i: int, payload: bytes, source: Any = None) -> bool:
+        """Accept robot i's command if it answers the current tick; count and drop it otherwise.
+
+        `source` identifies the sender (its Zenoh entity): the first source whose command is
+        accepted owns the robot, and commands from any other are refused (`foreign_source`). A
+        wrong tick is `stale` (older than the previous tick), `late` (the previous tick: a slow
+        answer) or `future`. A fault status or a non-finite command latches a safe stop.
+        """
+        if not 0 <= i < self.n:
+            self.rejected["range"] += 1
+            return False
+        guards = self.guards
+        if not guards.accepts_source(i, source):
+            self.rejected["foreign_source"] += 1
+            return False
         try:
             msg = protocol.decode_command(payload)
         except protocol.ProtocolError as exc:
             self.rejected[exc.reason] += 1
-            return False
-        if not 0 <= i < self.n:
-            self.rejected["range"] += 1
+            if exc.reason == "nonfinite":
+                self.stop(i, "non-finite command")
             return False
         if msg.seq != self.tick:
-            self.late += 1
+            if msg.seq > self.tick:
+                self.rejected["future"] += 1
+            elif msg.seq == self.tick - 1:
+                self.late += 1
+            else:
+                self.rejected["stale"] += 1
             return False
-        if self.received[i]:  # a repeat answer (the ready phase re-offers tick 0)
+        if self.received[i]:  # a repeat answer (a re-offered tick)
             self.duplicates += 1
             return False
+        if guards.stopped[i]:  # latched: nothing is applied until an operator resets it
+            self.ignored_while_stopped += 1
+            return False
+        if msg.status == "fault":
+            self.stop(i, "the agent reported a fault")
+            return False
+        guards.accepted(i, source)
         raw = msg.tau
         if self.last_answer[i] >= 0:  # largest per-tick change of a commanded torque
             self.cmd_step[i] = max(self.cmd_step[i], float(np.abs(raw - self.raw_prev[i]).max()))
         self.raw_prev[i] = raw
         self.tau[i] = self.limiters[i](raw.copy())
+        if guards.resuming[i] and np.array_equal(self.tau[i], raw):  # the ramp reached the command
+            self.world.release_brake(i)
+            guards.resuming[i] = False
         if msg.base is not None and self.world.mobile:  # the base driver's own speed limits
             v = np.clip(msg.base, -self.base_limit, self.base_limit)
             self.base_clamps += int(not np.array_equal(v, msg.base))
@@ -124,21 +158,69 @@ class Simulation:
         return True
 
     def leader_message(self, payload: bytes, limits: LeaderLimits | None = None) -> str | None:
-        """Schedule a leader push; returns a one-line error if rejected."""
+        """Schedule a leader push; returns a one-line error if rejected.
+
+        In order: above the rate limit (`max_rate_hz`, a token bucket in sim time) a message is
+        dropped undecoded ("rate"); then it is decoded (the protocol's reasons) and checked on its
+        worst case against the limits and the load's geometry (`check_leader_limits`, "range");
+        then it must fit the schedule (`max_pending` messages not yet begun, "pending"; a release
+        taking effect now always fits). Every rejection is counted by reason in `rejected`; the
+        first few lines are kept in `leader.errors` (`LeaderWrench.reject`)."""
+        lim = self.cfg.leader if limits is None else limits
+        leader, now = self.leader, self.time
+        if not leader.rate.take(lim.max_rate_hz, lim.rate_burst):
+            self.rejected["rate"] += 1
+            return leader.reject(f"leader message dropped: above the rate limit of {lim.max_rate_hz:g}/s")
         try:
             msg = protocol.decode_leader(payload)
-            check_leader_limits(msg, self.cfg.leader if limits is None else limits)
+            check_leader_limits(msg, lim, self.world, now)
         except protocol.ProtocolError as exc:
             self.rejected[exc.reason] += 1
-            return str(exc)
-        self.leader.submit(msg, self.time)
+            return leader.reject(str(exc))
+        if len(leader.pending) >= lim.max_pending and not (msg.action == "release" and msg.start <= now):
+            self.rejected["pending"] += 1
+            n, most = len(leader.pending), lim.max_pending
+            return leader.reject(f"leader message refused: {n} already scheduled (max_pending {most})")
+        leader.submit(msg, now, lim)
         return None
+
+    # --- safety --------------------------------------------------------------------------------
+    def stop(self, i: int, reason: str) -> bool:
+        """Latch robot i into a safe stop (docs/safety.md); False if it was stopped already."""
+        if not self.guards.latch(i, self.time, self.tick, reason):
+            return False
+        self.world.brake(i)
+        if self.stop_mode == "release":
+            self.world.open_grasp(i)
+        self.tau[i] = 0.0  # motors off: the brakes hold the arm
+        self.limiters[i].last[:] = 0.0  # a reset ramps the torque up from here
+        self.base_cmd[i] = 0.0
+        self.received[i] = False
+        return True
+
+    def reset_robot(self, i: int) -> str | None:
+        """An operator's reset of robot i's stop; a one-line error if there is nothing to reset."""
+        if not 0 <= i < self.n:
+            return f"no robot {i} (robots 0 to {self.n - 1})"
+        if not self.guards.unlatch(i, self.time, self.tick):
+            return f"robot {i} is not stopped"
+        return None
+
+    @property
+    def waiting_for(self) -> np.ndarray:
+        """The robots the current tick still waits for: active ones that have not answered."""
+        return ~self.received & ~self.guards.stopped
 
     # --- stepping --------------------------------------------------------------------------------
     def step(self) -> None:
-        """Apply the tick's commands (a missing one reuses the last torque) and advance 1 ms."""
+        """Apply the tick's commands and advance 1 ms. A missing command of an active robot
+        reuses its last torque (real time only: lockstep waits) and counts toward its watchdog."""
         w = self.world
-        self.missed += int(self.n - self.received.sum())
+        missing = self.waiting_for
+        self.missed += int(missing.sum())
+        over = self.guards.tick_missed(missing)
+        for i in np.flatnonzero(over) if self.realtime else ():  # lockstep waits instead
+            self.stop(int(i), f"{self.guards.missed_ticks_limit} consecutive ticks without a command")
         w.data.ctrl[w.act_ids] = self.tau.ravel()
         if w.mobile:
             w.drive_bases(self.base_cmd)
@@ -153,6 +235,10 @@ class Simulation:
     def _schedule(self) -> None:
         """Scripted world events: the grasps close, the support is lowered away."""
         wc, t = self.cfg.world, self.time
+        sc = self.cfg.server
+        if 0 <= sc.inject_stop_robot < self.n and t >= sc.inject_stop_at_s and not self._injected:
+            self._injected = True
+            self.stop(sc.inject_stop_robot, "an injected fault (server.inject_stop_robot)")
         if 0 <= wc.grasp_close_s <= t and not self.world.grasped(0):
             self.world.close_grasps()
         if wc.support and t >= wc.support_lower_s and self.support_drop < wc.support_drop_m:
@@ -207,14 +293,19 @@ class Simulation:
             "sim_time_s": self.time,
             "missed_commands": self.missed,
             "late_commands": self.late,
+            "duplicate_commands": self.duplicates,
+            "ignored_while_stopped": self.ignored_while_stopped,
             "clamped_commands": clamps,
             "limit_clamps": sum(lim.limit_clamps for lim in self.limiters),
             "rate_clamps": sum(lim.rate_clamps for lim in self.limiters),
             "base_clamps": self.base_clamps,
             "rejected_messages": dict(self.rejected),
+            "leader_errors_total": self.leader.error_count,
+            "leader_clamps": self.leader.clamps,
+            "leader_peak": list(self.leader.peak),
             "nonfinite_state": self.nonfinite_state,
             "physics_warnings": self.physics_warnings(),
-        }
+        } | self.guards.stats()
 
     def physics_warnings(self) -> dict:
         """MuJoCo's own counters of diverging states (it resets the state when they occur)."""
@@ -227,16 +318,49 @@ class Simulation:
         return {k: int(w[v].number) for k, v in names.items() if w[v].number}
 
 
-def check_leader_limits(msg: protocol.LeaderPush, limits: LeaderLimits) -> None:
-    """Raise ProtocolError("range") if a leader push exceeds the configured limits."""
+def _load_geometry(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """The load's box half-sizes and its CoM, both in the load frame, as the model has them now."""
+    return np.asarray(world.layout.load_half_size, float), world.model.body_ipos[world.load_body].copy()
+
+
+def check_leader_limits(
+    msg: protocol.LeaderPush, limits: LeaderLimits, world: World | None = None, now: float = 0.0
+) -> None:
+    """Raise ProtocolError("range") if a leader push could exceed the configured limits at any tick.
+
+    The worst case over the push: the force is at most |force| + |wobble| (each wobble component
+    is an amplitude times a sine), and its moment about the CoM at most |torque| + |point − CoM|
+    × that force; a rotation of the load changes neither length, as the point and the CoM are
+    both fixed in the load frame. With `world`, the point must lie within the load's box plus
+    `point_margin_m` and the lever is taken from the load's CoM (without it, from the load
+    frame's origin); `start` may be at most `max_lead_s` after `now` (s of sim time)."""
     f, t = float(np.linalg.norm(msg.force)), float(np.linalg.norm(msg.torque))
-    if f > limits.max_force:
+    wobble = float(np.linalg.norm(msg.wobble))
+    force = f + wobble
+    if force > limits.max_force:
+        what = f"up to {force:.1f} N (force {f:.1f} N + wobble {wobble:.1f} N)" if wobble else f"{f:.1f} N"
         raise protocol.ProtocolError(
-            "range", f"leader force {f:.1f} N exceeds the limit of {limits.max_force} N"
+            "range", f"leader force {what} exceeds the limit of {limits.max_force} N"
         )
-    if t > limits.max_torque:
+    if np.linalg.norm(msg.point) > 10.0:
+        raise protocol.ProtocolError("range", "leader point is more than 10 m from the load")
+    com = np.zeros(3)
+    if world is not None:
+        half, com = _load_geometry(world)
+        if (np.abs(msg.point) > half + limits.point_margin_m).any():
+            p, h = (", ".join(f"{v:.3f}" for v in a) for a in (msg.point, half))
+            raise protocol.ProtocolError(
+                "range",
+                f"leader point ({p}) m is outside the load (half-sizes {h} m + {limits.point_margin_m} m)",
+            )
+    lever = float(np.linalg.norm(msg.point - com))
+    moment = t + lever * force
+    if moment > limits.max_torque:
+        what = f"{t:.1f} N·m"
+        if lever * force > 0:
+            what = f"up to {moment:.1f} N·m about the CoM ({t:.1f} N·m + {lever:.3f} m × {force:.1f} N)"
         raise protocol.ProtocolError(
-            "range", f"leader torque {t:.1f} N·m exceeds the limit of {limits.max_torque} N·m"
+            "range", f"leader torque {what} exceeds the limit of {limits.max_torque} N·m"
         )
     if msg.duration != float("inf") and msg.duration > limits.max_duration:
         raise protocol.ProtocolError(
@@ -246,5 +370,8 @@ def check_leader_limits(msg: protocol.LeaderPush, limits: LeaderLimits) -> None:
         raise protocol.ProtocolError(
             "range", f"leader ramp {msg.ramp} s is below the minimum of {limits.min_ramp} s"
         )
-    if np.linalg.norm(msg.point) > 10.0:
-        raise protocol.ProtocolError("range", "leader point is more than 10 m from the load")
+    if msg.start - now > limits.max_lead_s:
+        raise protocol.ProtocolError(
+            "range",
+            f"leader start {msg.start} s is more than {limits.max_lead_s} s after the sim time {now:.3f} s",
+        )

@@ -26,6 +26,9 @@ from swarm.robot_description import (
 )
 
 TIMESTEP = CONTROL_PERIOD_S  # s: the physics step is one control tick
+# the brakes' constraint time constant (s) and damping ratio: as stiff as the grasp welds; at rest
+# under full gravity with no motor torque a braked arm drifts by a fraction of a milliradian
+BRAKE_SOLREF = (0.004, 1.0)
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 _MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/></mujoco>'
 
@@ -169,6 +172,15 @@ class World:
                 solimp=list(cfg.weld_solimp),
                 active=not grasps_open,
             )
+        for i in range(layout.n):  # each joint's brake: q held at a value set when it engages
+            for j in PANDA_JOINTS:
+                spec.add_equality(
+                    name=f"r{i}/brake/{j}",
+                    type=mujoco.mjtEq.mjEQ_JOINT,
+                    name1=f"r{i}/{j}",
+                    solref=list(BRAKE_SOLREF),
+                    active=False,
+                )
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -204,6 +216,9 @@ class World:
         ]
         self.hand_mass = float(sum(m.body_mass[b] for b in beyond if b >= 0))
         self.grasp_eqs = np.array([m.equality(f"r{i}/grasp").id for i in range(self.layout.n)])
+        self.brake_eqs = np.array(
+            [[m.equality(f"r{i}/brake/{j}").id for j in PANDA_JOINTS] for i in range(self.layout.n)]
+        )
         support = _body_id(m, "support")
         self.support_mocap = int(m.body_mocapid[support]) if support >= 0 else -1
 
@@ -252,6 +267,25 @@ class World:
 
     def grasped(self, i: int) -> bool:
         return bool(self.data.eq_active[self.grasp_eqs[i]])
+
+    def open_grasp(self, i: int) -> None:
+        """Robot i lets go of the load."""
+        self.data.eq_active[self.grasp_eqs[i]] = 0
+
+    def brake(self, i: int) -> None:
+        """Engage robot i's joint brakes: each joint is held where it is now (a stiff equality
+        constraint q = q_now, as the Panda's brakes hold against any motor torque)."""
+        m, d, r = self.model, self.data, self.robots[i]
+        eqs = self.brake_eqs[i]
+        m.eq_data[eqs, 0] = d.qpos[r.qpos] - m.qpos0[r.qpos]  # mjEQ_JOINT: q − q0 = c0
+        m.eq_data[eqs, 1:5] = 0.0
+        d.eq_active[eqs] = 1
+
+    def release_brake(self, i: int) -> None:
+        self.data.eq_active[self.brake_eqs[i]] = 0
+
+    def braked(self, i: int) -> bool:
+        return bool(self.data.eq_active[self.brake_eqs[i][0]])
 
     def lower_support(self, dz: float) -> None:
         if self.support_mocap >= 0:

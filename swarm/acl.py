@@ -2,12 +2,18 @@
 deny) and per-run user/password authentication (docs/access-control.md). Every key comes from
 `swarm.keys`.
 
-Rights:
-- robot<i> (an agent): subscribe to its own sensors only, put its own command only;
-- server and monitor (recorders, the launcher): everything under the world's keys;
-- leader: put to the leader topic only.
-Nobody but the server may put sensors. Robots connect in client mode with scouting off, so they
-cannot link to each other past the router. Denials are silent.
+Rights, least privilege (each user only what its role needs):
+- server (the physics server): put every robot's sensors and the world state; subscribe to and
+  receive every robot's command, the leader topic and the operator topic;
+- monitor (recorders, the launcher's status line): subscribe to and receive every key of the
+  world; it puts nothing;
+- leader: put to the leader topic only;
+- operator: put to the operator topic only (e.g. reset a stopped robot);
+- robot<i> (an agent): subscribe to its own sensors only, put its own command only.
+Every user that puts also learns of the subscribers matching its keys (egress
+`declare_subscriber`), so its publishers' `matching_status` works. Nobody but the server may put
+sensors. Clients connect in client mode with scouting off, so they cannot link to each other past
+the router. Denials are silent.
 """
 
 from __future__ import annotations
@@ -20,42 +26,60 @@ from typing import Any
 
 from swarm import keys
 
-ALL = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable"]
+ROLES = ("server", "monitor", "leader", "operator")  # the users besides robot0 ... robot<n-1>
 
 
 def _rule(rid: str, flows: list[str], messages: list[str], key_exprs: list[str]) -> dict[str, Any]:
     return {"id": rid, "permission": "allow", "flows": flows, "messages": messages, "key_exprs": key_exprs}
 
 
+def _publish(rid: str, key_exprs: list[str]) -> list[dict[str, Any]]:
+    """Put on `key_exprs`, and learn of the subscribers that match them (matching_status)."""
+    return [
+        _rule(f"{rid}_put", ["ingress"], ["put"], key_exprs),
+        _rule(f"{rid}_matching", ["egress"], ["declare_subscriber"], key_exprs),
+    ]
+
+
+def _subscribe(rid: str, key_exprs: list[str]) -> list[dict[str, Any]]:
+    """Declare subscribers on `key_exprs` (ingress) and receive their samples (egress puts)."""
+    return [
+        _rule(f"{rid}_subscribe", ["ingress"], ["declare_subscriber"], key_exprs),
+        _rule(f"{rid}_receive", ["egress"], ["put"], key_exprs),
+    ]
+
+
 def access_control(world: str, n: int) -> dict[str, Any]:
-    leader = keys.leader_wrench(world)
-    rules = [
-        _rule("everything", ["ingress", "egress"], ALL, [keys.everything(world)]),
-        _rule("leader_put", ["ingress"], ["put"], [leader]),
-        _rule("leader_matching", ["egress"], ["declare_subscriber"], [leader]),
-    ]
-    subjects = [{"id": "full", "usernames": ["server", "monitor"]}, {"id": "leader", "usernames": ["leader"]}]
-    policies = [
-        {"id": "full", "rules": ["everything"], "subjects": ["full"]},
-        {"id": "leader", "rules": ["leader_put", "leader_matching"], "subjects": ["leader"]},
-    ]
+    everything, leader, operator = keys.everything(world), keys.leader_wrench(world), keys.operator(world)
+    sensors = [keys.sensors(world, i) for i in range(n)]
+    commands = [keys.cmd(world, i) for i in range(n)]
+    grants: dict[str, list[dict[str, Any]]] = {
+        # the server learns of every subscriber under the world (a monitor's wildcard one
+        # included), so its sensor and world-state publishers reach them; it receives no more
+        # than the commands, the leader's and the operator's messages
+        "server": [
+            _rule("server_put", ["ingress"], ["put"], [*sensors, keys.world_state(world)]),
+            _rule("server_matching", ["egress"], ["declare_subscriber"], [everything]),
+            *_subscribe("server", [*commands, leader, operator]),
+        ],
+        "monitor": _subscribe("monitor", [everything]),
+        "leader": _publish("leader", [leader]),
+        "operator": _publish("operator", [operator]),
+    }
     for i in range(n):
-        sensors, cmd = keys.sensors(world, i), keys.cmd(world, i)
-        own = [
-            _rule(f"r{i}_subscribe", ["ingress"], ["declare_subscriber"], [sensors]),
-            _rule(f"r{i}_receive", ["egress"], ["put"], [sensors]),
-            _rule(f"r{i}_command", ["ingress"], ["put"], [cmd]),
-            _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [cmd]),
+        grants[f"robot{i}"] = [
+            *_subscribe(f"r{i}", [sensors[i]]),
+            _rule(f"r{i}_command", ["ingress"], ["put"], [commands[i]]),
+            _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [commands[i]]),
         ]
-        rules += own
-        subjects.append({"id": f"robot{i}", "usernames": [f"robot{i}"]})
-        policies.append({"id": f"robot{i}", "rules": [r["id"] for r in own], "subjects": [f"robot{i}"]})
     return {
         "enabled": True,
         "default_permission": "deny",
-        "rules": rules,
-        "subjects": subjects,
-        "policies": policies,
+        "rules": [r for own in grants.values() for r in own],
+        "subjects": [{"id": user, "usernames": [user]} for user in grants],
+        "policies": [
+            {"id": user, "rules": [r["id"] for r in own], "subjects": [user]} for user, own in grants.items()
+        ],
     }
 
 
@@ -70,7 +94,7 @@ def write_configs(
     Clients connect to `endpoint`; the router listens on `listen` (default: `endpoint`), e.g.
     tcp/0.0.0.0:PORT when clients on other hosts connect to tcp/HOST:PORT."""
     folder.mkdir(parents=True, exist_ok=True)
-    users = ["server", "monitor", "leader"] + [f"robot{i}" for i in range(n)]
+    users = [*ROLES, *(f"robot{i}" for i in range(n))]
     passwords = {u: secrets.token_urlsafe(18) for u in users}
     dictionary = folder / "users.txt"
     dictionary.write_text("".join(f"{u}:{p}\n" for u, p in passwords.items()))

@@ -37,6 +37,7 @@ DEFAULT_RAMP_S = 0.05  # s: a leader push's default ramp (a step would trip the 
 DEFAULT_WOBBLE_PERIOD_S = 4.0
 
 MODES = ("lockstep", "realtime")
+STOP_MODES = ("brake", "release")
 LAYOUTS = ("ring", "rows")
 CONTROLLERS = ("decoupled", "free", "amplify", "hold")
 PRESETS = ("default", "paper")
@@ -258,6 +259,8 @@ class AgentConfig:
     controller: str = "decoupled"  # the law: decoupled, free, amplify or hold
     preset: str = "default"  # "paper": the paper's gains (docs/gains.md)
     mobile: bool = False  # on a mobile base (set by the launcher from robot.mobile)
+    sensor_timeout_s: float = 2.0  # s: no sensor message this long after the first, and the agent exits
+    start_timeout_s: float = 60.0  # s: the longest wait for the first sensor message
     gains: DecoupledGains = DecoupledGains()
     switch: SwitchConfig = SwitchConfig()
     wrench: WrenchEstimatorConfig = WrenchEstimatorConfig()
@@ -268,6 +271,7 @@ class AgentConfig:
     def __post_init__(self) -> None:
         one_of("agent.controller", self.controller, CONTROLLERS)
         one_of("agent.preset", self.preset, PRESETS)
+        _positive("agent", self, "sensor_timeout_s", "start_timeout_s")
 
     @property
     def law_gains(self) -> DecoupledGains:
@@ -393,25 +397,57 @@ class ServerConfig:
     command_timeout_s: float = 0.5  # s: lockstep wait for a tick's commands
     state_rate_hz: float = 100.0  # Hz: world state and recording rate
     ready_timeout_s: float = 60.0  # s: wait for every agent to answer at the start
+    # the watchdog (docs/safety.md): a robot whose commands stop is latched into a safe stop
+    watchdog_s: float = 2.0  # s of wall time without an accepted answer (lockstep)
+    missed_ticks_limit: int = 20  # consecutive ticks without an accepted command (realtime), as FCI
+    stop_mode: str = "brake"  # "brake": joints held by the brakes; "release": also open the grasp
+    # realtime: the run ends, in one line, when more than this fraction of the ticks of the last
+    # second overran their deadline
+    overrun_limit: float = 0.2
+    # a scheduled fault, to measure what a team does when one of its robots stops: robot
+    # `inject_stop_robot` (−1: none) is latched into a safe stop at `inject_stop_at_s` of sim time
+    inject_stop_robot: int = -1
+    inject_stop_at_s: float = 0.0
 
     def __post_init__(self) -> None:
         one_of("server.mode", self.mode, MODES)
+        one_of("server.stop_mode", self.stop_mode, STOP_MODES)
         _require(self.command_timeout_s > 0, "server.command_timeout_s must be positive")
-        _positive("server", self, "state_rate_hz", "ready_timeout_s")
+        _positive("server", self, "state_rate_hz", "ready_timeout_s", "watchdog_s", "missed_ticks_limit")
+        _require(
+            0 < self.overrun_limit <= 1, f"server.overrun_limit must be in (0, 1], got {self.overrun_limit}"
+        )
+        _require(
+            -1 <= self.inject_stop_robot < MAX_ROBOTS,
+            f"server.inject_stop_robot must be -1 (none) or a robot id, got {self.inject_stop_robot}",
+        )
 
 
 @dataclass(frozen=True)
 class LeaderLimits:
-    """The `[leader]` limits the server enforces on every push, and the CLI's defaults."""
+    """The `[leader]` limits the server enforces on every push, and the CLI's defaults.
 
-    max_force: float = 200.0  # N
-    max_torque: float = 50.0  # N·m
+    `max_force` and `max_torque` bound the wrench the load feels at every tick: the force plus
+    the wobble, and the moment about the load's CoM including the lever of the push's point
+    (checked on the worst case when a push arrives, and enforced again when it is applied)."""
+
+    max_force: float = 200.0  # N: |force| + |wobble|
+    max_torque: float = 50.0  # N·m: |torque| + |point − CoM| × (|force| + |wobble|)
     max_duration: float = 600.0  # s
     min_ramp: float = 0.0  # s
+    point_margin_m: float = 0.05  # m: how far outside the load's box a push's point may lie
+    max_pending: int = 16  # messages scheduled and not yet begun (a release taking effect now is exempt)
+    max_lead_s: float = 60.0  # s: the latest `start` ahead of the current sim time
+    max_rate_hz: float = 100.0  # messages per second of sim time, sustained (a token bucket)
+    rate_burst: int = 20  # messages: the bucket's depth (a scenario's script arrives at once)
 
     def __post_init__(self) -> None:
-        _positive("leader", self, "max_force", "max_torque", "max_duration")
+        _positive("leader", self, "max_force", "max_torque", "max_duration", "max_lead_s", "max_rate_hz")
+        _positive("leader", self, "max_pending", "rate_burst")
         _require(self.min_ramp >= 0, f"leader.min_ramp must not be negative, got {self.min_ramp}")
+        _require(
+            self.point_margin_m >= 0, f"leader.point_margin_m must not be negative, got {self.point_margin_m}"
+        )
 
 
 @dataclass(frozen=True)

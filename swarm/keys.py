@@ -5,6 +5,7 @@ so several worlds can share a network.
     swarm/<world>/robot/<i>/cmd       agent i → server
     swarm/<world>/leader/wrench       leader → server
     swarm/<world>/world/state         server → monitors (ground truth; never an agent)
+    swarm/<world>/operator            operator → server (e.g. reset a stopped robot)
 """
 
 from __future__ import annotations
@@ -37,6 +38,11 @@ def leader_wrench(world: str) -> str:
 def world_state(world: str) -> str:
     """Ground truth, for monitoring and recording only: no agent may subscribe to it."""
     return f"{world_prefix(world)}/world/state"
+
+
+def operator(world: str) -> str:
+    """Operator commands to the server (reset a stopped robot); the operator credential only."""
+    return f"{world_prefix(world)}/operator"
 
 
 def robot_of(key: str) -> int:

@@ -20,6 +20,7 @@ REASONS = ("malformed", "version", "kind", "missing", "type", "length", "nonfini
 AGENT_STATUSES = ("ok", "starting", "fault", "stopping")
 LEADER_FRAMES = ("world", "load")
 LEADER_KINDS = ("push", "release")
+OPERATOR_ACTIONS = ("reset",)
 _F64 = np.dtype("<f8")
 
 
@@ -41,13 +42,22 @@ def pack_array(a: ArrayLike) -> bytes:
     return np.ascontiguousarray(a, dtype=_F64).tobytes()
 
 
+def _brief(value: Any) -> str:
+    """A received value for a rejection message: at most 40 characters, one line. (The builtin
+    repr is unbounded, and raises RecursionError on a list nested 1000 deep, a 1 kB message.)"""
+    import reprlib  # only ever needed for a rejection
+
+    shown = reprlib.repr(value)  # depth-limited, long strings and containers abridged
+    return shown if len(shown) <= 40 else shown[:37] + "..."
+
+
 def _unpack(msg: Any, kind: str) -> dict[str, Any]:
     if not isinstance(msg, dict):
         raise ProtocolError("malformed", f"{kind}: not a msgpack map")
     if msg.get("v") != VERSION:
-        raise ProtocolError("version", f"{kind}: unsupported schema version {msg.get('v')!r}")
+        raise ProtocolError("version", f"{kind}: unsupported schema version {_brief(msg.get('v'))}")
     if msg.get("kind") != kind:
-        raise ProtocolError("kind", f"expected a {kind} message, got {msg.get('kind')!r}")
+        raise ProtocolError("kind", f"expected a {kind} message, got {_brief(msg.get('kind'))}")
     return msg
 
 
@@ -105,7 +115,7 @@ def _choice(
     if not isinstance(v, str):
         raise ProtocolError("type", f"{kind}.{name}: expected a string, got {type(v).__name__}")
     if v not in choices:
-        raise ProtocolError("range", f"{kind}.{name}: {v!r} is not one of {', '.join(choices)}")
+        raise ProtocolError("range", f"{kind}.{name}: {_brief(v)} is not one of {', '.join(choices)}")
     return v
 
 
@@ -150,6 +160,13 @@ class LeaderPush(NamedTuple):
     wobble: np.ndarray  # (3,) N: slowly varying force amplitudes
     wobble_period: float  # s
     until_angle: float  # rad: end once the load turned this far (0: never)
+
+
+class OperatorCommand(NamedTuple):
+    """An operator's command to the server (operator → server)."""
+
+    action: str  # one of OPERATOR_ACTIONS: "reset" unlatches a stopped robot
+    robot: int  # the robot it concerns
 
 
 class WorldState(NamedTuple):
@@ -237,7 +254,11 @@ def decode_sensors(payload: bytes) -> SensorReading:
     values = np.frombuffer(b"".join(raws), dtype=_F64)
     # v·v is non-finite if any value is (or, harmlessly, if one is beyond 1e154: the field
     # check below then finds nothing and the message is accepted)
-    if not math.isfinite(values.dot(values)):
+    try:  # free unless raised (Python 3.11)
+        finite = math.isfinite(values.dot(values))
+    except RuntimeWarning:  # with warnings as errors: an overflow, or a signalling NaN
+        finite = False
+    if not finite:
         for name, n in _SENSOR_ARRAYS:
             _array(m, k, name, n)  # raises for the first non-finite field
     assert isinstance(seq, int)
@@ -342,6 +363,20 @@ def decode_leader(payload: bytes) -> LeaderPush:
     if out.wobble_period <= 0 or out.until_angle < 0:
         raise ProtocolError("range", f"{k}: wobble_period must be positive, until_angle non-negative")
     return out
+
+
+# --- operator: operator CLI -> server ------------------------------------------------------------
+
+
+def encode_operator(action: str, robot: int) -> bytes:
+    """An operator command, e.g. `reset` of robot i's safe stop."""
+    return _packb({"v": VERSION, "kind": "operator", "action": action, "robot": robot})
+
+
+def decode_operator(payload: bytes) -> OperatorCommand:
+    k = "operator"
+    m = _loads(payload, k)
+    return OperatorCommand(_choice(m, k, "action", OPERATOR_ACTIONS), _int(m, k, "robot"))
 
 
 # --- ground-truth world state: server -> monitors ------------------------------------------------

@@ -10,7 +10,9 @@ import os
 import signal
 import socket
 import threading
+import time
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -90,18 +92,46 @@ def fast_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     return session.declare_publisher(key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
+def matched(publisher: zenoh.Publisher) -> bool:
+    """Whether a publisher knows of a matching subscriber (zenoh's `matching_status` is an
+    object, always truthy; its `matching` says)."""
+    status: Any = publisher.matching_status
+    return bool(status.matching)
+
+
+def source_info(publisher: zenoh.Publisher) -> zenoh.SourceInfo:
+    """What a publisher attaches to its samples so that receivers can tell its source from
+    another's (its entity id; the sequence number is not used)."""
+    return zenoh.SourceInfo(publisher.id, 0)
+
+
 def open_from_file(path: Path | str) -> zenoh.Session:
     """A session from a complete config file (e.g. a robot's client config with credentials)."""
     return zenoh.open(zenoh.Config.from_file(str(path)))
 
 
-def run_router(config_path: Path | str) -> int:
-    """A Zenoh router in this process (a Python session in router mode) until SIGINT/SIGTERM."""
+def run_router(config_path: Path | str, idle_exit_s: float = 1.0, note_s: float = 30.0) -> int:
+    """A Zenoh router in this process (a Python session in router mode) until SIGINT/SIGTERM, or
+    until every client has left: once it has had clients, `idle_exit_s` with none ends it (the
+    run is over: the server and the agents are gone). Until the first client it says every
+    `note_s` that it is waiting."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    with open_from_file(config_path):
+    with open_from_file(config_path) as session:
         log.info("swarm-router: up")
-        while not stop.wait(0.5):
-            pass
+        t0 = last_note = time.monotonic()
+        had_clients, idle_since = False, None
+        while not stop.wait(0.25):
+            now = time.monotonic()
+            if session.info.transports():
+                had_clients, idle_since = True, None
+            elif had_clients:
+                idle_since = now if idle_since is None else idle_since
+                if now - idle_since >= idle_exit_s:
+                    log.info("swarm-router: every client has left; exiting")
+                    return 0
+            elif now - last_note >= note_s:
+                log.info(f"swarm-router: waiting for clients ({now - t0:.0f} s)")
+                last_note = now
     return 0

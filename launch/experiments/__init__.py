@@ -24,14 +24,20 @@ class Run:
 
 
 def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
-    """Every run finite, with no missed command."""
+    """Every run finite, with no missed command and no robot stopped beyond what the scenario
+    expects (`checks.expected_stops`)."""
     finite = all(
         all(np.isfinite(v).all() for v in r.traj.values()) and not r.server["nonfinite_state"] for r in runs
     ) and all(math.isfinite(v) for v in metrics.values())
     missed = sum(r.server["missed_commands"] for r in runs)
     diverged = sum(sum(r.server.get("physics_warnings", {}).values()) for r in runs)
+    stops = sum(len(r.server.get("stopped_robots", [])) for r in runs)
+    expected = sum(r.cfg.checks.expected_stops for r in runs)
+    failed = [r.server["failure"] for r in runs if r.server.get("failure")]
     return [
         ("finite", int(finite), 1, finite),
+        ("stopped_robots", stops, expected, stops <= expected),
+        ("server_failures", len(failed), 0, not failed),
         ("missed_commands", missed, 0, missed == 0),
         ("physics_diverged", diverged, 0, diverged == 0),
     ]

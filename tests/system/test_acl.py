@@ -1,5 +1,8 @@
 """No communication, enforced by the transport: through the real router, with its access control
-and per-run credentials, each robot sees its own sensors and writes its own command, nothing else."""
+and per-run credentials, each robot sees its own sensors and writes its own command, nothing else;
+every other user has only its role's rights (least privilege): the server puts sensors and the
+world state and receives commands, the leader's and the operator's messages; the monitor only
+reads; the leader and the operator each put their own topic only."""
 
 from __future__ import annotations
 
@@ -10,8 +13,9 @@ import time
 import pytest
 import zenoh
 from conftest import free_port, wait_for
+from conftest import swarm as run_swarm
 
-from swarm import keys, transport
+from swarm import keys, protocol, transport
 from swarm.acl import write_configs
 
 W = "default"
@@ -28,10 +32,11 @@ def router(started, tmp_path):
     assert p.poll() is None, "".join(p.lines)
     sessions = {}
 
-    def session(user):
-        if user not in sessions:
-            sessions[user] = transport.open_from_file(paths[user])
-        return sessions[user]
+    def session(user, name=""):
+        """`user`'s session (one per `name`: a second session of the same user is another client)."""
+        if (user, name) not in sessions:
+            sessions[(user, name)] = transport.open_from_file(paths[user])
+        return sessions[(user, name)]
 
     yield paths, session
     for s in sessions.values():
@@ -51,9 +56,27 @@ class Inbox:
         with self.lock:
             return sorted({k for k, _ in self.got})
 
+    def count(self, key=None, payload=None):
+        """Samples received, on `key` and with `payload` when given."""
+        with self.lock:
+            return sum((key is None or k == key) and (payload is None or p == payload) for k, p in self.got)
+
 
 def settle():
     time.sleep(0.4)
+
+
+N = 5  # puts of each message in a test
+SPOOF = b"spoof"
+ALL_KEYS = [
+    keys.sensors(W, 0),
+    keys.sensors(W, 1),
+    keys.cmd(W, 0),
+    keys.cmd(W, 1),
+    keys.leader_wrench(W),
+    keys.operator(W),
+    keys.world_state(W),
+]
 
 
 def test_a_robot_receives_only_its_own_sensors(router):
@@ -65,7 +88,7 @@ def test_a_robot_receives_only_its_own_sensors(router):
     control = Inbox(session("robot1"), keys.sensors(W, 1))
     settle()
     server = session("server")
-    for _ in range(5):
+    for _ in range(N):
         server.put(keys.sensors(W, 0), b"s0")
         server.put(keys.sensors(W, 1), b"s1")
         server.put(keys.world_state(W), b"w")
@@ -76,6 +99,7 @@ def test_a_robot_receives_only_its_own_sensors(router):
     assert other.keys() == [] and state.keys() == []
     # a wildcard in robot0's own session sees nothing beyond what robot0 may receive anyway
     assert set(wildcard.keys()) <= {keys.sensors(W, 0)}
+    assert own.count(payload=b"s0") == N and control.count(payload=b"s1") == N
 
 
 def test_a_robot_writes_only_its_own_command(router):
@@ -83,34 +107,235 @@ def test_a_robot_writes_only_its_own_command(router):
     server = session("server")
     inbox = {
         k: Inbox(server, k)
-        for k in (keys.cmd(W, 0), keys.cmd(W, 1), keys.sensors(W, 0), keys.leader_wrench(W))
+        for k in (
+            keys.cmd(W, 0),
+            keys.cmd(W, 1),
+            keys.sensors(W, 0),
+            keys.leader_wrench(W),
+            keys.operator(W),
+        )
     }
+    twin = Inbox(session("robot0", "twin"), keys.sensors(W, 0))  # robot0's own sensor reader
+    watch = Inbox(session("monitor"), keys.everything(W))  # whatever the router lets in
     settle()
     robot0 = session("robot0")
-    for _ in range(5):
+    for _ in range(N):
         robot0.put(keys.cmd(W, 0), b"mine")
-        robot0.put(keys.cmd(W, 1), b"spoof")
-        robot0.put(keys.sensors(W, 0), b"spoof")
-        robot0.put(keys.leader_wrench(W), b"spoof")
+        robot0.put(keys.cmd(W, 1), SPOOF)
+        robot0.put(keys.sensors(W, 0), SPOOF)
+        robot0.put(keys.leader_wrench(W), SPOOF)
+        robot0.put(keys.operator(W), SPOOF)
+        robot0.put(keys.world_state(W), SPOOF)
     wait_for(lambda: inbox[keys.cmd(W, 0)].keys(), 10, "robot0's own command")
     settle()
     assert {k for k, box in inbox.items() if box.keys()} == {keys.cmd(W, 0)}
+    assert inbox[keys.cmd(W, 0)].count(payload=b"mine") == N
+    assert twin.count() == 0
+    assert watch.count() == N and watch.keys() == [keys.cmd(W, 0)]
 
 
 def test_the_leader_may_only_push(router):
     _, session = router
     server = session("server")
     leader_box, cmd_box = Inbox(server, keys.leader_wrench(W)), Inbox(server, keys.cmd(W, 0))
+    operator_box = Inbox(server, keys.operator(W))
     spy = Inbox(session("leader"), keys.sensors(W, 0))
+    spy_all = Inbox(session("leader"), keys.everything(W))
+    robot0 = Inbox(session("robot0"), keys.sensors(W, 0))
+    watch = Inbox(session("monitor"), keys.everything(W))
     settle()
     leader = session("leader")
-    for _ in range(5):
+    for _ in range(N):
         leader.put(keys.leader_wrench(W), b"push")
-        leader.put(keys.cmd(W, 0), b"spoof")
+        leader.put(keys.cmd(W, 0), SPOOF)
+        leader.put(keys.sensors(W, 0), SPOOF)
+        leader.put(keys.operator(W), SPOOF)
+        leader.put(keys.world_state(W), SPOOF)
         server.put(keys.sensors(W, 0), b"s0")
     wait_for(lambda: leader_box.keys(), 10, "the leader's push")
+    wait_for(lambda: robot0.count() >= N, 10, "robot0's sensors")
     settle()
     assert cmd_box.keys() == [] and spy.keys() == []
+    assert leader_box.count(payload=b"push") == N and operator_box.count() == 0
+    assert spy_all.count() == 0  # the leader reads nothing, not even with a wildcard
+    assert robot0.count() == robot0.count(payload=b"s0") == N
+    assert watch.count(payload=SPOOF) == 0 and watch.count(keys.leader_wrench(W), b"push") == N
+
+
+def test_the_operator_may_only_put_operator_commands(router):
+    _, session = router
+    server = session("server")
+    boxes = {k: Inbox(server, k) for k in (keys.operator(W), keys.cmd(W, 0), keys.leader_wrench(W))}
+    robot0 = Inbox(session("robot0"), keys.sensors(W, 0))
+    spy_all = Inbox(session("operator"), keys.everything(W))
+    watch = Inbox(session("monitor"), keys.everything(W))
+    settle()
+    operator = session("operator")
+    reset = protocol.encode_operator("reset", 1)
+    for _ in range(N):
+        operator.put(keys.operator(W), reset)
+        for k in ALL_KEYS:
+            if k != keys.operator(W):
+                operator.put(k, SPOOF)
+        server.put(keys.sensors(W, 0), b"s0")
+    wait_for(lambda: boxes[keys.operator(W)].count() >= N, 10, "the operator's commands")
+    wait_for(lambda: robot0.count() >= N, 10, "robot0's sensors")
+    settle()
+    got = boxes[keys.operator(W)]
+    assert got.count() == got.count(payload=reset) == N
+    assert protocol.decode_operator(got.got[0][1]) == ("reset", 1)
+    assert boxes[keys.cmd(W, 0)].count() == boxes[keys.leader_wrench(W)].count() == 0
+    assert robot0.count(payload=SPOOF) == 0
+    assert spy_all.count() == 0  # the operator reads nothing
+    assert watch.count(payload=SPOOF) == 0 and watch.count(keys.operator(W), reset) == N
+
+
+def test_the_monitor_only_reads(router):
+    _, session = router
+    server = session("server")
+    boxes = {k: Inbox(server, k) for k in ALL_KEYS if k not in (keys.sensors(W, 0), keys.sensors(W, 1))}
+    robots = [Inbox(session(f"robot{i}"), keys.sensors(W, i)) for i in range(2)]
+    state = Inbox(session("monitor"), keys.world_state(W))
+    other = Inbox(session("monitor", "other"), keys.everything(W))  # a second monitor
+    settle()
+    monitor = session("monitor")
+    for _ in range(N):
+        for k in ALL_KEYS:
+            monitor.put(k, SPOOF)
+        server.put(keys.world_state(W), b"w")
+        server.put(keys.sensors(W, 0), b"s0")
+        session("robot0").put(keys.cmd(W, 0), b"c0")  # the server's inbox is live
+    wait_for(lambda: state.count() >= N and boxes[keys.cmd(W, 0)].count() >= N, 10, "the allowed traffic")
+    settle()
+    # the monitor reads the world state, and observes the rest of the world's traffic
+    assert state.count() == state.count(payload=b"w") == N
+    assert other.count(keys.world_state(W), b"w") == other.count(keys.sensors(W, 0), b"s0") == N
+    assert other.count(keys.cmd(W, 0), b"c0") == N
+    # ...but none of its own puts reaches anyone
+    assert {k: box.count() for k, box in boxes.items()} == {k: N if k == keys.cmd(W, 0) else 0 for k in boxes}
+    assert boxes[keys.cmd(W, 0)].count(payload=SPOOF) == 0
+    assert [r.count(payload=SPOOF) for r in robots] == [0, 0] and robots[0].count(payload=b"s0") == N
+    assert other.count(payload=SPOOF) == 0
+
+
+def test_a_monitors_wildcard_hears_the_servers_publishers(router):
+    """A declared publisher drops its puts while it knows of no matching subscriber; the server
+    learns of every subscription under the world, so a monitor's wildcard alone gets its data."""
+    _, session = router
+    watch = Inbox(session("monitor"), keys.everything(W))  # the only subscriber
+    server = session("server")
+    pubs = [
+        server.declare_publisher(keys.world_state(W)),
+        transport.fast_publisher(server, keys.sensors(W, 1)),
+    ]
+    wait_for(lambda: all(transport.matched(p) for p in pubs), 10, "the monitor's wildcard")
+    for _ in range(N):
+        for p in pubs:
+            p.put(b"x")
+    wait_for(lambda: watch.count() >= 2 * N, 10, "the world state and robot1's sensors")
+    settle()
+    assert watch.count(keys.world_state(W)) == watch.count(keys.sensors(W, 1)) == N
+
+
+def test_the_server_puts_only_sensors_and_the_world_state(router):
+    _, session = router
+    server = session("server")
+    watch = Inbox(session("monitor"), keys.everything(W))  # the server hears of this subscriber
+    twin = Inbox(session("server", "twin"), keys.sensors(W, 0))  # the server reads no sensors
+    settle()
+    for _ in range(N):
+        for k in ALL_KEYS:
+            server.put(k, b"x")
+    wait_for(lambda: watch.count() >= 3 * N, 10, "the server's sensors and world state")
+    settle()
+    allowed = {keys.sensors(W, 0), keys.sensors(W, 1), keys.world_state(W)}
+    assert {k: watch.count(k) for k in ALL_KEYS} == {k: N if k in allowed else 0 for k in ALL_KEYS}
+    assert twin.count() == 0
+
+
+def test_the_server_receives_every_allowed_message(router):
+    _, session = router
+    server = session("server")
+    boxes = {
+        k: Inbox(server, k) for k in (keys.cmd(W, 0), keys.cmd(W, 1), keys.leader_wrench(W), keys.operator(W))
+    }
+    settle()
+    senders = {
+        keys.cmd(W, 0): session("robot0"),
+        keys.cmd(W, 1): session("robot1"),
+        keys.leader_wrench(W): session("leader"),
+        keys.operator(W): session("operator"),
+    }
+    for _ in range(N):
+        for k, sender in senders.items():
+            sender.put(k, b"ok")
+    wait_for(lambda: all(b.count() >= N for b in boxes.values()), 10, "every allowed message")
+    settle()
+    assert {k: b.count(k, b"ok") for k, b in boxes.items()} == {k: N for k in boxes}
+
+
+def test_every_publisher_hears_of_its_subscribers(router):
+    """matching_status, which the launcher and `swarm leader`/`swarm robot` wait on, works for each
+    user that may put, and only on its own keys."""
+    _, session = router
+    server = session("server")
+    subs = [  # the subscribers each publisher should hear of
+        Inbox(server, k) for k in (keys.cmd(W, 0), keys.cmd(W, 1), keys.leader_wrench(W), keys.operator(W))
+    ]
+    subs += [Inbox(session("robot0"), keys.sensors(W, 0)), Inbox(session("monitor"), keys.world_state(W))]
+    settle()
+    own = {
+        "robot0": keys.cmd(W, 0),
+        "robot1": keys.cmd(W, 1),
+        "leader": keys.leader_wrench(W),
+        "operator": keys.operator(W),
+    }
+    pubs = {u: session(u).declare_publisher(k) for u, k in own.items()}
+    pubs["server sensors"] = server.declare_publisher(keys.sensors(W, 0))
+    pubs["server state"] = server.declare_publisher(keys.world_state(W))
+    foreign = {
+        "robot0": session("robot0").declare_publisher(keys.cmd(W, 1)),
+        "leader": session("leader").declare_publisher(keys.operator(W)),
+        "operator": session("operator").declare_publisher(keys.leader_wrench(W)),
+        "monitor": session("monitor").declare_publisher(keys.cmd(W, 0)),
+    }
+    wait_for(lambda: all(transport.matched(p) for p in pubs.values()), 10, "every match")
+    settle()
+    assert {u: transport.matched(p) for u, p in pubs.items()} == dict.fromkeys(pubs, True)
+    assert {u: transport.matched(p) for u, p in foreign.items()} == dict.fromkeys(foreign, False)
+
+
+def test_swarm_robot_reset_reaches_the_server(router):
+    paths, session = router
+    box = Inbox(session("server"), keys.operator(W))
+    settle()
+    r = run_swarm("robot", "reset", "1", "--zenoh-config", str(paths["operator"]), timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == [f"swarm: robot 1 reset sent to {paths['operator']}"]
+    wait_for(lambda: box.count(), 10, "the reset")
+    settle()
+    assert box.count() == 1 and protocol.decode_operator(box.got[0][1]) == ("reset", 1)
+
+
+def test_swarm_robot_reset_refuses_in_one_line(router):
+    paths, session = router
+    box = Inbox(session("server"), keys.operator(W))
+    settle()
+    runs = {
+        "leader's credential": ("0", "--zenoh-config", str(paths["leader"])),
+        "another world": ("0", "--world", "elsewhere", "--zenoh-config", str(paths["operator"])),
+        "no server": ("0", "--connect", f"tcp/127.0.0.1:{free_port()}"),
+        "id too large": ("16", "--zenoh-config", str(paths["operator"])),
+        "negative id": ("-1", "--zenoh-config", str(paths["operator"])),
+        "not an id": ("one",),
+    }
+    for what, args in runs.items():
+        r = run_swarm("robot", "reset", *args, timeout=60)
+        assert r.returncode == 2, (what, r.stdout, r.stderr)
+        assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("swarm: error:"), (what, r.stderr)
+        assert r.stdout == "", what
+    settle()
+    assert box.count() == 0
 
 
 def test_a_wrong_password_cannot_connect(router, tmp_path):

@@ -154,19 +154,35 @@ def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
     assert server["ticks"] > 0
 
 
-def test_crashed_agent_stops_the_launch(started, tmp_path):
+def test_an_agent_killed_in_a_launch_is_stopped_by_the_watchdog_and_the_world_goes_on(started, tmp_path):
     p, out, ep, pids = start_launch(started, tmp_path)
-    os.kill(pids["agent1"], signal.SIGKILL)
-    assert p.wait(60) == 1
-    errors = [ln for ln in p.lines if "error" in ln]
-    assert len(errors) == 1 and "agent1" in errors[0], "".join(p.lines)
-    assert "Traceback" not in "".join(p.lines)
+    watch = WorldWatch(out)
+    try:
+        s0 = wait_for(watch.latest, 30, "world state")
+        os.kill(pids["agent1"], signal.SIGKILL)
+        log = out / "logs" / "server.log"
+        wait_for(lambda: "robot 1 stopped" in log.read_text(), 30, "the watchdog to stop robot 1")
+        t_stop = watch.latest().t
+        wait_for(lambda: watch.latest().t > t_stop + 0.5, 60, "the world to go on with robot 0")
+        assert abs(watch.latest().load_pose[2] - s0.load_pose[2]) < 0.01  # the load is held
+    finally:
+        watch.close()
+    assert p.poll() is None, "".join(p.lines)  # an agent's death no longer ends the world
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 0
+    lines = "".join(p.lines)
+    assert "agent1" in lines and "watchdog stops its robot" in lines and "Traceback" not in lines
+    server = json.loads((out / "server.json").read_text())
+    (stop,) = server["stopped_robots"]
+    assert stop["robot"] == 1 and stop["reason"] == "no answer for 2 s"
     assert wait_dead(pids.values()) == []
 
 
 def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
     p, out, ep, pids = start_launch(started, tmp_path)
     watch = WorldWatch(out)
+    robot0 = transport.open_from_file(out / "zenoh" / "robot0.json5")
+    leader = transport.open_from_file(out / "zenoh" / "leader.json5")
     try:
         wait_for(watch.latest, 30, "world state")
         good = protocol.encode_command(0, np.zeros(7))
@@ -175,24 +191,25 @@ def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
             protocol.encode_command(0, np.full(7, np.nan)),
             good.replace(b"\xa1v\x01", b"\xa1v\x09"),
         ]
-        for payload in bad_cmds:
-            watch.session.put(keys.cmd("default", 0), payload)
-        watch.session.put(keys.leader_wrench("default"), b"not msgpack \xc1")
-        watch.session.put(
-            keys.leader_wrench("default"), protocol.encode_leader(force=[5000.0, 0, 0], duration=1.0)
-        )
+        for payload in bad_cmds:  # robot 0's own credential, but not its agent's session
+            robot0.put(keys.cmd("default", 0), payload)
+        leader.put(keys.leader_wrench("default"), b"not msgpack \xc1")
+        leader.put(keys.leader_wrench("default"), protocol.encode_leader(force=[5000.0, 0, 0], duration=1.0))
         t_before = watch.latest().t
         wait_for(lambda: watch.latest().t > t_before + 0.5, 60, "the world to keep stepping")
         assert np.allclose(watch.latest().leader_wrench, 0)  # the over-limit push was refused
     finally:
         watch.close()
+        robot0.close()
+        leader.close()
     p.send_signal(signal.SIGINT)
     assert p.wait(60) == 0
-    rejected = json.loads((out / "server.json").read_text())["rejected_messages"]
-    assert rejected.get("malformed", 0) == 2
-    assert rejected.get("nonfinite", 0) == 1
-    assert rejected.get("version", 0) == 1
+    server = json.loads((out / "server.json").read_text())
+    rejected = server["rejected_messages"]
+    assert rejected.get("foreign_source", 0) == 3  # a second source for robot 0: refused unread
+    assert rejected.get("malformed", 0) == 1
     assert rejected.get("range", 0) == 1
+    assert server["stopped_robots"] == []  # the foreign NaN command did not reach robot 0
     assert wait_dead(pids.values()) == []
 
 
@@ -236,27 +253,48 @@ def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
     assert r.returncode == (0 if summary["passed"] else 1)
 
 
-def test_a_stalled_agent_is_counted_and_its_last_torque_reused(started, tmp_path):
-    """A frozen agent process (SIGSTOP): the server times out each tick, counts the missed
-    command, reuses the last torque, and the world keeps stepping and holding the load."""
-    p, out, ep, pids = start_launch(started, tmp_path, 2, "--set", "server.command_timeout_s=0.002")
+def test_a_stalled_agent_is_latched_by_the_watchdog_and_an_operator_reset_brings_it_back(started, tmp_path):
+    """SIGSTOP of an agent for 3 s in lockstep: the world waits 2 s, then the watchdog latches
+    the robot into a safe stop and the world goes on; after SIGCONT its commands are ignored
+    until an operator resets it; then it drives its arm again, with no torque step above 1 N·m."""
+    p, out, ep, pids = start_launch(started, tmp_path)
+    log = out / "logs" / "server.log"
     watch = WorldWatch(out)
     try:
         s0 = wait_for(watch.latest, 30, "world state")
         os.kill(pids["agent1"], signal.SIGSTOP)
+        wait_for(lambda: "robot 1 stopped" in log.read_text(), 30, "the watchdog to latch robot 1")
         t_stop = watch.latest().t
-        wait_for(lambda: watch.latest().t > t_stop + 0.3, 60, "the world to step without agent1")
+        wait_for(lambda: watch.latest().t > t_stop + 0.5, 60, "the world to go on without robot 1")
         os.kill(pids["agent1"], signal.SIGCONT)
         t_cont = watch.latest().t
-        wait_for(lambda: watch.latest().t > t_cont + 0.5, 60, "the world to go on")
-        drop = s0.load_pose[2] - watch.latest().load_pose[2]
-        assert abs(drop) < 0.01  # the stalled robot's last torque kept holding its share
+        wait_for(lambda: watch.latest().t > t_cont + 0.3, 60, "the world to go on")
+        r = swarm("robot", "reset", "1", "--zenoh-config", str(out / "zenoh" / "operator.json5"))
+        assert r.returncode == 0, r.stdout + r.stderr
+        wait_for(lambda: "reset by the operator" in log.read_text(), 30, "the reset")
+        t_reset = watch.latest().t
+        wait_for(lambda: watch.latest().t > t_reset + 1.0, 60, "robot 1 to drive again")
+        wait_for(lambda: watch.latest().answering == 2, 30, "both robots answering")
+        assert abs(watch.latest().load_pose[2] - s0.load_pose[2]) < 0.01
     finally:
         watch.close()
+        os.kill(pids["agent1"], signal.SIGCONT)
     p.send_signal(signal.SIGINT)
     assert p.wait(60) == 0
     server = json.loads((out / "server.json").read_text())
-    assert server["missed_commands"] >= 250
+    assert [s["robot"] for s in server["stopped_robots"]] == [1]
+    assert server["stopped_robots"][0]["reason"] == "no answer for 2 s"
+    assert [s["robot"] for s in server["resets"]] == [1]
+    assert server["ignored_while_stopped"] > 0
+    with np.load(out / "trajectory.npz") as f:
+        t, tau = f["t"], f["tau"]
+    reset_t = server["resets"][0]["t"]
+    stopped = (t > server["stopped_robots"][0]["t"] + 0.01) & (t < reset_t)
+    assert np.abs(tau[stopped, 1]).max() == 0.0  # motors off while braked
+    after = t > reset_t + 0.5
+    assert np.abs(tau[after, 1]).max() > 5.0  # driving its arm again
+    steps = np.abs(np.diff(tau[:, 1], axis=0)).max(axis=1)
+    assert steps.max() <= 10.0 + 1e-9  # ≤ 1 N·m per tick over the 10 ticks between records
     assert wait_dead(pids.values()) == []
 
 

@@ -98,15 +98,16 @@ def test_base_commands_are_limited_and_bad_ones_rejected():
     assert sim.stats()["base_clamps"] == 1
     bad = protocol.encode_command(0, np.zeros(7), base=[float("nan"), 0, 0])
     assert not sim.command(1, bad) and sim.stats()["rejected_messages"] == {"nonfinite": 1}
+    assert [s["robot"] for s in sim.stats()["stopped_robots"]] == [1]  # a non-finite command stops
 
 
 def test_commands_answer_the_current_tick_once():
     sim = Simulation(load_scenario("hold", robots=2).config)
     assert sim.command(0, protocol.encode_command(0, np.ones(7)))
     assert not sim.command(0, protocol.encode_command(0, np.ones(7)))  # a repeat
-    assert not sim.command(1, protocol.encode_command(5, np.ones(7)))  # not this tick
+    assert not sim.command(1, protocol.encode_command(5, np.ones(7)))  # a future tick
     assert not sim.command(7, protocol.encode_command(0, np.ones(7)))  # no such robot
-    assert (sim.duplicates, sim.late, dict(sim.rejected)) == (1, 1, {"range": 1})
+    assert (sim.duplicates, sim.late, dict(sim.rejected)) == (1, 0, {"future": 1, "range": 1})
     np.testing.assert_array_equal(sim.tau[0], np.ones(7))
     assert sim.status[0] == "ok" and sim.status[1] == "starting"
     sim.step()

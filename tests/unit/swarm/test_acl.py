@@ -20,7 +20,9 @@ def test_credentials_are_per_run_and_private(tmp_path):
     assert a["robot0"].read_text() != b["robot0"].read_text()
     assert (a["robot0"].stat().st_mode & 0o077) == 0
     users = (tmp_path / "a" / "users.txt").read_text().split()
-    assert sorted(u.split(":")[0] for u in users) == ["leader", "monitor", "robot0", "robot1", "server"]
+    assert sorted(u.split(":")[0] for u in users) == [
+        "leader", "monitor", "operator", "robot0", "robot1", "server"
+    ]  # fmt: skip
 
 
 def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
@@ -44,4 +46,14 @@ def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command():
         assert [r["key_exprs"] for r in puts] == [[keys.cmd(W, i)]]
     leader = [rules[r] for r in policies["leader"]["rules"]]
     assert {e for r in leader for e in r["key_exprs"]} == {keys.leader_wrench(W)}
-    assert rules["everything"]["key_exprs"] == [keys.everything(W)]
+    operator = [rules[r] for r in policies["operator"]["rules"]]
+    assert {e for r in operator for e in r["key_exprs"]} == {keys.operator(W)}
+    monitor = [rules[r] for r in policies["monitor"]["rules"]]
+    assert sorted((r["flows"], r["messages"], r["key_exprs"]) for r in monitor) == [
+        (["egress"], ["put"], [keys.everything(W)]),
+        (["ingress"], ["declare_subscriber"], [keys.everything(W)]),
+    ]  # a monitor only reads
+    server = [rules[r] for r in policies["server"]["rules"]]
+    server_puts = {e for r in server if r["flows"] == ["ingress"] and r["messages"] == ["put"]
+                   for e in r["key_exprs"]}  # fmt: skip
+    assert server_puts == {keys.sensors(W, 0), keys.sensors(W, 1), keys.world_state(W)}
