@@ -107,12 +107,19 @@ def run(
 
 
 def _watch(robot_id: int, cfg: AgentConfig, responder: Responder, stop: threading.Event, parent: int) -> int:
-    """Wait for a stop; 1 if the server fell silent, 0 otherwise."""
-    t_start = last_note = time.monotonic()
+    """Wait for a stop; 1 if the server fell silent, 0 otherwise. Time this process itself did
+    not run (it was suspended, e.g. SIGSTOP) does not count as the server's silence."""
+    t_start = last_note = resumed = before = time.monotonic()
     while not stop.wait(0.2):
         if os.getppid() != parent:  # the launcher died: do not linger as an orphan
             return 0
-        now, last = time.monotonic(), responder.last_rx
+        now = time.monotonic()
+        if now - before > 1.0:  # this loop did not run for a while: we were suspended
+            resumed = now
+        before = now
+        last = responder.last_rx
+        if last is not None:
+            last = max(last, resumed)
         if last is None:
             if now - t_start > cfg.start_timeout_s:
                 log.error(

@@ -34,6 +34,10 @@ from swarm.errors import UsageError, one_line_errors, setup_logging
 
 log = logging.getLogger("swarm.server")
 
+# A stopped robot's agent, perhaps frozen, gets its sensors every this many ticks only: enough to
+# know the server lives, too few to flood a process that does not read them.
+STOPPED_SENSOR_EVERY = 100
+
 
 class CommandInbox:
     """Zenoh callback side: hands each command to the spine and wakes the loop when every
@@ -226,8 +230,11 @@ def serve(
                     inbox.all_in.clear()
                     with inbox.lock:
                         offer = [sim.sensor_message(i) for i in range(n)]
-                    for i in range(n):
-                        sensor_pubs[i].put(offer[i])
+                        stopped = sim.guards.stopped.copy()
+                    heartbeat = sim.tick % STOPPED_SENSOR_EVERY == 0
+                    for i in range(n):  # a stopped robot's agent hears from the server at 10 Hz
+                        if heartbeat or not stopped[i]:
+                            sensor_pubs[i].put(offer[i])
                 first = False
                 t1 = time.perf_counter()
                 if realtime:  # wait at most until the tick's deadline, less the step's own time

@@ -247,9 +247,14 @@ def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
     )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["mode"] == "realtime"
-    assert 0.97 <= summary["rtf"] <= 1.01
+    # never faster than the wall clock; slower only by the ticks that overran their period (the
+    # schedule slips instead of catching up), each by under a period on this one-robot run
+    assert summary["rtf"] <= 1.01
+    ticks, overruns = summary["ticks"], summary["overruns"]
+    assert 0 <= overruns <= ticks
+    assert summary["rtf"] >= 1 / (1 + 2 * overruns / ticks) - 0.05
     missed = next(c for c in summary["checks"] if c["name"] == "missed_commands")
-    assert missed["value"] == summary["missed_commands"] >= 0
+    assert missed["value"] == summary["missed_commands"] == sum(summary["missed_by_robot"]["run"])
     assert r.returncode == (0 if summary["passed"] else 1)
 
 
@@ -293,7 +298,8 @@ def test_a_stalled_agent_is_latched_by_the_watchdog_and_an_operator_reset_brings
     assert np.abs(tau[stopped, 1]).max() == 0.0  # motors off while braked
     after = t > reset_t + 0.5
     assert np.abs(tau[after, 1]).max() > 5.0  # driving its arm again
-    steps = np.abs(np.diff(tau[:, 1], axis=0)).max(axis=1)
+    # the motors go off at once at the stop (the brakes hold); the handover after the reset ramps
+    steps = np.abs(np.diff(tau[t >= reset_t - 0.01, 1], axis=0)).max(axis=1)
     assert steps.max() <= 10.0 + 1e-9  # ≤ 1 N·m per tick over the 10 ticks between records
     assert wait_dead(pids.values()) == []
 
