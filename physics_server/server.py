@@ -281,12 +281,12 @@ def serve(
         out_dir.mkdir(parents=True, exist_ok=True)
         sim.recorder.save(out_dir / "trajectory.npz")
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
-    stopped = len(stats["stopped_robots"])
+    n_stopped = len(stats["stopped_robots"])
     log.info(
         f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
         f"missed {sim.missed}, clamped {stats['clamped_commands']}"
         + (f", overran {overruns.total} ticks" if realtime else "")
-        + (f", {stopped} robot(s) in a safe stop" if stopped else "")
+        + (f", {n_stopped} robot(s) in a safe stop" if n_stopped else "")
     )
     return 0 if failure is None else 1
 
