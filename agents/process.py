@@ -1,7 +1,9 @@
 """The agent process: subscribes to its own robot's sensors only and answers every tick.
 
-The Zenoh callback decodes, steps the agent and replies directly (the lowest-latency pattern on
-the replying side, docs/processes-and-protocol.md); the main thread only waits for a stop signal.
+The Zenoh callback only leaves each sensor message in a one-slot mailbox; a worker thread takes
+the newest, steps the agent and replies. An agent that fell behind thus answers the current tick
+next rather than working through stale ones (docs/safety.md); the main thread only watches for a
+stop signal and for the server's silence.
 
     python -m agents --id I [--config FILE] [--connect tcp/HOST:PORT] [--set agent.KEY=VALUE]
                      [--stats FILE] [--zenoh-config FILE]
@@ -32,6 +34,41 @@ from swarm.errors import UsageError, one_line_errors, setup_logging
 log = logging.getLogger("swarm.agent")
 
 
+class Mailbox:
+    """The newest sensor message only. The Zenoh callback drops a message in; the agent's worker
+    takes the newest: an agent that fell behind (its process was not scheduled for a while)
+    answers the current tick next, instead of working through stale ones one by one."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.ready = threading.Event()
+        self.item: bytes | None = None
+        self.dropped = 0  # messages replaced before the worker took them
+
+    def __call__(self, sample: Any) -> None:
+        payload = sample.payload.to_bytes()
+        with self.lock:
+            self.dropped += self.item is not None
+            self.item = payload
+        self.ready.set()
+
+    def take(self, timeout: float) -> bytes | None:
+        if not self.ready.wait(timeout):
+            return None
+        with self.lock:
+            item, self.item = self.item, None
+            self.ready.clear()
+        return item
+
+
+def serve_mailbox(mailbox: Mailbox, responder: Responder, stop: threading.Event) -> None:
+    """The agent's worker: answer the newest sensor message until `stop`."""
+    while not stop.is_set():
+        payload = mailbox.take(0.2)
+        if payload is not None:
+            responder.handle(payload)
+
+
 class Responder:
     """Sensor message in, command out. Repeats the last answer if a tick is offered twice."""
 
@@ -45,8 +82,12 @@ class Responder:
         self._clock = time.perf_counter
 
     def __call__(self, sample: Any) -> None:
+        self.handle(sample.payload.to_bytes())
+
+    def handle(self, payload: bytes) -> None:
+        """Answer one sensor message."""
         try:
-            s = protocol.decode_sensors(sample.payload.to_bytes())
+            s = protocol.decode_sensors(payload)
         except protocol.ProtocolError as exc:
             self.rejected += 1
             if self.rejected == 1:
@@ -92,13 +133,22 @@ def run(
     with session:
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         responder = Responder(agent, pub, telemetry)
+        mailbox, done = Mailbox(), threading.Event()
+        worker = threading.Thread(target=serve_mailbox, args=(mailbox, responder, done), daemon=True)
         gc.collect()
         gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
-        sub = session.declare_subscriber(keys.sensors(world, robot_id), responder)
+        worker.start()
+        sub = session.declare_subscriber(keys.sensors(world, robot_id), mailbox)
         log.info("swarm-agent %d: up, share %.3f kg", robot_id, agent.model.share_mass)
         code = _watch(robot_id, cfg, responder, stop, parent)
         sub.undeclare()  # type: ignore[no-untyped-call]
-    stats = telemetry.stats() | {"rejected_messages": responder.rejected, "errors": responder.errors}
+        done.set()
+        worker.join(1.0)
+    stats = telemetry.stats() | {
+        "rejected_messages": responder.rejected,
+        "errors": responder.errors,
+        "stale_sensor_messages_skipped": mailbox.dropped,
+    }
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))

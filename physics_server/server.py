@@ -214,8 +214,10 @@ def serve(
             return 0
         log.info(f"swarm-server: ready, {n} agents answering")
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
-        realtime = scfg.mode == "realtime"
         dt = sim.world.model.opt.timestep
+        realtime = False  # real time starts after a short lockstep warm-up (every path hot)
+        warmup_ticks = round(scfg.realtime_warmup_s / dt) if scfg.mode == "realtime" else None
+        sim.realtime = False
         overruns = Overruns(round(1.0 / dt))
         step_estimate = 0.0  # s: a running estimate of the time a step takes (real time)
         wall0 = time.perf_counter()
@@ -223,6 +225,9 @@ def serve(
         first, failure = True, None
         try:
             while not stop.is_set() and (ticks is None or sim.tick < ticks):
+                if warmup_ticks is not None and not realtime and sim.tick >= warmup_ticks:
+                    realtime = sim.realtime = True
+                    start = time.perf_counter()
                 t0 = time.perf_counter()
                 drain_leader()
                 drain_operator()
@@ -237,7 +242,11 @@ def serve(
                             sensor_pubs[i].put(offer[i])
                 first = False
                 t1 = time.perf_counter()
-                if realtime:  # wait at most until the tick's deadline, less the step's own time
+                with inbox.lock:
+                    waiting = bool(sim.waiting_for.any())  # no active robot: nothing to wait for
+                if not waiting:
+                    pass
+                elif realtime:  # wait at most until the tick's deadline, less the step's own time
                     inbox.all_in.wait(max(start + dt - step_estimate - t1, 0.0))
                 elif not _wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
                     failure = "the router is gone"

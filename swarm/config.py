@@ -404,6 +404,7 @@ class ServerConfig:
     # realtime: the run ends, in one line, when more than this fraction of the ticks of the last
     # second overran their deadline
     overrun_limit: float = 0.2
+    realtime_warmup_s: float = 0.1  # s of sim time run in lockstep before real time starts
     # a scheduled fault, to measure what a team does when one of its robots stops: robot
     # `inject_stop_robot` (−1: none) is latched into a safe stop at `inject_stop_at_s` of sim time
     inject_stop_robot: int = -1
@@ -416,6 +417,10 @@ class ServerConfig:
         _positive("server", self, "state_rate_hz", "ready_timeout_s", "watchdog_s", "missed_ticks_limit")
         _require(
             0 < self.overrun_limit <= 1, f"server.overrun_limit must be in (0, 1], got {self.overrun_limit}"
+        )
+        _require(
+            self.realtime_warmup_s >= 0,
+            f"server.realtime_warmup_s must not be negative, got {self.realtime_warmup_s}",
         )
         _require(
             -1 <= self.inject_stop_robot < MAX_ROBOTS,
