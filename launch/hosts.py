@@ -147,6 +147,19 @@ class TwoHosts:
             self.delete()
             raise
 
+    def impair(self, delay_ms: float, jitter_ms: float, loss_pct: float) -> None:
+        """Network faults on the link, both ways (`tc netem` on each veth end): a delay of
+        `delay_ms` ± `jitter_ms` and `loss_pct` % of packets lost. Raises NetnsUnavailable if
+        `tc` is missing or refuses."""
+        if shutil.which("tc") is None:
+            raise NetnsUnavailable("iproute2's `tc` is not installed")
+        for ns in (self.a, self.b):
+            args = ["ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", ns, "root", "netem",
+                    "delay", f"{delay_ms}ms", f"{jitter_ms}ms", "loss", f"{loss_pct}%"]  # fmt: skip
+            r = subprocess.run(args, capture_output=True, text=True, timeout=30)
+            if r.returncode != 0:
+                raise NetnsUnavailable(f"`{' '.join(args)}` failed: {r.stderr.strip() or r.returncode}")
+
     def _must(self, error: type[Exception], *args: str) -> None:
         r = _ip(*args)
         if r.returncode != 0:

@@ -170,3 +170,48 @@ def test_bad_host_input_is_one_line(tmp_path):
         r = hosts_cli("prepare", *args, "--out", str(tmp_path / "x"))
         assert r.returncode == 2 and needle in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def netem_run(net, tmp_path, scenario: str, robots: int, run_args: list[str]) -> tuple[dict, dict]:
+    """The scenario on loopback, then across the namespaces with 2 ms ± 1 ms of delay and 1 %
+    loss on the veth link; their summaries. Skipped, with the reason, where the kernel has no
+    netem (as in this project's sandbox: "Specified qdisc kind is unknown")."""
+    try:
+        net.impair(2.0, 1.0, 1.0)
+    except NetnsUnavailable as exc:
+        pytest.skip(f"cannot impair the link here: {exc}")
+    loop = tmp_path / "loopback"
+    r = subprocess.run(
+        [sys.executable, "-m", "launch.cli", "run", scenario, "--robots", str(robots), "--out", str(loop),
+         *run_args],
+        cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = run_two_hosts(net, tmp_path / "netem", run_args, scenario, robots, timeout=TIMEOUT)
+    assert r.returncode == 0, "\n".join(r.lines[-20:])
+    return json.loads((loop / "summary.json").read_text()), r.summary
+
+
+def _compare(a: dict, b: dict) -> float:
+    from launch.compare import compare_summaries
+
+    d = compare_summaries("netem", a, b, {"rtf", "*_us"})
+    assert not d.missing, d.missing
+    return d.value
+
+
+def test_lockstep_does_not_care_about_delay_and_loss(net, tmp_path):
+    """hold across the namespaces with a delayed, lossy link: the same result as on loopback to
+    1e-9 (Zenoh over TCP retransmits, so loss only costs time)."""
+    a, b = netem_run(net, tmp_path, "hold", 2, ["--duration", "1.0", "--seed", "4"])
+    assert _compare(a, b) <= 1e-9
+    assert b["missed_commands"] == 0 and b["stopped_robots"]["run"] == []
+    print(f"netem hold: wall {b['wall_time_s']:.1f} s against {a['wall_time_s']:.1f} s on loopback "
+          f"(rtf {b['rtf']:.3f} against {a['rtf']:.3f})")  # fmt: skip
+
+
+@pytest.mark.slow
+def test_fig5_does_not_care_about_delay_and_loss(net, tmp_path):
+    a, b = netem_run(net, tmp_path, "fig5", ROBOTS, ["--seed", "0"])
+    assert _compare(a, b) <= 1e-9 and b["passed"]
+    print(f"netem fig5: wall {b['wall_time_s']:.1f} s against {a['wall_time_s']:.1f} s on loopback")
