@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from swarm import keys, protocol, transport
+from launch import server_client
+from swarm import keys, protocol
 from swarm.config import LeaderLimits
 from swarm.errors import UsageError
 
@@ -57,23 +57,4 @@ def send(
     msg: bytes, world: str, connect: str | None = None, zenoh_config: Path | None = None, wait_s: float = 3.0
 ) -> str:
     """Put `msg` on the world's leader topic once a server listens; returns where it went."""
-    endpoint = connect or transport.DEFAULT_ENDPOINT
-    try:
-        if zenoh_config is not None:
-            endpoint = str(zenoh_config)
-            session = transport.open_from_file(zenoh_config)
-        else:
-            session = transport.open_session(connect=[endpoint], connect_timeout_s=2.0)
-    except Exception:
-        raise UsageError(f"no physics server reachable at {endpoint}") from None
-    with session:
-        pub = session.declare_publisher(keys.leader_wrench(world))
-        deadline = time.monotonic() + wait_s
-        while not transport.matched(pub) and time.monotonic() < deadline:
-            time.sleep(0.02)
-        if not transport.matched(pub):
-            raise UsageError(f"no physics server for world {world!r} at {endpoint}")
-        pub.put(msg)
-        time.sleep(0.05)  # let the put leave before the session closes
-        pub.undeclare()
-    return endpoint
+    return server_client.send(keys.leader_wrench(world), msg, world, connect, zenoh_config, wait_s)

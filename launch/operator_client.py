@@ -4,10 +4,10 @@ world's server on the operator topic. Under access control only the operator cre
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-from swarm import keys, protocol, transport
+from launch import server_client
+from swarm import keys, protocol
 from swarm.config import MAX_ROBOTS
 from swarm.errors import UsageError
 
@@ -23,23 +23,4 @@ def send(
     msg: bytes, world: str, connect: str | None = None, zenoh_config: Path | None = None, wait_s: float = 3.0
 ) -> str:
     """Put `msg` on the world's operator topic once a server listens; returns where it went."""
-    endpoint = connect or transport.DEFAULT_ENDPOINT
-    try:
-        if zenoh_config is not None:
-            endpoint = str(zenoh_config)
-            session = transport.open_from_file(zenoh_config)
-        else:
-            session = transport.open_session(connect=[endpoint], connect_timeout_s=2.0)
-    except Exception:
-        raise UsageError(f"no physics server reachable at {endpoint}") from None
-    with session:
-        pub = session.declare_publisher(keys.operator(world))
-        deadline = time.monotonic() + wait_s
-        while not transport.matched(pub) and time.monotonic() < deadline:
-            time.sleep(0.02)
-        if not transport.matched(pub):
-            raise UsageError(f"no physics server for world {world!r} at {endpoint}")
-        pub.put(msg)
-        time.sleep(0.05)  # let the put leave before the session closes
-        pub.undeclare()
-    return endpoint
+    return server_client.send(keys.operator(world), msg, world, connect, zenoh_config, wait_s)
