@@ -50,6 +50,7 @@ def hosts_cli(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow  # fig5 across the namespaces; the by-hand test below crosses them in the default run
 def test_a_scenario_with_its_agents_on_another_host(net, tmp_path):
     out = tmp_path / "run"
     r = run_two_hosts(net, out, scenario=SCENARIO, robots=ROBOTS, timeout=TIMEOUT)

@@ -55,13 +55,17 @@ def test_fig4_switches_once_on_the_signal(tmp_path):
     assert f"agent 0: context 0 -> 1 at t={switch['t']:.3f} s (roll" in log, log[-2000:]
 
 
+@pytest.mark.slow  # fig2 again, with the other wrench source
 @pytest.mark.parametrize("source", ["joint"])
 def test_fig2_with_the_momentum_observer(tmp_path, source):
     m = run(tmp_path, "fig2", "--set", f"agent.wrench_source={source}")["metrics"]
     assert m["estimate_rms_force_n"] < 2.0 and m["estimate_rms_torque_nm"] < 0.2
 
 
-@pytest.mark.parametrize("mass,com", [("2.0", "0.03,-0.02,0.04"), ("3.0", "0.10,0.05,0.08")])
+@pytest.mark.parametrize(
+    "mass,com",
+    [("2.0", "0.03,-0.02,0.04"), pytest.param("3.0", "0.10,0.05,0.08", marks=pytest.mark.slow)],
+)
 def test_estimate_learns_an_unknown_load(tmp_path, mass, com):
     s = run(tmp_path, "estimate", "--set", f"load.mass={mass}", "--set", f"load.com={com}")
     m = s["metrics"]
@@ -70,6 +74,7 @@ def test_estimate_learns_an_unknown_load(tmp_path, mass, com):
     assert abs(m["mass_estimated_kg"] - float(mass)) <= 0.05 * float(mass)
 
 
+@pytest.mark.slow  # four 14 s runs
 def test_mismatch_keeps_fig2_checks_and_ke_reduces_the_leak(tmp_path):
     s = run(tmp_path, "mismatch")
     m = s["metrics"]
