@@ -37,6 +37,9 @@ log = logging.getLogger("swarm.server")
 # A stopped robot's agent, perhaps frozen, gets its sensors every this many ticks only: enough to
 # know the server lives, too few to flood a process that does not read them.
 STOPPED_SENSOR_EVERY = 100
+# Leader and operator messages waiting for the loop (it drains them every tick, or every 0.5 s
+# while a lockstep tick waits): more are dropped and counted, so a flood cannot fill memory.
+INBOX_LIMIT = 1000
 
 
 class CommandInbox:
@@ -121,8 +124,9 @@ def serve(
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    leader_q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
-    operator_q: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    # bounded between drains: a flood beyond them is dropped and counted (`rate`)
+    leader_q: queue.Queue[bytes] = queue.Queue(maxsize=INBOX_LIMIT)
+    operator_q: queue.Queue[bytes] = queue.Queue(maxsize=INBOX_LIMIT)
     inbox = CommandInbox(sim)
     timer = TickTimer()
     session = (
@@ -137,16 +141,17 @@ def serve(
         # one subscription per robot, not a wildcard: under access control a robot may only
         # learn of subscribers on its own command key, and a publisher that hears of none drops
         subs = [session.declare_subscriber(keys.cmd(world, i), inbox) for i in range(n)]
-        subs.append(
-            session.declare_subscriber(
-                keys.leader_wrench(world), lambda s: leader_q.put(s.payload.to_bytes())
-            )
-        )
-        subs.append(
-            session.declare_subscriber(keys.operator(world), lambda s: operator_q.put(s.payload.to_bytes()))
-        )
+        subs.append(session.declare_subscriber(keys.leader_wrench(world), lambda s: offer_to(leader_q, s)))
+        subs.append(session.declare_subscriber(keys.operator(world), lambda s: offer_to(operator_q, s)))
         where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
         log.info(f"swarm-server: listening on {where} world={world} robots={n}")
+
+        def offer_to(q: queue.Queue[bytes], sample: Any) -> None:
+            try:
+                q.put_nowait(sample.payload.to_bytes())
+            except queue.Full:
+                with inbox.lock:
+                    sim.rejected["rate"] += 1
 
         def drain_leader() -> int:
             got = 0
