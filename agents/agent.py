@@ -11,7 +11,7 @@ import numpy as np
 from agents.base_drive import BaseDrive
 from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
-from agents.load_belief import BeliefSample, ExcitedEstimate, initial_belief, make_belief
+from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.model import GRAVITY, RobotModel
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
@@ -93,7 +93,7 @@ class Agent:
         sample = belief.after_wrench(tick, s, wrench, gravity, estimator.tare.done) or sample
         obs = Observation(s.t, s.q, s.dq, estimator.ddq, wrench, s.heading)
         tau = None
-        if belief.drives_arm and isinstance(belief, ExcitedEstimate):
+        if belief.drives_arm:
             tau, excited = belief.torque(tick, s, gravity)
             sample = excited or sample
         if tau is None:

@@ -49,11 +49,18 @@ class BeliefSample(NamedTuple):
 class ConfiguredShare:
     """The share the agent was configured with (mass scaled by `mass_bias`), fixed."""
 
-    drives_arm = False
+    drives_arm = False  # True while the strategy's `torque` drives the arm (the excitation)
+    adopted: BeliefSample | None = None  # an estimate adopted once, for the agent's log
 
     def __init__(self, cfg: LoadBelief):
         self.initial_mass = max(0.0, cfg.share_mass) * (1.0 + cfg.mass_bias)
         self.initial_com = np.array(cfg.share_com, dtype=float)
+
+    def torque(
+        self, tick: int, s: SensorReading, gravity: np.ndarray
+    ) -> tuple[np.ndarray | None, BeliefSample | None]:
+        """The torque while `drives_arm` (None: the law's), and a belief sample."""
+        return None, None
 
     def before_wrench(self, tick: int, s: SensorReading) -> BeliefSample | None:
         return None
@@ -100,7 +107,6 @@ class ExcitedEstimate(ConfiguredShare):
         self.excitation = Excitation(cfg.excite_s)
         self.inertial = InertialEstimator(model, dt)
         self.drives_arm = True
-        self.adopted: BeliefSample | None = None
 
     def torque(
         self, tick: int, s: SensorReading, gravity: np.ndarray

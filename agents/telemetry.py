@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 
 from agents.agent import Action, Agent
-from agents.load_belief import ExcitedEstimate
 
 log = logging.getLogger("swarm.agent")
 
@@ -63,7 +62,7 @@ class Telemetry:
             self._faults = a.faults
         if len(a.law.switches) > self._switches:
             self._log_switches()
-        if not self._adopted and isinstance(a.belief, ExcitedEstimate) and a.belief.adopted:
+        if not self._adopted and a.belief.adopted is not None:
             s = a.belief.adopted
             log.info("agent %d: estimated load %.3f kg at %s m (TCP frame)", a.id, s.mass, np.round(s.com, 4))
             self._adopted = True

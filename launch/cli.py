@@ -193,6 +193,14 @@ def cmd_launch(args: argparse.Namespace) -> int:
     return launch_live(scn, out, args.seed, args.port, acl=not args.no_acl, where=args.where)
 
 
+def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str) -> int:
+    """One message to the server through a client's `send`; one line says where it went."""
+    _existing(args.zenoh_config, "zenoh config")
+    where = send(msg, args.world, args.connect, args.zenoh_config)
+    print(f"swarm: {what} sent to {where}")
+    return 0
+
+
 def cmd_leader(args: argparse.Namespace) -> int:
     from launch.leader_client import push_message, release_message, send
 
@@ -203,20 +211,13 @@ def cmd_leader(args: argparse.Namespace) -> int:
         msg = push_message(args.force, args.torque, args.at, args.frame, args.duration, args.ramp, limits)
     else:
         msg = release_message(args.ramp)
-    _existing(args.zenoh_config, "zenoh config")
-    where = send(msg, args.world, args.connect, args.zenoh_config)
-    print(f"swarm: leader {args.action} sent to {where}")
-    return 0
+    return _send(send, msg, args, f"leader {args.action}")
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
     from launch.operator_client import reset_message, send
 
-    msg = reset_message(args.robot)
-    _existing(args.zenoh_config, "zenoh config")
-    where = send(msg, args.world, args.connect, args.zenoh_config)
-    print(f"swarm: robot {args.robot} {args.action} sent to {where}")
-    return 0
+    return _send(send, reset_message(args.robot), args, f"robot {args.robot} {args.action}")
 
 
 def cmd_server(args: argparse.Namespace) -> int:

@@ -240,10 +240,10 @@ def serve(
                     inbox.all_in.clear()
                     with inbox.lock:
                         offer = [sim.sensor_message(i) for i in range(n)]
-                        stopped = sim.guards.stopped.copy()
-                    heartbeat = sim.tick % STOPPED_SENSOR_EVERY == 0
+                        quiet = sim.tick % STOPPED_SENSOR_EVERY and sim.guards.stopped.any()
+                        skip = sim.guards.stopped.tolist() if quiet else None
                     for i in range(n):  # a stopped robot's agent hears from the server at 10 Hz
-                        if heartbeat or not stopped[i]:
+                        if skip is None or not skip[i]:
                             sensor_pubs[i].put(offer[i])
                 first = False
                 t1 = time.perf_counter()

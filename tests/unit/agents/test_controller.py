@@ -1,4 +1,4 @@
-"""The decoupled controller: the decomposition behind it (NOTES §2), at several configurations
+"""The decoupled controller: the decomposition behind it (docs/control-law.md), at several configurations
 and for every context the scenarios use; its gains and presets; and how it switches."""
 
 from __future__ import annotations
