@@ -182,7 +182,8 @@ def test_a_live_fuzz_changes_nothing_and_every_rejection_is_counted(started, tmp
     endpoint = log.read_text().split("listening on ")[1].split()[0]
     messages = fuzz_messages(np.random.default_rng(0), 10_000)
     with transport.open_session(connect=[endpoint]) as session:
-        pubs = {k: session.declare_publisher(k) for k in {m[0] for m in messages}}
+        # blocking publishers: a default one drops messages when its queue is full
+        pubs = {k: transport.fast_publisher(session, k) for k in {m[0] for m in messages}}
         for key, payload in messages:
             pubs[key].put(payload)
         time.sleep(0.5)
