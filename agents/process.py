@@ -23,8 +23,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.agent import Agent
 from agents.telemetry import Telemetry
 from swarm import keys, protocol, transport
@@ -72,8 +70,10 @@ def serve_mailbox(mailbox: Mailbox, responder: Responder, stop: threading.Event)
 class Responder:
     """Sensor message in, command out. Repeats the last answer if a tick is offered twice."""
 
-    def __init__(self, agent: Agent, publisher: Any, telemetry: Telemetry):
-        self.agent, self.pub, self.telemetry = agent, publisher, telemetry
+    def __init__(self, agent: Agent, publisher: Any, telemetry: Telemetry, reports: Any = None):
+        """`reports`: the publisher of the agent's telemetry (its estimates, for the server's
+        record), None for none."""
+        self.agent, self.pub, self.telemetry, self.reports = agent, publisher, telemetry, reports
         self.last_seq, self.last_reply = -1, b""
         self.rejected = 0
         self.errors = 0
@@ -101,7 +101,11 @@ class Responder:
                 self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
                 self.last_seq = s.seq
                 self.last_reply = protocol.encode_command(s.seq, action.tau, action.status, action.base)
-            self.pub.put(self.last_reply, source_info=self.source)
+                self.pub.put(self.last_reply, source_info=self.source)
+                if self.reports is not None and self.telemetry.report_due():
+                    self.reports.put(self.telemetry.report(s.seq, s.t))
+            else:
+                self.pub.put(self.last_reply, source_info=self.source)
         except Exception as exc:  # never let a callback die silently
             self.errors += 1
             if self.errors == 1:
@@ -132,7 +136,8 @@ def run(
     )
     with session:
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
-        responder = Responder(agent, pub, telemetry)
+        reports = transport.report_publisher(session, keys.telemetry(world, robot_id))
+        responder = Responder(agent, pub, telemetry, reports)
         mailbox, done = Mailbox(), threading.Event()
         worker = threading.Thread(target=serve_mailbox, args=(mailbox, responder, done), daemon=True)
         gc.collect()
@@ -152,7 +157,6 @@ def run(
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))
-        np.savez(stats_path.with_suffix(".logs.npz"), **telemetry.logs())  # type: ignore[arg-type]
     return code
 
 

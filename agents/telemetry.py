@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from agents.agent import Action, Agent
+from swarm import protocol
 
 log = logging.getLogger("swarm.agent")
 
@@ -45,6 +46,8 @@ class Telemetry:
         self._switches = 0
         self._faults = 0
         self._adopted = False
+        self._unreported: list[tuple[float, ...]] = []  # belief revisions not yet in a report
+        self._reported_switches = 0
 
     def record(self, t: float, action: Action, step_us: float) -> None:
         """After a step at sim time `t` (s) that took `step_us` (µs)."""
@@ -54,6 +57,8 @@ class Telemetry:
         belief = action.belief
         if belief is not None:
             self.belief_log.add(belief.t, belief.mass, *belief.com)
+            if len(self._unreported) < protocol.TELEMETRY_MAX_ROWS:
+                self._unreported.append((belief.t, belief.mass, *belief.com))
         self.step_us[n & self._mask] = step_us
         self.n = n + 1
         if a.faults != self._faults:
@@ -66,6 +71,22 @@ class Telemetry:
             s = a.belief.adopted
             log.info("agent %d: estimated load %.3f kg at %s m (TCP frame)", a.id, s.mass, np.round(s.com, 4))
             self._adopted = True
+
+    def report_due(self) -> bool:
+        """A report goes out every 10th step (100 Hz), with the wrench log's sample."""
+        return (self.n - 1) % 10 == 0
+
+    def report(self, seq: int, t: float) -> bytes:
+        """The telemetry message (swarm/protocol.py) since the last one: the wrench estimate now,
+        the belief revisions and the context switches since (at most
+        `protocol.TELEMETRY_MAX_ROWS` of each; the rest wait for the next report)."""
+        a = self.agent
+        limit = protocol.TELEMETRY_MAX_ROWS
+        new = a.law.switches[self._reported_switches : self._reported_switches + limit]
+        self._reported_switches += len(new)
+        switches = [protocol.Switch(e.t, e.source, e.target, e.dimension, e.wrench) for e in new]
+        beliefs, self._unreported = self._unreported, []
+        return protocol.encode_telemetry(seq, t, a.wrench, np.array(beliefs).reshape(-1, 5), switches)
 
     def _log_switches(self) -> None:
         a = self.agent

@@ -58,11 +58,32 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
     )
+    r.add_argument(
+        "--timeout",
+        type=float,
+        help="wall seconds before the run is stopped as a failure (default: 120 + 50 per sim second)",
+    )
+    r.add_argument("--video", action="store_true", help="render DIR/SCENARIO.mp4 from the record at the end")
+    r.add_argument("--quiet", action="store_true", help="no live progress line")
+
+    ex = sub.add_parser("export", help="derived exports of a run's record")
+    ex.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder holding record.mcap")
+    ex.add_argument(
+        "--npz",
+        type=Path,
+        nargs="?",
+        const=True,
+        help="the ground truth as .npz (default RUN_DIR/trajectory.npz)",
+    )
 
     la = sub.add_parser("launch", help="start a server and N agents and keep them running")
     _scenario_args(la, "hold")
     la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")
-    la.add_argument("--port", type=int, default=DEFAULT_PORT, help="server port on 127.0.0.1")
+    la.add_argument(
+        "--port",
+        type=int,
+        help=f"port on 127.0.0.1 (default {DEFAULT_PORT}, or a free one if another world holds it)",
+    )
     la.add_argument(
         "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
     )
@@ -137,6 +158,10 @@ def parser() -> argparse.ArgumentParser:
     bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
     bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
 
+    from launch import render
+
+    render.add_arguments(sub.add_parser("render", help="an MP4 of a run, replayed from its record"))
+
     a = sub.add_parser(
         "agent", help="run one robot's agent (swarm agent --help for its options)", add_help=False
     )
@@ -149,23 +174,36 @@ def _existing(path: Path | None, what: str) -> None:
         raise UsageError(f"{what} {path} not found")
 
 
-def _writable(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"cannot create the run folder {out}: {exc.strerror}") from None
-
-
 def cmd_run(args: argparse.Namespace) -> int:
+    from launch import progress
     from launch.run import run_scenario
+    from launch.run_folder import RunFolder, clear_outputs
     from launch.scenario import load_scenario
 
     scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
+    if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise UsageError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     out = args.out or Path("runs") / scn.name
-    _writable(out)
-    summary = run_scenario(scn, out, args.seed, acl=not args.no_acl, where=args.where)
+    with RunFolder(out):
+        clear_outputs(out, scn.name, tuple(v.name for v in scn.variants))
+        summary = run_scenario(
+            scn,
+            out,
+            args.seed,
+            acl=not args.no_acl,
+            where=args.where,
+            timeout=args.timeout,
+            progress=progress.wanted(args.quiet),
+        )
+        if args.video and summary["record"]:
+            from launch.render import render
+
+            for rec in summary["record"]:
+                folder = Path(rec).parent
+                if (folder / "record.mcap").is_file():
+                    render(folder, folder / f"{scn.name}.mp4")
     for c in summary["checks"]:
-        mark = "PASS" if c["passed"] else "FAIL"
+        mark = "INCOMPLETE" if c.get("incomplete") else "PASS" if c["passed"] else "FAIL"
         print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
     m = summary["metrics"]
     print("  " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
@@ -175,6 +213,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"  STOP {where}robot {s['robot']} at t={s['t']:.3f} s: {s['reason']}")
     for f in summary["failures"]:
         print(f"  FAILURE {f}")
+    f = summary["failure"]
+    if f is not None:
+        when = f"after {f.get('wall_s', 0):.1f} s, at sim t={f.get('sim_t', 0):.3f} s"
+        print(f"  FAILED {f['who']}: {f['what']} ({when})")
+        print("  the checks above are on what was recorded, and incomplete")
     verdict = "passed" if summary["passed"] else "FAILED"
     print(
         f"swarm: {summary['scenario']} with {summary['robots']} robots {verdict}; "
@@ -185,12 +228,29 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_launch(args: argparse.Namespace) -> int:
     from launch.live import launch_live
+    from launch.run_folder import RunFolder, clear_outputs
     from launch.scenario import load_scenario
+    from swarm import transport
 
     scn = load_scenario(args.scenario, args.robots, None, args.sets).without_script()
     out = args.out or Path("runs") / "launch"
-    _writable(out)
-    return launch_live(scn, out, args.seed, args.port, acl=not args.no_acl, where=args.where)
+    with RunFolder(out):
+        clear_outputs(out, scn.name)
+        port = args.port
+        if port is None:
+            port = DEFAULT_PORT if transport.port_is_free(DEFAULT_PORT) else transport.free_port()
+        return launch_live(scn, out, args.seed, port, acl=not args.no_acl, where=args.where)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from launch.record import export_npz
+
+    if args.npz is None:
+        raise UsageError("say what to export, e.g. --npz")
+    path = args.run_dir / "trajectory.npz" if args.npz is True else args.npz
+    n = export_npz(args.run_dir, path)
+    print(f"swarm: {n} samples of {args.run_dir} exported to {path}")
+    return 0
 
 
 def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str) -> int:
@@ -257,8 +317,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    from launch.render import main as render_main
+
+    return render_main(args)
+
+
 COMMANDS = {
     "bench": cmd_bench,
+    "render": cmd_render,
+    "export": cmd_export,
     "router": cmd_router,
     "run": cmd_run,
     "launch": cmd_launch,

@@ -6,6 +6,7 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -99,7 +100,7 @@ class Swarm:
                 env=transport.router_env(),
             )
             if not self.router.wait_line("swarm-router: up", 60):
-                raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}")
+                raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}", "router")
         args = [
             "--config",
             str(out / "config.json"),
@@ -115,7 +116,7 @@ class Swarm:
             args += ["--duration", repr(self.duration)]
         self.server = Child("server", args, out / "logs" / "server.log", module="physics_server")
         if not self.server.wait_line("swarm-server: listening", 60):
-            raise LaunchError(f"physics server did not start: {self.server.last_lines()}")
+            raise LaunchError(f"physics server did not start: {self.server.last_lines()}", "server")
         for i, path in write_agent_configs(self.cfg, out / "agents").items():
             link = ["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh else ["--connect", self.endpoint]
             self.agents.append(
@@ -180,21 +181,24 @@ class Swarm:
                         f"({c.last_lines(1)}); the server's watchdog stops its robot"
                     )
                 continue
-            raise LaunchError(f"{c.name} (pid {c.pid}) exited with code {code}: {c.last_lines()}")
+            raise LaunchError(f"{c.name} (pid {c.pid}) exited with code {code}: {c.last_lines()}", c.name)
 
-    def wait_server(self, timeout: float = math.inf) -> int:
-        """Block until the server finishes its run, watching for crashed agents meanwhile."""
+    def wait_server(self, timeout: float = math.inf, on_wait: Callable[[], None] | None = None) -> int:
+        """Block until the server finishes its run, watching for crashed agents meanwhile;
+        `on_wait()` is called every 50 ms (e.g. a progress line). LaunchError after `timeout` s."""
         deadline = time.monotonic() + timeout
         assert self.server is not None, "start() first"
         while self.server.alive():
             self.check()
             if time.monotonic() > deadline:
-                raise LaunchError("the run took too long")
+                raise LaunchError(f"the run took longer than its timeout of {timeout:g} s of wall time")
+            if on_wait is not None:
+                on_wait()
             time.sleep(0.05)
         code = self.server.proc.wait()
         self.server.wait_line("swarm-server: stopped", 2)
         if code != 0 and not (self.out / "server.json").is_file():  # it wrote nothing: a crash
-            raise LaunchError(f"physics server exited with code {code}: {self.server.last_lines()}")
+            raise LaunchError(f"physics server exited with code {code}: {self.server.last_lines()}", "server")
         return code
 
     def stop(self) -> None:

@@ -153,6 +153,13 @@ class LeaderWrench:
         mujoco.mju_quat2Vel(rot, dq, 1.0)  # rotation vector of R_now R_onsetᵀ (world frame)
         return float(rot @ axis) >= p.until_angle
 
+    def point(self) -> np.ndarray:
+        """Where the active push acts (world, m); the load's CoM when nothing pushes."""
+        d, b, p = self.world.data, self.world.load_body, self.push
+        if p is None or p.action != "push":
+            return d.xipos[b].copy()
+        return d.xpos[b] + d.xmat[b].reshape(3, 3) @ p.point  # type: ignore[no-any-return]
+
     def update(self, t: float) -> None:
         """Set the load's `xfrc_applied` for sim time t."""
         while self.pending and self.pending[0].start <= t + 1e-12:

@@ -13,6 +13,7 @@ wall-clock deadline instead. A late or missing command reuses the last torque an
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
 import math
@@ -27,8 +28,10 @@ from typing import Any
 import numpy as np
 
 from physics_server.leader import ERROR_LINES
+from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
 from swarm import keys, protocol, transport
+from swarm import record_format as fmt
 from swarm.config import ServerConfig, SwarmConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
@@ -64,6 +67,32 @@ class CommandInbox:
         with self.lock:
             if self.sim.command(robot, payload, source) and not self.sim.waiting_for.any():
                 self.all_in.set()
+
+
+class Deferred:
+    """Samples and events of the spine, held until the loop has sent the next tick's sensors:
+    they are written while the agents compute, not between a command and the next step."""
+
+    def __init__(self) -> None:
+        self.items: list[fmt.Sample | fmt.Event] = []
+
+    def sample(self, s: fmt.Sample) -> None:
+        self.items.append(s)
+
+    def event(self, e: fmt.Event) -> None:
+        self.items.append(e)
+
+    def take(self) -> list[fmt.Sample | fmt.Event]:
+        items, self.items = self.items, []
+        return items
+
+
+def write_items(writer: RecordWriter, items: list[fmt.Sample | fmt.Event]) -> None:
+    for item in items:
+        if isinstance(item, fmt.Event):
+            writer.event(item)
+        else:
+            writer.sample(item)
 
 
 class Overruns:
@@ -117,8 +146,31 @@ def serve(
     expect_script: int = 0,
     zenoh_config: Path | None = None,
 ) -> int:
-    """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code."""
+    """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code. With
+    `out_dir`, the run's record streams to `out_dir/record.mcap` and its counters go to
+    `out_dir/server.json` at the end; the record is closed whatever happens."""
     sim = Simulation(cfg, seed)
+    writer = None
+    if out_dir is not None:
+        writer = RecordWriter(out_dir / fmt.RECORD_FILE, cfg, sim.world, seed)
+    try:
+        return _serve(cfg, sim, seed, listen, out_dir, duration, expect_script, zenoh_config, writer)
+    finally:
+        if writer is not None:
+            writer.close()  # a no-op after a clean end
+
+
+def _serve(
+    cfg: SwarmConfig,
+    sim: Simulation,
+    seed: int,
+    listen: list[str],
+    out_dir: Path | None,
+    duration: float | None,
+    expect_script: int,
+    zenoh_config: Path | None,
+    writer: RecordWriter | None,
+) -> int:
     world, n = cfg.scenario.world, sim.n
     scfg = cfg.server
     stop = threading.Event()
@@ -129,6 +181,10 @@ def serve(
     operator_q: queue.Queue[bytes] = queue.Queue(maxsize=INBOX_LIMIT)
     inbox = CommandInbox(sim)
     timer = TickTimer()
+    deferred = Deferred()
+    telemetry_q: queue.Queue[tuple[int, bytes]] = queue.Queue(maxsize=INBOX_LIMIT)
+    if writer is not None:
+        sim.attach(deferred)
     session = (
         transport.open_from_file(zenoh_config)
         if zenoh_config is not None
@@ -152,6 +208,41 @@ def serve(
             except queue.Full:
                 with inbox.lock:
                     sim.rejected["rate"] += 1
+
+        def report(i: int, sample: Any) -> None:
+            try:
+                telemetry_q.put_nowait((i, sample.payload.to_bytes()))
+            except queue.Full:
+                with inbox.lock:
+                    sim.rejected["rate"] += 1
+
+        if writer is not None:  # each agent's own telemetry, for the record
+            for i in range(n):
+                key = keys.telemetry(world, i)
+                subs.append(session.declare_subscriber(key, functools.partial(report, i)))
+
+        def write_record() -> None:
+            """What the spine and the agents' telemetry produced since the last call."""
+            if writer is None:
+                return
+            with inbox.lock:  # the spine's lock only to take them: writing happens outside it
+                items = deferred.take()
+            write_items(writer, items)
+            while True:
+                try:
+                    i, payload = telemetry_q.get_nowait()
+                except queue.Empty:
+                    return
+                try:
+                    rep = protocol.decode_telemetry(payload)
+                except protocol.ProtocolError as exc:
+                    with inbox.lock:
+                        sim.rejected[exc.reason] += 1
+                    continue
+                msg, events = fmt.agent_report(i, rep)
+                writer.agent_log(i, rep.t, msg)
+                for e in events:
+                    writer.event(e)
 
         def drain_leader() -> int:
             got = 0
@@ -246,6 +337,7 @@ def serve(
                         if skip is None or not skip[i]:
                             sensor_pubs[i].put(offer[i])
                 first = False
+                write_record()  # while the agents compute
                 t1 = time.perf_counter()
                 with inbox.lock:
                     waiting = bool(sim.waiting_for.any())  # no active robot: nothing to wait for
@@ -280,6 +372,10 @@ def serve(
         wall = time.perf_counter() - wall0
         for s in subs:
             s.undeclare()
+        try:
+            write_record()
+        except Exception as exc:
+            log.error(f"swarm-server: error writing the record: {type(exc).__name__}: {exc}")
     stats = sim.stats() | {
         "wall_time_s": wall,
         "rtf": sim.time / wall if wall > 0 else 0.0,
@@ -293,8 +389,9 @@ def serve(
     }
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        sim.recorder.save(out_dir / "trajectory.npz")
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
+    if writer is not None:
+        writer.close(stats, sim.time)
     n_stopped = len(stats["stopped_robots"])
     log.info(
         f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "

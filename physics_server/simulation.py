@@ -7,7 +7,7 @@ Per tick k: `sensor_message(i)` for every robot, `command(i, payload)` for each 
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -15,13 +15,22 @@ import numpy as np
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
 from physics_server.layout import LAYOUTS
 from physics_server.leader import LeaderWrench
-from physics_server.recorder import Recorder
 from physics_server.safe_stop import Guards
 from physics_server.sensors import SensorModel
 from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
 from swarm import protocol
 from swarm.config import LeaderLimits, SwarmConfig
+from swarm.internal_wrench import characteristic_length, decompose
+from swarm.record_format import Event, Sample
 from swarm.safety import TorqueLimiter
+
+
+class RecordSink(Protocol):
+    """Where the spine's ground truth goes: a record writer, or an in-memory log in tests."""
+
+    def sample(self, s: Sample) -> None: ...
+
+    def event(self, e: Event) -> None: ...
 
 
 def tcp_offset(q: np.ndarray) -> np.ndarray:
@@ -43,10 +52,12 @@ def build_world(cfg: SwarmConfig) -> World:
 
 
 class Simulation:
-    def __init__(self, cfg: SwarmConfig, seed: int = 0):
+    def __init__(self, cfg: SwarmConfig, seed: int = 0, sink: RecordSink | None = None):
         """Args:
         cfg: the run's configuration.
         seed: seeds the sensor noise and biases.
+        sink: receives a `Sample` at the state rate (`server.state_rate_hz`) and every `Event`
+            (None: nothing is sampled, e.g. for a timing bench).
         """
         self.cfg = cfg
         self.world = build_world(cfg)
@@ -77,7 +88,13 @@ class Simulation:
         self.nonfinite_state = False
         self.support_drop = 0.0
         self.record_every = max(1, round(1.0 / (cfg.server.state_rate_hz * TIMESTEP)))
-        self.recorder = Recorder()
+        self.sink = sink
+        self.length = characteristic_length(self.world.layout.load_half_size)
+        self._record()
+
+    def attach(self, sink: RecordSink) -> None:
+        """Send samples and events to `sink` from now on, starting with a sample of now."""
+        self.sink = sink
         self._record()
 
     @property
@@ -182,6 +199,22 @@ class Simulation:
             n, most = len(leader.pending), lim.max_pending
             return leader.reject(f"leader message refused: {n} already scheduled (max_pending {most})")
         leader.submit(msg, now, lim)
+        self.emit(
+            "leader",
+            -1,
+            f"leader {msg.action}: force {np.round(msg.force, 2).tolist()} N, torque "
+            f"{np.round(msg.torque, 2).tolist()} N·m, from t={max(msg.start, now):.3f} s",
+            {
+                "action": msg.action,
+                "force": msg.force.tolist(),
+                "torque": msg.torque.tolist(),
+                "point": msg.point.tolist(),
+                "frame": msg.frame,
+                "start": max(msg.start, now),
+                "duration": msg.duration if np.isfinite(msg.duration) else None,
+                "ramp": msg.ramp,
+            },
+        )
         return None
 
     # --- safety --------------------------------------------------------------------------------
@@ -190,6 +223,7 @@ class Simulation:
         if not self.guards.latch(i, self.time, self.tick, reason):
             return False
         self.world.brake(i)
+        self.emit("stop", i, f"robot {i} stopped: {reason}", {"reason": reason, "mode": self.stop_mode})
         if self.stop_mode == "release":
             self.world.open_grasp(i)
         self.tau[i] = 0.0  # motors off: the brakes hold the arm
@@ -204,6 +238,7 @@ class Simulation:
             return f"no robot {i} (robots 0 to {self.n - 1})"
         if not self.guards.unlatch(i, self.time, self.tick):
             return f"robot {i} is not stopped"
+        self.emit("reset", i, f"robot {i} reset by the operator")
         return None
 
     @property
@@ -241,34 +276,60 @@ class Simulation:
             self.stop(sc.inject_stop_robot, "an injected fault (server.inject_stop_robot)")
         if 0 <= wc.grasp_close_s <= t and not self.world.grasped(0):
             self.world.close_grasps()
+            self.emit("grasp", -1, "every grasp closes")
         if wc.support and t >= wc.support_lower_s and self.support_drop < wc.support_drop_m:
             dz = wc.support_speed * self.world.model.opt.timestep
             self.world.lower_support(dz)
             self.support_drop += dz
+
+    def emit(self, kind: str, robot: int, detail: str, data: dict[str, Any] | None = None) -> None:
+        """An event at the current sim time, to the sink."""
+        if self.sink is not None:
+            self.sink.event(Event(self.time, kind, robot, detail, data))
 
     def _record(self) -> None:
         w = self.world
         pose = w.load_pose()
         if not np.isfinite(pose).all():
             self.nonfinite_state = True
-        points = grasp_points(w)
-        self.recorder.add(
-            t=self.time,
-            load_pose=pose,
-            load_twist=w.load_twist(),
-            load_com=w.load_com(),
-            leader_wrench=self.leader.applied,
-            hand_poses=w.hand_poses(),
-            tau=self.tau,
-            cmd_step=self.cmd_step,
-            ft_world=w.wrist_wrenches(),
-            hand_mass=w.hand_mass,
-            base_poses=w.base_poses(),
-            grasp_wrenches=grasp_wrenches(w, points),
-            grasp_points=points,
-            load_half_size=w.layout.load_half_size,
-        )
+        if self.sink is None:
+            return
+        self.sink.sample(self.sample(pose))
         self.cmd_step[:] = 0.0
+
+    def sample(self, pose: np.ndarray | None = None) -> Sample:
+        """The ground truth now (`Sample`); every array is a copy."""
+        w, d = self.world, self.world.data
+        points = grasp_points(w)
+        wrenches = grasp_wrenches(w, points)
+        com = w.load_com()
+        internal = decompose(wrenches, points, com, self.length)["internal"][0]
+        q = np.array([d.qpos[r.qpos] for r in w.robots])
+        dq = np.array([d.qvel[r.dof] for r in w.robots])
+        return Sample(
+            t=self.time,
+            load_pose=w.load_pose() if pose is None else pose,
+            load_twist=w.load_twist(),
+            load_com=com,
+            leader_wrench=self.leader.applied.copy(),
+            leader_point=self.leader.point(),
+            q=q,
+            dq=dq,
+            tau=self.tau.copy(),
+            cmd_step=self.cmd_step.copy(),
+            ft_world=w.wrist_wrenches(),
+            hand_poses=w.hand_poses(),
+            base_poses=w.base_poses(),
+            grasped=d.eq_active[w.grasp_eqs].astype(bool),
+            stopped=self.guards.stopped.copy(),
+            status=tuple(self.status),
+            grasp_wrenches=wrenches,
+            grasp_points=points,
+            internal=internal,
+            qpos=d.qpos.copy(),
+            mocap_pos=d.mocap_pos.copy(),
+            mocap_quat=d.mocap_quat.copy(),
+        )
 
     def world_state_message(self) -> bytes:
         w = self.world

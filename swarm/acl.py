@@ -4,12 +4,13 @@ deny) and per-run user/password authentication (docs/access-control.md). Every k
 
 Rights, least privilege (each user only what its role needs):
 - server (the physics server): put every robot's sensors and the world state; subscribe to and
-  receive every robot's command, the leader topic and the operator topic;
+  receive every robot's command and telemetry, the leader topic and the operator topic;
 - monitor (recorders, the launcher's status line): subscribe to and receive every key of the
   world; it puts nothing;
 - leader: put to the leader topic only;
 - operator: put to the operator topic only (e.g. reset a stopped robot);
-- robot<i> (an agent): subscribe to its own sensors only, put its own command only.
+- robot<i> (an agent): subscribe to its own sensors only, put its own command and its own
+  telemetry only (its estimates, for the record: the server and monitors read it, no agent).
 Every user that puts also learns of the subscribers matching its keys (egress
 `declare_subscriber`), so its publishers' `matching_status` works. Nobody but the server may put
 sensors. Clients connect in client mode with scouting off, so they cannot link to each other past
@@ -53,6 +54,7 @@ def access_control(world: str, n: int) -> dict[str, Any]:
     everything, leader, operator = keys.everything(world), keys.leader_wrench(world), keys.operator(world)
     sensors = [keys.sensors(world, i) for i in range(n)]
     commands = [keys.cmd(world, i) for i in range(n)]
+    telemetry = [keys.telemetry(world, i) for i in range(n)]
     grants: dict[str, list[dict[str, Any]]] = {
         # the server learns of every subscriber under the world (a monitor's wildcard one
         # included), so its sensor and world-state publishers reach them; it receives no more
@@ -60,7 +62,7 @@ def access_control(world: str, n: int) -> dict[str, Any]:
         "server": [
             _rule("server_put", ["ingress"], ["put"], [*sensors, keys.world_state(world)]),
             _rule("server_matching", ["egress"], ["declare_subscriber"], [everything]),
-            *_subscribe("server", [*commands, leader, operator]),
+            *_subscribe("server", [*commands, *telemetry, leader, operator]),
         ],
         "monitor": _subscribe("monitor", [everything]),
         "leader": _publish("leader", [leader]),
@@ -69,8 +71,8 @@ def access_control(world: str, n: int) -> dict[str, Any]:
     for i in range(n):
         grants[f"robot{i}"] = [
             *_subscribe(f"r{i}", [sensors[i]]),
-            _rule(f"r{i}_command", ["ingress"], ["put"], [commands[i]]),
-            _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [commands[i]]),
+            _rule(f"r{i}_command", ["ingress"], ["put"], [commands[i], telemetry[i]]),
+            _rule(f"r{i}_matching", ["egress"], ["declare_subscriber"], [commands[i], telemetry[i]]),
         ]
     return {
         "enabled": True,

@@ -20,7 +20,12 @@ class UsageError(SwarmError):
 
 
 class LaunchError(SwarmError, RuntimeError):
-    """A child failed to start or died; the message says which and why, in one line."""
+    """A child failed to start or died; the message says which and why, in one line. `who`
+    names the process at fault (e.g. "agent2", "server"), "launcher" if none."""
+
+    def __init__(self, message: str, who: str = "launcher"):
+        super().__init__(message)
+        self.who = who
 
 
 USAGE_ERRORS: tuple[type[Exception], ...] = (UsageError, ConfigError, DescriptionNotFound)

@@ -3,6 +3,7 @@ so several worlds can share a network.
 
     swarm/<world>/robot/<i>/sensors   server → agent i (its own readings only)
     swarm/<world>/robot/<i>/cmd       agent i → server
+    swarm/<world>/robot/<i>/telemetry agent i → server (its own estimates, for the record only)
     swarm/<world>/leader/wrench       leader → server
     swarm/<world>/world/state         server → monitors (ground truth; never an agent)
     swarm/<world>/operator            operator → server (e.g. reset a stopped robot)
@@ -29,6 +30,11 @@ def sensors(world: str, robot: int) -> str:
 
 def cmd(world: str, robot: int) -> str:
     return f"{world_prefix(world)}/robot/{robot}/cmd"
+
+
+def telemetry(world: str, robot: int) -> str:
+    """Agent i's report about itself (its estimates, its switches): only the server reads it."""
+    return f"{world_prefix(world)}/robot/{robot}/telemetry"
 
 
 def leader_wrench(world: str) -> str:

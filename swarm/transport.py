@@ -87,9 +87,24 @@ def free_port(host: str = "127.0.0.1") -> int:
         return out
 
 
+def port_is_free(port: int, host: str = "127.0.0.1") -> bool:
+    """Whether nothing listens on `port` now (a bind succeeds)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+        return True
+
+
 def fast_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """Lockstep traffic: sent at once (no batching), never dropped."""
     return session.declare_publisher(key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def report_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """Reports (telemetry): dropped rather than ever holding up the sender."""
+    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.DROP)
 
 
 def matched(publisher: zenoh.Publisher) -> bool:

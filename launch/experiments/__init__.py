@@ -17,10 +17,12 @@ class Run:
 
     name: str
     cfg: Scenario  # this run's own configuration (the scenario with the variant's overrides)
-    traj: dict  # the server's ground-truth trajectory (trajectory.npz)
+    traj: dict  # the server's ground truth, from the record (swarm.record_format.trajectory)
     server: dict  # the server's counters (server.json)
     agents: list  # each agent's own counters and switch log
     report_only: bool = False  # a variant that is measured but not checked (e.g. an ablation)
+    failure: dict | None = None  # who failed, what happened, when (None: nothing failed)
+    complete: bool = True  # the run reached its end and its record is whole
 
 
 def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:

@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 
 from launch.experiments.geometry import rotation_from
-from launch.experiments.internal_wrench import characteristic_length, decompose, summary
+from swarm.internal_wrench import characteristic_length, decompose, summary
 
 
 def internal(run, t0: float, t1: float) -> dict:
-    """Internal force/moment summary (launch/experiments/internal_wrench.py) over [t0, t1]."""
+    """Internal force/moment summary (swarm/internal_wrench.py) over [t0, t1]."""
     traj = run.traj
     k = (traj["t"] >= t0) & (traj["t"] <= t1)
     half = traj["load_half_size"][0]

@@ -8,7 +8,7 @@ next stage (or the end). From ground truth:
 - `robots_switched` (robots whose own log shows a switch to the second context during stage 2)
   and `switch_spread_s`;
 - internal force and moment (the part of the robots' wrenches on the load that cancels,
-  launch/experiments/internal_wrench.py) over both stages.
+  swarm/internal_wrench.py) over both stages.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ import json
 from conftest import swarm
 
 from launch.experiments import Run, evaluate
-from launch.inprocess import run_inprocess
+from launch.inprocess import run_inprocess, trajectory
 from launch.scenario import load_scenario
 
 # --- fig5 over real processes, through the access-controlled router -----------------------------
@@ -45,7 +45,7 @@ def test_fig5_on_a_ring_of_three_uses_rotated_task_rows_and_passes():
     run = Run(
         "",
         scn,
-        sim.recorder.arrays(),
+        trajectory(sim),
         sim.stats() | {"wall_time_s": 1.0, "sim_time_s": sim.time},
         [t.stats() | {"logs": t.logs()} for t in telemetry],
     )

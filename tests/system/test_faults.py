@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, free_port, read_pids, swarm, wait_dead, wait_for
 
+from launch.record import read_record, trajectory
 from launch.scenario import SCENARIO_DIR
 from swarm import keys, protocol, transport
 
@@ -188,8 +189,8 @@ def test_a_live_fuzz_changes_nothing_and_every_rejection_is_counted(started, tmp
             pubs[key].put(payload)
         time.sleep(0.5)
     assert p.wait(180) == 0, "".join(p.lines)
-    with np.load(clean / "trajectory.npz") as a, np.load(fuzzed / "trajectory.npz") as b:
-        np.testing.assert_allclose(b["load_pose"][-1], a["load_pose"][-1], rtol=0, atol=1e-9)
+    a, b = (trajectory(read_record(d)) for d in (clean, fuzzed))
+    np.testing.assert_allclose(b["load_pose"][-1], a["load_pose"][-1], rtol=0, atol=1e-9)
     server = json.loads((fuzzed / "server.json").read_text())
     rejected = server["rejected_messages"]
     assert sum(rejected.values()) == len(messages), rejected

@@ -14,6 +14,7 @@ import numpy as np
 import zenoh
 from conftest import free_port, read_pids, wait_dead, wait_for
 
+from launch.record import read_record, trajectory
 from swarm import keys, protocol, transport
 
 W = "default"
@@ -136,9 +137,8 @@ def test_leader_bypasses_are_refused_and_counted_and_the_load_stays_within_limit
     if "leader_clamps" in server:
         assert server["leader_clamps"] == 0  # nothing that was accepted needed the guard
 
-    with np.load(out / "trajectory.npz") as f:
-        recorded = f["leader_wrench"]
-    for name, w in (("trajectory.npz", recorded), ("world state", seen)):
+    recorded = trajectory(read_record(out))["leader_wrench"]
+    for name, w in (("record", recorded), ("world state", seen)):
         force, moment = np.linalg.norm(w[:, :3], axis=1), np.linalg.norm(w[:, 3:], axis=1)
         print(f"{name}: {len(w)} samples, max |F| {force.max():.4f} N, max |M| {moment.max():.4f} N·m")
         assert force.max() <= MAX_FORCE * (1 + 1e-9) and moment.max() <= MAX_TORQUE * (1 + 1e-9), name

@@ -15,6 +15,7 @@ from conftest import ROOT, wait_dead
 
 from launch.hosts import NetnsUnavailable, TwoHosts, run_two_hosts
 from launch.processes import Child
+from launch.record import read_record, trajectory
 
 SCENARIO = "fig5"  # the issue asks for fig5 across hosts: 17 s of sim time, ~45 s on 2 cores
 ROBOTS = 4
@@ -156,8 +157,8 @@ def test_by_hand_as_the_readme_says(net, tmp_path):
             c.stop()
     stats = json.loads((out / "server.json").read_text())
     assert stats["ticks"] == 1000 and stats["missed_commands"] == 0 and stats["leader_errors"] == []
-    with np.load(out / "trajectory.npz") as f:
-        assert np.isclose(f["leader_wrench"][:, :3], [10, 5, 0]).all(axis=1).any()  # the push
+    leader = trajectory(read_record(out))["leader_wrench"]
+    assert np.isclose(leader[:, :3], [10, 5, 0]).all(axis=1).any()  # the push
     assert wait_dead([c.pid for c in children]) == []
 
 

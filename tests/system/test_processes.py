@@ -12,6 +12,7 @@ import pytest
 from conftest import free_port, read_pids, swarm, wait_dead, wait_for
 
 from launch.inprocess import run_inprocess
+from launch.record import read_record, trajectory
 from launch.scenario import load_scenario
 from swarm import keys, protocol, transport
 
@@ -40,8 +41,7 @@ def run_hold(tmp_path, n, seed=1, duration=1.5, name="run"):
     )
     assert r.returncode == 0, r.stdout + r.stderr
     summary = json.loads((out / "summary.json").read_text())
-    with np.load(out / "trajectory.npz") as f:
-        traj = {k: f[k] for k in f.files}
+    traj = trajectory(read_record(out))
     pids = json.loads((out / "pids.json").read_text())
     return summary, traj, pids
 
@@ -227,8 +227,7 @@ def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, 
     assert wait_dead(pids.values()) == []
     server = json.loads((out / "server.json").read_text())
     assert 0 < server["ticks"] < 14000
-    with np.load(out / "trajectory.npz") as f:
-        assert len(f["t"]) >= server["ticks"] // 10
+    assert len(trajectory(read_record(out))["t"]) >= server["ticks"] // 10
 
 
 def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
@@ -291,8 +290,8 @@ def test_a_stalled_agent_is_latched_by_the_watchdog_and_an_operator_reset_brings
     assert server["stopped_robots"][0]["reason"] == "no answer for 2 s"
     assert [s["robot"] for s in server["resets"]] == [1]
     assert server["ignored_while_stopped"] > 0
-    with np.load(out / "trajectory.npz") as f:
-        t, tau = f["t"], f["tau"]
+    traj = trajectory(read_record(out))
+    t, tau = traj["t"], traj["tau"]
     reset_t = server["resets"][0]["t"]
     stopped = (t > server["stopped_robots"][0]["t"] + 0.01) & (t < reset_t)
     assert np.abs(tau[stopped, 1]).max() == 0.0  # motors off while braked

@@ -7,15 +7,16 @@ import numpy as np
 import pytest
 
 from launch.experiments import Run, evaluate
-from launch.inprocess import run_inprocess
+from launch.inprocess import run_inprocess, trajectory
 from launch.scenario import load_scenario
 from physics_server.simulation import Simulation
+from swarm.record_format import MemorySink
 
 
 def hold(n: int, seed: int = 0, **kw):
     scn = load_scenario("hold", robots=n, **kw)
     sim, agents, telemetry = run_inprocess(scn, seed)
-    return scn, sim, agents, telemetry, sim.recorder.arrays()
+    return scn, sim, agents, telemetry, trajectory(sim)
 
 
 @pytest.mark.parametrize("n", [1, 4])
@@ -42,14 +43,14 @@ def test_hold_push_and_release(n):
 
 def test_a_diverging_world_fails_the_run_check():
     scn = load_scenario("hold", robots=1, duration=0.01)
-    sim = Simulation(scn.config, 0)
+    sim = Simulation(scn.config, 0, sink=MemorySink())
     sim.step()
     sim.world.data.qvel[:] = 1e12  # what a diverging integration looks like to MuJoCo
     sim.step()
     sim.step()
     stats = sim.stats() | {"wall_time_s": 1.0}
     assert stats["physics_warnings"].get("bad_qvel", 0) >= 1
-    _, checks = evaluate("hold", [Run("", scn, sim.recorder.arrays(), stats, [])])
+    _, checks = evaluate("hold", [Run("", scn, trajectory(sim), stats, [])])
     assert ("physics_diverged", 1, 0, False) in [tuple(c) for c in checks]
 
 

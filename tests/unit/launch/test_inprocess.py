@@ -6,7 +6,7 @@ import numpy as np
 
 from agents.agent import Agent
 from agents.telemetry import Telemetry
-from launch.inprocess import run_inprocess
+from launch.inprocess import run_inprocess, trajectory
 from launch.scenario import load_scenario
 from physics_server.simulation import Simulation
 from swarm import protocol
@@ -14,7 +14,7 @@ from swarm import protocol
 
 def final_pose(n: int, seed: int = 0, **kw) -> np.ndarray:
     sim, _, _ = run_inprocess(load_scenario("hold", robots=n, **kw), seed)
-    return sim.recorder.arrays()["load_pose"][-1]
+    return trajectory(sim)["load_pose"][-1]
 
 
 def test_run_inprocess_returns_the_simulation_agents_and_their_telemetry():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents.model import RobotModel
-from launch.inprocess import run_inprocess
+from launch.inprocess import run_inprocess, trajectory
 from launch.scenario import load_scenario
 from physics_server.simulation import build_world
 from physics_server.world import BaseParams, World, panda_spec
@@ -96,7 +96,7 @@ def test_load_sags_less_than_a_millimetre(n):
     stats = sim.stats()
     assert stats["ticks"] == 500 and stats["missed_commands"] == 0
     assert not stats["nonfinite_state"]
-    positions = sim.recorder.arrays()["load_pose"][:, :3]
+    positions = trajectory(sim)["load_pose"][:, :3]
     assert len(positions) > 10
     sag = np.linalg.norm(positions - sim.world.layout.load_center, axis=1)
     assert sag.max() < 1e-3

@@ -33,7 +33,7 @@ def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
     assert all(_endpoints(apart[u], "connect") == ["tcp/10.0.0.1:7447"] for u in ("robot0", "leader"))
 
 
-def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command():
+def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command_and_telemetry():
     acl = access_control(W, 2)
     assert acl["enabled"] and acl["default_permission"] == "deny"
     rules = {r["id"]: r for r in acl["rules"]}
@@ -41,9 +41,11 @@ def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command():
     for i in range(2):
         own = [rules[r] for r in policies[f"robot{i}"]["rules"]]
         exprs = {e for r in own for e in r["key_exprs"]}
-        assert exprs == {keys.sensors(W, i), keys.cmd(W, i)}
+        assert exprs == {keys.sensors(W, i), keys.cmd(W, i), keys.telemetry(W, i)}
         puts = [r for r in own if r["flows"] == ["ingress"] and r["messages"] == ["put"]]
-        assert [r["key_exprs"] for r in puts] == [[keys.cmd(W, i)]]
+        assert [r["key_exprs"] for r in puts] == [[keys.cmd(W, i), keys.telemetry(W, i)]]
+        subscribed = [r for r in own if r["flows"] == ["ingress"] and r["messages"] == ["declare_subscriber"]]
+        assert [r["key_exprs"] for r in subscribed] == [[keys.sensors(W, i)]]  # never a telemetry key
     leader = [rules[r] for r in policies["leader"]["rules"]]
     assert {e for r in leader for e in r["key_exprs"]} == {keys.leader_wrench(W)}
     operator = [rules[r] for r in policies["operator"]["rules"]]

@@ -1,4 +1,4 @@
-"""The internal/manipulating split of grasp wrenches (launch/experiments/internal_wrench.py), on
+"""The internal/manipulating split of grasp wrenches (swarm/internal_wrench.py), on
 synthetic wrenches."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from launch.experiments.internal_wrench import characteristic_length, decompose, summary
+from swarm.internal_wrench import characteristic_length, decompose, summary
 
 
 def _grasp_map(p: np.ndarray, c: np.ndarray) -> np.ndarray:

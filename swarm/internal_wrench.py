@@ -1,7 +1,7 @@
 """Internal (squeeze / pull / twist) wrenches between robots carrying one load (Fig. 5 ground truth).
 
 Robot i applies on the load w_i = [f_i, m_i]: a force and a moment about its grasp point p_i, both
-in the world frame (`physics_server.grasp_wrenches.grasp_wrenches`). The grasp map G (6×6N) sends
+in the world frame (the physics server records them). The grasp map G (6×6N) sends
 the stacked w to the net wrench on the load about its centre of mass c:
 
     F = Σ f_i,    M_c = Σ (m_i + (p_i − c) × f_i).
@@ -27,9 +27,10 @@ G⁺ = Gᵀ(GGᵀ)⁻¹ and the projection is computed with one batched 6×6 sol
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def characteristic_length(half_size) -> float:
+def characteristic_length(half_size: ArrayLike) -> float:
     """The load's half-diagonal (m), from its box half-sizes."""
     return float(np.linalg.norm(np.asarray(half_size, dtype=float)))
 
@@ -41,7 +42,9 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
-def decompose(wrenches, grasp_points, com, length: float) -> dict:
+def decompose(
+    wrenches: ArrayLike, grasp_points: ArrayLike, com: ArrayLike, length: float
+) -> dict[str, np.ndarray]:
     """Split each sample's robot wrenches into manipulating and internal parts.
 
     wrenches: (T, N, 6) [force (N), moment about the robot's grasp point (N·m)], world frame,
@@ -98,7 +101,7 @@ def decompose(wrenches, grasp_points, com, length: float) -> dict:
     }
 
 
-def summary(decomposition: dict) -> dict:
+def summary(decomposition: dict[str, np.ndarray]) -> dict[str, float]:
     """RMS (over time and robots) and max of the per-robot internal force and moment norms."""
     fn, mn = decomposition["internal_force"], decomposition["internal_moment"]
     return {
@@ -110,11 +113,11 @@ def summary(decomposition: dict) -> dict:
 
 
 def from_trajectory(
-    traj: dict,
+    traj: dict[str, np.ndarray],
     length: float,
     wrench_key: str = "grasp_wrenches",
     point_key: str = "grasp_points",
     com_key: str = "load_com",
-) -> dict:
+) -> dict[str, np.ndarray]:
     """`decompose` on a recorded trajectory holding those three series (names as recorded)."""
     return decompose(traj[wrench_key], traj[point_key], traj[com_key], length)

@@ -1,0 +1,318 @@
+"""The run's record, written while it runs: an MCAP file through foxglove-sdk (docs/record.md).
+
+The layout (topics, fields, metadata) is swarm/record_format.py. Samples and events arrive from
+the spine (`Simulation`'s sink); the server hands over the agents' own telemetry. Every
+`FLUSH_EVERY_S` of sim time (or second of wall time, whichever comes first) the current chunk is
+closed and flushed to the disk, so a `kill -9` of the server loses at most that much; memory
+stays flat however long the run. `close` writes the summary section (a clean end).
+
+Foxglove's 3D panel shows the world from three things written here: /tf (every body of the
+MuJoCo world as a frame, relative to its parent), /scene (the load, the support and the bases as
+primitives) and each robot's URDF (/robot/{i}/robot_description, links prefixed `r{i}/`).
+"""
+
+from __future__ import annotations
+
+import datetime
+import importlib.metadata
+import json
+import logging
+import platform
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import foxglove
+import mujoco
+import numpy as np
+from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+from foxglove.mcap import MCAPWriteOptions
+from foxglove.messages import (
+    Color,
+    CubePrimitive,
+    CylinderPrimitive,
+    FrameTransform,
+    FrameTransforms,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector3,
+)
+
+from physics_server.world import World
+from swarm import record_format as fmt
+from swarm.config import SwarmConfig
+from swarm.errors import UsageError
+from swarm.robot_description import panda_urdf_text
+
+log = logging.getLogger("swarm.server")
+
+PACKAGES = ("force-swarm", "mujoco", "eclipse-zenoh", "numpy", "msgpack", "foxglove-sdk", "pin")
+
+
+def versions() -> dict[str, str]:
+    """Python's and each package's version (absent ones left out)."""
+    out = {"python": platform.python_version()}
+    for p in PACKAGES:
+        try:
+            out[p] = importlib.metadata.version(p)
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def prefixed_urdf(i: int, text: str | None = None) -> str:
+    """The Panda URDF for robot i: links and joints prefixed `r{i}/` (its frames in /tf), mesh
+    paths as file:// URLs (they resolve on the machine that ran it)."""
+    p = fmt.frame_prefix(i)
+    text = panda_urdf_text() if text is None else text
+    text = re.sub(r'(<(?:link|joint)\s+name=")', r"\1" + p, text)
+    text = re.sub(r'(<(?:parent|child)\s+link=")', r"\1" + p, text)
+    text = re.sub(r'(<mimic\s+joint=")', r"\1" + p, text)
+    return re.sub(r'filename="/', 'filename="file:///', text)
+
+
+def _stamp(t: float) -> Timestamp:
+    ns = int(round(t * 1e9))
+    return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+class FrameTree:
+    """Every named body of a model as a frame relative to its parent (world: "world").
+
+    `moving` bodies (a joint or mocap) are sent every sample; the rest once and with each flush."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        names = [model.body(b).name or f"body{b}" for b in range(model.nbody)]
+        names[0] = "world"
+        self.names = names
+        self.parent = model.body_parentid.copy()
+        moving = (model.body_jntnum > 0) | (model.body_mocapid >= 0)
+        self.moving = np.flatnonzero(moving[1:]) + 1
+        self.static = np.flatnonzero(~moving[1:]) + 1
+
+    def update(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> None:
+        d = self.data
+        d.qpos[:] = qpos
+        d.mocap_pos[:] = mocap_pos
+        d.mocap_quat[:] = mocap_quat
+        mujoco.mj_kinematics(self.model, d)
+
+    def transforms(self, t: float, bodies: np.ndarray) -> list[FrameTransform]:
+        """Each body's pose in its parent's frame at sim time t (after `update`)."""
+        d, ts = self.data, _stamp(t)
+        par = self.parent[bodies]
+        xpos, xquat = d.xpos, d.xquat
+        out = []
+        rel_q, conj = np.empty(4), np.empty(4)
+        for b, p in zip(bodies.tolist(), par.tolist()):
+            R = d.xmat[p].reshape(3, 3)
+            v = R.T @ (xpos[b] - xpos[p])
+            mujoco.mju_negQuat(conj, xquat[p])
+            mujoco.mju_mulQuat(rel_q, conj, xquat[b])
+            out.append(
+                FrameTransform(
+                    timestamp=ts,
+                    parent_frame_id=self.names[p],
+                    child_frame_id=self.names[b],
+                    translation=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
+                    rotation=Quaternion(
+                        x=float(rel_q[1]), y=float(rel_q[2]), z=float(rel_q[3]), w=float(rel_q[0])
+                    ),
+                )
+            )
+        return out
+
+
+def scene(model: mujoco.MjModel, names: list[str]) -> SceneUpdate:
+    """The world's primitive geoms (boxes, spheres, cylinders; the robots' meshes come from
+    their URDFs), each locked to its body's frame."""
+    entities = []
+    for b in range(1, model.nbody):
+        cubes, spheres, cylinders = [], [], []
+        for g in range(model.body_geomadr[b], model.body_geomadr[b] + model.body_geomnum[b]):
+            kind, size = model.geom_type[g], model.geom_size[g]
+            pose = Pose(
+                position=Vector3(
+                    x=float(model.geom_pos[g][0]),
+                    y=float(model.geom_pos[g][1]),
+                    z=float(model.geom_pos[g][2]),
+                ),
+                orientation=Quaternion(
+                    x=float(model.geom_quat[g][1]),
+                    y=float(model.geom_quat[g][2]),
+                    z=float(model.geom_quat[g][3]),
+                    w=float(model.geom_quat[g][0]),
+                ),
+            )
+            r, gr, bl, a = (float(c) for c in model.geom_rgba[g])
+            color = Color(r=r, g=gr, b=bl, a=a)
+            if kind == mujoco.mjtGeom.mjGEOM_BOX:
+                s = Vector3(x=2 * float(size[0]), y=2 * float(size[1]), z=2 * float(size[2]))
+                cubes.append(CubePrimitive(pose=pose, size=s, color=color))
+            elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+                d = 2 * float(size[0])
+                spheres.append(SpherePrimitive(pose=pose, size=Vector3(x=d, y=d, z=d), color=color))
+            elif kind in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+                d, h = 2 * float(size[0]), 2 * float(size[1])
+                cylinders.append(
+                    CylinderPrimitive(
+                        pose=pose, size=Vector3(x=d, y=d, z=h), bottom_scale=1, top_scale=1, color=color
+                    )
+                )
+        if cubes or spheres or cylinders:
+            entities.append(
+                SceneEntity(
+                    timestamp=_stamp(0.0),
+                    frame_id=names[b],
+                    id=names[b],
+                    frame_locked=True,
+                    cubes=cubes,
+                    spheres=spheres,
+                    cylinders=cylinders,
+                )
+            )
+    return SceneUpdate(entities=entities)
+
+
+class RecordWriter:
+    """Writes one run's record to `path` (it must not exist)."""
+
+    def __init__(
+        self,
+        path: Path,
+        cfg: SwarmConfig,
+        world: World,
+        seed: int,
+        flush_every_s: float = fmt.FLUSH_EVERY_S,
+        flush_wall_s: float = 1.0,
+    ):
+        """Args:
+        path: the record file; its folder is created.
+        cfg: the run's resolved configuration (written as metadata).
+        world: the world being recorded (its model names the frames).
+        seed: the run's seed (metadata).
+        flush_every_s: close a chunk at least every this many s of sim time...
+        flush_wall_s: ...and of wall time.
+        """
+        if path.exists():
+            raise UsageError(f"a record already exists at {path}; remove it or choose another --out")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"cannot create {path.parent}: {exc.strerror}") from None
+        self.path = path
+        self.ctx = foxglove.Context()
+        options = MCAPWriteOptions(compression_threads=0, profile=fmt.PROFILE, chunk_size=None)
+        self.writer = foxglove.open_mcap(path, context=self.ctx, writer_options=options)
+        self.n = world.layout.n
+        self.flush_every_s, self.flush_wall_s = flush_every_s, flush_wall_s
+        self._channels: dict[str, foxglove.Channel] = {}
+        self.tree = FrameTree(world.model)
+        self.tf = FrameTransformsChannel(fmt.TF, context=self.ctx)
+        self.closed = False
+        self.samples = 0
+        self._last_flush_t = 0.0
+        self._last_flush_wall = time.monotonic()
+        self._started = False
+        model = world.model
+        self.writer.write_metadata(
+            "run",
+            {
+                "scenario": cfg.scenario.name,
+                "world": cfg.scenario.world,
+                "robots": str(self.n),
+                "mode": cfg.server.mode,
+                "seed": str(seed),
+                "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            },
+        )
+        self.writer.write_metadata("config", {"json": json.dumps(cfg.to_tables())})
+        self.writer.write_metadata("versions", versions())
+        self.writer.write_metadata(
+            "world",
+            {
+                "timestep": repr(float(model.opt.timestep)),
+                "hand_mass": repr(float(world.hand_mass)),
+                "load_half_size": json.dumps([float(v) for v in world.layout.load_half_size]),
+                "nq": str(model.nq),
+                "nmocap": str(model.nmocap),
+                "robots": str(self.n),
+            },
+        )
+        SceneUpdateChannel(fmt.SCENE, context=self.ctx).log(scene(model, self.tree.names), log_time=0)
+        for i in range(self.n):
+            self._log(fmt.robot_description(i), "swarm.RobotDescription", {"data": prefixed_urdf(i)}, 0.0)
+
+    def _channel(self, topic: str, schema: str) -> foxglove.Channel:
+        ch = self._channels.get(topic)
+        if ch is None:
+            s = foxglove.Schema(
+                name=schema, encoding="jsonschema", data=json.dumps(fmt.SCHEMAS[schema]).encode()
+            )
+            ch = self._channels[topic] = foxglove.Channel(
+                topic, message_encoding="json", schema=s, context=self.ctx
+            )
+        return ch
+
+    def _log(self, topic: str, schema: str, msg: dict[str, Any], t: float) -> None:
+        self._channel(topic, schema).log(json.dumps(msg).encode(), log_time=int(round(t * 1e9)))
+
+    # --- what the run produces -------------------------------------------------------------------
+    def sample(self, s: fmt.Sample) -> None:
+        """One state-rate sample: every numeric topic and the moving frames."""
+        if self.closed:
+            return
+        schema = {
+            fmt.LOAD: "swarm.Load",
+            fmt.LEADER: "swarm.Leader",
+            fmt.INTERNAL: "swarm.Internal",
+            fmt.MUJOCO: "swarm.MujocoState",
+        }
+        for topic, msg in fmt.sample_messages(s):
+            self._log(topic, schema.get(topic, "swarm.RobotState"), msg, s.t)
+        tree = self.tree
+        tree.update(s.qpos, s.mocap_pos, s.mocap_quat)
+        bodies = tree.moving if self._started else np.arange(1, tree.model.nbody)
+        self.tf.log(FrameTransforms(transforms=tree.transforms(s.t, bodies)), log_time=int(round(s.t * 1e9)))
+        self._started = True
+        self.samples += 1
+        self._maybe_flush(s.t)
+
+    def event(self, e: fmt.Event) -> None:
+        if not self.closed:
+            self._log(fmt.EVENTS, "swarm.Event", fmt.event_message(e), e.t)
+
+    def agent_log(self, i: int, t: float, msg: dict[str, Any]) -> None:
+        """Robot i's agent's own telemetry (its wrench estimate, its load belief)."""
+        if not self.closed:
+            self._log(fmt.robot_agent(i), "swarm.AgentLog", {"t": t} | msg, t)
+
+    def _maybe_flush(self, t: float) -> None:
+        now = time.monotonic()
+        if t - self._last_flush_t >= self.flush_every_s or now - self._last_flush_wall >= self.flush_wall_s:
+            tree = self.tree  # the fixed frames again, so that a viewer seeking anywhere has them
+            self.tf.log(
+                FrameTransforms(transforms=tree.transforms(t, tree.static)), log_time=int(round(t * 1e9))
+            )
+            self.writer.flush()
+            self._last_flush_t, self._last_flush_wall = t, now
+
+    def close(self, end: dict[str, Any] | None = None, t: float | None = None) -> None:
+        """Write the end (the server's counters as metadata `end`), the summary section, and close."""
+        if self.closed:
+            return
+        if end is not None:
+            if t is not None:
+                self.event(fmt.Event(t, fmt.END, -1, "the run ended", {"failure": end.get("failure")}))
+            self.writer.write_metadata("end", {"json": json.dumps(end, default=float)})
+        self.writer.close()
+        self.closed = True
+        size = self.path.stat().st_size / 1e6
+        log.info(f"swarm-server: record {self.path} ({size:.1f} MB, {self.samples} samples)")
