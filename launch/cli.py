@@ -17,7 +17,7 @@ from types import FrameType
 from typing import Any
 
 from swarm.config import DEFAULT_ENDPOINT, DEFAULT_PORT, DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
-from swarm.errors import UsageError, one_line_errors, setup_logging
+from swarm.errors import LaunchError, UsageError, one_line_errors, setup_logging
 
 __all__ = ["Parser", "UsageError", "interruptible", "main", "parser"]
 
@@ -236,9 +236,19 @@ def cmd_launch(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / "launch"
     with RunFolder(out):
         clear_outputs(out, scn.name)
-        port = args.port
-        if port is None:
-            port = DEFAULT_PORT if transport.port_is_free(DEFAULT_PORT) else transport.free_port()
+        if args.port is not None:
+            return launch_live(scn, out, args.seed, args.port, acl=not args.no_acl, where=args.where)
+        # the default port if no other world holds it, else a free one; two launches at once
+        # may both see it free, and then the one that lost the race moves to a free port
+        port = DEFAULT_PORT if transport.port_is_free(DEFAULT_PORT) else transport.free_port()
+        try:
+            return launch_live(scn, out, args.seed, port, acl=not args.no_acl, where=args.where)
+        except LaunchError as exc:
+            if "Address already in use" not in str(exc):
+                raise
+        port = transport.free_port()
+        logging.getLogger("swarm").warning(f"swarm: port {DEFAULT_PORT} was taken meanwhile; using {port}")
+        clear_outputs(out, scn.name)
         return launch_live(scn, out, args.seed, port, acl=not args.no_acl, where=args.where)
 
 

@@ -104,30 +104,35 @@ class FrameTree:
         d.mocap_quat[:] = mocap_quat
         mujoco.mj_kinematics(self.model, d)
 
-    def transforms(self, t: float, bodies: np.ndarray) -> list[FrameTransform]:
-        """Each body's pose in its parent's frame at sim time t (after `update`)."""
-        d, ts = self.data, _stamp(t)
+    def relative(self, bodies: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each body's pose in its parent's frame (after `update`): positions (k, 3) m and
+        quaternions (k, 4) wxyz."""
+        d = self.data
         par = self.parent[bodies]
-        xpos, xquat = d.xpos, d.xquat
-        out = []
-        rel_q, conj = np.empty(4), np.empty(4)
-        for b, p in zip(bodies.tolist(), par.tolist()):
-            R = d.xmat[p].reshape(3, 3)
-            v = R.T @ (xpos[b] - xpos[p])
-            mujoco.mju_negQuat(conj, xquat[p])
-            mujoco.mju_mulQuat(rel_q, conj, xquat[b])
-            out.append(
-                FrameTransform(
-                    timestamp=ts,
-                    parent_frame_id=self.names[p],
-                    child_frame_id=self.names[b],
-                    translation=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
-                    rotation=Quaternion(
-                        x=float(rel_q[1]), y=float(rel_q[2]), z=float(rel_q[3]), w=float(rel_q[0])
-                    ),
-                )
+        R = d.xmat[par].reshape(-1, 3, 3)
+        pos = np.einsum("kji,kj->ki", R, d.xpos[bodies] - d.xpos[par])  # Rᵀ (x_b − x_p)
+        quat = np.empty((len(bodies), 4))
+        conj = np.empty(4)
+        for k, (b, p) in enumerate(zip(bodies.tolist(), par.tolist())):
+            mujoco.mju_negQuat(conj, d.xquat[p])
+            mujoco.mju_mulQuat(quat[k], conj, d.xquat[b])
+        return pos, quat
+
+    def transforms(self, t: float, bodies: np.ndarray) -> list[FrameTransform]:
+        """`relative` as Foxglove frame transforms stamped with sim time t."""
+        ts = _stamp(t)
+        pos, quat = self.relative(bodies)
+        names, par = self.names, self.parent[bodies].tolist()
+        return [
+            FrameTransform(
+                timestamp=ts,
+                parent_frame_id=names[p],
+                child_frame_id=names[b],
+                translation=Vector3(x=v[0], y=v[1], z=v[2]),
+                rotation=Quaternion(x=q[1], y=q[2], z=q[3], w=q[0]),
             )
-        return out
+            for b, p, v, q in zip(bodies.tolist(), par, pos.tolist(), quat.tolist())
+        ]
 
 
 def scene(model: mujoco.MjModel, names: list[str]) -> SceneUpdate:

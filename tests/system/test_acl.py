@@ -347,3 +347,20 @@ def test_a_wrong_password_cannot_connect(router, tmp_path):
     bad.write_text(json.dumps(cfg))
     with pytest.raises(zenoh.ZError):
         transport.open_from_file(bad)
+
+
+def test_an_agents_telemetry_reaches_the_server_and_no_other_agent(router):
+    _, session = router
+    server = Inbox(session("server"), keys.telemetry(W, 0))
+    server_other = Inbox(session("server"), keys.telemetry(W, 1))
+    peer = Inbox(session("robot1"), keys.telemetry(W, 0))  # another agent listening in
+    peer_wild = Inbox(session("robot1"), f"swarm/{W}/**")
+    settle()
+    robot0 = session("robot0")
+    for _ in range(N):
+        robot0.put(keys.telemetry(W, 0), b"t0")
+        robot0.put(keys.telemetry(W, 1), SPOOF)  # robot0 may not report for robot1
+    wait_for(lambda: server.count() == N, 10, "the server's telemetry")
+    settle()
+    assert server.count(payload=b"t0") == N and server_other.count() == 0
+    assert peer.count() == 0 and peer_wild.count(payload=b"t0") == 0 and peer_wild.count(payload=SPOOF) == 0
