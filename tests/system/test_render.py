@@ -108,3 +108,19 @@ def test_swarm_render_command(gl, recorded, tmp_path):
     r = swarm("render", str(recorded), "--camera", "overhead")
     lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
     assert r.returncode == 2 and len(lines) == 1 and "iso, side, front, top" in lines[0], lines
+
+
+@pytest.mark.parametrize("value,needle", [("bogus", "MUJOCO_GL=bogus"), ("wgl", "MUJOCO_GL=wgl")])
+def test_a_mujoco_gl_render_cannot_use_is_one_line(recorded, value, needle):
+    """mujoco itself fails to import with a bad MUJOCO_GL: still one line, exit 2."""
+    env = dict(os.environ, MUJOCO_GL=value)
+    p = subprocess.run(
+        [sys.executable, "-m", "launch.cli", "render", str(recorded)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
+    )
+    lines = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and needle in lines[0], (p.returncode, lines)
