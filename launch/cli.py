@@ -201,7 +201,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             for rec in summary["record"]:
                 folder = Path(rec).parent
                 if (folder / "record.mcap").is_file():
-                    render(folder, folder / f"{scn.name}.mp4")
+                    v = render(folder, folder / f"{scn.name}.mp4")
+                    fps = f"{v.render_fps:.1f} fps"
+                    print(f"  video {v.path}: {v.frames} frames in {v.seconds:.1f} s ({fps})")
     for c in summary["checks"]:
         mark = "INCOMPLETE" if c.get("incomplete") else "PASS" if c["passed"] else "FAIL"
         print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
