@@ -18,7 +18,7 @@ class Ring:
     """The last `size` rows of a log (fixed memory), oldest first on read."""
 
     def __init__(self, size: int, width: int):
-        self.rows = np.zeros((size, width))
+        self.rows = np.full((size, width), 0.0)  # written now: resident from the start, flat after
         self.n = 0
 
     def add(self, *values: float) -> None:
@@ -38,7 +38,7 @@ class Telemetry:
         self.agent = agent
         if size & (size - 1):
             raise ValueError(f"size must be a power of two, got {size}")
-        self.step_us = np.zeros(size)  # ring buffer of recent step times (µs)
+        self.step_us = np.full(size, 0.0)  # ring buffer of recent step times (µs), resident now
         self._mask = size - 1
         self.wrench_log = Ring(size, 7)  # [t, ŵ] at 100 Hz, the last ~11 min
         self.belief_log = Ring(size, 5)  # [t, m, c (TCP frame)] when the belief is revised

@@ -76,6 +76,21 @@ def prefixed_urdf(i: int, text: str | None = None) -> str:
     return re.sub(r'filename="/', 'filename="file:///', text)
 
 
+def _mul_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of (k, 4) wxyz quaternions, row by row."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=1,
+    )
+
+
 def _stamp(t: float) -> Timestamp:
     ns = int(round(t * 1e9))
     return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
@@ -111,11 +126,7 @@ class FrameTree:
         par = self.parent[bodies]
         R = d.xmat[par].reshape(-1, 3, 3)
         pos = np.einsum("kji,kj->ki", R, d.xpos[bodies] - d.xpos[par])  # Rᵀ (x_b − x_p)
-        quat = np.empty((len(bodies), 4))
-        conj = np.empty(4)
-        for k, (b, p) in enumerate(zip(bodies.tolist(), par.tolist())):
-            mujoco.mju_negQuat(conj, d.xquat[p])
-            mujoco.mju_mulQuat(quat[k], conj, d.xquat[b])
+        quat = _mul_quat(d.xquat[par] * [1.0, -1.0, -1.0, -1.0], d.xquat[bodies])  # q_p⁻¹ q_b
         return pos, quat
 
     def transforms(self, t: float, bodies: np.ndarray) -> list[FrameTransform]:
@@ -302,12 +313,13 @@ class RecordWriter:
     def _maybe_flush(self, t: float) -> None:
         now = time.monotonic()
         if t - self._last_flush_t >= self.flush_every_s or now - self._last_flush_wall >= self.flush_wall_s:
-            tree = self.tree  # the fixed frames again, so that a viewer seeking anywhere has them
-            self.tf.log(
-                FrameTransforms(transforms=tree.transforms(t, tree.static)), log_time=int(round(t * 1e9))
-            )
-            self.writer.flush()
-            self._last_flush_t, self._last_flush_wall = t, now
+            self._flush(t, now)
+
+    def _flush(self, t: float, now: float) -> None:
+        tree = self.tree  # the fixed frames again, so that a viewer seeking anywhere has them
+        self.tf.log(FrameTransforms(transforms=tree.transforms(t, tree.static)), log_time=int(round(t * 1e9)))
+        self.writer.flush()
+        self._last_flush_t, self._last_flush_wall = t, now
 
     def close(self, end: dict[str, Any] | None = None, t: float | None = None) -> None:
         """Write the end (the server's counters as metadata `end`), the summary section, and close."""

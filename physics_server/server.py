@@ -75,15 +75,21 @@ class Deferred:
 
     def __init__(self) -> None:
         self.items: list[fmt.Sample | fmt.Event] = []
+        # its own lock, not the spine's: the loop takes the items every tick, and the spine's
+        # lock is then busy with the commands coming in
+        self.lock = threading.Lock()
 
     def sample(self, s: fmt.Sample) -> None:
-        self.items.append(s)
+        with self.lock:
+            self.items.append(s)
 
     def event(self, e: fmt.Event) -> None:
-        self.items.append(e)
+        with self.lock:
+            self.items.append(e)
 
     def take(self) -> list[fmt.Sample | fmt.Event]:
-        items, self.items = self.items, []
+        with self.lock:
+            items, self.items = self.items, []
         return items
 
 
@@ -99,7 +105,7 @@ class Overruns:
     """Real time: which of the last `window` ticks overran their period."""
 
     def __init__(self, window: int):
-        self.ring = np.zeros(window, bool)
+        self.ring = np.full(window, False)
         self.k = 0
         self.total = 0
 
@@ -119,7 +125,7 @@ class TickTimer:
     PHASES = ("publish", "wait", "step", "tick")
 
     def __init__(self, size: int = 1 << 16):
-        self.buf = np.zeros((size, len(self.PHASES)))
+        self.buf = np.full((size, len(self.PHASES)), 0.0)  # written now: memory flat from the start
         self.n = 0
 
     def add(self, *durations: float) -> None:
@@ -225,9 +231,7 @@ def _serve(
             """What the spine and the agents' telemetry produced since the last call."""
             if writer is None:
                 return
-            with inbox.lock:  # the spine's lock only to take them: writing happens outside it
-                items = deferred.take()
-            write_items(writer, items)
+            write_items(writer, deferred.take())
             while True:
                 try:
                     i, payload = telemetry_q.get_nowait()

@@ -20,7 +20,7 @@ from physics_server.sensors import SensorModel
 from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
 from swarm import protocol
 from swarm.config import LeaderLimits, SwarmConfig
-from swarm.internal_wrench import characteristic_length, decompose
+from swarm.internal_wrench import characteristic_length
 from swarm.record_format import Event, Sample
 from swarm.safety import TorqueLimiter
 
@@ -303,7 +303,6 @@ class Simulation:
         points = grasp_points(w)
         wrenches = grasp_wrenches(w, points)
         com = w.load_com()
-        internal = decompose(wrenches, points, com, self.length)["internal"][0]
         q = np.array([d.qpos[r.qpos] for r in w.robots])
         dq = np.array([d.qvel[r.dof] for r in w.robots])
         return Sample(
@@ -325,7 +324,7 @@ class Simulation:
             status=tuple(self.status),
             grasp_wrenches=wrenches,
             grasp_points=points,
-            internal=internal,
+            load_length=self.length,
             qpos=d.qpos.copy(),
             mocap_pos=d.mocap_pos.copy(),
             mocap_quat=d.mocap_quat.copy(),

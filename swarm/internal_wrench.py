@@ -35,6 +35,14 @@ def characteristic_length(half_size: ArrayLike) -> float:
     return float(np.linalg.norm(np.asarray(half_size, dtype=float)))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (3), broadcasting: `np.cross`'s own formula, term by term (so the
+    same bits), without its axis handling, which costs more than the products at these sizes."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """(..., 3) → (..., 3, 3) cross-product matrices: _skew(a) @ b = a × b."""
     z = np.zeros(v.shape[:-1])
@@ -75,7 +83,7 @@ def decompose(
     n = w.shape[1]
     r = (p - c[:, None, :]) / L  # scaled lever arms (T, N, 3)
     f, m = w[..., :3], w[..., 3:] / L  # scaled wrenches
-    net_s = np.concatenate([f.sum(1), (m + np.cross(r, f)).sum(1)], -1)  # G̃ w̃   (T, 6)
+    net_s = np.concatenate([f.sum(1), (m + _cross(r, f)).sum(1)], -1)  # G̃ w̃   (T, 6)
     # G̃ G̃ᵀ = Σ_i [[I, −S_i], [S_i, I − S_i S_i]] with S_i = [r_i]×
     S = _skew(r)
     eye = np.eye(3)
@@ -86,7 +94,7 @@ def decompose(
     A[:, 3:, 3:] = n * eye - np.einsum("tnij,tnjk->tik", S, S)
     y = np.linalg.solve(A, net_s[..., None])[..., 0]  # (G̃ G̃ᵀ)⁻¹ G̃ w̃
     yf, ym = y[:, None, :3], y[:, None, 3:]
-    manip = np.concatenate([yf + np.cross(ym, r), np.broadcast_to(ym, r.shape)], -1)  # G̃ᵀ y
+    manip = np.concatenate([yf + _cross(ym, r), np.broadcast_to(ym, r.shape)], -1)  # G̃ᵀ y
     internal = np.concatenate([f, m], -1) - manip
     manip[..., 3:] *= L
     internal[..., 3:] *= L

@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swarm.internal_wrench import decompose
 from swarm.protocol import Telemetry
 
 RECORD_FILE = "record.mcap"
@@ -159,7 +160,7 @@ class Sample(NamedTuple):
     status: tuple[str, ...]  # (N,) each robot's last reported status
     grasp_wrenches: np.ndarray  # (N, 6) what each grasp applies to the load, moment about its point
     grasp_points: np.ndarray  # (N, 3) m
-    internal: np.ndarray  # (N, 6) the internal part of grasp_wrenches (swarm/internal_wrench.py)
+    load_length: float  # m: the load's characteristic length, which scales moments in the split
     qpos: np.ndarray  # (nq,) MuJoCo's generalized positions
     mocap_pos: np.ndarray  # (nmocap, 3)
     mocap_quat: np.ndarray  # (nmocap, 4)
@@ -171,8 +172,10 @@ def _list(a: np.ndarray) -> list[Any]:
 
 def sample_messages(s: Sample) -> list[tuple[str, dict[str, Any]]]:
     """A sample as (topic, JSON message) pairs: /load, /leader, /internal, /mujoco and one
-    /robot/{i}/state per robot. Floats go out at full precision (JSON keeps a double's repr)."""
+    /robot/{i}/state per robot. Floats go out at full precision (JSON keeps a double's repr).
+    The internal wrenches are split off here (swarm/internal_wrench.py), off the spine's tick."""
     t = float(s.t)
+    internal = decompose(s.grasp_wrenches, s.grasp_points, s.load_com, s.load_length)["internal"][0]
     out: list[tuple[str, dict[str, Any]]] = [
         (
             LOAD,
@@ -185,8 +188,8 @@ def sample_messages(s: Sample) -> list[tuple[str, dict[str, Any]]]:
                 "t": t,
                 "grasp_wrenches": _list(s.grasp_wrenches),
                 "grasp_points": _list(s.grasp_points),
-                "internal_force": _list(s.internal[:, :3]),
-                "internal_moment": _list(s.internal[:, 3:]),
+                "internal_force": _list(internal[:, :3]),
+                "internal_moment": _list(internal[:, 3:]),
             },
         ),
         (
