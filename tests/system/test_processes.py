@@ -222,12 +222,18 @@ def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, 
     )
     pids = read_pids(out)
     p.send_signal(sig)
-    assert p.wait(60) == 130
-    assert "swarm: interrupted" in "".join(p.lines) and "Traceback" not in "".join(p.lines)
+    assert p.wait(60) == 1  # a run cut short: it failed, and says so in its summary
+    text = "".join(p.lines)
+    assert "FAILED user: interrupted (Ctrl-C or SIGTERM)" in text and "Traceback" not in text
     assert wait_dead(pids.values()) == []
     server = json.loads((out / "server.json").read_text())
     assert 0 < server["ticks"] < 14000
-    assert len(trajectory(read_record(out))["t"]) >= server["ticks"] // 10
+    rec = read_record(out)
+    assert rec.complete  # the server closed its record
+    assert len(trajectory(rec)["t"]) >= server["ticks"] // 10
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["failure"]["who"] == "user" and summary["complete"] is False and not summary["passed"]
+    assert all(c["incomplete"] for c in summary["checks"])
 
 
 def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
