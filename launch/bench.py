@@ -64,8 +64,14 @@ def bench_controller(
     scenarios=SCENARIOS, seconds: float | None = None, json_path: Path | None = None, log=print
 ) -> dict:
     samples = []
+    per_scenario = {}
     for name in scenarios:
         t = time_steps(name, seconds)
+        per_scenario[name] = {
+            "p50_us": float(np.percentile(t, 50)),
+            "p99_us": float(np.percentile(t, 99)),
+            "samples": int(len(t)),
+        }
         log(
             f"  {name}: {len(t)} steps, p50 {np.percentile(t, 50):.1f} µs, "
             f"p99 {np.percentile(t, 99):.1f} µs, max {t.max():.0f} µs"
@@ -76,6 +82,7 @@ def bench_controller(
         "p50_us": float(np.percentile(all_t, 50)),
         "p99_us": float(np.percentile(all_t, 99)),
         "samples": int(len(all_t)),
+        "scenarios": per_scenario,
     }
     log(
         f"controller step: p50 {result['p50_us']:.1f} µs, p99 {result['p99_us']:.1f} µs "

@@ -157,6 +157,11 @@ def parser() -> argparse.ArgumentParser:
     bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
     bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
     bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
+    bs = bsub.add_parser("spine", help="the server's CPU per tick, phase by phase, against raw mj_step")
+    bs.add_argument("--robots", default="1,4,8,16", help="team sizes, comma-separated (default 1,4,8,16)")
+    bs.add_argument("--scenario", default="carry", help="the scenario run at each size (default carry)")
+    bs.add_argument("--duration", type=float, default=1.0, help="sim seconds per size (default 1)")
+    bs.add_argument("--json", type=Path, help="also write the table here")
 
     from launch import render
 
@@ -316,9 +321,29 @@ def cmd_router(args: argparse.Namespace) -> int:
     return run_router(args.config)
 
 
+def _team_sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--robots takes comma-separated team sizes, e.g. 1,4,8,16; got {text!r}") from None
+    if not sizes or any(not 1 <= n <= MAX_ROBOTS for n in sizes):
+        raise UsageError(f"--robots: each team size must be between 1 and {MAX_ROBOTS}, got {text!r}")
+    return sizes
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from launch.bench import SCENARIOS, bench_controller
     from launch.scenario import scenario_path
+
+    if args.what == "spine":
+        from launch.bench_spine import bench_spine
+
+        sizes = _team_sizes(args.robots)
+        scenario_path(args.scenario)
+        if not (math.isfinite(args.duration) and 0 < args.duration <= 60):
+            raise UsageError(f"--duration must be between 0 and 60 s, got {args.duration}")
+        bench_spine(sizes, args.scenario, args.duration, args.json)
+        return 0
 
     names = args.scenario or list(SCENARIOS)
     for n in names:
