@@ -6,13 +6,8 @@ after the fact, from its record alone, with no physics stepped. Each frame shows
 wrench as arrows at its point and the load's CoM, each robot's context as the colour of its
 hand (red once it is stopped), and the sim time (docs/render.md).
 
-Headless OpenGL: the backend module (`mujoco.egl`, `mujoco.osmesa`) is imported directly, never
-through `mujoco.GLContext`, which mujoco binds from MUJOCO_GL when `mujoco` is first imported
-(usually long before a render starts, and to GLFW, which needs a display, when MUJOCO_GL is
-unset). PyOpenGL fixes its platform for the process at its first import, so a failed EGL attempt
-would leave OSMesa unusable in the same process: with MUJOCO_GL unset, each candidate is tried
-first in a short-lived child interpreter (`probe_backend`), and only the first that works is
-loaded here (`choose_backend`).
+The headless OpenGL backend is chosen and opened by launch/gl_backend.py, and the MP4 is
+encoded by launch/video.py.
 
 Heavy modules (mujoco, the world, the record reader, the encoder) are imported where they are
 used: `swarm --help` and the other subcommands build this module's parser too.
@@ -23,18 +18,17 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import os
 import re
-import subprocess
-import sys
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from launch.gl_backend import INSTALL_HINT, NoHeadlessGL, choose_backend, gl_context, import_mujoco, one_line
+from launch.video import VideoWriter, check_size
 from swarm import record_format as fmt
 from swarm.errors import SwarmError, UsageError
 
@@ -45,8 +39,6 @@ if TYPE_CHECKING:
 log = logging.getLogger("swarm")
 
 DEFAULT_SIZE = (960, 540)  # px (width, height)
-MAX_SIZE = (3840, 2160)  # px
-MIN_SIDE = 16  # px
 MAX_FPS = 240.0
 FORCE_SCALE = 0.01  # m of arrow per N of the leader's force
 FORCE_ARROW_MAX = 0.6  # m: the force arrow's longest
@@ -73,12 +65,6 @@ STOPPED_RGBA = (0.9, 0.08, 0.08, 1.0)  # red
 # a robot's bodies (after its `r{i}/` prefix) whose geoms show its context: the hand and beyond
 HAND_BODIES = ("panda_link8", "panda_hand", "panda_hand_tcp", "panda_leftfinger", "panda_rightfinger")
 
-BACKENDS = ("egl", "osmesa")  # tried in this order when MUJOCO_GL is unset
-INSTALL_HINT = (
-    "install libegl1 and libgl1-mesa-dri (Debian/Ubuntu) for EGL, or libosmesa6 for OSMesa "
-    "(then MUJOCO_GL=osmesa)"
-)
-
 
 class CameraPreset(NamedTuple):
     """A free camera around the team (angles in degrees, MuJoCo's convention: azimuth 90 looks
@@ -96,10 +82,6 @@ PRESETS: dict[str, CameraPreset] = {
     "top": CameraPreset(90.0, -89.0, 1.05),  # straight down, +x to the right
 }
 DEFAULT_CAMERA = "iso"
-
-
-class NoHeadlessGL(UsageError):
-    """No OpenGL context can be made without a display (exit 2: what to install is said)."""
 
 
 class RenderError(SwarmError):
@@ -170,17 +152,6 @@ def parse_size(text: str) -> tuple[int, int]:
     if m is None:
         raise UsageError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 960x540")
     return check_size((int(m.group(1)), int(m.group(2))))
-
-
-def check_size(size: tuple[int, int]) -> tuple[int, int]:
-    w, h = size
-    (mw, mh), text = MAX_SIZE, f"{w}x{h}"
-    if not (MIN_SIDE <= w <= mw and MIN_SIDE <= h <= mh):
-        raise UsageError(f"--size {text}: each side from {MIN_SIDE} px, at most {mw}x{mh}")
-    if w % 2 or h % 2:
-        even = f"{w + w % 2}x{h + h % 2}"
-        raise UsageError(f"--size {text}: width and height must be even (H.264, yuv420p), e.g. {even}")
-    return w, h
 
 
 def check_fps(fps: float) -> float:
@@ -296,130 +267,6 @@ def torque_arrow(
     return tail, tail + min(TORQUE_ARROW_MAX, TORQUE_SCALE * n) * d
 
 
-# --- the GL backend ----------------------------------------------------------------------------------
-_PROBE = """
-import sys
-if sys.argv[1] == "egl":
-    from mujoco.egl import GLContext
-else:
-    from mujoco.osmesa import GLContext
-import mujoco
-c = GLContext(16, 16)
-c.make_current()
-mujoco.MjrContext(mujoco.MjModel.from_xml_string("<mujoco/>"), 100).free()
-c.free()
-"""
-
-
-def probe_backend(backend: str, timeout: float = 60.0) -> str | None:
-    """Try `backend` ("egl" or "osmesa") in a fresh interpreter with this one's environment
-    (PYOPENGL_PLATFORM included: it constrains both alike): None if it made a GL context and a
-    MuJoCo render context, else its error's last line."""
-    env = dict(os.environ, MUJOCO_GL=backend)
-    try:
-        p = subprocess.run(
-            [sys.executable, "-c", _PROBE, backend],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-            stdin=subprocess.DEVNULL,
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"{type(exc).__name__}: {exc}"
-    if p.returncode == 0:
-        return None
-    return _one_line(p.stderr or f"exit {p.returncode}")
-
-
-def _one_line(text: str, limit: int = 120) -> str:
-    """The last non-empty line of `text`, at most `limit` characters."""
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    return (lines[-1] if lines else "failed")[:limit]
-
-
-def _loaded_backend() -> str | None:
-    """The backend whose module this process has imported already: PyOpenGL's platform is fixed
-    for the process, so it is the only one that can work here."""
-    for b in BACKENDS:
-        if f"mujoco.{b}" in sys.modules:
-            return b
-    return None
-
-
-def _mujoco_gl() -> str:
-    """The backend MUJOCO_GL names ("" if unset); UsageError for one render cannot use."""
-    env = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if env in ("glx", "glfw"):
-        return "glfw"
-    if env and env not in BACKENDS:
-        raise UsageError(f"MUJOCO_GL={env}: render needs egl, osmesa or glfw (unset it to choose)")
-    return env
-
-
-def _quiet_pyopengl() -> None:
-    """PyOpenGL logs a line for each library it fails to load and for a missing accelerator;
-    the one-line error says what matters."""
-    logging.getLogger("OpenGL").setLevel(logging.ERROR)
-
-
-def import_mujoco() -> Any:
-    """`mujoco`, imported. mujoco loads MUJOCO_GL's backend at its import, and a backend whose
-    library is missing fails it (with anything from ImportError to AttributeError): that is
-    NoHeadlessGL here, one line naming what to install."""
-    _quiet_pyopengl()
-    try:
-        import mujoco
-    except Exception as exc:
-        if not os.environ.get("MUJOCO_GL"):
-            raise
-        env = _mujoco_gl()
-        why = _one_line(str(exc) or type(exc).__name__)
-        raise NoHeadlessGL(f"cannot import mujoco with MUJOCO_GL={env} ({why}): {INSTALL_HINT}") from None
-    return mujoco
-
-
-def choose_backend(probe: Callable[[str], str | None] = probe_backend) -> str:
-    """The OpenGL backend to render with: the one loaded in this process already, else
-    MUJOCO_GL when set (egl, osmesa, or glfw/glx for a desktop with a display), else the first
-    of EGL and OSMesa that `probe` (in a child) finds working. Raises NoHeadlessGL, naming
-    what to install, when none does."""
-    loaded = _loaded_backend()
-    if loaded:
-        return loaded
-    env = _mujoco_gl()
-    if env:
-        return env
-    reasons = []
-    for b in BACKENDS:
-        why = probe(b)
-        if why is None:
-            os.environ.setdefault("MUJOCO_GL", b)  # children (and mujoco.Renderer users) agree
-            return b
-        reasons.append(f"{b}: {_one_line(why)}")
-    raise NoHeadlessGL(f"no headless OpenGL (tried {'; '.join(reasons)}): {INSTALL_HINT}")
-
-
-def gl_context(backend: str, width: int, height: int) -> Any:
-    """A current OpenGL context of `backend`, `width`×`height` px; NoHeadlessGL if it fails."""
-    _quiet_pyopengl()
-    try:
-        if backend == "egl":
-            from mujoco.egl import GLContext
-        elif backend == "osmesa":
-            from mujoco.osmesa import GLContext  # type: ignore[no-redef]
-        else:
-            from mujoco.glfw import GLContext  # type: ignore[no-redef]
-        ctx = GLContext(width, height)
-        ctx.make_current()
-    except Exception as exc:  # a missing library raises anything from ImportError to AttributeError
-        why = _one_line(str(exc) or type(exc).__name__)
-        raise NoHeadlessGL(
-            f"no headless OpenGL: MUJOCO_GL={backend} failed ({why}): {INSTALL_HINT}"
-        ) from None
-    return ctx
-
-
 # --- the renderer ---------------------------------------------------------------------------------
 def camera_names(model: Any) -> list[str]:
     """The model's own named cameras."""
@@ -521,7 +368,7 @@ class Renderer:
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         except Exception as exc:
             self.close()
-            why = _one_line(str(exc) or type(exc).__name__)
+            why = one_line(str(exc) or type(exc).__name__)
             raise NoHeadlessGL(f"no usable OpenGL through {self.backend} ({why}): {INSTALL_HINT}") from None
         self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + 64)
         self.option = mujoco.MjvOption()
@@ -640,70 +487,6 @@ class Renderer:
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
-
-
-# --- the encoder ----------------------------------------------------------------------------------
-class VideoWriter:
-    """H.264 MP4 (yuv420p) through imageio-ffmpeg's bundled ffmpeg, one frame at a time (the
-    encoder runs in its own process, beside the renderer)."""
-
-    def __init__(self, path: Path, size: tuple[int, int], fps: float, crf: int = 20):
-        """Args:
-        path: the MP4 to write (its folder must exist).
-        size: (width, height) px, each even.
-        fps: frames per second of the video.
-        crf: x264's constant rate factor (0 lossless … 51; 20 is visually clean).
-        """
-        import imageio_ffmpeg
-
-        self.path, self.size, self.frames = Path(path), check_size(size), 0
-        self._gen = imageio_ffmpeg.write_frames(
-            str(self.path),
-            self.size,
-            fps=fps,
-            codec="libx264",
-            pix_fmt_in="rgb24",
-            pix_fmt_out="yuv420p",
-            quality=None,
-            macro_block_size=1,  # sizes are even already: never rescale
-            ffmpeg_log_level="error",
-            output_params=["-crf", str(crf), "-preset", "veryfast", "-movflags", "+faststart"],
-        )
-        self._gen.send(None)  # starts ffmpeg
-
-    def write(self, frame: np.ndarray) -> None:
-        """One (H, W, 3) uint8 RGB frame."""
-        w, h = self.size
-        if frame.shape != (h, w, 3) or frame.dtype != np.uint8:
-            raise ValueError(f"frame of shape {frame.shape} {frame.dtype}, expected ({h}, {w}, 3) uint8")
-        self._gen.send(np.ascontiguousarray(frame))
-        self.frames += 1
-
-    def close(self) -> None:
-        if self._gen is not None:
-            self._gen.close()  # waits for ffmpeg to finish the file
-            self._gen = None
-
-    def __enter__(self) -> VideoWriter:
-        return self
-
-    def __exit__(
-        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
-
-def write_mp4(frames: Iterable[np.ndarray], path: Path, fps: float) -> int:
-    """Encode `frames` ((H, W, 3) uint8, one size) into `path`; returns how many."""
-    it = iter(frames)
-    first = next(it, None)
-    if first is None:
-        raise ValueError("no frames to write")
-    with VideoWriter(path, (first.shape[1], first.shape[0]), fps) as v:
-        v.write(first)
-        for f in it:
-            v.write(f)
-    return v.frames
 
 
 # --- the record -----------------------------------------------------------------------------------

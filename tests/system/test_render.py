@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from conftest import swarm
 
+from launch import gl_backend, video
 from launch import render as rd
 from launch.inprocess import run_inprocess
 from launch.record import read_record
@@ -32,8 +33,8 @@ def read_mp4(path: Path) -> tuple[tuple[int, int], list[np.ndarray]]:
 @pytest.fixture(scope="module")
 def gl() -> str:
     """A headless backend that works here (probed in children, as `swarm render` does)."""
-    for b in rd.BACKENDS:
-        if rd.probe_backend(b) is None:
+    for b in gl_backend.BACKENDS:
+        if gl_backend.probe_backend(b) is None:
             return b
     pytest.skip("no headless OpenGL here (install libegl1 and libgl1-mesa-dri)")
 
@@ -72,12 +73,12 @@ def test_mp4_round_trip(tmp_path):
         f[:, : (k + 1) * 12] = (200, 40, 40)  # a red bar that grows
         frames.append(f)
     path = tmp_path / "bars.mp4"
-    assert rd.write_mp4(frames, path, fps=30) == 12
+    assert video.write_mp4(frames, path, fps=30) == 12
     size, back = read_mp4(path)
     assert size == (w, h) and len(back) == 12
     for a, b in zip(frames, back):
         assert np.abs(a.astype(int) - b).mean() < 6  # lossy, but the same picture
-    with rd.VideoWriter(tmp_path / "bad.mp4", (w, h), 30) as v, pytest.raises(ValueError, match="shape"):
+    with video.VideoWriter(tmp_path / "bad.mp4", (w, h), 30) as v, pytest.raises(ValueError, match="shape"):
         v.write(np.zeros((h, w + 2, 3), np.uint8))
 
 

@@ -1,6 +1,7 @@
-"""`swarm render`: frame times, the record's timeline, the GL backend's choice, and frames rendered
-offscreen from simulated states (arrows, hand colours, cameras). The MP4 encoder and the command
-run ffmpeg, a process: they are tested in tests/system/test_render.py."""
+"""`swarm render`: frame times, the record's timeline, and frames rendered offscreen from
+simulated states (arrows, hand colours, cameras). The GL backend's choice is tested in
+test_gl_backend.py; the MP4 encoder and the command run ffmpeg, a process: they are tested in
+tests/system/test_render.py."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from launch import gl_backend as gl
 from launch import render as rd
 from launch.inprocess import run_inprocess
 from launch.record import Record
@@ -116,55 +118,6 @@ def test_text_only_where_there_is_room():
     assert rd.overlay_layout(540, 28, 0) == (True, 0)
 
 
-# --- the GL backend -----------------------------------------------------------------------------------
-@pytest.fixture
-def no_backend_loaded(monkeypatch):
-    """A process where no backend module was imported yet, with a scratch environment."""
-    monkeypatch.setattr(rd, "_loaded_backend", lambda: None)
-    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
-    monkeypatch.setattr(rd.os, "environ", env)
-    return env
-
-
-def test_backend_probed_in_order_egl_then_osmesa(no_backend_loaded):
-    tried = []
-
-    def probe(b):
-        tried.append(b)
-        return "no EGL device" if b == "egl" else None
-
-    assert rd.choose_backend(probe) == "osmesa" and tried == ["egl", "osmesa"]
-    assert no_backend_loaded["MUJOCO_GL"] == "osmesa"  # what children of this process will use
-
-
-def test_backend_from_mujoco_gl_without_probing(no_backend_loaded):
-    def probe(b):
-        raise AssertionError("MUJOCO_GL set: nothing to probe")
-
-    for value, backend in [("egl", "egl"), (" OSMesa ", "osmesa"), ("glfw", "glfw"), ("glx", "glfw")]:
-        no_backend_loaded["MUJOCO_GL"] = value
-        assert rd.choose_backend(probe) == backend
-    no_backend_loaded["MUJOCO_GL"] = "wgl"
-    with pytest.raises(UsageError, match="MUJOCO_GL=wgl"):
-        rd.choose_backend(probe)
-
-
-def test_no_backend_is_one_line_naming_what_to_install(no_backend_loaded):
-    with pytest.raises(rd.NoHeadlessGL) as info:
-        rd.choose_backend(lambda b: f"{b} is missing\n" * 3)
-    text = str(info.value)
-    assert isinstance(info.value, UsageError)  # exit 2 through the CLI
-    assert "tried egl" in text and "osmesa" in text and "libegl1" in text and "libosmesa6" in text
-    assert "\n" not in text
-
-
-def test_a_backend_already_loaded_wins(monkeypatch):
-    monkeypatch.setitem(rd.sys.modules, "mujoco.osmesa", object())
-    monkeypatch.delitem(rd.sys.modules, "mujoco.egl", raising=False)
-    monkeypatch.setenv("MUJOCO_GL", "egl")
-    assert rd.choose_backend(lambda b: "never called") == "osmesa"
-
-
 # --- the record's timeline ------------------------------------------------------------------------------
 def _record(messages) -> Record:
     return Record(Path("r.mcap"), {}, messages, {k: len(v) for k, v in messages.items()}, {}, {}, True, 0.0)
@@ -233,10 +186,10 @@ def world():
 
 @pytest.fixture(scope="module")
 def renderer(world):
-    backend = rd._loaded_backend() or os.environ.get("MUJOCO_GL") or "egl"  # no probe: no child here
+    backend = gl._loaded_backend() or os.environ.get("MUJOCO_GL") or "egl"  # no probe: no child here
     try:
         r = rd.Renderer(world, SIZE, backend=backend)
-    except rd.NoHeadlessGL as exc:
+    except gl.NoHeadlessGL as exc:
         pytest.skip(str(exc))
     yield r
     r.close()
