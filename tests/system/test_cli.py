@@ -82,6 +82,19 @@ def test_unknown_scenario_kind(tmp_path):
     one_line_error(swarm("run", str(bad), timeout=60), "scenario.kind")
 
 
+def test_bench_spine_prints_its_table_and_refuses_bad_sizes(tmp_path):
+    import json
+
+    out = tmp_path / "spine.json"
+    r = swarm("bench", "spine", "--robots", "1,2", "--duration", "0.05", "--json", str(out), timeout=120)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(out.read_text())["rows"]
+    assert [row["robots"] for row in rows] == [1, 2] and all(row["ticks"] == 50 for row in rows)
+    assert "mj_step" in r.stdout and "sensors" in r.stdout
+    bad = swarm("bench", "spine", "--robots", "1,99")
+    assert bad.returncode == 2 and bad.stderr.strip().startswith("swarm: error: --robots")
+
+
 def test_bench_controller_writes_json(tmp_path):
     import json
 
@@ -91,6 +104,9 @@ def test_bench_controller_writes_json(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     result = json.loads(out.read_text())
-    assert set(result) == {"p50_us", "p99_us", "samples"} and result["samples"] == 500
+    assert set(result) == {"p50_us", "p99_us", "samples", "scenarios"} and result["samples"] == 500
     assert 0 < result["p50_us"] <= result["p99_us"]
+    fig2 = result["scenarios"]["fig2"]  # one scenario: its own figures are the whole run's
+    assert list(result["scenarios"]) == ["fig2"] and fig2["samples"] == 500
+    assert fig2["p50_us"] == result["p50_us"] and fig2["p99_us"] == result["p99_us"]
     assert "p50" in r.stdout and "p99" in r.stdout
