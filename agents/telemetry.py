@@ -25,6 +25,13 @@ class Ring:
         self.rows[self.n % len(self.rows)] = values
         self.n += 1
 
+    def since(self, k: int, most: int) -> tuple[np.ndarray, int]:
+        """Up to `most` rows added after the first `k`, oldest first (rows already overwritten
+        are gone), and the count to pass next time."""
+        start = max(k, self.n - len(self.rows))
+        idx = np.arange(start, min(self.n, start + most))
+        return self.rows[idx % len(self.rows)], start + len(idx)
+
     def read(self) -> np.ndarray:
         if self.n <= len(self.rows):
             return self.rows[: self.n].copy()
@@ -46,7 +53,7 @@ class Telemetry:
         self._switches = 0
         self._faults = 0
         self._adopted = False
-        self._unreported: list[tuple[float, ...]] = []  # belief revisions not yet in a report
+        self._reported_beliefs = 0  # belief_log rows already in a report
         self._reported_switches = 0
 
     def record(self, t: float, action: Action, step_us: float) -> None:
@@ -57,8 +64,6 @@ class Telemetry:
         belief = action.belief
         if belief is not None:
             self.belief_log.add(belief.t, belief.mass, *belief.com)
-            if len(self._unreported) < protocol.TELEMETRY_MAX_ROWS:
-                self._unreported.append((belief.t, belief.mass, *belief.com))
         self.step_us[n & self._mask] = step_us
         self.n = n + 1
         if a.faults != self._faults:
@@ -85,8 +90,8 @@ class Telemetry:
         new = a.law.switches[self._reported_switches : self._reported_switches + limit]
         self._reported_switches += len(new)
         switches = [protocol.Switch(e.t, e.source, e.target, e.dimension, e.wrench) for e in new]
-        beliefs, self._unreported = self._unreported, []
-        return protocol.encode_telemetry(seq, t, a.wrench, np.array(beliefs).reshape(-1, 5), switches)
+        beliefs, self._reported_beliefs = self.belief_log.since(self._reported_beliefs, limit)
+        return protocol.encode_telemetry(seq, t, a.wrench, beliefs, switches)
 
     def _log_switches(self) -> None:
         a = self.agent

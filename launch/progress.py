@@ -7,7 +7,8 @@ import sys
 import time
 from typing import IO, Any
 
-from swarm import keys, protocol
+from launch.live import Status
+from swarm import keys
 
 
 class Progress:
@@ -27,20 +28,14 @@ class Progress:
         self.robots, self.duration, self.label = robots, duration, label
         self.stream = sys.stderr if stream is None else stream
         self.every_s = every_s
-        self.state: protocol.WorldState | None = None
-        self._sub = session.declare_subscriber(keys.world_state(world), self._receive)
+        self.status = Status()  # the latest world state, as `swarm launch`'s line keeps it
+        self._sub = session.declare_subscriber(keys.world_state(world), self.status)
         self._last_draw = 0.0
         self._first: tuple[float, float] | None = None  # (sim t, wall) of the first state seen
         self._drawn = False
 
-    def _receive(self, sample: Any) -> None:
-        try:
-            self.state = protocol.decode_world_state(sample.payload.to_bytes())
-        except protocol.ProtocolError:
-            pass
-
     def line(self, now: float) -> str:
-        s = self.state
+        s = self.status.state
         if s is None:
             return f"{self.label}: waiting for the world state"
         if self._first is None:

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
+from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from swarm import record_format as fmt
@@ -34,7 +34,6 @@ class Record(NamedTuple):
             /tf and /scene, are counted in `counts` but not decoded).
         counts: topic → number of messages.
         schemas: topic → schema name.
-        attachments: name → bytes.
         complete: the file ends with its footer (a clean close); False if cut short.
         last_time_s: the latest log time of any message (s), 0 if none.
     """
@@ -44,7 +43,6 @@ class Record(NamedTuple):
     messages: dict[str, list[dict[str, Any]]]
     counts: dict[str, int]
     schemas: dict[str, str]
-    attachments: dict[str, bytes]
     complete: bool
     last_time_s: float
 
@@ -70,7 +68,6 @@ def read_record(path: Path) -> Record:
     messages: dict[str, list[dict[str, Any]]] = {}
     counts: dict[str, int] = {}
     metadata: dict[str, dict[str, str]] = {}
-    attachments: dict[str, bytes] = {}
     complete, last = False, 0
     with open(path, "rb") as f:
         try:
@@ -87,20 +84,15 @@ def read_record(path: Path) -> Record:
                     schemas[rec.id] = rec
                 elif isinstance(rec, Metadata):
                     metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Attachment):
-                    attachments[rec.name] = rec.data
-                elif isinstance(rec, (Footer, DataEnd)):
-                    complete = complete or isinstance(rec, Footer)
-        except McapError as exc:  # a tail cut short: keep everything before it
-            if not channels and not metadata:
-                raise RecordError(f"{path} is not a readable MCAP record: {exc}") from None
-        except (EOFError, ValueError, KeyError, json.JSONDecodeError) as exc:
+                elif isinstance(rec, Footer):
+                    complete = True
+        except (McapError, EOFError, ValueError, KeyError) as exc:  # a tail cut short: keep what came before
             if not channels and not metadata:
                 raise RecordError(f"{path} is not a readable MCAP record: {exc}") from None
     topic_schema = {
         ch.topic: schemas[ch.schema_id].name if ch.schema_id in schemas else "" for ch in channels.values()
     }
-    return Record(path, metadata, messages, counts, topic_schema, attachments, complete, last / 1e9)
+    return Record(path, metadata, messages, counts, topic_schema, complete, last / 1e9)
 
 
 def trajectory(rec: Record) -> dict[str, np.ndarray]:

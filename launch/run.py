@@ -96,13 +96,13 @@ def load_run(
         failure = failure or {"who": "server", "what": str(exc)}
     traj = trajectory(rec) if rec is not None else {}
     sim_t = float(traj["t"][-1]) if len(traj.get("t", ())) else 0.0
+    events = rec.messages.get(fmt.EVENTS, []) if rec is not None else []
     server_json = out / "server.json"
     if server_json.is_file():
         server = json.loads(server_json.read_text())
     else:
-        server = _server_from_record(rec, scn, sim_t, wall)
+        server = _server_from_record(events, scn, sim_t, wall)
         failure = failure or {"who": "server", "what": "the server wrote no counters (it was killed?)"}
-    events = rec.messages.get(fmt.EVENTS, []) if rec is not None else []
     agents = []
     for i in range(n):
         stats = out / "agents" / f"agent{i}.stats.json"
@@ -124,15 +124,16 @@ def load_run(
     return Run(name, scn, traj, server, agents, failure=failure, complete=complete)
 
 
-def _server_from_record(rec: Record | None, scn: Scenario, sim_t: float, wall: float) -> dict[str, Any]:
-    """The server's counters as far as the record tells them (the server wrote none)."""
+def _server_from_record(
+    events: list[dict[str, Any]], scn: Scenario, sim_t: float, wall: float
+) -> dict[str, Any]:
+    """The server's counters as far as the record's events tell them (the server wrote none)."""
     dt = CONTROL_PERIOD_S
-    stops = []
-    for e in rec.messages.get(fmt.EVENTS, []) if rec is not None else []:
-        if e["kind"] == fmt.STOP:
-            stops.append(
-                {"robot": e["robot"], "t": e["t"], "tick": round(e["t"] / dt), "reason": e["data"]["reason"]}
-            )
+    stops = [
+        {"robot": e["robot"], "t": e["t"], "tick": round(e["t"] / dt), "reason": e["data"]["reason"]}
+        for e in events
+        if e["kind"] == fmt.STOP
+    ]
     return {
         "ticks": round(sim_t / dt),
         "sim_time_s": sim_t,

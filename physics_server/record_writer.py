@@ -91,8 +91,13 @@ def _mul_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
+def _ns(t: float) -> int:
+    """Sim time (s) as a log time (ns)."""
+    return int(round(t * 1e9))
+
+
 def _stamp(t: float) -> Timestamp:
-    ns = int(round(t * 1e9))
+    ns = _ns(t)
     return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
@@ -236,7 +241,6 @@ class RecordWriter:
         self.samples = 0
         self._last_flush_t = 0.0
         self._last_flush_wall = time.monotonic()
-        self._started = False
         model = world.model
         self.writer.write_metadata(
             "run",
@@ -278,26 +282,19 @@ class RecordWriter:
         return ch
 
     def _log(self, topic: str, schema: str, msg: dict[str, Any], t: float) -> None:
-        self._channel(topic, schema).log(json.dumps(msg).encode(), log_time=int(round(t * 1e9)))
+        self._channel(topic, schema).log(json.dumps(msg).encode(), log_time=_ns(t))
 
     # --- what the run produces -------------------------------------------------------------------
     def sample(self, s: fmt.Sample) -> None:
         """One state-rate sample: every numeric topic and the moving frames."""
         if self.closed:
             return
-        schema = {
-            fmt.LOAD: "swarm.Load",
-            fmt.LEADER: "swarm.Leader",
-            fmt.INTERNAL: "swarm.Internal",
-            fmt.MUJOCO: "swarm.MujocoState",
-        }
-        for topic, msg in fmt.sample_messages(s):
-            self._log(topic, schema.get(topic, "swarm.RobotState"), msg, s.t)
+        for topic, schema, msg in fmt.sample_messages(s):
+            self._log(topic, schema, msg, s.t)
         tree = self.tree
         tree.update(s.qpos, s.mocap_pos, s.mocap_quat)
-        bodies = tree.moving if self._started else np.arange(1, tree.model.nbody)
-        self.tf.log(FrameTransforms(transforms=tree.transforms(s.t, bodies)), log_time=int(round(s.t * 1e9)))
-        self._started = True
+        bodies = tree.moving if self.samples else np.arange(1, tree.model.nbody)  # the first: all
+        self.tf.log(FrameTransforms(transforms=tree.transforms(s.t, bodies)), log_time=_ns(s.t))
         self.samples += 1
         self._maybe_flush(s.t)
 
@@ -317,7 +314,7 @@ class RecordWriter:
 
     def _flush(self, t: float, now: float) -> None:
         tree = self.tree  # the fixed frames again, so that a viewer seeking anywhere has them
-        self.tf.log(FrameTransforms(transforms=tree.transforms(t, tree.static)), log_time=int(round(t * 1e9)))
+        self.tf.log(FrameTransforms(transforms=tree.transforms(t, tree.static)), log_time=_ns(t))
         self.writer.flush()
         self._last_flush_t, self._last_flush_wall = t, now
 

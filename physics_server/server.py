@@ -21,7 +21,7 @@ import queue
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -73,32 +73,36 @@ class Deferred:
     """Samples and events of the spine, held until the loop has sent the next tick's sensors:
     they are written while the agents compute, not between a command and the next step."""
 
-    def __init__(self) -> None:
-        self.items: list[fmt.Sample | fmt.Event] = []
-        # its own lock, not the spine's: the loop takes the items every tick, and the spine's
-        # lock is then busy with the commands coming in
+    def __init__(self, writer: RecordWriter):
+        self.writer = writer
+        self.items: list[Callable[[], None]] = []
+        # its own lock, not the spine's: the loop writes every tick, and the spine's lock is then
+        # busy with the commands coming in
         self.lock = threading.Lock()
 
     def sample(self, s: fmt.Sample) -> None:
         with self.lock:
-            self.items.append(s)
+            self.items.append(functools.partial(self.writer.sample, s))
 
     def event(self, e: fmt.Event) -> None:
         with self.lock:
-            self.items.append(e)
+            self.items.append(functools.partial(self.writer.event, e))
 
-    def take(self) -> list[fmt.Sample | fmt.Event]:
+    def write(self) -> None:
+        """Write what is held, in the order it came."""
         with self.lock:
             items, self.items = self.items, []
-        return items
+        for write in items:
+            write()
 
 
-def write_items(writer: RecordWriter, items: list[fmt.Sample | fmt.Event]) -> None:
-    for item in items:
-        if isinstance(item, fmt.Event):
-            writer.event(item)
-        else:
-            writer.sample(item)
+def drained(q: queue.Queue[Any]) -> Iterator[Any]:
+    """Every item waiting in `q` now, without blocking."""
+    while True:
+        try:
+            yield q.get_nowait()
+        except queue.Empty:
+            return
 
 
 class Overruns:
@@ -187,9 +191,9 @@ def _serve(
     operator_q: queue.Queue[bytes] = queue.Queue(maxsize=INBOX_LIMIT)
     inbox = CommandInbox(sim)
     timer = TickTimer()
-    deferred = Deferred()
     telemetry_q: queue.Queue[tuple[int, bytes]] = queue.Queue(maxsize=INBOX_LIMIT)
-    if writer is not None:
+    deferred = Deferred(writer) if writer is not None else None
+    if deferred is not None:
         sim.attach(deferred)
     session = (
         transport.open_from_file(zenoh_config)
@@ -203,40 +207,32 @@ def _serve(
         # one subscription per robot, not a wildcard: under access control a robot may only
         # learn of subscribers on its own command key, and a publisher that hears of none drops
         subs = [session.declare_subscriber(keys.cmd(world, i), inbox) for i in range(n)]
-        subs.append(session.declare_subscriber(keys.leader_wrench(world), lambda s: offer_to(leader_q, s)))
-        subs.append(session.declare_subscriber(keys.operator(world), lambda s: offer_to(operator_q, s)))
+        subs.append(session.declare_subscriber(keys.leader_wrench(world), lambda s: enqueue(leader_q, s)))
+        subs.append(session.declare_subscriber(keys.operator(world), lambda s: enqueue(operator_q, s)))
         where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
         log.info(f"swarm-server: listening on {where} world={world} robots={n}")
 
-        def offer_to(q: queue.Queue[bytes], sample: Any) -> None:
+        def enqueue(q: queue.Queue[Any], sample: Any, robot: int | None = None) -> None:
+            """A message into its bounded inbox (robot i's telemetry tagged with i); a flood
+            beyond the bound is dropped and counted (`rate`)."""
+            payload = sample.payload.to_bytes()
             try:
-                q.put_nowait(sample.payload.to_bytes())
+                q.put_nowait(payload if robot is None else (robot, payload))
             except queue.Full:
                 with inbox.lock:
                     sim.rejected["rate"] += 1
 
-        def report(i: int, sample: Any) -> None:
-            try:
-                telemetry_q.put_nowait((i, sample.payload.to_bytes()))
-            except queue.Full:
-                with inbox.lock:
-                    sim.rejected["rate"] += 1
-
-        if writer is not None:  # each agent's own telemetry, for the record
+        if deferred is not None:  # each agent's own telemetry, for the record
             for i in range(n):
                 key = keys.telemetry(world, i)
-                subs.append(session.declare_subscriber(key, functools.partial(report, i)))
+                subs.append(session.declare_subscriber(key, functools.partial(enqueue, telemetry_q, robot=i)))
 
         def write_record() -> None:
             """What the spine and the agents' telemetry produced since the last call."""
-            if writer is None:
+            if deferred is None:
                 return
-            write_items(writer, deferred.take())
-            while True:
-                try:
-                    i, payload = telemetry_q.get_nowait()
-                except queue.Empty:
-                    return
+            deferred.write()
+            for i, payload in drained(telemetry_q):
                 try:
                     rep = protocol.decode_telemetry(payload)
                 except protocol.ProtocolError as exc:
@@ -244,17 +240,13 @@ def _serve(
                         sim.rejected[exc.reason] += 1
                     continue
                 msg, events = fmt.agent_report(i, rep)
-                writer.agent_log(i, rep.t, msg)
+                deferred.writer.agent_log(i, rep.t, msg)
                 for e in events:
-                    writer.event(e)
+                    deferred.writer.event(e)
 
         def drain_leader() -> int:
             got = 0
-            while True:
-                try:
-                    payload = leader_q.get_nowait()
-                except queue.Empty:
-                    return got
+            for payload in drained(leader_q):
                 with inbox.lock:
                     err = sim.leader_message(payload)
                     count = sim.leader.error_count
@@ -263,13 +255,10 @@ def _serve(
                     if count == ERROR_LINES:
                         log.error("swarm-server: further rejected leader messages are only counted")
                 got += 1
+            return got
 
         def drain_operator() -> None:
-            while True:
-                try:
-                    payload = operator_q.get_nowait()
-                except queue.Empty:
-                    return
+            for payload in drained(operator_q):
                 try:
                     cmd = protocol.decode_operator(payload)
                 except protocol.ProtocolError as exc:

@@ -21,7 +21,7 @@ from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
 from swarm import protocol
 from swarm.config import LeaderLimits, SwarmConfig
 from swarm.internal_wrench import characteristic_length
-from swarm.record_format import Event, Sample
+from swarm.record_format import GRASP, LEADER_PUSH, RESET, STOP, Event, Sample
 from swarm.safety import TorqueLimiter
 
 
@@ -200,7 +200,7 @@ class Simulation:
             return leader.reject(f"leader message refused: {n} already scheduled (max_pending {most})")
         leader.submit(msg, now, lim)
         self.emit(
-            "leader",
+            LEADER_PUSH,
             -1,
             f"leader {msg.action}: force {np.round(msg.force, 2).tolist()} N, torque "
             f"{np.round(msg.torque, 2).tolist()} N·m, from t={max(msg.start, now):.3f} s",
@@ -223,7 +223,7 @@ class Simulation:
         if not self.guards.latch(i, self.time, self.tick, reason):
             return False
         self.world.brake(i)
-        self.emit("stop", i, f"robot {i} stopped: {reason}", {"reason": reason, "mode": self.stop_mode})
+        self.emit(STOP, i, f"robot {i} stopped: {reason}", {"reason": reason, "mode": self.stop_mode})
         if self.stop_mode == "release":
             self.world.open_grasp(i)
         self.tau[i] = 0.0  # motors off: the brakes hold the arm
@@ -238,7 +238,7 @@ class Simulation:
             return f"no robot {i} (robots 0 to {self.n - 1})"
         if not self.guards.unlatch(i, self.time, self.tick):
             return f"robot {i} is not stopped"
-        self.emit("reset", i, f"robot {i} reset by the operator")
+        self.emit(RESET, i, f"robot {i} reset by the operator")
         return None
 
     @property
@@ -276,7 +276,7 @@ class Simulation:
             self.stop(sc.inject_stop_robot, "an injected fault (server.inject_stop_robot)")
         if 0 <= wc.grasp_close_s <= t and not self.world.grasped(0):
             self.world.close_grasps()
-            self.emit("grasp", -1, "every grasp closes")
+            self.emit(GRASP, -1, "every grasp closes")
         if wc.support and t >= wc.support_lower_s and self.support_drop < wc.support_drop_m:
             dz = wc.support_speed * self.world.model.opt.timestep
             self.world.lower_support(dz)
@@ -303,8 +303,7 @@ class Simulation:
         points = grasp_points(w)
         wrenches = grasp_wrenches(w, points)
         com = w.load_com()
-        q = np.array([d.qpos[r.qpos] for r in w.robots])
-        dq = np.array([d.qvel[r.dof] for r in w.robots])
+        n = self.n
         return Sample(
             t=self.time,
             load_pose=w.load_pose() if pose is None else pose,
@@ -312,8 +311,8 @@ class Simulation:
             load_com=com,
             leader_wrench=self.leader.applied.copy(),
             leader_point=self.leader.point(),
-            q=q,
-            dq=dq,
+            q=d.qpos[w.arm_qpos].reshape(n, -1),
+            dq=d.qvel[w.arm_dof].reshape(n, -1),
             tau=self.tau.copy(),
             cmd_step=self.cmd_step.copy(),
             ft_world=w.wrist_wrenches(),

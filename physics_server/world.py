@@ -210,6 +210,8 @@ class World:
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
         self.flange_bodies = [m.body(f"r{i}/{FLANGE_LINK}").id for i in range(self.layout.n)]
         self.act_ids = np.concatenate([r.actuators for r in self.robots])
+        self.arm_qpos = np.concatenate([r.qpos for r in self.robots])  # every arm joint, robot by robot
+        self.arm_dof = np.concatenate([r.dof for r in self.robots])
         beyond = [
             _body_id(m, f"r0/{b}")
             for b in ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")

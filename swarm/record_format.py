@@ -41,16 +41,7 @@ TF = "/tf"
 SCENE = "/scene"
 
 # event kinds
-SWITCH, STOP, RESET, FAULT, GRASP, RELEASE, LEADER_PUSH, END = (
-    "switch",
-    "stop",
-    "reset",
-    "fault",
-    "grasp",
-    "release",
-    "leader",
-    "end",
-)
+SWITCH, STOP, RESET, GRASP, LEADER_PUSH, END = ("switch", "stop", "reset", "grasp", "leader", "end")
 
 
 def robot_state(i: int) -> str:
@@ -170,20 +161,22 @@ def _list(a: np.ndarray) -> list[Any]:
     return a.tolist()  # type: ignore[no-any-return]
 
 
-def sample_messages(s: Sample) -> list[tuple[str, dict[str, Any]]]:
-    """A sample as (topic, JSON message) pairs: /load, /leader, /internal, /mujoco and one
-    /robot/{i}/state per robot. Floats go out at full precision (JSON keeps a double's repr).
+def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
+    """A sample as (topic, schema name, JSON message) triples: /load, /leader, /internal, /mujoco
+    and one /robot/{i}/state per robot. Floats go out at full precision (JSON keeps a double's repr).
     The internal wrenches are split off here (swarm/internal_wrench.py), off the spine's tick."""
     t = float(s.t)
     internal = decompose(s.grasp_wrenches, s.grasp_points, s.load_com, s.load_length)["internal"][0]
-    out: list[tuple[str, dict[str, Any]]] = [
+    out: list[tuple[str, str, dict[str, Any]]] = [
         (
             LOAD,
+            "swarm.Load",
             {"t": t, "pose": _list(s.load_pose), "twist": _list(s.load_twist), "com": _list(s.load_com)},
         ),
-        (LEADER, {"t": t, "wrench": _list(s.leader_wrench), "point": _list(s.leader_point)}),
+        (LEADER, "swarm.Leader", {"t": t, "wrench": _list(s.leader_wrench), "point": _list(s.leader_point)}),
         (
             INTERNAL,
+            "swarm.Internal",
             {
                 "t": t,
                 "grasp_wrenches": _list(s.grasp_wrenches),
@@ -194,6 +187,7 @@ def sample_messages(s: Sample) -> list[tuple[str, dict[str, Any]]]:
         ),
         (
             MUJOCO,
+            "swarm.MujocoState",
             {
                 "t": t,
                 "qpos": _list(s.qpos),
@@ -210,6 +204,7 @@ def sample_messages(s: Sample) -> list[tuple[str, dict[str, Any]]]:
         out.append(
             (
                 robot_state(i),
+                "swarm.RobotState",
                 {
                     "t": t,
                     "q": q[i],
@@ -327,7 +322,7 @@ class MemorySink:
         self.messages.setdefault(robot_agent(i), []).append({"t": t} | msg)
 
     def sample(self, s: Sample) -> None:
-        for topic, msg in sample_messages(s):
+        for topic, _, msg in sample_messages(s):
             self.messages.setdefault(topic, []).append(msg)
 
     def event(self, e: Event) -> None:

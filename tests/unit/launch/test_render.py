@@ -120,7 +120,7 @@ def test_text_only_where_there_is_room():
 
 # --- the record's timeline ------------------------------------------------------------------------------
 def _record(messages) -> Record:
-    return Record(Path("r.mcap"), {}, messages, {k: len(v) for k, v in messages.items()}, {}, {}, True, 0.0)
+    return Record(Path("r.mcap"), {}, messages, {k: len(v) for k, v in messages.items()}, {}, True, 0.0)
 
 
 def test_timeline_looks_up_the_latest_of_everything():
