@@ -8,6 +8,7 @@ themselves are `python -m physics_server` and `python -m agents` (what the launc
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import signal
@@ -56,7 +57,12 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
     r.add_argument(
-        "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
+        "--no-acl", action="store_true", help="embedded peers instead of access control (the server's own router)"
+    )
+    r.add_argument(
+        "--router",
+        action="store_true",
+        help="access control in a separate router process, between the server and everyone else",
     )
     r.add_argument(
         "--timeout",
@@ -85,7 +91,12 @@ def parser() -> argparse.ArgumentParser:
         help=f"port on 127.0.0.1 (default {DEFAULT_PORT}, or a free one if another world holds it)",
     )
     la.add_argument(
-        "--no-acl", action="store_true", help="embedded peers instead of the access-controlled router"
+        "--no-acl", action="store_true", help="embedded peers instead of access control (the server's own router)"
+    )
+    la.add_argument(
+        "--router",
+        action="store_true",
+        help="access control in a separate router process, between the server and everyone else",
     )
 
     ld = sub.add_parser("leader", help="push on (or release) the load of a running world")
@@ -151,7 +162,7 @@ def parser() -> argparse.ArgumentParser:
     ro = sub.add_parser("router", help="run a Zenoh router (access control, auth) in this process")
     ro.add_argument("--config", type=Path, required=True, help="DIR/zenoh/router.json5")
 
-    b = sub.add_parser("bench", help="time the agent's control step")
+    b = sub.add_parser("bench", help="time the control step, the server's tick, the transport, the scaling")
     bsub = b.add_subparsers(dest="what", required=True, parser_class=Parser)
     bc = bsub.add_parser("controller", help="the full control step, in-process, p50 and p99")
     bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
@@ -162,6 +173,31 @@ def parser() -> argparse.ArgumentParser:
     bs.add_argument("--scenario", default="carry", help="the scenario run at each size (default carry)")
     bs.add_argument("--duration", type=float, default=1.0, help="sim seconds per size (default 1)")
     bs.add_argument("--json", type=Path, help="also write the table here")
+    bt = bsub.add_parser("transport", help="the messaging floor: a hub, N echo processes, no physics")
+    bt.add_argument("--robots", default="1,4,8,16", help="echo counts, comma-separated (default 1,4,8,16)")
+    bt.add_argument("--ticks", type=int, default=2000, help="timed rounds per row (default 2000)")
+    bt.add_argument("--warmup", type=int, default=200, help="untimed rounds first (default 200)")
+    bt.add_argument(
+        "--variants",
+        default="udp,zenoh-peer,zenoh-router,zenoh-acl,project",
+        help="paths to measure, comma-separated (default: all five)",
+    )
+    bt.add_argument(
+        "--settings",
+        default="",
+        help="extra rows, comma-separated [VARIANT:]SETTING[+SETTING], e.g. lowlatency,zenoh-peer:fifo; "
+        "settings: lowlatency, no-express, default-runtime, fifo, ring (variant default zenoh-acl)",
+    )
+    bt.add_argument("--json", type=Path, help="also write the table here")
+    bsc = bsub.add_parser("scale", help="a scenario at each team size over the real path: CSV and figure")
+    bsc.add_argument("scenario", help="a scenario name from launch/scenarios/ or a .toml path")
+    bsc.add_argument("--robots", default="1,2,4,8,16", help="team sizes, comma-separated (default 1,2,4,8,16)")
+    bsc.add_argument("--duration", type=float, default=3.0, help="sim seconds per size (default 3)")
+    bsc.add_argument("--out", type=Path, help="folder (default runs/scale-SCENARIO), a run per size in n<N>/")
+    bsc.add_argument("--no-acl", action="store_true", help="embedded peers instead of access control")
+    bsc.add_argument("--seed", type=int, default=0)
+    bsc.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    bsc.add_argument("--json", type=Path, help="also write the table here")
 
     from launch import render
 
@@ -345,6 +381,37 @@ def cmd_bench(args: argparse.Namespace) -> int:
         bench_spine(sizes, args.scenario, args.duration, args.json)
         return 0
 
+    if args.what == "transport":
+        from launch.bench_transport import bench_transport, parse_variants
+
+        sizes = _team_sizes(args.robots)
+        variants = parse_variants(args.variants, args.settings)
+        if args.ticks < 1 or args.warmup < 0:
+            raise UsageError(f"--ticks must be at least 1 and --warmup not negative, got {args.ticks}, {args.warmup}")
+        bench_transport(sizes, variants, args.ticks, args.warmup, args.json)
+        return 0
+
+    if args.what == "scale":
+        from launch.bench_scale import bench_scale
+
+        sizes = _team_sizes(args.robots)
+        scenario_path(args.scenario)
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise UsageError(f"--duration must be positive, got {args.duration}")
+        interruptible()  # Ctrl-C stops the run in progress cleanly, as for swarm run
+        rows = bench_scale(
+            args.scenario,
+            sizes,
+            args.duration,
+            args.out,
+            acl=not args.no_acl,
+            json_path=args.json,
+            seed=args.seed,
+            sets=args.sets,
+            where=args.where,
+        )
+        return 0 if rows and all(r.complete for r in rows) else 1
+
     names = args.scenario or list(SCENARIOS)
     for n in names:
         scenario_path(n)  # unknown names fail before any work
@@ -402,7 +469,18 @@ def main(argv: list[str] | None = None, where: Any = None) -> int:
         transport.use_router_runtime()
     else:
         transport.use_endpoint_runtime()
-    return one_line_errors("swarm", lambda: COMMANDS[args.command](args))
+    return one_line_errors("swarm", lambda: COMMANDS[args.command](_placed(args)))
+
+
+def _placed(args: argparse.Namespace) -> argparse.Namespace:
+    """`args` with `--router` folded into its placement (a separate router process)."""
+    if getattr(args, "router", False):
+        from launch.launcher import Placement
+
+        if args.no_acl:
+            raise UsageError("--router puts access control in a router process: it cannot go with --no-acl")
+        args.where = dataclasses.replace(args.where or Placement(), router=True)
+    return args
 
 
 if __name__ == "__main__":

@@ -1,12 +1,13 @@
-"""More than one machine: where a run's processes are and how they reach the router.
+"""More than one machine: where a run's processes are and how they reach the server (whose
+session is the access-controlled router).
 
 - `place`: a `swarm run` or `swarm launch` whose clients connect to a given address, with the
-  router listening apart and the agents started by a prefix (a `launch.launcher.Placement`,
+  server listening apart and the agents started by a prefix (a `launch.launcher.Placement`,
   handed to `swarm.cli.main`).
 - `prepare`: a run's files for starting it by hand on several hosts (README, "More than one
   machine").
 - `TwoHosts` and `run_two_hosts`: two Linux network namespaces joined by a veth pair stand in
-  for two hosts; the router, server and launcher run in a, the agents in b.
+  for two hosts; the server and launcher run in a, the agents in b.
 
     python -m launch.hosts prepare --host ADDR [--port P] [--scenario S] [--robots N] --out DIR
     python -m launch.hosts [netns] [--scenario S] [--robots N] [--duration S] [--out DIR]
@@ -76,7 +77,7 @@ def check_port(port: int) -> int:
 def prepare(scn: Scenario, out: Path, host: str, port: int, listen_host: str = "0.0.0.0") -> dict[str, Path]:
     """The files of a run started by hand: DIR/config.json (the server's, no leader script: the
     leader pushes by hand), DIR/agents/agent<i>.json and DIR/zenoh/*.json5 (clients connect to
-    HOST:PORT, the router listens on LISTEN_HOST:PORT)."""
+    HOST:PORT, the server listens on LISTEN_HOST:PORT)."""
     from launch.plan import write_agent_configs
     from swarm.acl import write_configs
 
@@ -197,7 +198,7 @@ class TwoHosts:
 @dataclass
 class TwoHostRun:
     """What `run_two_hosts` saw: `swarm run`'s exit code and output, its summary (None if it
-    wrote none), the router-side connections from host b while the agents answered, and b's
+    wrote none), the server-side connections from host b while the agents answered, and b's
     veth counters after the run."""
 
     returncode: int
@@ -217,7 +218,7 @@ def run_two_hosts(
     echo: Callable[[str], None] | None = None,
 ) -> TwoHostRun:
     """`swarm run SCENARIO --robots N --out OUT RUN_ARGS` on host a with its agents on host b:
-    the router listens on 0.0.0.0, every client (agents, server, launcher) connects to a's veth
+    the server listens on 0.0.0.0, every client (agents, server, launcher) connects to a's veth
     address. Every process it started is stopped by PID before it returns."""
     out.mkdir(parents=True, exist_ok=True)
     args = [
@@ -294,10 +295,10 @@ def _parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("prepare", help="write a run's files for starting it by hand on several hosts")
     pr.add_argument("--host", required=True, help="host A's address, as the other hosts reach it")
     pr.add_argument("--port", type=int, default=DEFAULT_PORT)
-    pr.add_argument("--listen-host", default="0.0.0.0", help="the router's listen address (default 0.0.0.0)")
+    pr.add_argument("--listen-host", default="0.0.0.0", help="the server's listen address (default 0.0.0.0)")
     ns = sub.add_parser("netns", help="run a scenario with host a and host b as network namespaces")
     ns.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
-    ns.add_argument("--no-acl", action="store_true", help="embedded peers instead of the router")
+    ns.add_argument("--no-acl", action="store_true", help="embedded peers instead of access control")
     ns.add_argument("--timeout", type=float, default=1800.0, help="wall seconds (default 1800)")
     for q in (pr, ns):
         q.add_argument("--scenario", default=SCENARIO, help=f"default {SCENARIO}")
@@ -321,7 +322,7 @@ def _prepare(args: argparse.Namespace) -> int:
     prepare(scn, out, host, port, listen)
     print(
         f"launch.hosts: wrote {out} for {scn.robots} robots; clients connect to "
-        f"{endpoint(host, port)}, the router listens on {endpoint(listen, port)}; robot i needs "
+        f"{endpoint(host, port)}, the server listens on {endpoint(listen, port)}; robot i needs "
         f"agents/agent<i>.json and zenoh/robot<i>.json5"
     )
     return 0
@@ -336,7 +337,7 @@ def _netns(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-netns"
     with TwoHosts() as net:
         print(
-            f"launch.hosts: host a = netns {net.a} ({net.a_addr}: router, server, launcher), "
+            f"launch.hosts: host a = netns {net.a} ({net.a_addr}: server, launcher), "
             f"host b = netns {net.b} ({net.b_addr}: agents)",
             flush=True,
         )

@@ -23,14 +23,17 @@ log = logging.getLogger("swarm")
 
 @dataclass(frozen=True)
 class Placement:
-    """Where a run's processes are: `host` is the router's address as clients connect to it;
-    `listen_host` where the router (or, without access control, the server) listens, default
-    `host`; `agent_prefix` the command that starts each agent on another host, e.g.
-    ("ip", "netns", "exec", "B") (launch/hosts.py)."""
+    """Where a run's processes are: `host` is the server's address as clients connect to it
+    (or the router's, with `router`); `listen_host` where it listens, default `host`;
+    `agent_prefix` the command that starts each agent on another host, e.g.
+    ("ip", "netns", "exec", "B") (launch/hosts.py); `router`: with access control, put a separate
+    router process between everyone (the server then connects to it as a client) instead of the
+    server's own session enforcing the rules (docs/access-control.md)."""
 
     host: str = "127.0.0.1"
     listen_host: str | None = None
     agent_prefix: tuple[str, ...] = ()
+    router: bool = False
 
 
 def endpoint(host: str, port: int) -> str:
@@ -50,10 +53,11 @@ class Swarm:
         acl: bool = True,
         where: Placement | None = None,
     ):
-        """With `acl` (the default) every process goes through a router with access control
-        and per-run credentials (swarm/acl.py); without, they are embedded peers. `where` (default:
-        everything on loopback) says which address clients connect to, where the router listens
-        and how agents start on another host."""
+        """With `acl` (the default) every process connects as a client to the server's own
+        session, which is a Zenoh router with access control and per-run credentials
+        (swarm/acl.py); without, they are embedded peers. `where` (default: everything on
+        loopback) says which address clients connect to, where the server listens, how agents
+        start on another host, and whether a separate router process sits in between."""
         self.scenario, self.cfg = scn, scn.config
         self.out, self.seed, self.duration, self.acl = Path(out), seed, duration, acl
         self.where = where or Placement()
@@ -93,6 +97,7 @@ class Swarm:
         zenoh = None
         if self.acl:
             zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint, self.listen)
+        if zenoh and self.where.router:
             self.router = Child(
                 "router",
                 ["router", "--config", str(zenoh["router"])],
@@ -111,7 +116,10 @@ class Swarm:
             "--expect-script",
             str(len(script)),
         ]
-        args += ["--zenoh-config", str(zenoh["server"])] if zenoh else ["--listen", self.listen]
+        if zenoh:  # the server's session is the router, or a client of the separate one
+            args += ["--zenoh-config", str(zenoh["server" if self.where.router else "router"])]
+        else:
+            args += ["--listen", self.listen]
         if self.duration is not None:
             args += ["--duration", repr(self.duration)]
         self.server = Child("server", args, out / "logs" / "server.log", module="physics_server")

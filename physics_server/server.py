@@ -200,7 +200,9 @@ def _serve(
         if zenoh_config is not None
         else transport.open_session(listen=listen)
     )
-    via_router = zenoh_config is not None
+    # a client of a separate router must notice the router leaving; a session that is the
+    # router itself (the server enforcing access control) has none to lose
+    via_router = zenoh_config is not None and transport.config_mode(zenoh_config) == "client"
     with session:
         sensor_pubs = [transport.fast_publisher(session, keys.sensors(world, i)) for i in range(n)]
         state_pub = session.declare_publisher(keys.world_state(world))
@@ -209,7 +211,9 @@ def _serve(
         subs = [session.declare_subscriber(keys.cmd(world, i), inbox) for i in range(n)]
         subs.append(session.declare_subscriber(keys.leader_wrench(world), lambda s: enqueue(leader_q, s)))
         subs.append(session.declare_subscriber(keys.operator(world), lambda s: enqueue(operator_q, s)))
-        where = f"via {zenoh_config}" if zenoh_config is not None else ", ".join(listen)
+        where = ", ".join(listen)
+        if zenoh_config is not None:
+            where = f"via {zenoh_config}" if via_router else f"{zenoh_config} (its own router)"
         log.info(f"swarm-server: listening on {where} world={world} robots={n}")
 
         def enqueue(q: queue.Queue[Any], sample: Any, robot: int | None = None) -> None:

@@ -1,6 +1,7 @@
 """No communication, enforced by the transport: a Zenoh router with access control (default
-deny) and per-run user/password authentication (docs/access-control.md). Every key comes from
-`swarm.keys`.
+deny) and per-run user/password authentication (docs/access-control.md). The router is the
+physics server's own session (`router.json5`), or with `--router` a separate router process
+that the server joins as the client `server`. Every key comes from `swarm.keys`.
 
 Rights, least privilege (each user only what its role needs):
 - server (the physics server): put every robot's sensors and the world state; subscribe to and

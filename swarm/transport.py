@@ -125,6 +125,12 @@ def open_from_file(path: Path | str) -> zenoh.Session:
     return zenoh.open(zenoh.Config.from_file(str(path)))
 
 
+def config_mode(path: Path | str) -> str:
+    """The session mode ("peer", "client" or "router") a complete config file asks for."""
+    mode = json.loads(zenoh.Config.from_file(str(path)).get_json("mode"))
+    return str(mode)
+
+
 def run_router(config_path: Path | str, idle_exit_s: float = 1.0, note_s: float = 30.0) -> int:
     """A Zenoh router in this process (a Python session in router mode) until SIGINT/SIGTERM, or
     until every client has left: once it has had clients, `idle_exit_s` with none ends it (the

@@ -21,16 +21,23 @@ from swarm.acl import write_configs
 W = "default"
 
 
-@pytest.fixture
-def router(started, tmp_path):
+@pytest.fixture(params=["embedded", "router"])
+def router(request, started, tmp_path):
+    """The access-controlled node of a two-robot world, both ways a run can have it: `embedded`,
+    the server's own session is the router (what `swarm run` does); `router`, a separate
+    `swarm router` process, with the server connecting as a client (`swarm run --router`). Yields
+    the configs and `session(user)`; `session.mode` says which."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     paths = write_configs(tmp_path / "zenoh", W, 2, endpoint)
-    p = started.swarm("router", "--config", str(paths["router"]))
-    wait_for(
-        lambda: any("swarm-router: up" in ln for ln in p.lines) or p.poll() is not None, 60, "the router"
-    )
-    assert p.poll() is None, "".join(p.lines)
     sessions = {}
+    if request.param == "embedded":
+        sessions[("server", "")] = transport.open_from_file(paths["router"])
+    else:
+        p = started.swarm("router", "--config", str(paths["router"]))
+        wait_for(
+            lambda: any("swarm-router: up" in ln for ln in p.lines) or p.poll() is not None, 60, "the router"
+        )
+        assert p.poll() is None, "".join(p.lines)
 
     def session(user, name=""):
         """`user`'s session (one per `name`: a second session of the same user is another client)."""
@@ -38,9 +45,10 @@ def router(started, tmp_path):
             sessions[(user, name)] = transport.open_from_file(paths[user])
         return sessions[(user, name)]
 
+    session.mode = request.param
     yield paths, session
-    for s in sessions.values():
-        s.close()
+    for key in sorted(sessions, key=lambda k: k == ("server", "")):  # the clients first
+        sessions[key].close()
 
 
 class Inbox:
@@ -238,10 +246,17 @@ def test_a_monitors_wildcard_hears_the_servers_publishers(router):
 
 
 def test_the_server_puts_only_sensors_and_the_world_state(router):
+    """Behind a separate router, the router refuses the server's puts beyond its rights. When
+    the server's session is the router, its own puts are not filtered (Zenoh filters what
+    crosses a link, not a session's own traffic): the monitor, which may receive everything,
+    then hears them all, and the robots, the leader and the operator still receive nothing
+    beyond their rights."""
     _, session = router
     server = session("server")
     watch = Inbox(session("monitor"), keys.everything(W))  # the server hears of this subscriber
-    twin = Inbox(session("server", "twin"), keys.sensors(W, 0))  # the server reads no sensors
+    robots = [{k: Inbox(session(f"robot{i}"), k) for k in ALL_KEYS} for i in range(2)]
+    others = [Inbox(session(u), k) for u in ("leader", "operator") for k in ALL_KEYS]
+    twin = Inbox(session("server", "twin"), keys.sensors(W, 0)) if session.mode == "router" else None
     settle()
     for _ in range(N):
         for k in ALL_KEYS:
@@ -249,8 +264,14 @@ def test_the_server_puts_only_sensors_and_the_world_state(router):
     wait_for(lambda: watch.count() >= 3 * N, 10, "the server's sensors and world state")
     settle()
     allowed = {keys.sensors(W, 0), keys.sensors(W, 1), keys.world_state(W)}
-    assert {k: watch.count(k) for k in ALL_KEYS} == {k: N if k in allowed else 0 for k in ALL_KEYS}
-    assert twin.count() == 0
+    if session.mode == "embedded":
+        assert {k: watch.count(k) for k in ALL_KEYS} == dict.fromkeys(ALL_KEYS, N)
+    else:
+        assert {k: watch.count(k) for k in ALL_KEYS} == {k: N if k in allowed else 0 for k in ALL_KEYS}
+        assert twin is not None and twin.count() == 0  # the server reads no sensors
+    for i, boxes in enumerate(robots):
+        assert {k: b.count() for k, b in boxes.items()} == {k: N * (k == keys.sensors(W, i)) for k in ALL_KEYS}
+    assert [b.count() for b in others] == [0] * len(others)
 
 
 def test_the_server_receives_every_allowed_message(router):

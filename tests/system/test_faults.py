@@ -88,8 +88,9 @@ def test_an_agent_killed_mid_carry_in_real_time_ends_safe_and_reported(started, 
     assert wait_dead(pids.values()) == []
 
 
-def by_hand(started, tmp_path: Path):
-    """Router, server and two agents started by hand, as README "More than one machine" says."""
+def by_hand(started, tmp_path: Path, router: bool = False):
+    """A server and two agents started by hand, as README "More than one machine" says; with
+    `router`, a separate router between them (the server then connects as a client)."""
     out, port = tmp_path / "hand", free_port()
     r = subprocess.run(
         [sys.executable, "-m", "launch.hosts", "prepare", "--scenario", "hold", "--robots", "2",
@@ -98,10 +99,13 @@ def by_hand(started, tmp_path: Path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     z = out / "zenoh"
-    router = started.swarm("router", "--config", str(z / "router.json5"))
-    wait_for(lambda: any("swarm-router: up" in ln for ln in router.lines), 60, "the router")
+    proc = None
+    if router:
+        proc = started.swarm("router", "--config", str(z / "router.json5"))
+        wait_for(lambda: any("swarm-router: up" in ln for ln in proc.lines), 60, "the router")
+    own = "server" if router else "router"  # a client of the router, or the router itself
     server = started.swarm("server", "--config", str(out / "config.json"), "--zenoh-config",
-                           str(z / "server.json5"), "--out", str(out))  # fmt: skip
+                           str(z / f"{own}.json5"), "--out", str(out))  # fmt: skip
     agents = [
         started.swarm(
             "agent",
@@ -116,7 +120,7 @@ def by_hand(started, tmp_path: Path):
     ]
     wait_for(lambda: any("ready, 2 agents" in ln for ln in server.lines), 120, "the server to step")
     time.sleep(0.5)
-    return out, router, server, agents
+    return out, proc, server, agents
 
 
 def ended_within(procs, seconds: float) -> float:
@@ -127,7 +131,7 @@ def ended_within(procs, seconds: float) -> float:
 
 
 def test_a_killed_router_ends_every_process_within_5_s(started, tmp_path):
-    out, router, server, agents = by_hand(started, tmp_path)
+    out, router, server, agents = by_hand(started, tmp_path, router=True)
     router.kill()
     took = ended_within([server, *agents], 5.0)
     assert server.returncode == 1 and any("the router is gone" in ln for ln in server.lines)
@@ -138,13 +142,15 @@ def test_a_killed_router_ends_every_process_within_5_s(started, tmp_path):
     print(f"router killed: every process ended within {took:.2f} s")
 
 
-def test_a_killed_server_ends_every_process_within_5_s(started, tmp_path):
-    out, router, server, agents = by_hand(started, tmp_path)
+@pytest.mark.parametrize("router", [False, True])
+def test_a_killed_server_ends_every_process_within_5_s(started, tmp_path, router):
+    out, proc, server, agents = by_hand(started, tmp_path, router)
     server.kill()
-    took = ended_within([router, *agents], 5.0)
+    took = ended_within([*([proc] if router else []), *agents], 5.0)
     for a in agents:
         assert a.returncode == 1 and any("the server is gone" in ln for ln in a.lines)
-    assert router.returncode == 0 and any("every client has left" in ln for ln in router.lines)
+    if router:
+        assert proc.returncode == 0 and any("every client has left" in ln for ln in proc.lines)
     print(f"server killed: every process ended within {took:.2f} s")
 
 

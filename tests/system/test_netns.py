@@ -79,7 +79,8 @@ def test_a_scenario_with_its_agents_on_another_host(net, tmp_path):
 
 
 def test_by_hand_as_the_readme_says(net, tmp_path):
-    """prepare; router and server on host a; the leader's push; the agents on host b."""
+    """prepare; the server (its session the access-controlled router) on host a; the leader's
+    push; the agents on host b."""
     out, n = tmp_path / "hosts", 2
     r = hosts_cli(
         "prepare", "--scenario", "hold", "--robots", str(n), "--host", net.a_addr, "--out", str(out)
@@ -88,11 +89,6 @@ def test_by_hand_as_the_readme_says(net, tmp_path):
     z, a, b = out / "zenoh", net.prefix(net.a), net.prefix(net.b)
     children = []
     try:
-        router = Child(
-            "router", ["router", "--config", str(z / "router.json5")], out / "router.log", prefix=a
-        )
-        children.append(router)
-        assert router.wait_line("swarm-router: up", 60), router.last_lines()
         server = Child(
             "server",
             [
@@ -100,7 +96,7 @@ def test_by_hand_as_the_readme_says(net, tmp_path):
                 "--config",
                 str(out / "config.json"),
                 "--zenoh-config",
-                str(z / "server.json5"),
+                str(z / "router.json5"),
                 "--out",
                 str(out),
                 "--duration",

@@ -34,11 +34,12 @@ SUMMARY_KEYS = {
 }
 
 
-def run_hold(tmp_path, n, seed=1, duration=1.5, name="run"):
+def run_hold(tmp_path, n, seed=1, duration=1.5, name="run", *extra):
     out = tmp_path / name
     r = swarm(
-        "run", "hold", "--robots", str(n), "--duration", str(duration), "--seed", str(seed), "--out", str(out)
-    )
+        "run", "hold", "--robots", str(n), "--duration", str(duration), "--seed", str(seed), "--out", str(out),
+        *extra,
+    )  # fmt: skip
     assert r.returncode == 0, r.stdout + r.stderr
     summary = json.loads((out / "summary.json").read_text())
     traj = trajectory(read_record(out))
@@ -46,9 +47,11 @@ def run_hold(tmp_path, n, seed=1, duration=1.5, name="run"):
     return summary, traj, pids
 
 
-@pytest.mark.parametrize("n", [1, 4])
-def test_run_hold_over_zenoh(tmp_path, n):
-    summary, traj, pids = run_hold(tmp_path, n)
+@pytest.mark.parametrize("n, router", [(1, False), (4, False), (2, True)])
+def test_run_hold_over_zenoh(tmp_path, n, router):
+    """Access control in the server's own session (the default: no router process), or in a
+    separate router with `--router`."""
+    summary, traj, pids = run_hold(tmp_path, n, 1, 1.5, "run", *(["--router"] if router else []))
     assert SUMMARY_KEYS <= set(summary)
     assert summary["robots"] == n and summary["passed"] is True
     assert summary["ticks"] == 1500 and summary["missed_commands"] == 0
@@ -59,7 +62,7 @@ def test_run_hold_over_zenoh(tmp_path, n):
     assert len(agents) == n and all(a["ticks"] >= 1500 for a in agents)
     # the scripted push moved the load while it was held
     assert summary["metrics"]["push_peak_m"] > 0.3e-3
-    assert set(pids) == {"router", "server"} | {f"agent{i}" for i in range(n)}
+    assert set(pids) == {"server", *(["router"] if router else [])} | {f"agent{i}" for i in range(n)}
     assert summary["access_control"] is True
     assert wait_dead(pids.values()) == []
 
@@ -114,14 +117,14 @@ def cmdline(pid: int) -> list[str]:
 
 def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
     p, out, ep, pids = start_launch(started, tmp_path)
-    # each side runs as its own module: the server, the agents, the router through the CLI
+    # each side runs as its own module: the server (its session the router), the agents
     server = cmdline(pids["server"])
     assert server[1:4] == ["-m", "physics_server", "--config"], server
     for i in range(2):
         agent = cmdline(pids[f"agent{i}"])
         assert agent[1:5] == ["-m", "agents", "--id", str(i)], agent
-    router = cmdline(pids["router"])
-    assert router[1:5] == ["-m", "launch.cli", "router", "--config"], router
+    assert set(pids) == {"server", "agent0", "agent1"}
+    assert server[server.index("--zenoh-config") + 1] == str(out / "zenoh" / "router.json5")
     watch = WorldWatch(out)
     try:
         s0 = wait_for(watch.latest, 30, "world state")
