@@ -5,8 +5,9 @@ processes (one per robot) and waits until all N have answered it. One round trip
 just before the hub sends (encodes, for `project`) the first tick to the moment its loop sees the
 last of the N answers, with `perf_counter_ns` in the hub. Each echo answers at once, from its
 receive callback (or its blocking `recv` for UDP): it stands for an agent whose control step
-takes no time (a real agent also hands each message to a worker thread: not part of the floor). Every process is a real separate process on loopback, started by the bench and
-stopped by PID; the bench itself only starts, waits and reads the hub's samples.
+takes no time (a real agent also hands each message to a worker thread: not part of the
+floor). Every process is a real separate process on loopback, started by the bench and stopped
+by PID; the bench itself only starts, waits and reads the hub's samples.
 
 Variants, all measured in the same run, one after the other at each team size:
 - `udp`: plain UDP sockets, a 420-byte tick and a 110-byte answer: the floor of floors;

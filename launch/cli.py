@@ -191,7 +191,7 @@ def parser() -> argparse.ArgumentParser:
     bt.add_argument("--json", type=Path, help="also write the table here")
     bsc = bsub.add_parser("scale", help="a scenario at each team size over the real path: CSV and figure")
     bsc.add_argument("scenario", help="a scenario name from launch/scenarios/ or a .toml path")
-    bsc.add_argument("--robots", default="1,2,4,8,16", help="team sizes, comma-separated (default 1,2,4,8,16)")
+    bsc.add_argument("--robots", default="1,2,4,8,16", help="team sizes (default 1,2,4,8,16)")
     bsc.add_argument("--duration", type=float, default=3.0, help="sim seconds per size (default 3)")
     bsc.add_argument("--out", type=Path, help="folder (default runs/scale-SCENARIO), a run per size in n<N>/")
     bsc.add_argument("--no-acl", action="store_true", help="embedded peers instead of access control")
@@ -387,7 +387,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         sizes = _team_sizes(args.robots)
         variants = parse_variants(args.variants, args.settings)
         if args.ticks < 1 or args.warmup < 0:
-            raise UsageError(f"--ticks must be at least 1 and --warmup not negative, got {args.ticks}, {args.warmup}")
+            raise UsageError(f"--ticks must be ≥ 1 and --warmup ≥ 0, got {args.ticks} and {args.warmup}")
         bench_transport(sizes, variants, args.ticks, args.warmup, args.json)
         return 0
 
