@@ -1,7 +1,7 @@
 """The agent process: subscribes to its own robot's sensors only and answers every tick.
 
-The Zenoh callback only leaves each sensor message in a one-slot mailbox; a worker thread takes
-the newest, steps the agent and replies. An agent that fell behind thus answers the current tick
+Zenoh keeps each sensor message in a one-slot ring channel; a worker thread takes the newest,
+steps the agent and replies. An agent that fell behind thus answers the current tick
 next rather than working through stale ones (docs/safety.md); the main thread only watches for a
 stop signal and for the server's silence.
 
@@ -23,6 +23,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import zenoh
+
 from agents.agent import Agent
 from agents.telemetry import Telemetry
 from swarm import keys, protocol, transport
@@ -32,39 +34,19 @@ from swarm.errors import UsageError, one_line_errors, setup_logging
 log = logging.getLogger("swarm.agent")
 
 
-class Mailbox:
-    """The newest sensor message only. The Zenoh callback drops a message in; the agent's worker
-    takes the newest: an agent that fell behind (its process was not scheduled for a while)
-    answers the current tick next, instead of working through stale ones one by one."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.ready = threading.Event()
-        self.item: bytes | None = None
-        self.dropped = 0  # messages replaced before the worker took them
-
-    def __call__(self, sample: Any) -> None:
-        payload = sample.payload.to_bytes()
-        with self.lock:
-            self.dropped += self.item is not None
-            self.item = payload
-        self.ready.set()
-
-    def take(self, timeout: float) -> bytes | None:
-        if not self.ready.wait(timeout):
-            return None
-        with self.lock:
-            item, self.item = self.item, None
-            self.ready.clear()
-        return item
+WAKE = b"wake"  # put locally on the agent's own sensor key at exit, to end the worker's recv()
 
 
-def serve_mailbox(mailbox: Mailbox, responder: Responder, stop: threading.Event) -> None:
-    """The agent's worker: answer the newest sensor message until `stop`."""
-    while not stop.is_set():
-        payload = mailbox.take(0.2)
-        if payload is not None:
-            responder.handle(payload)
+def serve(sub: Any, responder: Responder, stop: threading.Event) -> None:
+    """The agent's worker: answer the newest sensor message until `stop`. The subscriber's
+    handler is a one-slot ring channel: Zenoh keeps only the newest message, so an agent that
+    fell behind (its process was not scheduled for a while) answers the current tick next
+    instead of working through stale ones, and `recv()` waits without holding the GIL."""
+    while True:
+        payload = sub.recv().payload.to_bytes()
+        if stop.is_set():
+            return
+        responder.handle(payload)
 
 
 class Responder:
@@ -77,6 +59,7 @@ class Responder:
         self.last_seq, self.last_reply = -1, b""
         self.rejected = 0
         self.errors = 0
+        self.skipped = 0  # ticks never seen: a newer message replaced them in the ring
         self.last_rx: float | None = None  # monotonic time of the latest sensor message
         self.source = transport.source_info(publisher)  # so the server can tell two controllers apart
         self._clock = time.perf_counter
@@ -96,6 +79,8 @@ class Responder:
         self.last_rx = time.monotonic()
         try:
             if s.seq != self.last_seq:
+                if 0 <= self.last_seq < s.seq - 1:
+                    self.skipped += s.seq - self.last_seq - 1
                 t0 = self._clock()
                 action = self.agent.step(s)
                 self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
@@ -138,21 +123,26 @@ def run(
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         reports = transport.report_publisher(session, keys.telemetry(world, robot_id))
         responder = Responder(agent, pub, telemetry, reports)
-        mailbox, done = Mailbox(), threading.Event()
-        worker = threading.Thread(target=serve_mailbox, args=(mailbox, responder, done), daemon=True)
+        done = threading.Event()
+        key = keys.sensors(world, robot_id)
         gc.collect()
         gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
+        sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        worker = threading.Thread(target=serve, args=(sub, responder, done), daemon=True)
         worker.start()
-        sub = session.declare_subscriber(keys.sensors(world, robot_id), mailbox)
         log.info("swarm-agent %d: up, share %.3f kg", robot_id, agent.model.share_mass)
         code = _watch(robot_id, cfg, responder, stop, parent)
-        sub.undeclare()  # type: ignore[no-untyped-call]
         done.set()
+        # a blocked recv() holds the subscriber: wake it with a message that never leaves this
+        # session, then undeclare (a live subscriber can hang the interpreter at exit)
+        session.put(key, WAKE, allowed_destination=zenoh.Locality.SESSION_LOCAL)
         worker.join(1.0)
+        if not worker.is_alive():
+            sub.undeclare()  # type: ignore[no-untyped-call]
     stats = telemetry.stats() | {
         "rejected_messages": responder.rejected,
         "errors": responder.errors,
-        "stale_sensor_messages_skipped": mailbox.dropped,
+        "stale_sensor_messages_skipped": responder.skipped,
     }
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)

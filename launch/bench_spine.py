@@ -2,9 +2,10 @@
 
 The spine runs in-process with the scenario's real agents (so the world, the commands and the
 contacts are those of a real run), and each of the server's phases is timed on its own:
-- `sensors`: every robot's sensor reading and message (`Simulation.sensor_message`);
-- `commands`: decoding, checking and applying every robot's command (`Simulation.command`);
-- `step`: the rest of `Simulation.step`: the watchdog, the bases, the leader, `mj_step`;
+- `sensors`: every robot's sensor reading and message (`Simulation.sensor_messages`, one pass);
+- `commands`: decoding and checking every robot's command (`Simulation.command`);
+- `step`: `Simulation.step`: the watchdog, the team's commands limited and applied at once, the
+  bases, the leader, `mj_step`;
 - `record`: the record's share, amortised per tick: the snapshot on the tick
   (`Simulation.sample`) and its encoding into a real record file (`RecordWriter.sample`).
 
@@ -101,7 +102,7 @@ def spine_cost(scenario: str, robots: int, seconds: float, seed: int = 0) -> Spi
         clock = time.perf_counter_ns
         for k in range(ticks):
             t0 = clock()
-            payloads = [sim.sensor_message(i) for i in range(robots)]
+            payloads = sim.sensor_messages()
             t1 = clock()
             replies = []
             for i, agent in enumerate(agents):  # not timed: the agents' own work

@@ -57,7 +57,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
     r.add_argument(
-        "--no-acl", action="store_true", help="embedded peers instead of access control (the server's own router)"
+        "--no-acl",
+        action="store_true",
+        help="embedded peers instead of access control (the server's own router)",
     )
     r.add_argument(
         "--router",
@@ -91,7 +93,9 @@ def parser() -> argparse.ArgumentParser:
         help=f"port on 127.0.0.1 (default {DEFAULT_PORT}, or a free one if another world holds it)",
     )
     la.add_argument(
-        "--no-acl", action="store_true", help="embedded peers instead of access control (the server's own router)"
+        "--no-acl",
+        action="store_true",
+        help="embedded peers instead of access control (the server's own router)",
     )
     la.add_argument(
         "--router",

@@ -44,8 +44,7 @@ def run_inprocess(
                 raise ValueError(err)
         ticks = round(scn.duration / sim.world.model.opt.timestep)
         for _ in range(ticks):
-            for i, agent in enumerate(agents):
-                payload = sim.sensor_message(i)
+            for i, (agent, payload) in enumerate(zip(agents, sim.sensor_messages())):
                 if on_sensors is not None:
                     on_sensors(i, payload)
                 s = protocol.decode_sensors(payload)

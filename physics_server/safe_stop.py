@@ -45,6 +45,7 @@ class Guards:
         self.stopped = np.zeros(n, bool)
         self.resuming = np.zeros(n, bool)  # reset, brakes still on until the torque has ramped
         self.consecutive = np.zeros(n, int)  # ticks in a row without an accepted command
+        self._counting = False  # some count above is not zero
         self.missed = np.zeros(n, int)  # ticks without an accepted command, per robot
         self.owner: list[Any] = [None] * n  # the Zenoh source of each robot's accepted commands
         self.foreign_warned = np.zeros(n, bool)
@@ -100,7 +101,14 @@ class Guards:
         self.missed += missing
         self.consecutive[missing] += 1
         self.consecutive[~missing] = 0
+        self._counting = True
         return missing & (self.consecutive >= self.missed_ticks_limit)
+
+    def tick_answered(self) -> None:
+        """Count a tick in which every active robot had an accepted command."""
+        if self._counting:
+            self.consecutive[:] = 0
+            self._counting = False
 
     def stats(self) -> dict[str, Any]:
         return {

@@ -1,7 +1,10 @@
-"""Each robot's local sensor readings, with seeded Gaussian noise and a constant per-robot bias.
+"""Every robot's local sensor readings, with seeded Gaussian noise and a constant per-robot bias.
 
 The figures are Panda-like, defined once in `swarm.config.SensorNoise` and explained in
-docs/sensor-model.md. Biases are drawn once per robot from N(0, bias²) with the run's seed.
+docs/sensor-model.md. Biases are drawn once per robot from N(0, bias²), each robot from its own
+stream of the run's seed. The readings of the whole team are taken in one pass per tick
+(`SensorModel.read_all`): a handful of gathers from MuJoCo's arrays, one batched rotation for
+gravity and one draw of white noise for every robot, so the cost barely grows with the team.
 """
 
 from __future__ import annotations
@@ -11,9 +14,11 @@ from typing import NamedTuple
 import numpy as np
 
 from physics_server.world import World
-from swarm.config import SensorNoise
+from swarm.config import MAX_ROBOTS, SensorNoise
+from swarm.protocol import SENSOR_ROW
 
-# One robot's row in the sensor model's buffer: named slices, used only in this module.
+# One robot's row in the sensor model's buffer: the wire's arrays in the wire's order
+# (q, dq, tau, ft, gravity, base: `swarm.protocol.SENSOR_ROW` values), then the heading.
 _Q, _DQ, _TAU = slice(0, 7), slice(7, 14), slice(14, 21)
 _FORCE, _TORQUE, _FT = slice(21, 24), slice(24, 27), slice(21, 27)
 _GRAVITY, _BASE, _HEADING = slice(27, 30), slice(30, 36), 36
@@ -21,6 +26,7 @@ _NOISY = slice(0, 27)  # q … wrist torque: white noise on each
 _BIASED = slice(14, 27)  # joint torques and wrist F/T: a constant bias on each
 _ODOMETRY_NOISY = slice(33, 37)  # odometry velocity and heading
 _WIDTH = 40  # (3 spare)
+assert _BASE.stop == SENSOR_ROW
 
 
 class Readings(NamedTuple):
@@ -36,63 +42,90 @@ class Readings(NamedTuple):
 
 
 class SensorModel:
-    """Reads every robot's sensors from the world into preallocated arrays, adding noise."""
+    """Reads every robot's sensors from the world into one preallocated array, adding noise."""
 
     def __init__(self, world: World, noise: SensorNoise, seed: int):
+        """Args:
+        world: the shared world.
+        noise: the noise figures (`enabled` false: the readings are the truth).
+        seed: the run's seed. Robot i's bias comes from the stream [seed, i]; the white noise of
+            the whole team from one stream [seed, MAX_ROBOTS], one draw per read.
+        """
         self.world, self.noise = world, noise
-        n = world.layout.n
-        self.rngs = [np.random.default_rng([seed, i]) for i in range(n)]
+        n = self.n = world.layout.n
+        robots = world.robots
         bias_std = np.array([noise.tau_bias] * 7 + [noise.force_bias] * 3 + [noise.torque_bias] * 3)
-        self.bias = [(rng.normal(size=13) * bias_std if noise.enabled else np.zeros(13)) for rng in self.rngs]
-        self.std = np.array(
+        self.bias = np.zeros((n, 13))
+        if noise.enabled:
+            for i in range(n):
+                self.bias[i] = np.random.default_rng([seed, i]).normal(size=13) * bias_std
+        self.rng = np.random.default_rng([seed, MAX_ROBOTS])
+        std = np.array(
             [noise.q] * 7 + [noise.dq] * 7 + [noise.tau] * 7 + [noise.force] * 3 + [noise.torque] * 3
         )
+        self.odom_std = np.array([noise.base_vel] * 3 + [noise.heading])
+        self.mobile = world.mobile
+        # the white noise's scale per column of a draw, and the constant offset of each row
+        self.std = np.concatenate([std, self.odom_std]) if self.mobile else std
+        self.offset = np.zeros((n, 27))
+        self.offset[:, _BIASED] = self.bias
         g = world.model.opt.gravity
         self._g_world = g / np.linalg.norm(g)
+        self.qpos = np.array([r.qpos for r in robots])  # (n, 7) addresses
+        self.dof = np.array([r.dof for r in robots])
+        self.ft = np.array(  # (n, 6): wrist force then torque
+            [np.r_[r.force_adr : r.force_adr + 3, r.torque_adr : r.torque_adr + 3] for r in robots]
+        )
+        self.base_body = np.array([r.base_body for r in robots])
         self.out = np.zeros((n, _WIDTH))
         self.start = world.base_poses()  # odometry counts from here
-        self.odom_std = np.array([noise.base_vel] * 3 + [noise.heading])
+        self.out[:, _HEADING] = self.start[:, 2]
+        if self.mobile:
+            self.base_qpos = np.array([r.base_qpos for r in robots])  # (n, 3)
+            self.base_dof = np.array([r.base_dof for r in robots])
+            yaw0 = self.start[:, 2]
+            self._c0, self._s0 = np.cos(yaw0), np.sin(yaw0)
 
-    def read(self, i: int) -> Readings:
-        """Robot i's readings. Odometry is the base's [x, y, yaw] since the start, in its start
-        frame, then its [vx, vy, ω] in its own frame (zero for a fixed base); heading is its yaw
-        in the shared reference frame (a compass, the paper's assumption 5)."""
-        w, r = self.world, self.world.robots[i]
-        d = w.data
-        row = self.out[i]
-        row[_Q] = d.qpos[r.qpos]
-        row[_DQ] = d.qvel[r.dof]
-        row[_TAU] = d.qfrc_actuator[r.dof]
-        row[_FORCE] = d.sensordata[r.force_adr : r.force_adr + 3]
-        row[_TORQUE] = d.sensordata[r.torque_adr : r.torque_adr + 3]
-        base_R = d.xmat[r.base_body].reshape(3, 3)
-        row[_GRAVITY] = base_R.T @ self._g_world
-        if w.mobile:
-            self._odometry(i, row)
-        else:
-            row[_HEADING] = self.start[i, 2]
+    def read_all(self) -> np.ndarray:
+        """Every robot's readings now: (n, 40), row i robot i's, columns q, dq, tau (0:21), ft
+        (21:27, wrist [force, torque], sensor frame), gravity (27:30, unit, base frame), base
+        (30:36, odometry: [x, y, yaw] since the start in its start frame, then [vx, vy, ω] in
+        its own frame, zero for a fixed base), heading (36, rad: the base's yaw in the shared
+        frame, a compass, the paper's assumption 5). The array is reused by the next read."""
+        d, out = self.world.data, self.out
+        out[:, _Q] = d.qpos[self.qpos]
+        out[:, _DQ] = d.qvel[self.dof]
+        out[:, _TAU] = d.qfrc_actuator[self.dof]
+        out[:, _FT] = d.sensordata[self.ft]
+        base_R = d.xmat[self.base_body].reshape(-1, 3, 3)
+        out[:, _GRAVITY] = self._g_world @ base_R  # row i: base_R_iᵀ g
+        if self.mobile:
+            self._odometry(out)
         if self.noise.enabled:
-            row[_NOISY] += self.rngs[i].standard_normal(27) * self.std
-            row[_BIASED] += self.bias[i]
-            if w.mobile:
-                row[_ODOMETRY_NOISY] += self.rngs[i].standard_normal(4) * self.odom_std
+            white = self.rng.standard_normal((self.n, len(self.std))) * self.std
+            out[:, _NOISY] += white[:, :27] + self.offset
+            if self.mobile:
+                out[:, _ODOMETRY_NOISY] += white[:, 27:]
+        return out
+
+    def readings(self, i: int) -> Readings:
+        """Robot i's readings from the last `read_all` (named views into its row)."""
+        row = self.out[i]
         return Readings(
             row[_Q], row[_DQ], row[_TAU], row[_FT], row[_GRAVITY], row[_BASE], float(row[_HEADING])
         )
 
-    def _odometry(self, i: int, row: np.ndarray) -> None:
-        r, d = self.world.robots[i], self.world.data
-        x, y, yaw = d.qpos[r.base_qpos]  # displacement of the base joints from the start
-        x0, y0, yaw0 = self.start[i]
-        c0, s0 = np.cos(yaw0), np.sin(yaw0)
-        vx, vy, wz = d.qvel[r.base_dof]
+    def _odometry(self, out: np.ndarray) -> None:
+        d = self.world.data
+        q, v = d.qpos[self.base_qpos], d.qvel[self.base_dof]  # (n, 3): displacements from the start
+        x, y, yaw = q[:, 0], q[:, 1], q[:, 2]
+        vx, vy = v[:, 0], v[:, 1]
+        c0, s0 = self._c0, self._s0
         c, s = np.cos(yaw), np.sin(yaw)
-        row[_BASE.start : _HEADING + 1] = (
-            c0 * x + s0 * y,
-            -s0 * x + c0 * y,
-            yaw - yaw0,
-            c * vx + s * vy,
-            -s * vx + c * vy,
-            wz,
-            yaw,
-        )
+        out[:, 30] = c0 * x + s0 * y
+        out[:, 31] = -s0 * x + c0 * y
+        out[:, 32] = yaw - self.start[:, 2]
+        out[:, 33] = c * vx + s * vy
+        out[:, 34] = -s * vx + c * vy
+        out[:, 35] = v[:, 2]
+        out[:, _HEADING] = yaw

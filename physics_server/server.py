@@ -281,7 +281,7 @@ def _serve(
         t_ready = time.monotonic()
         scripted = 0
         with inbox.lock:  # read once: re-reading would draw new noise and break determinism
-            offer = [sim.sensor_message(i) for i in range(n)]
+            offer = sim.sensor_messages()
         last_offer = -math.inf
         while not stop.is_set():
             scripted += drain_leader()
@@ -327,7 +327,7 @@ def _serve(
                 if not first:  # tick 0's sensors went out and were answered in the ready phase
                     inbox.all_in.clear()
                     with inbox.lock:
-                        offer = [sim.sensor_message(i) for i in range(n)]
+                        offer = sim.sensor_messages()
                         quiet = sim.tick % STOPPED_SENSOR_EVERY and sim.guards.stopped.any()
                         skip = sim.guards.stopped.tolist() if quiet else None
                     for i in range(n):  # a stopped robot's agent hears from the server at 10 Hz

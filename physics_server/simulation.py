@@ -1,7 +1,9 @@
 """The spine: steps the shared world at the 1 ms control period and exchanges plain messages.
 
 Transport-free, so the same code runs under Zenoh (`server.py`) and in-process (tests).
-Per tick k: `sensor_message(i)` for every robot, `command(i, payload)` for each answer, `step()`.
+Per tick k: `sensor_messages()` (every robot's, read in one pass), `command(i, payload)` for
+each answer (checked and held), `step()` (every held command limited and applied at once, then
+`mj_step`).
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
 from swarm import protocol
 from swarm.config import LeaderLimits, SwarmConfig
 from swarm.internal_wrench import characteristic_length
+from swarm.protocol import SENSOR_ROW
 from swarm.record_format import GRASP, LEADER_PUSH, RESET, STOP, Event, Sample
-from swarm.safety import TorqueLimiter
+from swarm.safety import TeamTorqueLimiter
 
 
 class RecordSink(Protocol):
@@ -64,8 +67,11 @@ class Simulation:
         self.sensors = SensorModel(self.world, cfg.sensors, seed)
         self.leader = LeaderWrench(self.world, cfg.leader)
         self.n = self.world.layout.n
-        self.limiters = [TorqueLimiter() for _ in range(self.n)]
+        self.limiter = TeamTorqueLimiter(self.n)
         self.tau = np.zeros((self.n, 7))  # torque applied at the last step
+        self.raw = np.zeros((self.n, 7))  # this tick's accepted commands, as sent (rows: received)
+        self.raw_base = np.zeros((self.n, 3))  # and their base setpoints (rows: has_base)
+        self.has_base = np.zeros(self.n, bool)
         self.base_cmd = np.zeros((self.n, 3))  # base velocity setpoints (own frames)
         r = cfg.robot
         self.base_limit = np.array([r.base_max_speed] * 2 + [r.base_max_yaw_rate])
@@ -73,6 +79,7 @@ class Simulation:
         self.received = np.zeros(self.n, bool)  # answered the current tick
         self.status = ["starting"] * self.n
         self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
+        self.answered = np.zeros(self.n, bool)  # has had a command applied
         self.raw_prev = np.zeros((self.n, 7))  # the last command as sent, before limiting
         self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
@@ -102,23 +109,25 @@ class Simulation:
         return self.world.data.time
 
     # --- messages --------------------------------------------------------------------------------
-    def sensor_message(self, i: int) -> bytes:
-        r = self.sensors.read(i)
-        return protocol.encode_sensors(
-            self.tick,
-            self.time,
-            r.q,
-            r.dq,
-            r.tau,
-            r.ft,
-            r.gravity,
-            grasp=self.world.grasped(i),
-            base=r.base,
-            heading=r.heading,
-        )
+    def sensor_messages(self) -> list[bytes]:
+        """Every robot's sensor message for the current tick, robot by robot. One read of the
+        whole team (one noise draw): call it once per tick; a tick offered again re-sends these
+        bytes."""
+        rows = self.sensors.read_all()
+        raw = rows[:, :SENSOR_ROW].tobytes()
+        width = 8 * SENSOR_ROW
+        w = self.world
+        grasped = w.data.eq_active[w.grasp_eqs].astype(bool).tolist()
+        headings = rows[:, SENSOR_ROW].tolist()
+        tick, t = self.tick, self.time
+        return [
+            protocol.encode_sensor_row(tick, t, raw[i * width : (i + 1) * width], grasped[i], headings[i])
+            for i in range(self.n)
+        ]
 
     def command(self, i: int, payload: bytes, source: Any = None) -> bool:
         """Accept robot i's command if it answers the current tick; count and drop it otherwise.
+        An accepted command is held for the step, which limits and applies the team's at once.
 
         `source` identifies the sender (its Zenoh entity): the first source whose command is
         accepted owns the robot, and commands from any other are refused (`foreign_source`). A
@@ -157,18 +166,10 @@ class Simulation:
             self.stop(i, "the agent reported a fault")
             return False
         guards.accepted(i, source)
-        raw = msg.tau
-        if self.last_answer[i] >= 0:  # largest per-tick change of a commanded torque
-            self.cmd_step[i] = max(self.cmd_step[i], float(np.abs(raw - self.raw_prev[i]).max()))
-        self.raw_prev[i] = raw
-        self.tau[i] = self.limiters[i](raw.copy())
-        if guards.resuming[i] and np.array_equal(self.tau[i], raw):  # the ramp reached the command
-            self.world.release_brake(i)
-            guards.resuming[i] = False
-        if msg.base is not None and self.world.mobile:  # the base driver's own speed limits
-            v = np.clip(msg.base, -self.base_limit, self.base_limit)
-            self.base_clamps += int(not np.array_equal(v, msg.base))
-            self.base_cmd[i] = v
+        self.raw[i] = msg.tau  # limited and applied with the team's at the step
+        if msg.base is not None and self.world.mobile:
+            self.raw_base[i] = msg.base
+            self.has_base[i] = True
         self.received[i] = True
         self.status[i] = msg.status
         self.last_answer[i] = self.tick
@@ -227,7 +228,7 @@ class Simulation:
         if self.stop_mode == "release":
             self.world.open_grasp(i)
         self.tau[i] = 0.0  # motors off: the brakes hold the arm
-        self.limiters[i].last[:] = 0.0  # a reset ramps the torque up from here
+        self.limiter.last[i] = 0.0  # a reset ramps the torque up from here
         self.base_cmd[i] = 0.0
         self.received[i] = False
         return True
@@ -252,10 +253,14 @@ class Simulation:
         reuses its last torque (real time only: lockstep waits) and counts toward its watchdog."""
         w = self.world
         missing = self.waiting_for
-        self.missed += int(missing.sum())
-        over = self.guards.tick_missed(missing)
-        for i in np.flatnonzero(over) if self.realtime else ():  # lockstep waits instead
-            self.stop(int(i), f"{self.guards.missed_ticks_limit} consecutive ticks without a command")
+        if missing.any():
+            self.missed += int(missing.sum())
+            over = self.guards.tick_missed(missing)
+            for i in np.flatnonzero(over) if self.realtime else ():  # lockstep waits instead
+                self.stop(int(i), f"{self.guards.missed_ticks_limit} consecutive ticks without a command")
+        else:
+            self.guards.tick_answered()
+        self._apply_commands()
         w.data.ctrl[w.act_ids] = self.tau.ravel()
         if w.mobile:
             w.drive_bases(self.base_cmd)
@@ -266,6 +271,34 @@ class Simulation:
         self.tick += 1
         if self.tick % self.record_every == 0:
             self._record()
+
+    def _apply_commands(self) -> None:
+        """The tick's accepted commands, all at once: each robot's largest per-tick change of its
+        commanded torque (for the record), the team's torque limiter, the brakes of robots whose
+        post-reset ramp reached their command, the bases' own speed limits."""
+        rows = self.received
+        if not rows.any():
+            return
+        raw = self.raw
+        changed = rows & self.answered
+        if changed.any():
+            step = np.abs(raw - self.raw_prev).max(axis=1)
+            np.maximum(self.cmd_step, step, out=self.cmd_step, where=changed)
+        np.copyto(self.raw_prev, raw, where=rows[:, None])
+        self.answered |= rows
+        tau = self.limiter(raw.copy(), rows)
+        np.copyto(self.tau, tau, where=rows[:, None])
+        resumed = rows & self.guards.resuming
+        if resumed.any():
+            for i in np.flatnonzero(resumed & (tau == raw).all(axis=1)):  # the ramp reached it
+                self.world.release_brake(int(i))
+                self.guards.resuming[i] = False
+        based = rows & self.has_base
+        if based.any():  # the base driver's own speed limits
+            v = np.clip(self.raw_base, -self.base_limit, self.base_limit)
+            self.base_clamps += int(((v != self.raw_base).any(axis=1) & based).sum())
+            np.copyto(self.base_cmd, v, where=based[:, None])
+            self.has_base[:] = False
 
     def _schedule(self) -> None:
         """Scripted world events: the grasps close, the support is lowered away."""
@@ -346,7 +379,8 @@ class Simulation:
         return int((self.last_answer >= self.tick - window).sum()) if self.tick else int(self.received.sum())
 
     def stats(self) -> dict:
-        clamps = sum(lim.limit_clamps + lim.rate_clamps for lim in self.limiters)
+        lim = self.limiter
+        clamps = int(lim.limit_clamps.sum() + lim.rate_clamps.sum())
         return {
             "ticks": self.tick,
             "sim_time_s": self.time,
@@ -355,8 +389,8 @@ class Simulation:
             "duplicate_commands": self.duplicates,
             "ignored_while_stopped": self.ignored_while_stopped,
             "clamped_commands": clamps,
-            "limit_clamps": sum(lim.limit_clamps for lim in self.limiters),
-            "rate_clamps": sum(lim.rate_clamps for lim in self.limiters),
+            "limit_clamps": int(lim.limit_clamps.sum()),
+            "rate_clamps": int(lim.rate_clamps.sum()),
             "base_clamps": self.base_clamps,
             "rejected_messages": dict(self.rejected),
             "leader_errors_total": self.leader.error_count,

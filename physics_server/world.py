@@ -212,6 +212,9 @@ class World:
         self.act_ids = np.concatenate([r.actuators for r in self.robots])
         self.arm_qpos = np.concatenate([r.qpos for r in self.robots])  # every arm joint, robot by robot
         self.arm_dof = np.concatenate([r.dof for r in self.robots])
+        if self.mobile:  # every base's yaw address and actuators, for `drive_bases`
+            self._base_yaw_qpos = np.array([r.base_qpos[2] for r in self.robots])
+            self._base_acts = np.array([r.base_act for r in self.robots])  # (n, 3)
         beyond = [
             _body_id(m, f"r0/{b}")
             for b in ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
@@ -298,10 +301,10 @@ class World:
         own frame (what an omnidirectional base's driver takes), turned into world-axis joint
         velocities at the current yaw."""
         d = self.data
-        for r, c in zip(self.robots, cmd):
-            yaw = d.qpos[r.base_qpos[2]]
-            cy, sy = np.cos(yaw), np.sin(yaw)
-            d.ctrl[r.base_act] = (cy * c[0] - sy * c[1], sy * c[0] + cy * c[1], c[2])
+        yaw = d.qpos[self._base_yaw_qpos]
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        vx, vy = cmd[:, 0], cmd[:, 1]
+        d.ctrl[self._base_acts] = np.stack([cy * vx - sy * vy, sy * vx + cy * vy, cmd[:, 2]], axis=1)
 
     def base_poses(self) -> np.ndarray:
         """N×3 planar pose [x, y, yaw] of each base in the world (fixed bases too)."""

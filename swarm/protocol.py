@@ -223,6 +223,26 @@ def encode_sensors(
 
 
 _SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("base", 6))
+# One robot's six sensor arrays back to back, in `_SENSOR_ARRAYS` order: a sender that keeps
+# them in one row of this many float64 encodes its message from the row's bytes
+# (`encode_sensor_row`).
+SENSOR_ROW = sum(n for _, n in _SENSOR_ARRAYS)
+_ROW_SLICES = tuple(
+    (name, slice(8 * start, 8 * (start + n)))
+    for (name, n), start in zip(_SENSOR_ARRAYS, [sum(m for _, m in _SENSOR_ARRAYS[:j]) for j in range(6)])
+)
+
+
+def encode_sensor_row(seq: int, t: float, row: bytes, grasp: bool, heading: float) -> bytes:
+    """The message `encode_sensors` makes, byte for byte, from one robot's arrays as raw
+    little-endian float64 bytes (`SENSOR_ROW` values, in the order q, dq, tau, ft, gravity,
+    base). The server reads every robot into one array per tick and encodes each message from its
+    row's bytes, without a per-array conversion."""
+    msg: dict[str, Any] = {"v": VERSION, "kind": "sensors", "seq": seq, "t": t, "grasp": grasp}
+    for name, sl in _ROW_SLICES:
+        msg[name] = row[sl]
+    msg["heading"] = heading
+    return _packb(msg)
 
 
 def decode_sensors(payload: bytes) -> SensorReading:
@@ -289,8 +309,26 @@ def encode_command(seq: int, tau: ArrayLike, status: str = "ok", base: ArrayLike
 
 
 def decode_command(payload: bytes) -> Command:
+    """A command, strictly checked. The server decodes every robot's every tick, so a
+    well-formed message takes one fast path (exact types, one finiteness test over the torques);
+    anything else goes through the field-by-field checks, which raise the precise error."""
     k = "cmd"
     m = _loads(payload, k)
+    seq, tau, status = m.get("seq"), m.get("tau"), m.get("status")
+    if (
+        type(seq) is int
+        and seq >= 0
+        and type(tau) is bytes
+        and len(tau) == 56
+        and type(status) is str
+        and status in AGENT_STATUSES
+        and "base" not in m
+    ):
+        a = np.frombuffer(tau, dtype=_F64)
+        # a Python float sum is non-finite if any value is (or, harmlessly, if finite values
+        # beyond 1e307 overflow it: the field check then accepts them), and never warns
+        if math.isfinite(sum(a.tolist())):
+            return Command(seq, a, status, None)
     return Command(
         _int(m, k, "seq"),
         _array(m, k, "tau", 7),

@@ -49,3 +49,48 @@ class TorqueLimiter:
         last[:] = tau
         self.started = True
         return tau
+
+
+class TeamTorqueLimiter:
+    """`TorqueLimiter`'s rule for a whole team at once: row i of an (n, 7) array is robot i's
+    command. The server limits every command of a tick in one pass (a dozen array operations
+    whatever the team size) instead of one limiter call per robot. The values are those of n
+    separate `TorqueLimiter`s, and so are the counts, with one exception: a clamp is counted only
+    when it changes the command. `TorqueLimiter` also counts a command that lies exactly on the
+    rate bound (last + rate, which the float subtraction can put an ulp beyond it) although the
+    clip leaves it as it is."""
+
+    def __init__(self, n: int, limits: np.ndarray = TORQUE_LIMITS, rate: float = TORQUE_RATE_LIMIT):
+        """Args:
+        n: robots.
+        limits: (7,) N·m, |τ| ≤ limits per joint.
+        rate: N·m per tick, |τ − τ_prev| ≤ rate per joint once a robot has started.
+        """
+        if n < 1:
+            raise ValueError(f"a team has at least one robot, got {n}")
+        self.limits = np.asarray(limits, dtype=float)
+        self.rate = float(rate)
+        self.last = np.zeros((n, len(self.limits)))  # the torque each robot was last given
+        self.started = np.zeros(n, bool)
+        self.limit_clamps = np.zeros(n, int)
+        self.rate_clamps = np.zeros(n, int)
+
+    def __call__(self, tau: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Limit the rows of `tau` (n, 7) selected by the mask `rows` in place and return `tau`;
+        remember them as applied. The other rows are left as they are. A clamped command counts
+        once: as a limit clamp if it exceeded a magnitude limit, else as a rate clamp. A robot's
+        first command only has its magnitude limited."""
+        lim, last, rate = self.limits, self.last, self.rate
+        over = (np.abs(tau) > lim).any(axis=1)
+        started = self.started[:, None]
+        lo = np.where(started, np.maximum(last - rate, -lim), -lim)
+        hi = np.where(started, np.minimum(last + rate, lim), lim)
+        limited = np.clip(tau, lo, hi)
+        clamped = (limited != tau).any(axis=1) & rows
+        self.limit_clamps += clamped & over
+        self.rate_clamps += clamped & ~over
+        mask = rows[:, None]
+        np.copyto(tau, limited, where=mask)
+        np.copyto(last, limited, where=mask)
+        self.started |= rows
+        return tau

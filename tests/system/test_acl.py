@@ -270,7 +270,8 @@ def test_the_server_puts_only_sensors_and_the_world_state(router):
         assert {k: watch.count(k) for k in ALL_KEYS} == {k: N if k in allowed else 0 for k in ALL_KEYS}
         assert twin is not None and twin.count() == 0  # the server reads no sensors
     for i, boxes in enumerate(robots):
-        assert {k: b.count() for k, b in boxes.items()} == {k: N * (k == keys.sensors(W, i)) for k in ALL_KEYS}
+        own = {k: N * (k == keys.sensors(W, i)) for k in ALL_KEYS}
+        assert {k: b.count() for k, b in boxes.items()} == own
     assert [b.count() for b in others] == [0] * len(others)
 
 

@@ -37,8 +37,8 @@ SUMMARY_KEYS = {
 def run_hold(tmp_path, n, seed=1, duration=1.5, name="run", *extra):
     out = tmp_path / name
     r = swarm(
-        "run", "hold", "--robots", str(n), "--duration", str(duration), "--seed", str(seed), "--out", str(out),
-        *extra,
+        "run", "hold", "--robots", str(n), "--duration", str(duration), "--seed", str(seed),
+        "--out", str(out), *extra,
     )  # fmt: skip
     assert r.returncode == 0, r.stdout + r.stderr
     summary = json.loads((out / "summary.json").read_text())

@@ -15,7 +15,7 @@ counts from the launcher's "robots running" line (every agent has answered, the 
   put with the run's `leader.json5` credentials. That is at most one message a second, far
   inside every server limit (200 N, 50 N·m, 100 messages/s, 16 pending), so every one must be
   accepted: each appears as a `leader` event in the record and the server counts no leader error.
-- Memory: VmRSS of /proc/PID/status of every process (the launcher, the router, the server,
+- Memory: VmRSS of /proc/PID/status of every process (the launcher, the server,
   each agent; PIDs from pids.json) every `SAMPLE_EVERY_S` = 5 s from 0 to the duration, the last
   sample at the duration itself. The rule, per process:
 
@@ -191,7 +191,7 @@ def soak(started, out: Path, duration_s: float, warmup_s: float) -> None:
         )
         assert p.poll() is None, "".join(p.lines)
         pids = read_pids(out)
-        assert set(pids) == {"router", "server"} | {f"agent{i}" for i in range(ROBOTS)}
+        assert set(pids) == {"server"} | {f"agent{i}" for i in range(ROBOTS)}
         memory = Memory({"launcher": p.pid} | pids)
         leader = transport.open_from_file(out / "zenoh" / "leader.json5")
         try:

@@ -23,7 +23,7 @@ def agent_and_readings(scenario="fig2", sets=()):
     sim = Simulation(scn.config, 0)
     robot, cfg = agent_configs(scn.config, sim.world)[0]
     assert robot == 0
-    return Agent(0, cfg), protocol.decode_sensors(sim.sensor_message(0))
+    return Agent(0, cfg), protocol.decode_sensors(sim.sensor_messages()[0])
 
 
 def test_agent_rate_limits_its_own_commands():
@@ -73,7 +73,7 @@ def test_an_agent_on_a_mobile_base_answers_with_a_base_setpoint():
     robot, cfg = agent_configs(scn.config, sim.world)[1]
     assert cfg.mobile
     agent = Agent(robot, cfg)
-    action = agent.step(protocol.decode_sensors(sim.sensor_message(1)))
+    action = agent.step(protocol.decode_sensors(sim.sensor_messages()[1]))
     assert action.base is not None and action.base.shape == (3,)
     np.testing.assert_array_equal(action.base, agent.base_cmd)
 

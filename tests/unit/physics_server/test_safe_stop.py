@@ -109,9 +109,9 @@ def test_a_reset_ramps_the_torque_under_the_brakes_then_releases_them():
     for _ in range(200):
         answer(sim, 0)
         assert answer(sim, 1, hold_torque(sim, 1), source="new-agent")
+        sim.step()  # the tick's commands are limited and applied here
         applied.append(sim.tau[1].copy())
         braked.append(sim.world.braked(1))
-        sim.step()
     steps = np.abs(np.diff(np.vstack([np.zeros(7), *applied]), axis=0)).max(axis=1)
     assert steps.max() <= 1.0 + 1e-12  # the handover never steps the torque
     k = braked.index(False)  # released once the ramp reached the command

@@ -94,11 +94,14 @@ def test_base_commands_are_limited_and_bad_ones_rejected():
     scn = load_scenario("carry", robots=2)
     sim = Simulation(scn.config)
     assert sim.command(0, protocol.encode_command(0, np.zeros(7), base=[5.0, 0.0, -9.0]))
-    np.testing.assert_allclose(sim.base_cmd[0], [0.5, 0.0, -0.8])
-    assert sim.stats()["base_clamps"] == 1
     bad = protocol.encode_command(0, np.zeros(7), base=[float("nan"), 0, 0])
     assert not sim.command(1, bad) and sim.stats()["rejected_messages"] == {"nonfinite": 1}
     assert [s["robot"] for s in sim.stats()["stopped_robots"]] == [1]  # a non-finite command stops
+    np.testing.assert_array_equal(sim.base_cmd, np.zeros((2, 3)))  # applied at the step
+    sim.step()
+    np.testing.assert_allclose(sim.base_cmd[0], [0.5, 0.0, -0.8])
+    np.testing.assert_array_equal(sim.base_cmd[1], np.zeros(3))
+    assert sim.stats()["base_clamps"] == 1
 
 
 def test_commands_answer_the_current_tick_once():
@@ -108,9 +111,9 @@ def test_commands_answer_the_current_tick_once():
     assert not sim.command(1, protocol.encode_command(5, np.ones(7)))  # a future tick
     assert not sim.command(7, protocol.encode_command(0, np.ones(7)))  # no such robot
     assert (sim.duplicates, sim.late, dict(sim.rejected)) == (1, 0, {"future": 1, "range": 1})
-    np.testing.assert_array_equal(sim.tau[0], np.ones(7))
     assert sim.status[0] == "ok" and sim.status[1] == "starting"
     sim.step()
+    np.testing.assert_array_equal(sim.tau[0], np.ones(7))  # limited and applied at the step
     assert sim.tick == 1 and sim.missed == 1  # robot 1 never answered tick 0
-    s = protocol.decode_sensors(sim.sensor_message(1))
+    s = protocol.decode_sensors(sim.sensor_messages()[1])
     assert s.seq == 1 and s.t == pytest.approx(0.001) and s.grasp is True

@@ -85,8 +85,9 @@ def test_wrist_ft_reads_share_plus_hand(n):
     for i in range(n):
         assert hand_mass(sim.world.model, i) == pytest.approx(m_hand)
     expected = (scn.config.load_mass / n + m_hand) * G
+    rows = sim.sensors.read_all()
     for i in range(n):
-        force = np.linalg.norm(sim.sensors.read(i).ft[:3])
+        force = np.linalg.norm(rows[i, 21:24])
         assert force == pytest.approx(expected, rel=0.02), f"robot {i}"
 
 

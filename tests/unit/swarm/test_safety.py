@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm.safety import TorqueLimiter
+from swarm.safety import TeamTorqueLimiter, TorqueLimiter
 
 PANDA_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
@@ -114,3 +114,58 @@ def test_reset_drops_the_rate_history_but_not_the_counts():
     out = lim(np.full(7, 5.0))
     np.testing.assert_array_equal(out, np.full(7, 5.0))
     assert counts(lim) == (0, 1)
+
+
+def test_the_team_limiter_gives_each_robot_what_its_own_limiter_would():
+    """Random commands, some far beyond the magnitude or the rate limit, to a random subset of
+    robots each tick: the team's one pass and n separate limiters agree bit for bit, in the
+    torques and in the counts."""
+    rng = np.random.default_rng(4)
+    n = 5
+    team, own = TeamTorqueLimiter(n), [TorqueLimiter() for _ in range(n)]
+    applied = np.zeros((n, 7))
+    for _ in range(400):
+        rows = rng.random(n) < 0.7
+        tau = applied + rng.normal(scale=rng.choice([0.3, 3.0, 200.0]), size=(n, 7))
+        expected = applied.copy()
+        for i in np.flatnonzero(rows):
+            expected[i] = own[i](tau[i].copy())
+        got = team(tau.copy(), rows)
+        np.testing.assert_array_equal(got[rows], expected[rows])
+        applied = expected
+    assert team.limit_clamps.tolist() == [lim.limit_clamps for lim in own]
+    assert team.rate_clamps.tolist() == [lim.rate_clamps for lim in own]
+    assert min(team.limit_clamps) > 0 and min(team.rate_clamps) > 0
+
+
+def test_the_team_limiter_leaves_other_rows_alone():
+    team = TeamTorqueLimiter(2)
+    tau = np.full((2, 7), 500.0)
+    out = team(tau, np.array([True, False]))
+    assert out is tau
+    np.testing.assert_array_equal(tau[1], np.full(7, 500.0))  # not limited, not remembered
+    assert np.abs(tau[0]).max() <= team.limits.max() and team.started.tolist() == [True, False]
+    np.testing.assert_array_equal(team.last[1], np.zeros(7))
+    with pytest.raises(ValueError, match="at least one robot"):
+        TeamTorqueLimiter(0)
+
+
+def test_the_team_limiter_counts_only_clamps_that_change_the_command():
+    """A command exactly on the rate bound, last + rate, is passed unchanged and not counted,
+    even where the float subtraction puts it an ulp beyond the bound."""
+    team = TeamTorqueLimiter(1)
+    rows = np.array([True])
+    last = np.array([[1 + 3 * 2.0**-52, 0.7, 3.3, -2.9, 0.3, 1.1, -0.6]])  # 1 + 3 ulp: rounds up
+    team(last.copy(), rows)
+    at_bound = last + team.rate
+    assert (np.abs(at_bound - last) > team.rate).any()  # an ulp over, as computed
+    scalar = TorqueLimiter()
+    scalar(last[0].copy())
+    scalar(at_bound[0].copy())
+    assert scalar.rate_clamps == 1  # the single limiter counts it
+    out = team(at_bound.copy(), rows)
+    np.testing.assert_array_equal(out, at_bound)
+    assert team.rate_clamps.tolist() == [0] and team.limit_clamps.tolist() == [0]
+    out = team(at_bound + 1.5, rows)  # beyond it: clamped to the bound, counted
+    np.testing.assert_array_equal(out, at_bound + team.rate)
+    assert team.rate_clamps.tolist() == [1]
