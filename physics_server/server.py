@@ -208,9 +208,15 @@ def _serve(
         state_pub = session.declare_publisher(keys.world_state(world))
         # one subscription per robot, not a wildcard: under access control a robot may only
         # learn of subscribers on its own command key, and a publisher that hears of none drops
-        subs = [session.declare_subscriber(keys.cmd(world, i), inbox) for i in range(n)]
-        subs.append(session.declare_subscriber(keys.leader_wrench(world), lambda s: enqueue(leader_q, s)))
-        subs.append(session.declare_subscriber(keys.operator(world), lambda s: enqueue(operator_q, s)))
+        # every callback here only checks and stores: it runs on Zenoh's network thread
+        direct = transport.on_network_thread
+        subs = [session.declare_subscriber(keys.cmd(world, i), direct(inbox)) for i in range(n)]
+        subs.append(
+            session.declare_subscriber(keys.leader_wrench(world), direct(lambda s: enqueue(leader_q, s)))
+        )
+        subs.append(
+            session.declare_subscriber(keys.operator(world), direct(lambda s: enqueue(operator_q, s)))
+        )
         where = ", ".join(listen)
         if zenoh_config is not None:
             where = f"via {zenoh_config}" if via_router else f"{zenoh_config} (its own router)"
@@ -229,7 +235,9 @@ def _serve(
         if deferred is not None:  # each agent's own telemetry, for the record
             for i in range(n):
                 key = keys.telemetry(world, i)
-                subs.append(session.declare_subscriber(key, functools.partial(enqueue, telemetry_q, robot=i)))
+                subs.append(
+                    session.declare_subscriber(key, direct(functools.partial(enqueue, telemetry_q, robot=i)))
+                )
 
         def write_record() -> None:
             """What the spine and the agents' telemetry produced since the last call."""

@@ -11,6 +11,7 @@ import signal
 import socket
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -95,6 +96,15 @@ def port_is_free(port: int, host: str = "127.0.0.1") -> bool:
         except OSError:
             return False
         return True
+
+
+def on_network_thread(callback: Callable[[Any], None]) -> Any:
+    """A subscriber handler that runs `callback` on Zenoh's own network thread. By default
+    zenoh-python hands every sample to a Python thread of its own per subscriber, one thread
+    hand-over per message; a callback that only checks and stores (never blocks for long) can
+    run where the sample arrives. In the server this measured RTF 1.12–1.15 against 1.08–1.11 at
+    one robot and 0.59–0.64 against 0.54–0.57 at four (docs/performance.md)."""
+    return zenoh.handlers.Callback(callback, indirect=False)
 
 
 def fast_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
