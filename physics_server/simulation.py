@@ -80,6 +80,7 @@ class Simulation:
         self.status = ["starting"] * self.n
         self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
         self.answered = np.zeros(self.n, bool)  # has had a command applied
+        self._all_answered = False
         self.raw_prev = np.zeros((self.n, 7))  # the last command as sent, before limiting
         self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
@@ -277,24 +278,32 @@ class Simulation:
         commanded torque (for the record), the team's torque limiter, the brakes of robots whose
         post-reset ramp reached their command, the bases' own speed limits."""
         rows = self.received
-        if not rows.any():
+        everyone = bool(rows.all())
+        if not everyone and not rows.any():
             return
         raw = self.raw
-        changed = rows & self.answered
-        if changed.any():
-            step = np.abs(raw - self.raw_prev).max(axis=1)
-            np.maximum(self.cmd_step, step, out=self.cmd_step, where=changed)
-        np.copyto(self.raw_prev, raw, where=rows[:, None])
-        self.answered |= rows
+        if everyone and self._all_answered:  # the usual tick: no masks needed
+            np.maximum(self.cmd_step, np.abs(raw - self.raw_prev).max(axis=1), out=self.cmd_step)
+            self.raw_prev[:] = raw
+        else:
+            changed = rows & self.answered
+            if changed.any():
+                step = np.abs(raw - self.raw_prev).max(axis=1)
+                np.maximum(self.cmd_step, step, out=self.cmd_step, where=changed)
+            np.copyto(self.raw_prev, raw, where=rows[:, None])
+            self.answered |= rows
+            self._all_answered = bool(self.answered.all())
         tau = self.limiter(raw.copy(), rows)
-        np.copyto(self.tau, tau, where=rows[:, None])
-        resumed = rows & self.guards.resuming
-        if resumed.any():
-            for i in np.flatnonzero(resumed & (tau == raw).all(axis=1)):  # the ramp reached it
-                self.world.release_brake(int(i))
+        if everyone:
+            self.tau[:] = tau
+        else:
+            np.copyto(self.tau, tau, where=rows[:, None])
+        if self.guards.resuming.any():
+            for i in np.flatnonzero(rows & self.guards.resuming & (tau == raw).all(axis=1)):
+                self.world.release_brake(int(i))  # the post-reset ramp reached the command
                 self.guards.resuming[i] = False
-        based = rows & self.has_base
-        if based.any():  # the base driver's own speed limits
+        if self.has_base.any():  # the base driver's own speed limits
+            based = rows & self.has_base
             v = np.clip(self.raw_base, -self.base_limit, self.base_limit)
             self.base_clamps += int(((v != self.raw_base).any(axis=1) & based).sum())
             np.copyto(self.base_cmd, v, where=based[:, None])

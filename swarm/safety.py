@@ -72,6 +72,7 @@ class TeamTorqueLimiter:
         self.rate = float(rate)
         self.last = np.zeros((n, len(self.limits)))  # the torque each robot was last given
         self.started = np.zeros(n, bool)
+        self._all_started = False
         self.limit_clamps = np.zeros(n, int)
         self.rate_clamps = np.zeros(n, int)
 
@@ -81,6 +82,10 @@ class TeamTorqueLimiter:
         once: as a limit clamp if it exceeded a magnitude limit, else as a rate clamp. A robot's
         first command only has its magnitude limited."""
         lim, last, rate = self.limits, self.last, self.rate
+        if self._all_started:  # the usual tick: every joint within both bounds, nothing to clip
+            if (np.abs(tau - last) <= rate).all() and (np.abs(tau) <= lim).all():
+                np.copyto(last, tau, where=rows[:, None])
+                return tau
         over = (np.abs(tau) > lim).any(axis=1)
         started = self.started[:, None]
         lo = np.where(started, np.maximum(last - rate, -lim), -lim)
@@ -93,4 +98,5 @@ class TeamTorqueLimiter:
         np.copyto(tau, limited, where=mask)
         np.copyto(last, limited, where=mask)
         self.started |= rows
+        self._all_started = bool(self.started.all())
         return tau
