@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,10 +28,14 @@ def run_inprocess(
     seed: int = 0,
     on_sensors: Callable[[int, bytes], None] | None = None,
     record: Path | None = None,
+    delay: CommandDelay | None = None,
 ) -> tuple[Simulation, list[Agent], list[Telemetry]]:
     """Run the scenario to its end; `on_sensors(i, payload)` sees every sensor message. With
-    `record`, the run's record is written there (as the server writes it) and closed."""
+    `record`, the run's record is written there (as the server writes it) and closed. With
+    `delay`, each command reaches the world that many ticks after the tick it answers (a
+    latency between the robot's controller and its joints; see `CommandDelay`)."""
     sim = Simulation(scn.config, seed)
+    lines = [delay.line() for _ in range(sim.n)] if delay is not None else None
     sink: RecordWriter | fmt.MemorySink = (
         fmt.MemorySink() if record is None else RecordWriter(record, scn.config, sim.world, seed)
     )
@@ -57,12 +62,58 @@ def run_inprocess(
                     sink.agent_log(i, s.t, msg)
                     for e in events:
                         sink.event(e)
-                sim.command(i, protocol.encode_command(s.seq, action.tau, action.status, action.base))
+                if lines is None:
+                    sim.command(i, protocol.encode_command(s.seq, action.tau, action.status, action.base))
+                else:
+                    lines[i].send(s.seq, action)
+            for i, line in enumerate(lines or ()):
+                due = line.due(sim.tick)  # the newest command that has arrived, if any
+                if due is not None:
+                    sim.command(i, protocol.encode_command(sim.tick, due.tau, due.status, due.base))
             sim.step()
     finally:
         if isinstance(sink, RecordWriter):
             sink.close(sim.stats(), sim.time)
     return sim, agents, telemetry
+
+
+class CommandDelay:
+    """Commands that arrive late: each reaches the world `low` to `high` ticks (uniform, drawn
+    per command from `seed`) after the tick it answers, never before a command sent earlier (a
+    stream keeps its order, as TCP does). At each tick the newest command that has arrived is
+    applied; a robot with none that tick keeps its last torque, as a Panda does, and the tick
+    counts as missed. `CommandDelay(1, 1)` is a fixed one-tick latency; (1, 3) is a network of
+    1 to 3 ms one way at the 1 kHz control period."""
+
+    def __init__(self, low: int, high: int | None = None, seed: int = 0):
+        high = low if high is None else high
+        if not 0 <= low <= high:
+            raise ValueError(f"command delay must be 0 <= low <= high ticks, got {low}, {high}")
+        self.low, self.high = low, high
+        self.rng = np.random.default_rng([seed, 1 << 20])
+
+    def line(self) -> _Line:
+        """One robot's link: its own order, the shared draw of delays."""
+        return _Line(self)
+
+
+class _Line:
+    def __init__(self, delay: CommandDelay):
+        self.delay = delay
+        self.queue: list[tuple[int, Any]] = []  # (arrival tick, action), arrivals nondecreasing
+
+    def send(self, tick: int, action: Any) -> None:
+        d = self.delay
+        arrive = tick + int(d.rng.integers(d.low, d.high + 1))
+        if self.queue:
+            arrive = max(arrive, self.queue[-1][0])
+        self.queue.append((arrive, action))
+
+    def due(self, tick: int) -> Any:
+        newest = None
+        while self.queue and self.queue[0][0] <= tick:
+            newest = self.queue.pop(0)[1]
+        return newest
 
 
 def trajectory(sim: Simulation) -> dict[str, np.ndarray]:
