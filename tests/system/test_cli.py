@@ -45,6 +45,8 @@ def one_line_error(r, *needles):
         (["run", "hold", "--set", "agent.contexts=12"], ["agent.contexts"]),
         (["run", "hold", "--set", "agent.controller=pid"], ["agent.controller"]),
         (["bench", "controller", "--scenario", "nosuch"], ["unknown scenario"]),
+        (["run", "hold", "--router", "--no-acl"], ["--router", "--no-acl"]),
+        (["launch", "--router", "--no-acl"], ["--router", "--no-acl"]),
     ],
 )
 def test_usage_errors(args, needles):

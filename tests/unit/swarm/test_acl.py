@@ -59,3 +59,15 @@ def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command_and_te
     server_puts = {e for r in server if r["flows"] == ["ingress"] and r["messages"] == ["put"]
                    for e in r["key_exprs"]}  # fmt: skip
     assert server_puts == {keys.sensors(W, 0), keys.sensors(W, 1), keys.world_state(W)}
+
+
+def test_the_servers_config_is_a_router_and_every_client_a_client(tmp_path):
+    """The server opens router.json5 itself (its session is the router); --router's server joins
+    a separate one with server.json5, like every other user (swarm.transport.config_mode)."""
+    from swarm.transport import config_mode
+
+    paths = write_configs(tmp_path, "w", 2, "tcp/127.0.0.1:7447")
+    assert config_mode(paths["router"]) == "router"
+    assert {u: config_mode(p) for u, p in paths.items() if u != "router"} == dict.fromkeys(
+        [u for u in paths if u != "router"], "client"
+    )
