@@ -12,6 +12,7 @@ from agents.base_drive import BaseDrive
 from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
 from agents.load_belief import BeliefSample, initial_belief, make_belief
+from agents.law_kernel import warm
 from agents.model import GRAVITY, RobotModel
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
@@ -44,6 +45,7 @@ class Agent:
         cfg: the agent's own configuration.
         """
         self.id, self.cfg = robot_id, cfg
+        warm()  # the compiled law: loaded from its cache, or compiled once under a lock
         mass, com = initial_belief(cfg.load)
         self.model = RobotModel(mass, com)
         wrench_cfg = cfg.wrench

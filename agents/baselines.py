@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from agents.fastmath import solve
+from agents.law_kernel import self_motion
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
 from swarm.config import BaselineGains, DecoupledGains
@@ -46,7 +46,7 @@ class SelfMotion:
     """
 
     def __init__(self, k: float, d: float):
-        self.k, self.d = k, d
+        self.k, self.d = float(k), float(d)  # the kernel takes floats
         self.q0 = np.zeros(7)
 
     def start(self, model: RobotModel, q: np.ndarray) -> None:
@@ -56,13 +56,11 @@ class SelfMotion:
         self.q0 = np.array(q, dtype=float)
 
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        Jp = model.base_J_tcp.take(self.perm, 1)
-        n = self.n
-        n[self.m_cols] = solve(Jp[:, :6], Jp[:, 6])  # n = P [J_m⁻¹ J_r; −1] (NullBasis)
-        Mn = model.M.dot(n)
-        nMn = float(n.dot(Mn))
-        f = self.k * float(n.dot(self.q0 - q)) - self.d * float(Mn.dot(dq)) / nMn
-        out: np.ndarray = Mn * (f / nMn)
+        """n = P [J_m⁻¹ J_r; −1] (NullBasis) and the torque, in the compiled kernel
+        (agents/law_kernel.py::self_motion)."""
+        out: np.ndarray = self_motion(
+            model.base_J_tcp, np.ascontiguousarray(model.M), self.perm, self.q0, q, dq, self.k, self.d
+        )
         return out
 
 

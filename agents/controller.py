@@ -42,11 +42,13 @@ import pinocchio as pin
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_blend import ContextBlend
 from agents.context_switch import ContextSwitch, Switch
-from agents.fastmath import inv
+from agents.law_kernel import decoupled_law
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
 from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
 from swarm.config import AgentConfig, DecoupledGains, SwitchConfig
+
+_ZERO6 = np.zeros(6)
 
 
 class Observation(NamedTuple):
@@ -86,13 +88,18 @@ class DecoupledController:
         dt: the control period (s).
         """
         g = gains
-        self.dt, self.alpha, self.gamma = dt, g.alpha, g.gamma
+        self.dt, self.alpha, self.gamma = (
+            float(dt),
+            float(g.alpha),
+            float(g.gamma),
+        )  # floats: the kernel's types
         self.Dx = np.array([g.dx_pos] * 3 + [g.dx_rot] * 3)
         self.Ke = np.array([g.ke_pos] * 3 + [g.ke_rot] * 3)
         self.Kn = np.array([g.kn_pos] * 3 + [g.kn_rot] * 3)
         self.Dn = np.array([g.dn_pos] * 3 + [g.dn_rot] * 3)
         self.joint_null = g.null_stiffness == "joint"
-        self.Kv, self.bv, self.d_self = np.asarray(g.kv, dtype=float), g.bv, g.d_self
+        self.Kv = np.broadcast_to(np.asarray(g.kv, dtype=float), (7,)).copy()
+        self.bv, self.d_self = float(g.bv), float(g.d_self)
         self.m_max = g.m_max
         dm = max(0.0, g.m_max - share_mass)  # the worst extra load, m_max − m_est
         self.dm_lin = np.array([dm] * 3 + [0.0] * 3)
@@ -175,35 +182,26 @@ class DecoupledController:
     def _law(
         self, model: RobotModel, q: np.ndarray, dq: np.ndarray, v: np.ndarray, w: np.ndarray, ddq: np.ndarray
     ) -> np.ndarray:
-        J, S = model.base_J_tcp, self.S
-        Jt = S.dot(J)
-        JtMinv = Jt.dot(model.Minv)
-        Lam = inv(JtMinv.dot(Jt.T))  # Λ_x
-        # task force (eq. 2): assist, damping, the model-error spring (eq. 9), task-space
-        # Coriolis (−Λ_x J̇_t q̇) and the leak of null-dimension wrenches (−f_leak)
-        w_follow = w - np.minimum(np.maximum(w, self.neg_deadband), self.deadband)
+        """J_tᵀF_x + Z#ᵀF_ν + τ_self (eqs. 2–6), in the compiled kernel
+        (agents/law_kernel.py::decoupled_law); the model-error term runs here at 100 Hz."""
         if self.k % self.ke_every == 0:
             self._model_error(model, dq, v, w, ddq)
         self.k += 1
-        F_x = S.dot(self.alpha * w_follow - self.Dx * v + self.gamma_Ke_x)
-        F_x -= Lam.dot(S.dot(model.base_dJdq_tcp) + task_acceleration(JtMinv, J, self.P_null.dot(w)))
-        # null space (eqs. 3, 4)
-        b = self.basis
-        b.update(Jt, model.M)
-        nu_bias = (b.Zpinv - self.Zpinv_prev).dot(dq) / self.dt  # Ż# q̇, backward difference
-        self.Zpinv_prev = b.Zpinv
         if self.joint_null:
-            F_nu = (self.Kv * (self.q0 - q)).dot(b.Z) - self.bv * (
-                b.Lambda.dot(nu_bias) + self.d_self * b.Zpinv.dot(dq)
-            )
+            null_err = _ZERO6
         else:
-            err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
-            W_null = self.P_null.dot(self.Kn * err - self.Dn * model.base_v_tcp)
-            F_nu = W_null.dot(J).dot(b.Z) - b.Lambda.dot(nu_bias)
-        out: np.ndarray = (
-            F_x.dot(Jt) + F_nu.dot(b.Zpinv) + self.self_motion.torque(model, q, dq)
-        )  # J_tᵀF_x + Z#ᵀF_ν
-        return out
+            null_err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
+        b = self.basis
+        out, Z, Lam, Zpinv = decoupled_law(
+            model.base_J_tcp, self.S, np.ascontiguousarray(model.M), model.Minv, model.base_dJdq_tcp,
+            w, v, q, dq, self.deadband, self.alpha, self.Dx, self.gamma_Ke_x, self.P_null, b.perm,
+            self.Zpinv_prev, self.dt, self.joint_null, self.Kv, self.q0, self.bv, self.d_self, null_err,
+            self.Kn, self.Dn, model.base_v_tcp, self.self_motion.torque(model, q, dq),
+        )  # fmt: skip
+        b.set(Z, Lam, Zpinv)
+        self.Zpinv_prev = Zpinv
+        result: np.ndarray = out
+        return result
 
     def _model_error(
         self, model: RobotModel, dq: np.ndarray, v: np.ndarray, w: np.ndarray, ddq: np.ndarray
@@ -221,13 +219,6 @@ class DecoupledController:
     @property
     def d(self) -> np.ndarray:
         return self.switch.d
-
-
-def task_acceleration(JtMinv: np.ndarray, J: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-    """J_t M⁻¹ Jᵀ w: the task acceleration a TCP wrench w causes through the arm's inertia.
-    For w in the null dimensions, Λ_x times this is the leak that the law cancels."""
-    out: np.ndarray = JtMinv.dot(wrench.dot(J))
-    return out
 
 
 def make_law(cfg: AgentConfig, share_mass: float, dt: float) -> ControlLaw:

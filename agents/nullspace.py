@@ -11,7 +11,7 @@ from itertools import combinations
 
 import numpy as np
 
-from agents.fastmath import solve
+from agents.law_kernel import null_basis
 
 
 def choose_split(J_t: np.ndarray) -> np.ndarray:
@@ -37,16 +37,13 @@ class NullBasis:
         self.Z[self.r_cols, np.arange(n - self.k)] = -1.0  # Ott's form with the sign flipped
 
     def update(self, J_t: np.ndarray, M: np.ndarray) -> None:
-        """Z, Λ_ν = ZᵀMZ and Z# at the current configuration."""
-        if self.k:
-            Jp = J_t.take(self.perm, 1)  # [J_m | J_r]
-            self.Z[self.m_cols] = solve(Jp[:, : self.k], Jp[:, self.k :])
-        ZtM = self.Z.T.dot(M)
-        self.Lambda = ZtM.dot(self.Z)  # null-space inertia Λ_ν
-        if len(self.Lambda) == 1:  # the self-motion: a scalar inertia
-            self.Zpinv = ZtM / self.Lambda[0, 0]
-        else:
-            self.Zpinv = solve(self.Lambda, ZtM)  # Z#
+        """Z, Λ_ν = ZᵀMZ and Z# at the current configuration (the compiled kernel,
+        agents/law_kernel.py::null_basis)."""
+        self.set(*null_basis(np.ascontiguousarray(J_t), np.ascontiguousarray(M), self.perm, self.k))
+
+    def set(self, Z: np.ndarray, Lambda: np.ndarray, Zpinv: np.ndarray) -> None:
+        """The basis as a kernel computed it this tick."""
+        self.Z, self.Lambda, self.Zpinv = Z, Lambda, Zpinv
 
     @classmethod
     def for_task(cls, J_t: np.ndarray) -> NullBasis:

@@ -10,7 +10,8 @@ import pytest
 
 from agents.baselines import AmplifyController, FreeController, HoldController
 from agents.context_blend import ContextBlend, Phase
-from agents.controller import DecoupledController, Observation, make_law, task_acceleration
+from agents.controller import DecoupledController, Observation, make_law
+from agents.law_kernel import decoupled_law, null_basis
 from agents.model import RobotModel
 from agents.nullspace import NullBasis, choose_split
 from launch.scenario import load_scenario
@@ -64,20 +65,26 @@ def test_null_basis_properties(context_text):
 
 @pytest.mark.parametrize("context_text", [c for c in CONTEXTS if 0 < c.count("1") < 6])
 def test_leak_cancellation_leaves_no_task_acceleration(context_text):
-    """A pure null-dimension wrench at the TCP, plus the law's −J_tᵀ Λ_x J_t M⁻¹ Jᵀ w, gives
-    no task acceleration; without the cancellation it does (the leak is real)."""
+    """A pure null-dimension wrench w at the TCP, plus the law's torque with every other term
+    off (the kernel, agents/law_kernel.py::decoupled_law: only −J_tᵀ Λ_x J_t M⁻¹ Jᵀ P_n w
+    remains), gives no task acceleration; without the cancellation it does (the leak is real)."""
     d = context(context_text)
     task = np.flatnonzero(d)
+    S = np.eye(6)[task]
     w = np.random.default_rng(1).normal(size=6) * (d == 0)
     assert np.count_nonzero(w) == 6 - len(task)
+    z6, z7 = np.zeros(6), np.zeros(7)
     for model in configurations():
-        J, Minv = model.base_J_tcp, model.Minv
+        J, M, Minv = model.base_J_tcp, np.ascontiguousarray(model.M), model.Minv
         Jt = J[task]
-        JtMinv = Jt @ Minv
-        Lam = np.linalg.inv(JtMinv @ Jt.T)
-        leak = Lam @ task_acceleration(JtMinv, J, w)
+        perm = NullBasis.for_task(Jt).perm
+        _, _, Zpinv = null_basis(Jt.copy(), M, perm, len(task))
+        tau, *_ = decoupled_law(
+            J, S, M, Minv, z6, w, z6, z7, z7, z6, 0.0, z6, z6, np.eye(6) - S.T @ S, perm, Zpinv,
+            DT, False, z7, z7, 0.0, 0.0, z6, z6, z6, z6, z7,
+        )  # fmt: skip
         raw = Jt @ Minv @ (J.T @ w)
-        cancelled = Jt @ Minv @ (J.T @ w - Jt.T @ leak)
+        cancelled = Jt @ Minv @ (J.T @ w + tau)
         assert np.linalg.norm(raw) > 1e-3
         np.testing.assert_allclose(cancelled, 0, atol=1e-9)
 
