@@ -11,8 +11,8 @@ import numpy as np
 from agents.base_drive import BaseDrive
 from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
-from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.law_kernel import warm
+from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.model import GRAVITY, RobotModel
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading

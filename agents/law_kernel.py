@@ -20,6 +20,7 @@ import hashlib
 import os
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -297,6 +298,8 @@ def _cache_key() -> str:
 def _cache_dir() -> Path:
     """Where the lock and the marker go: beside numba's cache (the module's __pycache__), or, if
     that cannot be written (an installed package), a folder of the user's."""
+    if os.environ.get("NUMBA_CACHE_DIR"):  # numba caches there instead
+        return Path(os.environ["NUMBA_CACHE_DIR"])
     folder = Path(__file__).resolve().parent / "__pycache__"
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -329,14 +332,23 @@ def _exercise() -> None:
         null_basis(J[:k].copy(), M, perm, k)
 
 
-def warm(timeout_s: float = 600.0) -> float:
-    """Make every kernel ready in this process; returns the seconds it took. If this cache was
-    compiled already (its marker exists), load without waiting; else compile under an exclusive
-    lock, so that processes starting together compile once, one after the other loading."""
-    global _ready
+class Warmed(NamedTuple):
+    """How this process got its kernels ready."""
+
+    seconds: float
+    compiled: bool  # this process compiled them (else it loaded another's, or had them already)
+
+
+def warm(timeout_s: float = 600.0) -> Warmed:
+    """Make every kernel ready in this process. If this cache was compiled already (its marker
+    exists), load without waiting; else compile under an exclusive lock, so that processes
+    starting together compile once and the others then load. Called again, it returns how the
+    first call went."""
+    global _warmed
+    if _warmed is not None:
+        return _warmed
     t0 = time.perf_counter()
-    if _ready:
-        return 0.0
+    compiled = False
     folder = _cache_dir()
     marker = folder / f"law_kernel.{_cache_key()}.ready"
     if not marker.exists():
@@ -356,20 +368,22 @@ def warm(timeout_s: float = 600.0) -> float:
                 if not marker.exists():  # nobody compiled it while this process waited
                     _exercise()
                     marker.touch()
+                    compiled = True
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
     _exercise()  # loads (a no-op when it just compiled)
     for kernel in KERNELS:  # from now on a call with other types fails loudly instead of compiling
         kernel.disable_compile()
-    _ready = True
-    return time.perf_counter() - t0
+    _warmed = Warmed(time.perf_counter() - t0, compiled)
+    return _warmed
 
 
-_ready = False  # warm() has run in this process
+_warmed: Warmed | None = None  # how warm() went in this process
 
 
 KERNELS = (null_basis, self_motion, decoupled_law)
 
 
 if __name__ == "__main__":
-    print(f"law kernel ready in {warm():.2f} s ({_cache_dir()})")
+    w = warm()
+    print(f"law kernel {'compiled' if w.compiled else 'loaded'} in {w.seconds:.2f} s ({_cache_dir()})")

@@ -26,6 +26,7 @@ from typing import Any
 import zenoh
 
 from agents.agent import Agent
+from agents.law_kernel import warm
 from agents.telemetry import Telemetry
 from swarm import keys, protocol, transport
 from swarm.config import MAX_ROBOTS, AgentConfig, agent_config
@@ -130,7 +131,14 @@ def run(
         sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         worker = threading.Thread(target=serve, args=(sub, responder, done), daemon=True)
         worker.start()
-        log.info("swarm-agent %d: up, share %.3f kg", robot_id, agent.model.share_mass)
+        kernel = warm()  # the Agent made it ready: this reads how
+        log.info(
+            "swarm-agent %d: up, share %.3f kg (kernel %s in %.2f s)",
+            robot_id,
+            agent.model.share_mass,
+            "compiled" if kernel.compiled else "loaded",
+            kernel.seconds,
+        )
         code = _watch(robot_id, cfg, responder, stop, parent)
         done.set()
         # a blocked recv() holds the subscriber: wake it with a message that never leaves this

@@ -73,11 +73,13 @@ class Started:
         self.procs: list[subprocess.Popen] = []
         self.outs: list[Path] = []
 
-    def swarm(self, *args: str, out: Path | None = None) -> subprocess.Popen:
-        """Start `swarm ARGS...`; its output lines collect in `proc.lines`."""
+    def swarm(self, *args: str, out: Path | None = None, env: dict | None = None) -> subprocess.Popen:
+        """Start `swarm ARGS...` (with `env` added to the environment); its output lines collect
+        in `proc.lines`."""
         p = subprocess.Popen(
             [sys.executable, "-m", "launch.cli", *args],
             cwd=ROOT,
+            env=None if env is None else os.environ | env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
