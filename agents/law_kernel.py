@@ -336,7 +336,9 @@ class Warmed(NamedTuple):
     """How this process got its kernels ready."""
 
     seconds: float
-    compiled: bool  # this process compiled them (else it loaded another's, or had them already)
+    # this process filled the cache under the lock (compiling whatever numba had not cached);
+    # else it loaded what another process had filled
+    filled: bool
 
 
 def warm(timeout_s: float = 600.0) -> Warmed:
@@ -348,7 +350,7 @@ def warm(timeout_s: float = 600.0) -> Warmed:
     if _warmed is not None:
         return _warmed
     t0 = time.perf_counter()
-    compiled = False
+    filled = False
     folder = _cache_dir()
     marker = folder / f"law_kernel.{_cache_key()}.ready"
     if not marker.exists():
@@ -368,13 +370,13 @@ def warm(timeout_s: float = 600.0) -> Warmed:
                 if not marker.exists():  # nobody compiled it while this process waited
                     _exercise()
                     marker.touch()
-                    compiled = True
+                    filled = True
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
     _exercise()  # loads (a no-op when it just compiled)
     for kernel in KERNELS:  # from now on a call with other types fails loudly instead of compiling
         kernel.disable_compile()
-    _warmed = Warmed(time.perf_counter() - t0, compiled)
+    _warmed = Warmed(time.perf_counter() - t0, filled)
     return _warmed
 
 
@@ -386,4 +388,4 @@ KERNELS = (null_basis, self_motion, decoupled_law)
 
 if __name__ == "__main__":
     w = warm()
-    print(f"law kernel {'compiled' if w.compiled else 'loaded'} in {w.seconds:.2f} s ({_cache_dir()})")
+    print(f"law kernel {'filled the cache' if w.filled else 'loaded'} in {w.seconds:.2f} s ({_cache_dir()})")

@@ -133,10 +133,10 @@ def run(
         worker.start()
         kernel = warm()  # the Agent made it ready: this reads how
         log.info(
-            "swarm-agent %d: up, share %.3f kg (kernel %s in %.2f s)",
+            "swarm-agent %d: up, share %.3f kg (kernel: %s in %.2f s)",
             robot_id,
             agent.model.share_mass,
-            "compiled" if kernel.compiled else "loaded",
+            "filled the cache" if kernel.filled else "loaded",
             kernel.seconds,
         )
         code = _watch(robot_id, cfg, responder, stop, parent)

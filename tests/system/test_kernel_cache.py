@@ -1,5 +1,5 @@
 """The agent's compiled kernel on a cold cache (agents/law_kernel.py, issue 13): 16 agents
-started at once compile it once, under the lock, and every one comes up."""
+started at once compile it once, one of them under the lock, and every one comes up."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def test_16_agents_on_a_cold_cache_compile_once_and_all_come_up(started, tmp_pat
             started.swarm("agent", "--id", str(i), "--connect", endpoint, env={"NUMBA_CACHE_DIR": str(cache)})
             for i in range(N)
         ]
-        up = re.compile(r"swarm-agent (\d+): up, .*\(kernel (compiled|loaded) in ([\d.]+) s\)")
+        up = re.compile(r"swarm-agent (\d+): up, .*\(kernel: (filled the cache|loaded) in ([\d.]+) s\)")
 
         def ups():
             return [m for p in agents for ln in p.lines if (m := up.search(ln))]
@@ -35,7 +35,7 @@ def test_16_agents_on_a_cold_cache_compile_once_and_all_come_up(started, tmp_pat
             assert not any("Traceback" in ln or "error" in ln.lower() for ln in p.lines), "".join(p.lines)
         found = ups()
         assert sorted(int(m.group(1)) for m in found) == list(range(N))
-        assert [m.group(2) for m in found].count("compiled") == 1  # one compiled, the others loaded
+        assert [m.group(2) for m in found].count("filled the cache") == 1  # one compiled, 15 loaded
         assert any(cache.rglob("*.nbi")) and any(cache.glob("law_kernel.*.ready"))
         print(f"16 agents on a cold cache: all up in {took:.1f} s; the compile took "
               f"{max(float(m.group(3)) for m in found):.1f} s")  # fmt: skip
