@@ -353,7 +353,8 @@ def warm(timeout_s: float = 600.0) -> Warmed:
     filled = False
     folder = _cache_dir()
     marker = folder / f"law_kernel.{_cache_key()}.ready"
-    if not marker.exists():
+    jit = not getattr(numba.config, "DISABLE_JIT", False)  # (plain Python: nothing to cache)
+    if not marker.exists() and jit:
         folder.mkdir(parents=True, exist_ok=True)
         with open(folder / "law_kernel.lock", "a") as lock:
             deadline = time.monotonic() + timeout_s
@@ -375,7 +376,8 @@ def warm(timeout_s: float = 600.0) -> Warmed:
                 fcntl.flock(lock, fcntl.LOCK_UN)
     _exercise()  # loads (a no-op when it just compiled)
     for kernel in KERNELS:  # from now on a call with other types fails loudly instead of compiling
-        kernel.disable_compile()
+        if hasattr(kernel, "disable_compile"):  # (not with NUMBA_DISABLE_JIT=1: plain Python)
+            kernel.disable_compile()
     _warmed = Warmed(time.perf_counter() - t0, filled)
     return _warmed
 

@@ -3,8 +3,12 @@ started at once compile it once, one of them under the lock, and every one comes
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from conftest import free_port, wait_for
 
@@ -39,3 +43,21 @@ def test_16_agents_on_a_cold_cache_compile_once_and_all_come_up(started, tmp_pat
         assert any(cache.rglob("*.nbi")) and any(cache.glob("law_kernel.*.ready"))
         print(f"16 agents on a cold cache: all up in {took:.1f} s; the compile took "
               f"{max(float(m.group(3)) for m in found):.1f} s")  # fmt: skip
+
+
+def test_without_the_jit_the_kernels_give_the_same_answers():
+    """NUMBA_DISABLE_JIT=1 (plain Python, for debugging) replays fig4's first 0.5 s of the
+    replay fixture to the same torques (1e-9), and leaves no ready marker behind."""
+    code = (
+        "import numpy as np; from launch.replay_fixture import read, answer; r = read()['fig4']; "
+        "tau, _, _ = answer(r.config, r.messages[:500]); print(float(np.abs(tau - r.tau[:500]).max()))"
+    )
+    root = Path(__file__).resolve().parents[2]
+    markers = set((root / "agents" / "__pycache__").glob("law_kernel.*.ready"))
+    env = os.environ | {"NUMBA_DISABLE_JIT": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr
+    assert float(out.stdout.strip()) <= 1e-9
+    assert set((root / "agents" / "__pycache__").glob("law_kernel.*.ready")) <= markers
