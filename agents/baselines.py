@@ -58,9 +58,7 @@ class SelfMotion:
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """n = P [J_m⁻¹ J_r; −1] (NullBasis) and the torque, in the compiled kernel
         (agents/law_kernel.py::self_motion)."""
-        out: np.ndarray = self_motion(
-            model.base_J_tcp, np.ascontiguousarray(model.M), self.perm, self.q0, q, dq, self.k, self.d
-        )
+        out: np.ndarray = self_motion(model.base_J_tcp, model.M_c, self.perm, self.q0, q, dq, self.k, self.d)
         return out
 
 

@@ -193,7 +193,7 @@ class DecoupledController:
             null_err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
         b = self.basis
         out, Z, Lam, Zpinv = decoupled_law(
-            model.base_J_tcp, self.S, np.ascontiguousarray(model.M), model.Minv, model.base_dJdq_tcp,
+            model.base_J_tcp, self.S, model.M_c, model.Minv, model.base_dJdq_tcp,
             w, v, q, dq, self.deadband, self.alpha, self.Dx, self.gamma_Ke_x, self.P_null, b.perm,
             self.Zpinv_prev, self.dt, self.joint_null, self.Kv, self.q0, self.bv, self.d_self, null_err,
             self.Kn, self.Dn, model.base_v_tcp, self.self_motion.torque(model, q, dq),

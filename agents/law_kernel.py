@@ -41,20 +41,6 @@ def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover (compil
 
 
 @njit(cache=True, nogil=True)
-def _mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """Aᵀ B."""
-    k, n = A.shape
-    m = B.shape[1]
-    C = np.zeros((n, m))
-    for p in range(k):
-        for i in range(n):
-            a = A[p, i]
-            for j in range(m):
-                C[i, j] += a * B[p, j]
-    return C
-
-
-@njit(cache=True, nogil=True)
 def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover
     n, k = A.shape
     y = np.zeros(n)
@@ -63,18 +49,6 @@ def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover
         for p in range(k):
             t += A[i, p] * x[p]
         y[i] = t
-    return y
-
-
-@njit(cache=True, nogil=True)
-def _mtv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """Aᵀ x."""
-    k, n = A.shape
-    y = np.zeros(n)
-    for p in range(k):
-        xp = x[p]
-        for i in range(n):
-            y[i] += A[p, i] * xp
     return y
 
 
@@ -156,11 +130,9 @@ def lu_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def null_basis(
-    Jt: np.ndarray, M: np.ndarray, perm: np.ndarray, k: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
-    """Ott's basis of null(J_t) for the column split `perm` (the k columns of J_m first):
-    Z = P [J_m⁻¹ J_r; −I] (7×(7−k)), Λ_ν = ZᵀMZ and Z# = Λ_ν⁻¹ZᵀM (agents/nullspace.py)."""
+def ott_basis(Jt: np.ndarray, perm: np.ndarray, k: int) -> np.ndarray:  # pragma: no cover
+    """Z = P [J_m⁻¹ J_r; −I] (7×(7−k)): Ott's basis of null(J_t) for the column split `perm`
+    (the k columns of J_m first)."""
     n = Jt.shape[1]
     r = n - k
     Z = np.zeros((n, r))
@@ -178,7 +150,17 @@ def null_basis(
         for a in range(k):
             for b in range(r):
                 Z[perm[a], b] = Zm[a, b]
-    ZtM = _mtm(Z, M)
+    return Z
+
+
+@njit(cache=True, nogil=True)
+def null_basis(
+    Jt: np.ndarray, M: np.ndarray, perm: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+    """Ott's basis of null(J_t) for the column split `perm` (the k columns of J_m first):
+    Z = P [J_m⁻¹ J_r; −I] (7×(7−k)), Λ_ν = ZᵀMZ and Z# = Λ_ν⁻¹ZᵀM (agents/nullspace.py)."""
+    Z = ott_basis(Jt, perm, k)
+    ZtM = _mm(Z.T, M)
     Lam = _mm(ZtM, Z)
     Zpinv = chol_solve(Lam, ZtM)
     return Z, Lam, Zpinv
@@ -197,19 +179,7 @@ def self_motion(
 ) -> np.ndarray:  # pragma: no cover
     """τ_self: the posture impedance on the 1-D self-motion of a 6×7 J (agents/baselines.py,
     `SelfMotion`): n = P [J_m⁻¹ J_r; −1], ν = nᵀMq̇ / nᵀMn, τ = M n (k nᵀ(q0 − q) − D ν) / nᵀMn."""
-    Z = np.zeros((7, 1))
-    Z[perm[6], 0] = -1.0
-    Jm = np.empty((6, 6))
-    Jr = np.empty((6, 1))
-    for i in range(6):
-        for c in range(6):
-            Jm[i, c] = J[i, perm[c]]
-        Jr[i, 0] = J[i, perm[6]]
-    Zm = lu_solve(Jm, Jr)
-    n = np.empty(7)
-    for a in range(6):
-        n[perm[a]] = Zm[a, 0]
-    n[perm[6]] = -1.0
+    n = ott_basis(J, perm, 6)[:, 0]
     Mn = _mv(M, n)
     nMn = 0.0
     pos = 0.0
@@ -258,7 +228,7 @@ def decoupled_law(
     k = S.shape[0]
     Jt = _mm(S, J)
     JtMinv = _mm(Jt, Minv)
-    A = _mm(JtMinv, Jt.T.copy())  # Λ_x⁻¹
+    A = _mm(JtMinv, Jt.T)  # Λ_x⁻¹
     # task force (eq. 2): assist, damping, the model-error spring, task Coriolis, the leak
     u = np.empty(6)
     for i in range(6):
@@ -266,7 +236,7 @@ def decoupled_law(
         u[i] = alpha * wf - Dx[i] * v[i] + gamma_Ke_x[i]
     F_x = _mv(S, u)
     rhs = np.empty((k, 1))
-    leak = _mv(JtMinv, _mtv(J, _mv(P_null, w)))
+    leak = _mv(JtMinv, _mv(J.T, _mv(P_null, w)))
     sd = _mv(S, dJdq)
     for i in range(k):
         rhs[i, 0] = sd[i] + leak[i]
@@ -278,11 +248,11 @@ def decoupled_law(
     Z, Lam, Zpinv = null_basis(Jt, M, perm, k)
     nu_bias = _mv(Zpinv - Zpinv_prev, dq) / dt  # Ż# q̇, backward difference
     if joint_null:
-        F_nu = _mtv(Z, Kv * (q0 - q)) - bv * (_mv(Lam, nu_bias) + d_self * _mv(Zpinv, dq))
+        F_nu = _mv(Z.T, Kv * (q0 - q)) - bv * (_mv(Lam, nu_bias) + d_self * _mv(Zpinv, dq))
     else:
         W_null = _mv(P_null, Kn * null_err - Dn * base_v)
-        F_nu = _mtv(Z, _mtv(J, W_null)) - _mv(Lam, nu_bias)
-    out = _mtv(Jt, F_x) + _mtv(Zpinv, F_nu) + tau_self
+        F_nu = _mv(Z.T, _mv(J.T, W_null)) - _mv(Lam, nu_bias)
+    out = _mv(Jt.T, F_x) + _mv(Zpinv.T, F_nu) + tau_self
     return out, Z, Lam, Zpinv
 
 

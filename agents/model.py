@@ -38,6 +38,9 @@ class RobotModel:
         self.set_share(share_mass, share_com)
         self.hand_inertia = self._beyond_sensor_inertia()
         self.M, self.nle, self.gravity = self.data.M, self.data.nle, self.data.g  # views
+        # M once `update` has mirrored it: symmetric, so its transpose is M itself, a C-order view
+        # of the same memory (what the compiled law takes, without a copy per tick)
+        self.M_c = self.M.T
         self._tcp_R_hand = self.hand_T_tcp.rotation.T.copy()
         self._lower = np.tril(np.ones((7, 7), dtype=bool), -1)
 

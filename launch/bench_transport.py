@@ -549,6 +549,15 @@ def _poll(subs: Sequence[Any], answers: Answers, period: float) -> None:
             time.sleep(0.001)
 
 
+def _recv(sock: socket.socket, failure: str, *values: object) -> tuple[bytes, Any]:
+    """One datagram, or a LaunchError saying `failure % values` when the socket's timeout
+    passes (formatted only then: the hub's timed loop calls this)."""
+    try:
+        return sock.recvfrom(2048)
+    except TimeoutError:
+        raise LaunchError(failure % values, "hub") from None
+
+
 def _hub_udp(args: argparse.Namespace) -> np.ndarray:
     n = args.robots
     host, port = _udp_address(args.endpoint)
@@ -558,12 +567,7 @@ def _hub_udp(args: argparse.Namespace) -> np.ndarray:
         sock.settimeout(READY_TIMEOUT_S)
         echoes: dict[Any, int] = {}
         while len(echoes) < n:  # every echo says hello once it has bound its socket
-            try:
-                data, addr = sock.recvfrom(2048)
-            except TimeoutError:
-                raise LaunchError(
-                    f"{len(echoes)} of {n} echoes said hello in {READY_TIMEOUT_S:g} s", "hub"
-                ) from None
+            data, addr = _recv(sock, "%d of %d echoes said hello in %g s", len(echoes), n, READY_TIMEOUT_S)
             if data.startswith(b"hello"):
                 echoes[addr] = int(data[5:])
         addrs = list(echoes)
@@ -577,12 +581,9 @@ def _hub_udp(args: argparse.Namespace) -> np.ndarray:
                 sock.sendto(payload, a)
             got: set[Any] = set()
             while len(got) < n:
-                try:
-                    data, addr = sock.recvfrom(2048)
-                except TimeoutError:
-                    raise LaunchError(
-                        f"round {k}: {len(got)} of {n} answers in {ROUND_TIMEOUT_S:g} s", "hub"
-                    ) from None
+                data, addr = _recv(
+                    sock, "round %d: %d of %d answers in %g s", k, len(got), n, ROUND_TIMEOUT_S
+                )
                 if _raw_seq(data) == k:
                     got.add(addr)
             t1 = clock()
