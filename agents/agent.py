@@ -11,9 +11,9 @@ import numpy as np
 from agents.base_drive import BaseDrive
 from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
-from agents.law_kernel import warm
+from agents.kernel_cache import warm
 from agents.load_belief import BeliefSample, initial_belief, make_belief
-from agents.model import GRAVITY, RobotModel
+from agents.model import RobotModel
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
 from swarm.safety import TorqueLimiter
@@ -84,8 +84,8 @@ class Agent:
         model, tick, base = self.model, self.ticks, self.base
         gravity = s.gravity  # the apparent gravity direction (unit, base frame)
         if base is not None:  # the base's known acceleration folded into gravity
-            gravity = gravity - base.linear_acceleration() / GRAVITY
-            model.set_gravity(GRAVITY * gravity)
+            gravity = base.apparent_gravity(gravity)
+            model.set_gravity(gravity)
         model.update(s.q, s.dq)
         if base is not None:
             model.add_base_motion(s.base[3:6])

@@ -14,11 +14,59 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from agents.filters import LowPass
+from agents.wrench_kernel import low_pass
 from swarm.config import CONTROL_PERIOD_S, SwitchConfig
 
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+@njit(cache=True, nogil=True)
+def watch(
+    R: np.ndarray,
+    wrench: np.ndarray,
+    lp: np.ndarray,
+    lp_a: float,
+    filtered: bool,
+    started: bool,
+    watched: np.ndarray,
+    timers: np.ndarray,
+    threshold: np.ndarray,
+    dt: float,
+) -> float:  # pragma: no cover (compiled)
+    """One tick of the timers (compiled): the wrench in heading axes (R, 6×6), low-passed if
+    `filtered` (state `lp`, 2×6), into `watched`; every timer advances by dt, and one resets
+    when its |wrench| is not above its threshold. Returns Σ timer², a bound on the largest."""
+    x = np.empty(6)
+    for i in range(6):
+        t = 0.0
+        for j in range(6):
+            t += R[i, j] * wrench[j]
+        x[i] = t
+    if filtered:
+        low_pass(x, lp[0], lp[1], lp_a, started)
+        for i in range(6):
+            watched[i] = lp[0, i]
+    else:
+        for i in range(6):
+            watched[i] = x[i]
+    total = 0.0
+    for i in range(6):
+        timers[i] = (timers[i] + dt) if abs(watched[i]) > threshold[i] else 0.0
+        total += timers[i] * timers[i]
+    return total
+
+
+def exercise() -> None:
+    """Call the kernel once with the agent's types (compiles or loads it)."""
+    z6 = np.zeros(6)
+    watch(np.eye(6), z6, np.zeros((2, 6)), 0.5, True, False, np.zeros(6), np.zeros(6), z6, 1e-3)
+
+
+KERNELS = (watch,)
+_EYE6 = np.eye(6)
 
 
 @dataclass
@@ -52,6 +100,9 @@ class ContextSwitch:
         self.timers = np.zeros(6)
         filter_hz = cfg.switch_filter_hz
         self.lp = LowPass(6, filter_hz, dt) if filter_hz > 0 else None
+        self._lp_state = self.lp.state if self.lp is not None else np.zeros((2, 6))
+        self._lp_a = float(self.lp.a) if self.lp is not None else 0.0
+        self.watched = np.zeros(6)  # the wrench the timers saw last (heading axes, filtered)
         self.last_switch = -np.inf
         self.log: list[Switch] = []
         self._t_th2 = self.t_th * self.t_th
@@ -61,13 +112,21 @@ class ContextSwitch:
     def d(self) -> np.ndarray:
         return self.contexts[self.index]
 
-    def update(self, t: float, wrench: np.ndarray, dt: float) -> Switch | None:
-        """Feed one tick of the estimated wrench (base frame); returns the switch it triggers."""
-        w = self.lp(wrench) if self.lp is not None else wrench
-        self.timers += dt
-        self.timers *= abs(w) > self._w_th_null  # a timer resets the moment its wrench drops
-        # cheap bound first (one dot product): no timer can exceed t_th unless Σ timer² > t_th²
-        if self.timers.dot(self.timers) <= self._t_th2 or t - self.last_switch < self.refractory:
+    def update(self, t: float, wrench: np.ndarray, dt: float, R: np.ndarray = _EYE6) -> Switch | None:
+        """Feed one tick of the estimated wrench, in the axes R (6×6) turns it into (the
+        heading's; base frame if none); returns the switch it triggers."""
+        lp = self.lp
+        started = lp is not None and lp.started
+        # the timers (compiled): a timer resets the moment its wrench drops below its threshold
+        total = watch(
+            R, wrench, self._lp_state, self._lp_a, lp is not None, started, self.watched, self.timers,
+            self._w_th_null, float(dt),
+        )  # fmt: skip
+        if lp is not None:
+            lp.started = True
+        w = self.watched
+        # cheap bound first: no timer can exceed t_th unless Σ timer² > t_th²
+        if total <= self._t_th2 or t - self.last_switch < self.refractory:
             if t - self.last_switch < self.refractory:
                 self.timers[:] = 0.0
             return None

@@ -39,6 +39,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 import pinocchio as pin
 
+from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_blend import ContextBlend
 from agents.context_switch import ContextSwitch, Switch
@@ -48,7 +49,7 @@ from agents.nullspace import NullBasis
 from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
 from swarm.config import AgentConfig, DecoupledGains, SwitchConfig
 
-_ZERO6 = np.zeros(6)
+_ZERO3 = np.zeros(3)
 
 
 class Observation(NamedTuple):
@@ -93,21 +94,35 @@ class DecoupledController:
             float(g.alpha),
             float(g.gamma),
         )  # floats: the kernel's types
-        self.Dx = np.array([g.dx_pos] * 3 + [g.dx_rot] * 3)
+        # the kernel's constants: rows of gains6 and gains7, entries of scalars (law_kernel's names)
+        self.gains6 = np.zeros((7, 6))
+        self.gains7 = np.zeros((3, 7))
+        self.scalars = np.zeros(6)
+        self.Dx = self.gains6[lk.DX]
+        self.Dx[:] = [g.dx_pos] * 3 + [g.dx_rot] * 3
         self.Ke = np.array([g.ke_pos] * 3 + [g.ke_rot] * 3)
-        self.Kn = np.array([g.kn_pos] * 3 + [g.kn_rot] * 3)
-        self.Dn = np.array([g.dn_pos] * 3 + [g.dn_rot] * 3)
+        self.Kn, self.Dn = self.gains6[lk.KN], self.gains6[lk.DN]
+        self.Kn[:] = [g.kn_pos] * 3 + [g.kn_rot] * 3
+        self.Dn[:] = [g.dn_pos] * 3 + [g.dn_rot] * 3
         self.joint_null = g.null_stiffness == "joint"
-        self.Kv = np.broadcast_to(np.asarray(g.kv, dtype=float), (7,)).copy()
+        self.Kv = self.gains7[lk.KV]
+        self.Kv[:] = np.broadcast_to(np.asarray(g.kv, dtype=float), (7,))
         self.bv, self.d_self = float(g.bv), float(g.d_self)
         self.m_max = g.m_max
-        dm = max(0.0, g.m_max - share_mass)  # the worst extra load, m_max − m_est
-        self.dm_lin = np.array([dm] * 3 + [0.0] * 3)
-        self.deadband = np.array([g.deadband_force] * 3 + [g.deadband_torque] * 3)
-        self.neg_deadband = -self.deadband
-        self.follow_gain = (1 + self.alpha) / self.Dx  # steady speed per unit guiding wrench
-        self.gamma_Ke = self.gamma * self.Ke
+        self.dm_lin = self.gains6[lk.DM_LIN]
+        self.dm_lin[:3] = max(0.0, g.m_max - share_mass)  # the worst extra load, m_max − m_est
+        self.deadband = self.gains6[lk.DEADBAND]
+        self.deadband[:] = [g.deadband_force] * 3 + [g.deadband_torque] * 3
+        self.follow_gain = self.gains6[lk.FOLLOW]
+        self.follow_gain[:] = (1 + self.alpha) / self.Dx  # steady speed per unit guiding wrench
+        self.gamma_Ke = self.gains6[lk.GAMMA_KE]
+        self.gamma_Ke[:] = self.gamma * self.Ke
         self.self_motion = SelfMotion(g.k_posture, g.d_self)
+        sc = self.scalars
+        sc[lk.ALPHA], sc[lk.DT], sc[lk.BV], sc[lk.D_SELF] = self.alpha, self.dt, self.bv, self.d_self
+        sc[lk.K_POSTURE], sc[lk.D_POSTURE] = self.self_motion.k, self.self_motion.d
+        self.q0 = self.gains7[lk.Q0]  # the null origin's configuration
+        self._zero7 = np.zeros(7)
         self.switch = ContextSwitch(switch, dt)
         self.switches = self.switch.log
         self.blend = ContextBlend(switch.switch_blend_s, dt)
@@ -129,6 +144,7 @@ class DecoupledController:
         self.heading = obs.heading
         self._watch(self.heading)
         self.self_motion.start(model, obs.q)
+        self.gains7[lk.POSTURE_Q0] = self.self_motion.q0
         self._set_context(model, obs.q)
 
     def _watch(self, heading: float) -> None:
@@ -146,75 +162,65 @@ class DecoupledController:
         Jt = self.S.dot(model.base_J_tcp)
         self.basis = NullBasis.for_task(Jt)
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
-        self.q0 = np.array(q, dtype=float)
+        self.q0[:] = q
         self.basis.update(Jt, model.M)
-        self.Zpinv_prev = self.basis.Zpinv
+        self.Zpinv_prev = self.basis.Zpinv.copy()  # the kernel writes each tick's into basis.Zpinv
         self.window[:] = 0.0
-        self.window_sum = np.zeros(6)
-        self.gamma_Ke_x = np.zeros(6)
+        self.model_error = np.zeros((2, 6))  # eq. 9's window sum and γ K_e x̃
+        self.window_sum, self.gamma_Ke_x = self.model_error  # views
         self.k = 0
 
     # --- the law --------------------------------------------------------------------------------
     def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
         t, q, dq, w = obs.t, obs.q, obs.dq, obs.wrench
-        J, v = model.base_J_tcp, model.world_v_tcp
         self.heading = obs.heading
         if abs(self.heading - self._watched_heading) > 0.01:  # the base has turned
             self._watch(self.heading)
         blend = self.blend
         if blend.t0 is None:  # not switching: watch for a switch
-            if self.switch.update(t, self.heading_R.dot(w), self.dt) is not None:
+            if self.switch.update(t, w, self.dt, self.heading_R) is not None:
                 blend.begin(t)
         if blend.weight < 1.0 or blend.t0 is not None:  # in a transition
             if blend.advance(t):  # new null origin at the current pose; the new law fades in
                 self._set_context(model, q)
         weight = blend.weight  # ~50 ms of compensation (and damping) only around a switch (§5.1)
         if weight == 1.0:
-            full: np.ndarray = model.nle + self._law(model, q, dq, v, w, obs.ddq)
-            return full
+            return self._law(model, q, dq, w, obs.ddq, model.nle)
         tau: np.ndarray = model.nle.copy()
         if weight > 0.0:
-            tau += weight * self._law(model, q, dq, v, w, obs.ddq)
+            tau += weight * self._law(model, q, dq, w, obs.ddq, self._zero7)
         if weight < 1.0:
-            tau -= (1.0 - weight) * (self.Dx * v).dot(J)
+            tau -= (1.0 - weight) * (self.Dx * model.world_v_tcp).dot(model.base_J_tcp)
         return tau
 
     def _law(
-        self, model: RobotModel, q: np.ndarray, dq: np.ndarray, v: np.ndarray, w: np.ndarray, ddq: np.ndarray
+        self,
+        model: RobotModel,
+        q: np.ndarray,
+        dq: np.ndarray,
+        w: np.ndarray,
+        ddq: np.ndarray,
+        nle: np.ndarray,
     ) -> np.ndarray:
-        """J_tᵀF_x + Z#ᵀF_ν + τ_self (eqs. 2–6), in the compiled kernel
-        (agents/law_kernel.py::decoupled_law); the model-error term runs here at 100 Hz."""
-        if self.k % self.ke_every == 0:
-            self._model_error(model, dq, v, w, ddq)
-        self.k += 1
-        if self.joint_null:
-            null_err = _ZERO6
-        else:
-            null_err = np.concatenate((self.p0 - model.base_p_tcp, pin.log3(self.R0.dot(model.base_R_tcp.T))))
+        """J_tᵀF_x + Z#ᵀF_ν + τ_self (eqs. 2–6) plus `nle`, and at 100 Hz eq. 9's model-error
+        term, in one call of the compiled kernel (agents/law_kernel.py::decoupled_law). The
+        orientation error's SO(3) log is Pinocchio's."""
+        k = self.k
+        slot = (k // self.ke_every) % len(self.window) if k % self.ke_every == 0 else -1
+        self.k = k + 1
+        R = model.base_R_tcp
+        rot_err = _ZERO3 if self.joint_null else pin.log3(self.R0.dot(R.T))
         b = self.basis
-        out, Z, Lam, Zpinv = decoupled_law(
-            model.base_J_tcp, self.S, model.M_c, model.Minv, model.base_dJdq_tcp,
-            w, v, q, dq, self.deadband, self.alpha, self.Dx, self.gamma_Ke_x, self.P_null, b.perm,
-            self.Zpinv_prev, self.dt, self.joint_null, self.Kv, self.q0, self.bv, self.d_self, null_err,
-            self.Kn, self.Dn, model.base_v_tcp, self.self_motion.torque(model, q, dq),
+        Zpinv_prev, b.Zpinv = b.Zpinv, self.Zpinv_prev  # the kernel writes this tick's Z# there
+        tau = np.empty(7)
+        decoupled_law(
+            model.base_J_tcp, model.M_c, model.base_dJ_tcp, nle, w, model.base_twist, q, dq, ddq,
+            model.base_p_tcp, self.p0, rot_err, self.S, self.P_null, self.task_dt, b.perm,
+            self.self_motion.perm, Zpinv_prev, self.gains6, self.gains7, self.scalars, self.joint_null,
+            self.window, self.model_error, slot, tau, b.Z, b.Lambda, b.Zpinv,
         )  # fmt: skip
-        b.set(Z, Lam, Zpinv)
-        self.Zpinv_prev = Zpinv
-        result: np.ndarray = out
-        return result
-
-    def _model_error(
-        self, model: RobotModel, dq: np.ndarray, v: np.ndarray, w: np.ndarray, ddq: np.ndarray
-    ) -> None:
-        """γ K_e x̃ of eq. 9, at 100 Hz: over the window, the task motion predicted from the lower
-        bound W_min of the guiding wrench minus the motion that happened (see module doc)."""
-        bound = self.deadband + self.dm_lin * np.abs(model.base_J_tcp.dot(ddq) + model.base_dJdq_tcp)
-        w_min = w - np.minimum(np.maximum(w, -bound), bound)
-        mismatch = self.task_dt.dot(self.follow_gain * w_min - v)
-        slot = (self.k // self.ke_every) % len(self.window)
-        self.window_sum += mismatch - self.window[slot]
-        self.window[slot] = mismatch
-        self.gamma_Ke_x = self.gamma_Ke * self.window_sum
+        self.Zpinv_prev = Zpinv_prev
+        return tau
 
     @property
     def d(self) -> np.ndarray:

@@ -13,8 +13,8 @@ class LowPass:
     def __init__(self, n: int, cutoff_hz: float, dt: float):
         tau = 1.0 / (2 * math.pi * cutoff_hz)
         self.a = dt / (tau + dt)
-        self.y = np.zeros(n)
-        self.step = np.zeros(n)  # the last change of y (its derivative times dt)
+        self.state = np.zeros((2, n))  # [y; its last change] (what a compiled caller updates)
+        self.y, self.step = self.state  # views; step is y's derivative times dt
         self.started = False
 
     def __call__(self, x: np.ndarray) -> np.ndarray:

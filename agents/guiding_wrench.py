@@ -24,35 +24,55 @@ import pinocchio as pin
 from agents.fastmath import solve
 from agents.filters import LowPass
 from agents.model import RobotModel
+from agents.wrench_kernel import wrist_wrench
 from swarm.config import WrenchEstimatorConfig
 from swarm.protocol import SensorReading
 
 
 class Tare:
     """Mean over `seconds` after a `settle` period, subtracted from every later sample; the
-    output reads zero until the tare is done. Settling skips the start-up transient."""
+    output reads zero until the tare is done. Settling skips the start-up transient. The state
+    is in two arrays, so that a compiled estimator (agents/wrench_kernel.py) updates it in place."""
 
     def __init__(self, n_dims: int, seconds: float, dt: float, settle: float = 0.1):
-        self.n, self.k = max(0, round(seconds / dt)), 0
-        self.skip = round(settle / dt) if self.n else 0
-        self.sum = np.zeros(n_dims)
-        self.bias = np.zeros(n_dims)
+        n = max(0, round(seconds / dt))
+        self.counts = np.array([0, round(settle / dt) if n else 0, n], dtype=np.int64)  # k, skip, n
+        self.acc = np.zeros((2, n_dims))  # [the running sum; the bias]
+        self.sum, self.bias = self.acc  # views
+        self._done = False
+
+    @property
+    def k(self) -> int:
+        return int(self.counts[0])
+
+    @property
+    def skip(self) -> int:
+        return int(self.counts[1])
+
+    @property
+    def n(self) -> int:
+        return int(self.counts[2])
 
     @property
     def done(self) -> bool:
-        return self.k >= self.skip + self.n
+        if self._done:  # (read every tick: once done, a Python bool)
+            return True
+        k, skip, n = self.counts
+        self._done = bool(k >= skip + n)
+        return self._done
 
     def finish(self, bias: np.ndarray) -> None:
         """End the tare now with a bias found elsewhere."""
-        self.bias = np.asarray(bias, dtype=float)
-        self.k = self.skip + self.n
+        self.bias[:] = bias
+        self.counts[0] = self.counts[1] + self.counts[2]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        if self.k < self.skip + self.n:
-            if self.k >= self.skip:
+        k, skip, n = (int(c) for c in self.counts)
+        if k < skip + n:
+            if k >= skip:
                 self.sum += x
-                self.bias = self.sum / (self.k - self.skip + 1)
-            self.k += 1
+                self.bias[:] = self.sum / (k - skip + 1)
+            self.counts[0] = k + 1
             x[:] = 0.0
         else:
             x -= self.bias
@@ -61,18 +81,20 @@ class Tare:
 
 class WristWrench:
     def __init__(self, model: RobotModel, cutoff_hz: float, dt: float, tare_s: float = 0.0):
-        self.model, self.dt = model, dt
+        self.model, self.dt = model, float(dt)
         self.tare = Tare(6, tare_s, dt)
         self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)] filtered together
+        self.lp.a = float(self.lp.a)
         self.ddq = np.zeros(7)
         self.wrench = np.zeros(6)
-        self._tcp_X_hand_force = model.hand_T_tcp.toActionMatrix().T  # force: hand → TCP frame
+        self._tcp_X_hand_force = np.ascontiguousarray(model.hand_T_tcp.toActionMatrix().T)  # hand → TCP
+        self._tcp_R_hand = np.ascontiguousarray(model.hand_T_tcp.rotation.T)
         self.set_share()
 
     def set_share(self) -> None:
         """Re-read the believed load share from the model (after `RobotModel.set_share`)."""
         self.inertia = self.model.sensor_side_inertia()  # hand frame
-        self.I6 = self.inertia.matrix()
+        self.I6 = np.ascontiguousarray(self.inertia.matrix())
 
     def set_bias(self, bias: np.ndarray) -> None:
         """Use a sensor bias found elsewhere (the inertial estimate) instead of taring."""
@@ -80,18 +102,18 @@ class WristWrench:
 
     def update(self, s: SensorReading, gravity: np.ndarray) -> np.ndarray:
         """The wrench estimate for this tick; `gravity` is the apparent gravity direction (unit,
-        base frame: the sensed one, less a mobile base's known acceleration)."""
-        mdl, dq = self.model, s.dq
-        filtered = self.lp(np.concatenate((s.ft, dq)))
-        self.ddq = self.lp.step[6:] / self.dt  # derivative of the filtered q̇
-        v, a = mdl.hand_motion(dq, self.ddq, gravity)  # hand frame, gravity folded in
-        f = self.I6.dot(a) - filtered[:6]
-        w = v[3:]
-        if w.dot(w) > 0.0625:  # v ×* I v: under 0.03 N below 0.25 rad/s, so skipped there
-            f += self.inertia.vxiv(pin.Motion(v)).vector
-        self.tare(f)  # a sensor bias is constant in the sensor's own frame
-        f = self._tcp_X_hand_force.dot(f)  # about the TCP, TCP frame
-        self.wrench = f.reshape(2, 3).dot(mdl.base_R_tcp.T).ravel()  # base frame
+        base frame: the sensed one, less a mobile base's known acceleration). The arithmetic is
+        compiled (agents/wrench_kernel.py::wrist_wrench): the low-pass, q̈, the hand's motion
+        (`RobotModel.hand_motion`), f_ext = I (a − a_g) + v ×* I v − f_sensor (v ×* I v only
+        above 0.25 rad/s, where it exceeds 0.03 N), the tare, and the change to the TCP in base
+        axes."""
+        mdl, lp, tare = self.model, self.lp, self.tare
+        wrist_wrench(
+            s.ft, s.dq, lp.state, lp.a, lp.started, self.dt, mdl.hand_J, mdl.hand_dJ, mdl.base_R_tcp,
+            self._tcp_R_hand, gravity, self.I6, tare.acc, tare.counts, self._tcp_X_hand_force,
+            self.wrench, self.ddq,
+        )  # fmt: skip
+        lp.started = True
         return self.wrench
 
 
@@ -123,7 +145,8 @@ class MomentumObserver:
         if self.p0 is None:
             self.p0 = p.copy()
         C = pin.computeCoriolisMatrix(m, d, q, dq)
-        self.integral += (tau + C.T.dot(dq) - self.model.gravity + self.r) * self.dt
+        g = pin.computeGeneralizedGravity(m, d, q)
+        self.integral += (tau + C.T.dot(dq) - g + self.r) * self.dt
         self.r = self.K * (p - self.p0 - self.integral)
         r = self.tare(self.r.copy())  # joint torque sensor biases are constant per joint
         J = self.model.base_J_tcp

@@ -6,23 +6,12 @@ own: Cholesky for the symmetric positive definite inertias (Λ_x⁻¹ = J_t M⁻
 Λ_ν = ZᵀMZ), LU with partial pivoting for the k×k block J_m of Ott's basis. numba's `@` and
 `np.linalg` would need SciPy's BLAS; loops over 7×7 arrays are as fast here.
 
-Compilation: each kernel is compiled once and cached on disk (`cache=True`). `warm()` compiles
-(or loads) every kernel under an exclusive file lock beside the cache, then leaves a marker; a
-process that finds the marker loads without the lock. So N agents started at once on a cold
-cache compile once, not N times at once (numba's cache is not safe against concurrent writers:
-numba/numba#4807, #10128).
+Each kernel is compiled once and cached on disk (`cache=True`); agents/kernel_cache.py makes
+them ready, once per machine, before an agent's first tick.
 """
 
 from __future__ import annotations
 
-import fcntl
-import hashlib
-import os
-import time
-from pathlib import Path
-from typing import NamedTuple
-
-import numba
 import numpy as np
 from numba import njit
 
@@ -50,6 +39,16 @@ def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover
             t += A[i, p] * x[p]
         y[i] = t
     return y
+
+
+@njit(cache=True, nogil=True)
+def _copy(src: np.ndarray, dst: np.ndarray) -> None:  # pragma: no cover
+    """dst = src for two n×m arrays (a loop: a slice assignment would compile numba's shape
+    error message, seconds of compile time)."""
+    n, m = src.shape
+    for i in range(n):
+        for j in range(m):
+            dst[i, j] = src[i, j]
 
 
 @njit(cache=True, nogil=True)
@@ -179,7 +178,8 @@ def self_motion(
 ) -> np.ndarray:  # pragma: no cover
     """τ_self: the posture impedance on the 1-D self-motion of a 6×7 J (agents/baselines.py,
     `SelfMotion`): n = P [J_m⁻¹ J_r; −1], ν = nᵀMq̇ / nᵀMn, τ = M n (k nᵀ(q0 − q) − D ν) / nᵀMn."""
-    n = ott_basis(J, perm, 6)[:, 0]
+    rows = J.shape[0]  # 6 (a variable: a literal 6 would compile a second ott_basis)
+    n = ott_basis(J, perm, rows)[:, 0]
     Mn = _mv(M, n)
     nMn = 0.0
     pos = 0.0
@@ -189,46 +189,122 @@ def self_motion(
         pos += n[i] * (q0[i] - q[i])
         vel += Mn[i] * dq[i]
     f = k * pos - d * vel / nMn
-    return Mn * (f / nMn)
+    g = f / nMn
+    out = np.empty(7)
+    for i in range(7):
+        out[i] = Mn[i] * g
+    return out
+
+
+# the law's constant vectors, rows of `gains6` (6,) and `gains7` (7,), and its scalars
+DEADBAND, DX, KN, DN, FOLLOW, GAMMA_KE, DM_LIN = range(7)  # rows of gains6 (6 each)
+KV, Q0, POSTURE_Q0 = range(3)  # rows of gains7: K_v, the null origin's q, the posture's q0
+ALPHA, DT, BV, D_SELF, K_POSTURE, D_POSTURE = range(6)  # entries of scalars
+
+
+@njit(cache=True, nogil=True)
+def symmetrize(M: np.ndarray) -> None:  # pragma: no cover
+    """Mirror the lower triangle of a C-order view onto its upper one, in place: Pinocchio's CRBA
+    fills only the upper triangle of its column-major M, which is this view's lower one."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i):
+            M[j, i] = M[i, j]
+
+
+@njit(cache=True, nogil=True)
+def tcp_twists(
+    J: np.ndarray, dJ: np.ndarray, dq: np.ndarray, base_twist: np.ndarray, p: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+    """The TCP's twist relative to the base (J q̇), relative to the world (adding the base's
+    odometry [vx, vy, ω]: v + v_b + ω ẑ × p), and J̇ q̇; all base-frame axes
+    (agents/model.py, `RobotModel.world_v_tcp`)."""
+    base_v = _mv(J, dq)
+    v = base_v.copy()
+    vx, vy, wz = base_twist[0], base_twist[1], base_twist[2]
+    v[0] += vx - wz * p[1]
+    v[1] += vy + wz * p[0]
+    v[5] += wz
+    return base_v, v, _mv(dJ, dq)
 
 
 @njit(cache=True, nogil=True)
 def decoupled_law(
     J: np.ndarray,
-    S: np.ndarray,
     M: np.ndarray,
-    Minv: np.ndarray,
-    dJdq: np.ndarray,
+    dJ: np.ndarray,
+    nle: np.ndarray,
     w: np.ndarray,
-    v: np.ndarray,
+    base_twist: np.ndarray,
     q: np.ndarray,
     dq: np.ndarray,
-    deadband: np.ndarray,
-    alpha: float,
-    Dx: np.ndarray,
-    gamma_Ke_x: np.ndarray,
+    ddq: np.ndarray,
+    base_p: np.ndarray,
+    p0: np.ndarray,
+    rot_err: np.ndarray,
+    S: np.ndarray,
     P_null: np.ndarray,
+    task_dt: np.ndarray,
     perm: np.ndarray,
+    posture_perm: np.ndarray,
     Zpinv_prev: np.ndarray,
-    dt: float,
+    gains6: np.ndarray,
+    gains7: np.ndarray,
+    scalars: np.ndarray,
     joint_null: bool,
-    Kv: np.ndarray,
-    q0: np.ndarray,
-    bv: float,
-    d_self: float,
-    null_err: np.ndarray,
-    Kn: np.ndarray,
-    Dn: np.ndarray,
-    base_v: np.ndarray,
-    tau_self: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
-    """The decoupled law without compensation (agents/controller.py, `DecoupledController._law`):
-    J_tᵀF_x + Z#ᵀF_ν + τ_self, with F_x of eq. 2 and F_ν of eqs. 3 and 4. Returns it with the
-    tick's Z, Λ_ν and Z#."""
+    window: np.ndarray,
+    model_error: np.ndarray,
+    slot: int,
+    tau: np.ndarray,
+    Z: np.ndarray,
+    Lam: np.ndarray,
+    Zpinv: np.ndarray,
+) -> None:  # pragma: no cover
+    """One tick of the decoupled law (agents/controller.py, `DecoupledController`), compensation
+    included: τ = J_tᵀF_x + Z#ᵀF_ν + τ_self + C q̇ + g, with F_x of eq. 2 and F_ν of eqs. 3 and 4,
+    written into `tau`; the tick's Z, Λ_ν and Z# go into `Z`, `Lam` and `Zpinv`.
+
+    Args:
+        J, dJ: (6, 7) the TCP Jacobian and its time variation, base frame (LOCAL_WORLD_ALIGNED).
+        M: (7, 7) the joint inertia; nle: (7,) C q̇ + g.
+        w: (6,) the estimated wrench (base axes); base_twist: (3,) the base's odometry
+            [vx, vy, ω], own frame (zero for a fixed base).
+        q, dq, ddq: (7,) the joints' position, velocity and filtered acceleration.
+        base_p: (3,) the TCP's position; p0: (3,) the null origin's; rot_err: (3,) the SO(3)
+            log of the orientation error from the null origin (all base frame).
+        S: (k, 6) the selection; P_null: (6, 6) I − SᵀS; task_dt: (6, 6) SᵀS Δt of eq. 9's
+            window slot.
+        perm, posture_perm: (7,) the column splits of the task's and the self-motion's Ott bases.
+        Zpinv_prev: (7 − k, 7) last tick's Z#.
+        gains6, gains7, scalars: the constants, rows and entries named above.
+        joint_null: the paper's joint-space null stiffness (eq. 3 with K_v).
+        window: (n, 6) eq. 9's sliding window of task-motion mismatch; model_error: (2, 6) its
+            sum and γ K_e x̃; slot: the window slot to fill this tick, −1 for none (it runs at
+            100 Hz).
+    """
     k = S.shape[0]
+    base_v, v, dJdq = tcp_twists(J, dJ, dq, base_twist, base_p)
+    alpha, dt = scalars[ALPHA], scalars[DT]
+    deadband, Dx = gains6[DEADBAND], gains6[DX]
+    if slot >= 0:  # γ K_e x̃ of eq. 9: the motion the lower-bound wrench predicts, less the actual
+        Jddq = _mv(J, ddq)
+        follow, dm = gains6[FOLLOW], gains6[DM_LIN]
+        err = np.empty(6)
+        for i in range(6):
+            bound = deadband[i] + dm[i] * abs(Jddq[i] + dJdq[i])
+            w_min = w[i] - min(max(w[i], -bound), bound)
+            err[i] = follow[i] * w_min - v[i]
+        mismatch = _mv(task_dt, err)
+        total, gKx, gKe = model_error[0], model_error[1], gains6[GAMMA_KE]
+        for i in range(6):
+            total[i] += mismatch[i] - window[slot, i]
+            window[slot, i] = mismatch[i]
+            gKx[i] = gKe[i] * total[i]
+    gamma_Ke_x = model_error[1]
     Jt = _mm(S, J)
-    JtMinv = _mm(Jt, Minv)
-    A = _mm(JtMinv, Jt.T)  # Λ_x⁻¹
+    # M⁻¹J_tᵀ by Cholesky: Λ_x⁻¹ = J_t M⁻¹ J_tᵀ, the leak's J_t M⁻¹
+    MinvJtT = chol_solve(M, np.ascontiguousarray(Jt.T))
+    A = _mm(Jt, MinvJtT)
     # task force (eq. 2): assist, damping, the model-error spring, task Coriolis, the leak
     u = np.empty(6)
     for i in range(6):
@@ -236,7 +312,7 @@ def decoupled_law(
         u[i] = alpha * wf - Dx[i] * v[i] + gamma_Ke_x[i]
     F_x = _mv(S, u)
     rhs = np.empty((k, 1))
-    leak = _mv(JtMinv, _mv(J.T, _mv(P_null, w)))
+    leak = _mv(MinvJtT.T, _mv(J.T, _mv(P_null, w)))
     sd = _mv(S, dJdq)
     for i in range(k):
         rhs[i, 0] = sd[i] + leak[i]
@@ -245,119 +321,65 @@ def decoupled_law(
         for i in range(k):
             F_x[i] -= lam_rhs[i, 0]
     # null space (eqs. 3, 4)
-    Z, Lam, Zpinv = null_basis(Jt, M, perm, k)
-    nu_bias = _mv(Zpinv - Zpinv_prev, dq) / dt  # Ż# q̇, backward difference
+    Z_, Lam_, Zpinv_ = null_basis(Jt, M, perm, k)
+    _copy(Z_, Z)
+    _copy(Lam_, Lam)
+    _copy(Zpinv_, Zpinv)
+    r = 7 - k
+    nu_bias = np.empty(r)  # Ż# q̇, backward difference
+    for i in range(r):
+        t = 0.0
+        for j in range(7):
+            t += (Zpinv[i, j] - Zpinv_prev[i, j]) * dq[j]
+        nu_bias[i] = t / dt
+    Lam_nu_bias = _mv(Lam, nu_bias)
+    F_nu = np.empty(r)
     if joint_null:
-        F_nu = _mv(Z.T, Kv * (q0 - q)) - bv * (_mv(Lam, nu_bias) + d_self * _mv(Zpinv, dq))
+        Kv, q0, bv, d_self = gains7[KV], gains7[Q0], scalars[BV], scalars[D_SELF]
+        stiff = np.empty(7)
+        for j in range(7):
+            stiff[j] = Kv[j] * (q0[j] - q[j])
+        Zt_stiff, Zpinv_dq = _mv(Z.T, stiff), _mv(Zpinv, dq)
+        for i in range(r):
+            F_nu[i] = Zt_stiff[i] - bv * (Lam_nu_bias[i] + d_self * Zpinv_dq[i])
     else:
-        W_null = _mv(P_null, Kn * null_err - Dn * base_v)
-        F_nu = _mv(Z.T, _mv(J.T, W_null)) - _mv(Lam, nu_bias)
-    out = _mv(Jt.T, F_x) + _mv(Zpinv.T, F_nu) + tau_self
-    return out, Z, Lam, Zpinv
+        Kn, Dn = gains6[KN], gains6[DN]
+        W = np.empty(6)  # K_η η̃ − D_η v, with η̃ the pose error from the null origin
+        for i in range(3):
+            W[i] = Kn[i] * (p0[i] - base_p[i]) - Dn[i] * base_v[i]
+            W[3 + i] = Kn[3 + i] * rot_err[i] - Dn[3 + i] * base_v[3 + i]
+        ZtJtW = _mv(Z.T, _mv(J.T, _mv(P_null, W)))
+        for i in range(r):
+            F_nu[i] = ZtJtW[i] - Lam_nu_bias[i]
+    tau_self = self_motion(
+        J, M, posture_perm, gains7[POSTURE_Q0], q, dq, scalars[K_POSTURE], scalars[D_POSTURE]
+    )
+    a, b = _mv(Jt.T, F_x), _mv(Zpinv.T, F_nu)
+    for i in range(7):
+        tau[i] = nle[i] + ((a[i] + b[i]) + tau_self[i])
 
 
-# --- compiling once -------------------------------------------------------------------------------
-def _cache_key() -> str:
-    """What a compiled cache depends on: this module's source and its time stamp (numba's own
-    index checks it), numba's version, the CPU."""
-    src = Path(__file__).read_bytes() + str(os.stat(__file__).st_mtime_ns).encode()
-    h = hashlib.sha256(src + numba.__version__.encode() + os.uname().machine.encode())
-    return h.hexdigest()[:16]
-
-
-def _cache_dir() -> Path:
-    """Where the lock and the marker go: beside numba's cache (the module's __pycache__), or, if
-    that cannot be written (an installed package), a folder of the user's."""
-    if os.environ.get("NUMBA_CACHE_DIR"):  # numba caches there instead
-        return Path(os.environ["NUMBA_CACHE_DIR"])
-    folder = Path(__file__).resolve().parent / "__pycache__"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        if os.access(folder, os.W_OK):
-            return folder
-    except OSError:
-        pass
-    return Path.home() / ".cache" / "force-swarm"
-
-
-def _exercise() -> None:
-    """Call every kernel once with the types the agent uses (compiles or loads each)."""
+def exercise() -> None:
+    """Call every kernel once with the types the agent uses (compiles or loads each): every
+    array C-contiguous, float64 or int64, writable (the decoder's arrays are)."""
     rng = np.random.default_rng(0)
     A = rng.normal(size=(7, 7))
-    M = A.dot(A.T) + 7.0 * np.eye(7)  # C order: the callers pass every array C-contiguous
+    M = A.dot(A.T) + 7.0 * np.eye(7)
     J = rng.normal(size=(6, 7))
-    z7, z6 = np.zeros(7), np.zeros(6)
-    frozen = np.zeros(7)  # q and q̇ straight from the decoder are read-only views of the message
-    frozen.flags.writeable = False
+    z7, z6, z3 = np.zeros(7), np.zeros(6), np.zeros(3)
     perm = np.arange(7)
-    for q in (z7, frozen):
-        for k in (0, 3, 6):
-            S = np.eye(6)[:k].copy()
-            decoupled_law(
-                J, S, M, np.linalg.inv(M), z6, z6, z6, q, q, z6, 1.0, np.ones(6), z6, np.eye(6), perm,
-                np.zeros((7 - k, 7)), 1e-3, k == 3, z7, z7, 1.0, 1.0, z6, z6, z6, z6, z7,
-            )  # fmt: skip
-        self_motion(J, M, perm, z7, q, q, 1.0, 1.0)
+    symmetrize(M.copy())
     for k in (0, 3, 6):
+        S = np.eye(6)[:k].copy()
+        for joint_null in (False, True):
+            decoupled_law(
+                J, M, J, z7, z6, z3, z7, z7, z7, z3, z3, z3, S, np.eye(6), np.eye(6), perm, perm,
+                np.zeros((7 - k, 7)), np.ones((7, 6)), np.ones((3, 7)), np.full(6, 1e-3), joint_null,
+                np.zeros((5, 6)), np.zeros((2, 6)), 0 if joint_null else -1, np.zeros(7),
+                np.zeros((7, 7 - k)), np.zeros((7 - k, 7 - k)), np.zeros((7 - k, 7)),
+            )  # fmt: skip
         null_basis(J[:k].copy(), M, perm, k)
+    self_motion(J, M, perm, z7, z7, z7, 1.0, 1.0)
 
 
-class Warmed(NamedTuple):
-    """How this process got its kernels ready."""
-
-    seconds: float
-    # this process filled the cache under the lock (compiling whatever numba had not cached);
-    # else it loaded what another process had filled
-    filled: bool
-
-
-def warm(timeout_s: float = 600.0) -> Warmed:
-    """Make every kernel ready in this process. If this cache was compiled already (its marker
-    exists), load without waiting; else compile under an exclusive lock, so that processes
-    starting together compile once and the others then load. Called again, it returns how the
-    first call went."""
-    global _warmed
-    if _warmed is not None:
-        return _warmed
-    t0 = time.perf_counter()
-    filled = False
-    folder = _cache_dir()
-    marker = folder / f"law_kernel.{_cache_key()}.ready"
-    jit = not getattr(numba.config, "DISABLE_JIT", False)  # (plain Python: nothing to cache)
-    if not marker.exists() and jit:
-        folder.mkdir(parents=True, exist_ok=True)
-        with open(folder / "law_kernel.lock", "a") as lock:
-            deadline = time.monotonic() + timeout_s
-            while True:
-                try:
-                    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() > deadline:
-                        what = f"the kernel cache lock {lock.name} was held for {timeout_s:g} s"
-                        raise TimeoutError(what) from None
-                    time.sleep(0.05)
-            try:
-                if not marker.exists():  # nobody compiled it while this process waited
-                    _exercise()
-                    marker.touch()
-                    filled = True
-            finally:
-                fcntl.flock(lock, fcntl.LOCK_UN)
-    _exercise()  # loads (a no-op when it just compiled)
-    for kernel in KERNELS:  # from now on a call with other types fails loudly instead of compiling
-        if hasattr(kernel, "disable_compile"):  # (not with NUMBA_DISABLE_JIT=1: plain Python)
-            kernel.disable_compile()
-    _warmed = Warmed(time.perf_counter() - t0, filled)
-    return _warmed
-
-
-_warmed: Warmed | None = None  # how warm() went in this process
-
-
-KERNELS = (null_basis, self_motion, decoupled_law)
-
-
-if __name__ == "__main__":
-    w = warm()
-    print(f"law kernel {'filled the cache' if w.filled else 'loaded'} in {w.seconds:.2f} s ({_cache_dir()})")
+KERNELS = (symmetrize, null_basis, self_motion, decoupled_law)  # those called from Python

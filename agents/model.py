@@ -9,9 +9,11 @@ import numpy as np
 import pinocchio as pin
 
 from agents.fastmath import inv
+from agents.law_kernel import symmetrize
 from swarm.robot_description import HAND_LINK, PANDA_FINGER_JOINTS, TCP_LINK, panda_urdf_path
 
 GRAVITY = 9.81  # m/s²; the sensors give only its direction
+_NO_TWIST = np.zeros(3)  # a fixed base's odometry [vx, vy, ω]
 
 
 def panda_model() -> pin.Model:
@@ -37,12 +39,12 @@ class RobotModel:
         self.hand = self.model.getFrameId(HAND_LINK)
         self.set_share(share_mass, share_com)
         self.hand_inertia = self._beyond_sensor_inertia()
-        self.M, self.nle, self.gravity = self.data.M, self.data.nle, self.data.g  # views
+        self.M, self.nle = self.data.M, self.data.nle  # views
         # M once `update` has mirrored it: symmetric, so its transpose is M itself, a C-order view
-        # of the same memory (what the compiled law takes, without a copy per tick)
+        # of the same memory (what the compiled kernels take, without a copy per tick)
         self.M_c = self.M.T
+        self._gravity = self.model.gravity.linear  # a view of the model's gravity (m/s²)
         self._tcp_R_hand = self.hand_T_tcp.rotation.T.copy()
-        self._lower = np.tril(np.ones((7, 7), dtype=bool), -1)
 
     def _beyond_sensor_inertia(self) -> pin.Inertia:
         """Inertia of what the wrist sensor carries (hand and fingers), in the hand frame."""
@@ -79,40 +81,70 @@ class RobotModel:
         self.model.inertias[last] = self._arm_inertia + share
 
     def update(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Everything the laws and estimators use this tick, computed once: M (and M⁻¹), C q̇ + g,
-        the TCP pose, Jacobian and its time derivative (base frame), the hand's Jacobian and
-        derivative in its own frame, and the TCP twist."""
+        """Everything the laws and estimators use this tick, computed once: M, C q̇ + g, the TCP
+        pose, Jacobian and its time derivative (base frame), the hand's Jacobian and derivative
+        in its own frame, and the TCP twist. Five Pinocchio passes: the joint Jacobians and their
+        time variation (with the kinematics), CRBA for M, RNEA for C q̇ + g, then the frames."""
         m, d = self.model, self.data
-        pin.computeAllTerms(m, d, q, dq)  # M (upper triangle), nle, g, joint Jacobians, kinematics
-        pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+        pin.computeJointJacobiansTimeVariation(m, d, q, dq)  # placements, J and J̇ of the joints
+        pin.crba(m, d, q)  # M, upper triangle
+        pin.nonLinearEffects(m, d, q, dq)  # C q̇ + g
         tcp = pin.updateFramePlacement(m, d, self.tcp)
         self.base_p_tcp, self.base_R_tcp = tcp.translation, tcp.rotation
-        self.base_R_hand = self.base_R_tcp.dot(self._tcp_R_hand)  # the hand is rigid with the TCP
-        np.copyto(self.M, self.M.T, where=self._lower)
-        self.Minv = inv(self.M)
+        symmetrize(self.M_c)
         self.base_J_tcp = pin.getFrameJacobian(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.base_dJ_tcp = pin.getFrameJacobianTimeVariation(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.hand_J = pin.getFrameJacobian(m, d, self.hand, pin.LOCAL)
         self.hand_dJ = pin.getFrameJacobianTimeVariation(m, d, self.hand, pin.LOCAL)
-        self.base_v_tcp = self.base_J_tcp.dot(dq)
-        self.world_v_tcp = self.base_v_tcp  # until a moving base adds its own twist
-        self.base_dJdq_tcp = self.base_dJ_tcp.dot(dq)  # J̇ q̇
+        self.dq = dq
+        self.base_twist = _NO_TWIST  # until a moving base reports its own
+
+    @property
+    def Minv(self) -> np.ndarray:
+        """M⁻¹ (the law solves with M's Cholesky factor instead; for checks and tests)."""
+        out: np.ndarray = inv(self.M)
+        return out
+
+    @property
+    def base_R_hand(self) -> np.ndarray:
+        """The hand's orientation in the base frame (rigid with the TCP)."""
+        out: np.ndarray = self.base_R_tcp.dot(self._tcp_R_hand)
+        return out
 
     def add_base_motion(self, base_twist: np.ndarray) -> None:
-        """A moving base's odometry [vx, vy, ω] (its own frame): `world_v_tcp` becomes the TCP's
-        twist relative to the world, in base-frame axes, v + v_b + ω ẑ × p."""
-        vx, vy, wz = base_twist
+        """A moving base's odometry [vx, vy, ω] (its own frame), for `world_v_tcp`."""
+        self.base_twist = base_twist
+
+    @property
+    def base_v_tcp(self) -> np.ndarray:
+        """The TCP's twist relative to the base, J q̇ (base frame, [linear; angular])."""
+        out: np.ndarray = self.base_J_tcp.dot(self.dq)
+        return out
+
+    @property
+    def base_dJdq_tcp(self) -> np.ndarray:
+        """J̇ q̇ (base frame)."""
+        out: np.ndarray = self.base_dJ_tcp.dot(self.dq)
+        return out
+
+    @property
+    def world_v_tcp(self) -> np.ndarray:
+        """The TCP's twist relative to the world, in base-frame axes: v + v_b + ω ẑ × p, with the
+        base's odometry [v_b; ω] (zero for a fixed base). The compiled law computes the same
+        (agents/law_kernel.py::tcp_twists)."""
+        vx, vy, wz = self.base_twist
         p = self.base_p_tcp
-        v = self.base_v_tcp.copy()
+        v = self.base_v_tcp
         v[0] += vx - wz * p[1]
         v[1] += vy + wz * p[0]
         v[5] += wz
-        self.world_v_tcp = v
+        return v
 
-    def set_gravity(self, g: np.ndarray) -> None:
-        """The apparent gravity in the base frame (m/s²): gravity less the base's acceleration,
-        so that compensation and the wrist's Newton–Euler hold on an accelerating base."""
-        self.model.gravity.linear = g
+    def set_gravity(self, direction: np.ndarray) -> None:
+        """The apparent gravity in the base frame, as a unit direction: gravity less the base's
+        acceleration, so that compensation and the wrist's Newton–Euler hold on an accelerating
+        base."""
+        np.multiply(GRAVITY, direction, out=self._gravity)
 
     def hand_motion(
         self, dq: np.ndarray, ddq: np.ndarray, gravity: np.ndarray

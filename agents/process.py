@@ -26,7 +26,7 @@ from typing import Any
 import zenoh
 
 from agents.agent import Agent
-from agents.law_kernel import warm
+from agents.kernel_cache import warm
 from agents.telemetry import Telemetry
 from swarm import keys, protocol, transport
 from swarm.config import MAX_ROBOTS, AgentConfig, agent_config

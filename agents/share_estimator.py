@@ -23,10 +23,58 @@ thresholds are 5 N and 0.5 N·m), and while one lasts the estimate holds still.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
+from numba import njit
 
 from agents.model import GRAVITY
 from swarm.config import ShareEstimatorConfig
+
+# entries of the estimator's state and of its constants (`integrate`)
+MASS, MISSING_LP, QUIET, SETTLED = range(4)
+GAIN, REFINE_GAIN, MAX_DM, MAX_DU, SETTLED_KG, SETTLE_TICKS = range(6)
+BAND_KG, BAND_KGM2, SMOOTH, MIN_TAKE, DT = range(6, 11)
+
+
+@njit(cache=True, nogil=True)
+def integrate(
+    wrench: np.ndarray, gravity: np.ndarray, state: np.ndarray, u: np.ndarray, c: np.ndarray
+) -> None:  # pragma: no cover (compiled)
+    """One tick of `ShareEstimator.update` (compiled), in place: `state` holds the entries named
+    above (the mass in kg, the low-passed residual in kg, the quiet ticks, settled 0/1), `u` (3,)
+    the moment m·c (kg·m, base frame), `c` the constants."""
+    missing = (wrench[0] * gravity[0] + wrench[1] * gravity[1] + wrench[2] * gravity[2]) / GRAVITY
+    state[MISSING_LP] += c[SMOOTH] * (missing - state[MISSING_LP])
+    settled = state[SETTLED] > 0.0
+    if not settled:
+        if abs(state[MISSING_LP]) < c[SETTLED_KG] and state[MASS] >= c[MIN_TAKE]:
+            state[QUIET] += 1.0
+        else:
+            state[QUIET] = 0.0
+        settled = state[QUIET] >= c[SETTLE_TICKS]
+        state[SETTLED] = 1.0 if settled else 0.0
+    gain = c[REFINE_GAIN] if settled else c[GAIN]
+    # ĝ × τ over g: the moment this agent's model misses (kg·m)
+    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
+    t0, t1, t2 = wrench[3], wrench[4], wrench[5]
+    mu0 = (-g2 * t1 + g1 * t2) / GRAVITY
+    mu1 = (g2 * t0 - g0 * t2) / GRAVITY
+    mu2 = (-g1 * t0 + g0 * t1) / GRAVITY
+    if settled and (abs(state[MISSING_LP]) > c[BAND_KG] or mu0 * mu0 + mu1 * mu1 + mu2 * mu2 > c[BAND_KGM2]):
+        return  # a leader's signal, not load: hold the estimate
+    dm = gain * missing * c[DT]
+    state[MASS] += min(max(dm, -c[MAX_DM]), c[MAX_DM])
+    state[MASS] = max(state[MASS], 0.0)
+    gdt, du = gain * c[DT], c[MAX_DU]
+    u[0] += min(max(gdt * mu0, -du), du)
+    u[1] += min(max(gdt * mu1, -du), du)
+    u[2] += min(max(gdt * mu2, -du), du)
+
+
+def exercise() -> None:
+    """Call the kernel once with the agent's types (compiles or loads it)."""
+    integrate(np.zeros(6), np.array([0.0, 0.0, -1.0]), np.zeros(4), np.zeros(3), np.ones(11))
+
+
+KERNELS = (integrate,)
 
 
 class ShareEstimator:
@@ -39,34 +87,40 @@ class ShareEstimator:
         self.max_dm, self.max_du = cfg.rate_kg_s * dt, cfg.rate_kgm_s * dt
         self.settled_kg, self.settle_ticks = cfg.settled_kg, round(cfg.settle_s / dt)
         self.band_kg, self.band_kgm2 = cfg.refine_band_kg, cfg.refine_band_kgm**2
-        self.neg_max_du = -self.max_du
         self.smooth = dt / cfg.smooth_s
-        self.missing_lp = 0.0
         self.min_take = cfg.min_take_kg
-        self.mass = 0.0
+        c = np.zeros(11)  # the compiled step's constants, by the names above
+        c[GAIN], c[REFINE_GAIN], c[MAX_DM], c[MAX_DU] = self.gain, self.refine_gain, self.max_dm, self.max_du
+        c[SETTLED_KG], c[SETTLE_TICKS], c[BAND_KG] = self.settled_kg, self.settle_ticks, self.band_kg
+        c[BAND_KGM2], c[SMOOTH], c[MIN_TAKE], c[DT] = self.band_kgm2, self.smooth, self.min_take, dt
+        self._constants = c
+        self._state = np.zeros(4)  # mass, the low-passed residual, quiet ticks, settled
         self.u = np.zeros(3)  # m·c in the base frame, about the TCP
-        self.quiet = 0  # ticks the residual has stayed small
-        self.settled = False
+
+    @property
+    def mass(self) -> float:
+        """The estimated share (kg)."""
+        return float(self._state[MASS])
+
+    @property
+    def missing_lp(self) -> float:
+        """The low-passed mass residual (kg)."""
+        return float(self._state[MISSING_LP])
+
+    @property
+    def quiet(self) -> int:
+        """Ticks the residual has stayed small."""
+        return int(self._state[QUIET])
+
+    @property
+    def settled(self) -> bool:
+        """The take-over is done: refinement from now on."""
+        return bool(self._state[SETTLED])
 
     def update(self, wrench: np.ndarray, gravity: np.ndarray) -> None:
-        """One tick of the estimated external wrench at the TCP (base frame) and ĝ (base)."""
-        missing = float(wrench[:3].dot(gravity)) / GRAVITY  # kg this agent's model misses
-        self.missing_lp += self.smooth * (missing - self.missing_lp)
-        if not self.settled:
-            self.quiet = (
-                self.quiet + 1 if abs(self.missing_lp) < self.settled_kg and self.mass >= self.min_take else 0
-            )
-            self.settled = self.quiet >= self.settle_ticks
-        gain = self.refine_gain if self.settled else self.gain
-        missing_u = pin.skew(gravity).dot(wrench[3:]) / GRAVITY  # kg·m of moment it misses (ĝ × τ)
-        if self.settled and (
-            abs(self.missing_lp) > self.band_kg or missing_u.dot(missing_u) > self.band_kgm2
-        ):
-            return  # a leader's signal, not load: hold the estimate
-        dm = gain * missing * self.dt
-        self.mass += min(max(dm, -self.max_dm), self.max_dm)
-        self.mass = max(self.mass, 0.0)
-        self.u += np.minimum(np.maximum(gain * self.dt * missing_u, self.neg_max_du), self.max_du)
+        """One tick of the estimated external wrench at the TCP (base frame) and ĝ (base), in the
+        compiled step (`integrate`)."""
+        integrate(wrench, gravity, self._state, self.u, self._constants)
 
     def com_tcp(self, base_R_tcp: np.ndarray) -> np.ndarray:
         """The share's centre of mass relative to the TCP, in the TCP frame."""

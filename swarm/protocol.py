@@ -7,6 +7,7 @@ receiver can count rejections by reason and carry on.
 from __future__ import annotations
 
 import math
+import operator
 from typing import Any, NamedTuple
 
 import msgpack
@@ -245,12 +246,48 @@ def encode_sensor_row(seq: int, t: float, row: bytes, grasp: bool, heading: floa
     return _packb(msg)
 
 
+_SENSOR_FIELDS = operator.itemgetter("seq", "t", "heading", "grasp", *(name for name, _ in _SENSOR_ARRAYS))
+_SENSOR_BYTES = tuple(8 * n for _, n in _SENSOR_ARRAYS)
+
+
 def decode_sensors(payload: bytes) -> SensorReading:
-    """Decoded sensor message. This runs every tick in every agent, so the six arrays are
-    checked for finiteness at once (a non-finite value anywhere makes the sum non-finite) and
-    only searched field by field when that check fails."""
+    """Decoded sensor message. This runs every tick in every agent: a well-formed message takes
+    one path of a few C-level calls (one lookup of all ten fields, one join of the six arrays,
+    one length check, one finiteness test of all the values at once); anything else takes the
+    field-by-field path, which raises the precise error."""
+    m = _loads(payload, "sensors")
+    try:
+        seq, t, heading, grasp, *raws = _SENSOR_FIELDS(m)
+        joined = bytearray().join(raws)  # TypeError unless all six are bytes
+    except (KeyError, TypeError):
+        return _decode_sensors_checked(m)
+    if (
+        type(seq) is not int
+        or seq < 0
+        or type(t) is not float
+        or type(heading) is not float
+        or type(grasp) is not bool
+        or tuple(map(len, raws)) != _SENSOR_BYTES
+        or not (math.isfinite(t) and math.isfinite(heading))
+    ):
+        return _decode_sensors_checked(m)
+    values = np.frombuffer(joined, dtype=_F64)  # writable, as the agent's kernels take it
+    try:  # v·v is non-finite if any value is (or, harmlessly, if one is beyond 1e154)
+        finite = math.isfinite(values.dot(values))
+    except RuntimeWarning:  # with warnings as errors: an overflow, or a signalling NaN
+        finite = False
+    if not finite:
+        return _decode_sensors_checked(m)
+    return SensorReading(
+        seq, t, grasp, heading, values[0:7], values[7:14], values[14:21], values[21:27], values[27:30],
+        values[30:36],
+    )  # fmt: skip
+
+
+def _decode_sensors_checked(m: dict[str, Any]) -> SensorReading:
+    """`decode_sensors` field by field: the precise error for a malformed message (a value beyond
+    1e154 is accepted here, where the fast path's v·v overflowed)."""
     k = "sensors"
-    m = _loads(payload, k)
     seq, t = m.get("seq"), m.get("t")
     if type(seq) is not int or seq < 0:
         _int(m, k, "seq")  # raises the precise error
@@ -271,7 +308,7 @@ def decode_sensors(payload: bytes) -> SensorReading:
         if type(raw) is not bytes or len(raw) != 8 * n:
             _array(m, k, name, n)  # raises the precise missing, type or length error
         raws.append(raw)  # type: ignore[arg-type]  # checked just above
-    values = np.frombuffer(b"".join(raws), dtype=_F64)
+    values = np.frombuffer(bytearray().join(raws), dtype=_F64)  # writable, as a kernel takes it
     # v·v is non-finite if any value is (or, harmlessly, if one is beyond 1e154: the field
     # check below then finds nothing and the message is accepted)
     try:  # free unless raised (Python 3.11)

@@ -1,5 +1,5 @@
-"""The agent's compiled kernel on a cold cache (agents/law_kernel.py, issue 13): 16 agents
-started at once compile it once, one of them under the lock, and every one comes up."""
+"""The agent's compiled kernels on a cold cache (agents/kernel_cache.py, issue 13): 16 agents
+started at once compile them once, one of them under the lock, and every one comes up."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def test_16_agents_on_a_cold_cache_compile_once_and_all_come_up(started, tmp_pat
         found = ups()
         assert sorted(int(m.group(1)) for m in found) == list(range(N))
         assert [m.group(2) for m in found].count("filled the cache") == 1  # one compiled, 15 loaded
-        assert any(cache.rglob("*.nbi")) and any(cache.glob("law_kernel.*.ready"))
+        assert any(cache.rglob("*.nbi")) and any(cache.glob("kernels.*.ready"))
         print(f"16 agents on a cold cache: all up in {took:.1f} s; the compile took "
               f"{max(float(m.group(3)) for m in found):.1f} s")  # fmt: skip
 
@@ -53,11 +53,11 @@ def test_without_the_jit_the_kernels_give_the_same_answers():
         "tau, _, _ = answer(r.config, r.messages[:500]); print(float(np.abs(tau - r.tau[:500]).max()))"
     )
     root = Path(__file__).resolve().parents[2]
-    markers = set((root / "agents" / "__pycache__").glob("law_kernel.*.ready"))
+    markers = set((root / "agents" / "__pycache__").glob("kernels.*.ready"))
     env = os.environ | {"NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True, timeout=300
     )
     assert out.returncode == 0, out.stderr
     assert float(out.stdout.strip()) <= 1e-9
-    assert set((root / "agents" / "__pycache__").glob("law_kernel.*.ready")) <= markers
+    assert set((root / "agents" / "__pycache__").glob("kernels.*.ready")) <= markers

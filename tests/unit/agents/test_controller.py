@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController
 from agents.context_blend import ContextBlend, Phase
 from agents.controller import DecoupledController, Observation, make_law
@@ -73,15 +74,20 @@ def test_leak_cancellation_leaves_no_task_acceleration(context_text):
     S = np.eye(6)[task]
     w = np.random.default_rng(1).normal(size=6) * (d == 0)
     assert np.count_nonzero(w) == 6 - len(task)
-    z6, z7 = np.zeros(6), np.zeros(7)
+    z3, z7 = np.zeros(3), np.zeros(7)
     for model in configurations():
         J, M, Minv = model.base_J_tcp, np.ascontiguousarray(model.M), model.Minv
         Jt = J[task]
         perm = NullBasis.for_task(Jt).perm
         _, _, Zpinv = null_basis(Jt.copy(), M, perm, len(task))
-        tau, *_ = decoupled_law(
-            J, S, M, Minv, z6, w, z6, z7, z7, z6, 0.0, z6, z6, np.eye(6) - S.T @ S, perm, Zpinv,
-            DT, False, z7, z7, 0.0, 0.0, z6, z6, z6, z6, z7,
+        scalars = np.zeros(6)
+        scalars[lk.DT] = DT  # every gain zero: no assist, damping, null stiffness or posture
+        r = 7 - len(task)
+        tau = np.zeros(7)
+        decoupled_law(
+            J, M, 0 * J, z7, w, z3, z7, z7, z7, z3, z3, z3, S, np.eye(6) - S.T @ S, np.zeros((6, 6)),
+            perm, NullBasis.for_task(J).perm, Zpinv, np.zeros((7, 6)), np.zeros((3, 7)), scalars, False,
+            np.zeros((5, 6)), np.zeros((2, 6)), -1, tau, np.zeros((7, r)), np.zeros((r, r)), np.zeros((r, 7)),
         )  # fmt: skip
         raw = Jt @ Minv @ (J.T @ w)
         cancelled = Jt @ Minv @ (J.T @ w + tau)

@@ -1,0 +1,149 @@
+"""The wrist wrench estimate's per-tick arithmetic, compiled (numba; issue 13, docs/estimators.md).
+
+One call per tick does what `WristWrench.update` describes: the low-pass of [f/t, q̇], q̈ from
+the filtered q̇, the hand's motion from Pinocchio's hand Jacobian and its derivative,
+Newton–Euler for everything the sensor carries, the tare, and the change to the TCP in base axes.
+The state (the filter, the tare) lives in the caller's arrays and is updated in place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from agents.law_kernel import _mv
+
+G = 9.81  # m/s²; the sensors give only gravity's direction (agents/model.py, GRAVITY)
+OMEGA2_VXIV = 0.0625  # (0.25 rad/s)²: below it v ×* I v is under 0.03 N and skipped
+
+
+@njit(cache=True, nogil=True)
+def low_pass(
+    x: np.ndarray, y: np.ndarray, step: np.ndarray, a: float, started: bool
+) -> None:  # pragma: no cover (compiled)
+    """First-order low-pass in place (agents/filters.py, `LowPass`): y += a (x − y), with the
+    change kept in `step`; the first sample sets y."""
+    if not started:
+        for i in range(x.shape[0]):
+            y[i] = x[i]
+        return
+    for i in range(x.shape[0]):
+        step[i] = (x[i] - y[i]) * a
+        y[i] += step[i]
+
+
+@njit(cache=True, nogil=True)
+def wrist_wrench(
+    ft: np.ndarray,
+    dq: np.ndarray,
+    lp: np.ndarray,
+    lp_a: float,
+    lp_started: bool,
+    dt: float,
+    hand_J: np.ndarray,
+    hand_dJ: np.ndarray,
+    base_R_tcp: np.ndarray,
+    tcp_R_hand: np.ndarray,
+    gravity: np.ndarray,
+    I6: np.ndarray,
+    tare: np.ndarray,
+    tare_k: np.ndarray,
+    tcp_X_hand_force: np.ndarray,
+    wrench: np.ndarray,
+    ddq: np.ndarray,
+) -> None:  # pragma: no cover (compiled)
+    """One tick of `WristWrench` (agents/guiding_wrench.py), writing `wrench` (6, N and N·m at
+    the TCP, base axes) and `ddq` (7, rad/s²).
+
+    Args:
+        ft: (6,) the wrist reading, flange on hand, hand frame.
+        dq: (7,) rad/s.
+        lp: (2, 13) the low-pass of [ft, q̇]: its output, then its last change.
+        lp_a: the low-pass's coefficient.
+        lp_started: False on the first sample (it sets the output).
+        dt: the control period (s).
+        hand_J, hand_dJ: (6, 7) the hand's Jacobian and its time variation, hand frame (LOCAL).
+        base_R_tcp: (3, 3) the TCP's orientation in the base frame.
+        tcp_R_hand: (3, 3) the hand's orientation in the TCP frame (fixed).
+        gravity: (3,) the apparent gravity direction, unit, base frame.
+        I6: (6, 6) the spatial inertia the sensor carries, hand frame.
+        tare: (2, 6) the tare's running sum, then its bias (hand frame).
+        tare_k: (3,) int: samples seen, samples to settle, samples to average.
+        tcp_X_hand_force: (6, 6) a force in the hand frame to the TCP frame.
+    """
+    x = np.empty(13)
+    for i in range(6):
+        x[i] = ft[i]
+    for i in range(7):
+        x[6 + i] = dq[i]
+    y, step = lp[0], lp[1]
+    low_pass(x, y, step, lp_a, lp_started)
+    for i in range(7):
+        ddq[i] = step[6 + i] / dt  # the derivative of the filtered q̇
+    # the hand's spatial velocity and its acceleration less gravity, hand frame
+    v = _mv(hand_J, dq)
+    a = _mv(hand_J, ddq)
+    adq = _mv(hand_dJ, dq)
+    base_R_hand = np.zeros((3, 3))
+    for i in range(3):
+        for p in range(3):
+            r = base_R_tcp[i, p]
+            for j in range(3):
+                base_R_hand[i, j] += r * tcp_R_hand[p, j]
+    for i in range(6):
+        a[i] += adq[i]
+    for j in range(3):
+        g = 0.0
+        for i in range(3):
+            g += G * gravity[i] * base_R_hand[i, j]
+        a[j] -= g
+    # Newton–Euler: f_ext = I (a − a_g) + v ×* I v − f_sensor
+    f = _mv(I6, a)
+    for i in range(6):
+        f[i] -= y[i]
+    if v[3] * v[3] + v[4] * v[4] + v[5] * v[5] > OMEGA2_VXIV:
+        h = _mv(I6, v)  # momentum [linear; angular]
+        w0, w1, w2 = v[3], v[4], v[5]
+        f[0] += w1 * h[2] - w2 * h[1]
+        f[1] += w2 * h[0] - w0 * h[2]
+        f[2] += w0 * h[1] - w1 * h[0]
+        f[3] += w1 * h[5] - w2 * h[4] + v[1] * h[2] - v[2] * h[1]
+        f[4] += w2 * h[3] - w0 * h[5] + v[2] * h[0] - v[0] * h[2]
+        f[5] += w0 * h[4] - w1 * h[3] + v[0] * h[1] - v[1] * h[0]
+    # the tare: a sensor bias is constant in the sensor's own frame
+    k, skip, n = tare_k[0], tare_k[1], tare_k[2]
+    if k < skip + n:
+        if k >= skip:
+            for i in range(6):
+                tare[0, i] += f[i]
+                tare[1, i] = tare[0, i] / (k - skip + 1)
+        tare_k[0] = k + 1
+        for i in range(6):
+            f[i] = 0.0
+    else:
+        for i in range(6):
+            f[i] -= tare[1, i]
+    f = _mv(tcp_X_hand_force, f)  # about the TCP, TCP frame
+    for i in range(3):  # base axes
+        t0 = 0.0
+        t1 = 0.0
+        for j in range(3):
+            t0 += base_R_tcp[i, j] * f[j]
+            t1 += base_R_tcp[i, j] * f[3 + j]
+        wrench[i] = t0
+        wrench[3 + i] = t1
+
+
+def exercise() -> None:
+    """Call every kernel once with the agent's types (compiles or loads each)."""
+    z6, z7 = np.zeros(6), np.zeros(7)
+    base_R_tcp = np.asfortranarray(np.eye(3))  # a rotation as Pinocchio's SE3 gives it: column-major
+    wrist_wrench(
+        z6, z7, np.zeros((2, 13)), 0.5, False, 1e-3, np.eye(6, 7), np.eye(6, 7), base_R_tcp, np.eye(3),
+        np.array([0.0, 0.0, -1.0]), np.eye(6), np.zeros((2, 6)), np.zeros(3, dtype=np.int64), np.eye(6),
+        np.zeros(6), np.zeros(7),
+    )  # fmt: skip
+    low_pass(z6, np.zeros(6), np.zeros(6), 0.5, True)
+
+
+KERNELS = (wrist_wrench, low_pass)
