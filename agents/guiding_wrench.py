@@ -145,8 +145,7 @@ class MomentumObserver:
         if self.p0 is None:
             self.p0 = p.copy()
         C = pin.computeCoriolisMatrix(m, d, q, dq)
-        g = pin.computeGeneralizedGravity(m, d, q)
-        self.integral += (tau + C.T.dot(dq) - g + self.r) * self.dt
+        self.integral += (tau + C.T.dot(dq) - self.model.gravity + self.r) * self.dt
         self.r = self.K * (p - self.p0 - self.integral)
         r = self.tare(self.r.copy())  # joint torque sensor biases are constant per joint
         J = self.model.base_J_tcp

@@ -39,7 +39,7 @@ class RobotModel:
         self.hand = self.model.getFrameId(HAND_LINK)
         self.set_share(share_mass, share_com)
         self.hand_inertia = self._beyond_sensor_inertia()
-        self.M, self.nle = self.data.M, self.data.nle  # views
+        self.M, self.nle, self.gravity = self.data.M, self.data.nle, self.data.g  # views
         # M once `update` has mirrored it: symmetric, so its transpose is M itself, a C-order view
         # of the same memory (what the compiled kernels take, without a copy per tick)
         self.M_c = self.M.T
@@ -83,12 +83,10 @@ class RobotModel:
     def update(self, q: np.ndarray, dq: np.ndarray) -> None:
         """Everything the laws and estimators use this tick, computed once: M, C q̇ + g, the TCP
         pose, Jacobian and its time derivative (base frame), the hand's Jacobian and derivative
-        in its own frame, and the TCP twist. Five Pinocchio passes: the joint Jacobians and their
-        time variation (with the kinematics), CRBA for M, RNEA for C q̇ + g, then the frames."""
+        in its own frame. One Pinocchio pass computes the joint quantities (its joint Jacobians'
+        time variation too, as a separate pass would, to the bit), then the frames."""
         m, d = self.model, self.data
-        pin.computeJointJacobiansTimeVariation(m, d, q, dq)  # placements, J and J̇ of the joints
-        pin.crba(m, d, q)  # M, upper triangle
-        pin.nonLinearEffects(m, d, q, dq)  # C q̇ + g
+        pin.computeAllTerms(m, d, q, dq)  # M (upper triangle), nle, g, joint J and J̇, kinematics
         tcp = pin.updateFramePlacement(m, d, self.tcp)
         self.base_p_tcp, self.base_R_tcp = tcp.translation, tcp.rotation
         symmetrize(self.M_c)

@@ -172,6 +172,12 @@ def parser() -> argparse.ArgumentParser:
     bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
     bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
     bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
+    bc.add_argument(
+        "--kernel-off-ticks",
+        type=int,
+        default=1000,
+        help="also time this many first ticks with the compiled kernels off (default 1000; 0: skip)",
+    )
     bs = bsub.add_parser("spine", help="the server's CPU per tick, phase by phase, against raw mj_step")
     bs.add_argument("--robots", default="1,4,8,16", help="team sizes, comma-separated (default 1,4,8,16)")
     bs.add_argument("--scenario", default="carry", help="the scenario run at each size (default carry)")
@@ -421,7 +427,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         scenario_path(n)  # unknown names fail before any work
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UsageError(f"--duration must be positive, got {args.duration}")
-    bench_controller(names, args.duration, args.json)
+    if args.kernel_off_ticks < 0:
+        raise UsageError(f"--kernel-off-ticks must be ≥ 0, got {args.kernel_off_ticks}")
+    bench_controller(names, args.duration, args.json, off_ticks=args.kernel_off_ticks)
     return 0
 
 

@@ -1,14 +1,17 @@
 """Compare two sets of runs metric by metric: the proof that a change left behaviour alone.
 
-    python -m launch.compare OLD_DIR NEW_DIR [--tol 1e-9] [--ignore rtf ...]
+    python -m launch.compare OLD_DIR NEW_DIR [--tol 1e-9] [--atol 0] [--ignore rtf ...]
 
 Each DIR is one run folder (with summary.json) or a folder of run folders (each with its own
 summary.json, matched by name). For every run it compares each metric, each check's value, limit
 and verdict, the tick and command counters and every context switch (robot, time, from, to).
 Wall-clock figures are left out: by default `rtf` and every `*_us` timing (`--ignore` takes
 shell-style patterns). The relative difference of
-two numbers a, b is |a − b| / max(|a|, |b|) (0 when both are 0). Prints one line per run and the
-largest difference overall; exits 1 if it exceeds `--tol` or anything is missing on one side.
+two numbers a, b is |a − b| / max(|a|, |b|) (0 when both are 0). Two numbers differ when the
+relative difference exceeds `--tol` and the absolute one exceeds `--atol` (0 by default: a strict
+relative test; a small `--atol` forgives rounding in residuals near zero, whose relative
+difference is large for a tiny absolute one). Prints one line per run and the largest difference
+overall; exits 1 if any two numbers differ or anything is missing on one side.
 """
 
 from __future__ import annotations
@@ -28,9 +31,16 @@ class Difference(NamedTuple):
     """The largest relative difference found in one run, and where."""
 
     run: str
-    value: float
+    value: float  # the largest relative difference
     where: str
     missing: tuple[str, ...]
+    absolute: float = 0.0  # the absolute difference there
+    beyond_atol: float = 0.0  # the largest relative difference among those beyond the atol
+
+
+def differ(d: Difference, tol: float) -> bool:
+    """Whether a run's numbers differ beyond the tolerances (or one side lacks some)."""
+    return d.beyond_atol > tol or bool(d.missing)
 
 
 def relative(a: float, b: float) -> float:
@@ -67,15 +77,20 @@ def flatten(summary: dict[str, Any], ignore: set[str]) -> dict[str, float]:
     return out
 
 
-def compare_summaries(name: str, old: dict[str, Any], new: dict[str, Any], ignore: set[str]) -> Difference:
+def compare_summaries(
+    name: str, old: dict[str, Any], new: dict[str, Any], ignore: set[str], atol: float = 0.0
+) -> Difference:
     a, b = flatten(old, ignore), flatten(new, ignore)
     missing = tuple(sorted(set(a) ^ set(b)))
-    worst, where = 0.0, ""
+    worst, where, absolute, beyond = 0.0, "", 0.0, 0.0
     for k in sorted(set(a) & set(b)):
         d = relative(a[k], b[k])
+        gap = abs(a[k] - b[k]) if math.isfinite(d) else math.inf
         if d > worst:
-            worst, where = d, k
-    return Difference(name, worst, where, missing)
+            worst, where, absolute = d, k, gap
+        if gap > atol:
+            beyond = max(beyond, d)
+    return Difference(name, worst, where, missing, absolute, beyond)
 
 
 def runs_in(folder: Path) -> dict[str, Path]:
@@ -85,7 +100,7 @@ def runs_in(folder: Path) -> dict[str, Path]:
     return {p.parent.name: p for p in sorted(folder.glob("*/summary.json"))}
 
 
-def compare(old_dir: Path, new_dir: Path, ignore: set[str]) -> list[Difference]:
+def compare(old_dir: Path, new_dir: Path, ignore: set[str], atol: float = 0.0) -> list[Difference]:
     old, new = runs_in(old_dir), runs_in(new_dir)
     if (
         len(old) == len(new) == 1
@@ -98,11 +113,12 @@ def compare(old_dir: Path, new_dir: Path, ignore: set[str]) -> list[Difference]:
     out = []
     for name in sorted(set(old) | set(new)):
         if name not in old or name not in new:
-            out.append(Difference(name, math.inf, "", (f"run only in {'old' if name in old else 'new'}",)))
+            only = (f"run only in {'old' if name in old else 'new'}",)
+            out.append(Difference(name, math.inf, "", only, math.inf, math.inf))
             continue
         out.append(
             compare_summaries(
-                name, json.loads(old[name].read_text()), json.loads(new[name].read_text()), ignore
+                name, json.loads(old[name].read_text()), json.loads(new[name].read_text()), ignore, atol
             )
         )
     return out
@@ -114,6 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("new", type=Path)
     p.add_argument("--tol", type=float, default=1e-9, help="largest relative difference allowed")
     p.add_argument(
+        "--atol", type=float, default=0.0, help="absolute differences up to this are the same (default 0)"
+    )
+    p.add_argument(
         "--ignore",
         nargs="*",
         default=["rtf", "*_us"],
@@ -121,21 +140,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     try:
-        diffs = compare(args.old, args.new, set(args.ignore))
+        diffs = compare(args.old, args.new, set(args.ignore), args.atol)
     except (OSError, ValueError, KeyError) as exc:
         print(f"compare: error: {exc}", file=sys.stderr)
         return 2
     ok = True
     for d in diffs:
-        bad = d.value > args.tol or bool(d.missing)
+        bad = differ(d, args.tol)
         ok &= not bad
-        where = f" at {d.where}" if d.where else ""
+        where = f" at {d.where} (absolute {d.absolute:.3g})" if d.where else ""
         extra = f"; only on one side: {', '.join(d.missing)}" if d.missing else ""
         print(f"{'DIFF' if bad else 'same'} {d.run}: largest relative difference {d.value:.3g}{where}{extra}")
     worst = max(diffs, key=lambda d: d.value)
     print(
         f"compare: {len(diffs)} runs, largest relative difference {worst.value:.3g}"
-        f"{' in ' + worst.run if worst.value > 0 else ''} (tolerance {args.tol:g}): "
+        f"{' in ' + worst.run if worst.value > 0 else ''} (tolerance {args.tol:g}"
+        f"{f', absolute {args.atol:g}' if args.atol else ''}): "
         f"{'same' if ok else 'DIFFERENT'}"
     )
     return 0 if ok else 1

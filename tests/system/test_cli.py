@@ -102,8 +102,9 @@ def test_bench_controller_writes_json(tmp_path):
 
     out = tmp_path / "bench.json"
     r = swarm(
-        "bench", "controller", "--scenario", "fig2", "--duration", "0.5", "--json", str(out), timeout=120
-    )
+        "bench", "controller", "--scenario", "fig2", "--duration", "0.5", "--json", str(out),
+        "--kernel-off-ticks", "100", timeout=180,
+    )  # fmt: skip
     assert r.returncode == 0, r.stderr
     result = json.loads(out.read_text())
     assert set(result) == {"p50_us", "p99_us", "samples", "scenarios"} and result["samples"] == 500
@@ -112,3 +113,10 @@ def test_bench_controller_writes_json(tmp_path):
     assert list(result["scenarios"]) == ["fig2"] and fig2["samples"] == 500
     assert fig2["p50_us"] == result["p50_us"] and fig2["p99_us"] == result["p99_us"]
     assert "p50" in r.stdout and "p99" in r.stdout
+    # the same first 100 ticks as plain Python (NUMBA_DISABLE_JIT=1, in a child process)
+    off = fig2["kernel_off"]
+    assert off["ticks"] == 100 and 0 < off["on_p50_us"] and off["p50_us"] <= off["p99_us"]
+    assert off["ratio"] == off["p50_us"] / off["on_p50_us"]
+    assert "kernels off (first 100)" in r.stdout
+    bad = swarm("bench", "controller", "--kernel-off-ticks", "-1")
+    assert bad.returncode == 2 and "--kernel-off-ticks must be ≥ 0" in bad.stderr

@@ -69,6 +69,22 @@ def test_a_metric_off_by_a_millionth_is_a_difference(tmp_path, capsys):
     assert code == 0 and "same" in text
 
 
+def test_an_absolute_floor_forgives_rounding_in_a_residual_near_zero(tmp_path, capsys):
+    """A residual of 4.5e-5 that moves by 7e-14 (rounding) is 1.5e-9 apart relatively: a
+    difference by default, the same within --atol 1e-12; a real change still differs."""
+    base = summary(z_remaining_frac=4.4809816850838744e-05)
+    rounded = summary(z_remaining_frac=4.4809816917761794e-05)
+    old, new = pair(tmp_path, base, rounded)
+    code, text = run_main(capsys, old, new)
+    assert code == 1 and "metric z_remaining_frac (absolute 6.69e-14)" in text
+    code, text = run_main(capsys, old, new, "--atol", "1e-12")
+    assert code == 0 and "same run" in text and "absolute 1e-12" in text
+    moved = summary(z_remaining_frac=4.4809816850838744e-05, push_peak_m=0.004 * (1 + 1e-6))
+    old, new = pair(tmp_path / "b", base, moved)
+    code, text = run_main(capsys, old, new, "--atol", "1e-12")
+    assert code == 1 and "metric push_peak_m" in text
+
+
 def test_a_run_missing_on_one_side_is_a_difference(tmp_path, capsys):
     for side in ("old", "new"):
         write(tmp_path / side / "a", summary())
