@@ -89,6 +89,7 @@ class WristWrench:
         self.wrench = np.zeros(6)
         self._tcp_X_hand_force = np.ascontiguousarray(model.hand_T_tcp.toActionMatrix().T)  # hand → TCP
         self._tcp_R_hand = np.ascontiguousarray(model.hand_T_tcp.rotation.T)
+        self._hand_X_tcp = np.ascontiguousarray(model.hand_T_tcp.toActionMatrix())  # motion: TCP → hand
         self.set_share()
 
     def set_share(self) -> None:
@@ -104,12 +105,12 @@ class WristWrench:
         """The wrench estimate for this tick; `gravity` is the apparent gravity direction (unit,
         base frame: the sensed one, less a mobile base's known acceleration). The arithmetic is
         compiled (agents/wrench_kernel.py::wrist_wrench): the low-pass, q̈, the hand's motion
-        (`RobotModel.hand_motion`), f_ext = I (a − a_g) + v ×* I v − f_sensor (v ×* I v only
-        above 0.25 rad/s, where it exceeds 0.03 N), the tare, and the change to the TCP in base
-        axes."""
+        (derived from the TCP's), f_ext = I (a − a_g) + v ×* I v − f_sensor (v ×* I v only above
+        0.25 rad/s, where it exceeds 0.03 N), the tare, and the change to the TCP in base axes."""
         mdl, lp, tare = self.model, self.lp, self.tare
         wrist_wrench(
-            s.ft, s.dq, lp.state, lp.a, lp.started, self.dt, mdl.hand_J, mdl.hand_dJ, mdl.base_R_tcp,
+            s.ft, s.dq, lp.state, lp.a, lp.started, self.dt, mdl.base_J_tcp, mdl.base_dJ_tcp,
+            self._hand_X_tcp, mdl.base_R_tcp,
             self._tcp_R_hand, gravity, self.I6, tare.acc, tare.counts, self._tcp_X_hand_force,
             self.wrench, self.ddq,
         )  # fmt: skip

@@ -92,10 +92,21 @@ class RobotModel:
         symmetrize(self.M_c)
         self.base_J_tcp = pin.getFrameJacobian(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.base_dJ_tcp = pin.getFrameJacobianTimeVariation(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
-        self.hand_J = pin.getFrameJacobian(m, d, self.hand, pin.LOCAL)
-        self.hand_dJ = pin.getFrameJacobianTimeVariation(m, d, self.hand, pin.LOCAL)
         self.dq = dq
         self.base_twist = _NO_TWIST  # until a moving base reports its own
+
+    @property
+    def hand_J(self) -> np.ndarray:
+        """The hand's Jacobian in its own frame (LOCAL), from Pinocchio on demand (the wrist
+        wrench kernel derives the hand's motion from the TCP's instead)."""
+        out: np.ndarray = pin.getFrameJacobian(self.model, self.data, self.hand, pin.LOCAL)
+        return out
+
+    @property
+    def hand_dJ(self) -> np.ndarray:
+        """Its time variation (LOCAL)."""
+        out: np.ndarray = pin.getFrameJacobianTimeVariation(self.model, self.data, self.hand, pin.LOCAL)
+        return out
 
     @property
     def Minv(self) -> np.ndarray:
@@ -150,6 +161,7 @@ class RobotModel:
         """The hand's spatial velocity and its acceleration less gravity, both in the hand
         frame: what the wrist sensor's Newton–Euler needs. `gravity` is the unit direction in
         the base frame, from the robot's own sensors."""
-        a = self.hand_J.dot(ddq) + self.hand_dJ.dot(dq)
+        J = self.hand_J
+        a = J.dot(ddq) + self.hand_dJ.dot(dq)
         a[:3] -= (GRAVITY * gravity).dot(self.base_R_hand)
-        return self.hand_J.dot(dq), a
+        return J.dot(dq), a

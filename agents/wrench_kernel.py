@@ -1,8 +1,15 @@
 """The wrist wrench estimate's per-tick arithmetic, compiled (numba; issue 13, docs/estimators.md).
 
 One call per tick does what `WristWrench.update` describes: the low-pass of [f/t, q̇], q̈ from
-the filtered q̇, the hand's motion from Pinocchio's hand Jacobian and its derivative,
-Newton–Euler for everything the sensor carries, the tare, and the change to the TCP in base axes.
+the filtered q̇, the hand's motion, Newton–Euler for everything the sensor carries, the tare, and
+the change to the TCP in base axes.
+
+The hand's motion comes from the TCP's (Pinocchio's Jacobian J and its time variation J̇, base
+frame, LOCAL_WORLD_ALIGNED), not from two more Pinocchio calls for the hand's own: with the TCP
+at rotation R, twist [v; ω] = J q̇ and classical acceleration [a; α] = J q̈ + J̇ q̇ (base axes), its
+LOCAL twist is [Rᵀv; Rᵀω] and its LOCAL spatial acceleration [Rᵀ(a − ω × v); Rᵀα]; the hand is
+rigid with the TCP, so its own are those moved by the constant motion transform hand ← TCP
+(agreeing with Pinocchio's hand Jacobians to 1e-14, tests/unit/agents/test_guiding_wrench.py).
 The state (the filter, the tare) lives in the caller's arrays and is updated in place.
 """
 
@@ -40,8 +47,9 @@ def wrist_wrench(
     lp_a: float,
     lp_started: bool,
     dt: float,
-    hand_J: np.ndarray,
-    hand_dJ: np.ndarray,
+    J: np.ndarray,
+    dJ: np.ndarray,
+    hand_X_tcp: np.ndarray,
     base_R_tcp: np.ndarray,
     tcp_R_hand: np.ndarray,
     gravity: np.ndarray,
@@ -62,7 +70,8 @@ def wrist_wrench(
         lp_a: the low-pass's coefficient.
         lp_started: False on the first sample (it sets the output).
         dt: the control period (s).
-        hand_J, hand_dJ: (6, 7) the hand's Jacobian and its time variation, hand frame (LOCAL).
+        J, dJ: (6, 7) the TCP's Jacobian and its time variation, base frame (LOCAL_WORLD_ALIGNED).
+        hand_X_tcp: (6, 6) a motion in the TCP frame to the hand frame (fixed).
         base_R_tcp: (3, 3) the TCP's orientation in the base frame.
         tcp_R_hand: (3, 3) the hand's orientation in the TCP frame (fixed).
         gravity: (3,) the apparent gravity direction, unit, base frame.
@@ -80,18 +89,38 @@ def wrist_wrench(
     low_pass(x, y, step, lp_a, lp_started)
     for i in range(7):
         ddq[i] = step[6 + i] / dt  # the derivative of the filtered q̇
-    # the hand's spatial velocity and its acceleration less gravity, hand frame
-    v = _mv(hand_J, dq)
-    a = _mv(hand_J, ddq)
-    adq = _mv(hand_dJ, dq)
+    # the hand's spatial velocity and its acceleration less gravity, hand frame (module doc)
+    tv = _mv(J, dq)
+    ta = _mv(J, ddq)
+    adq = _mv(dJ, dq)
+    for i in range(6):
+        ta[i] += adq[i]
+    w0, w1, w2 = tv[3], tv[4], tv[5]
+    ta[0] -= w1 * tv[2] - w2 * tv[1]  # a − ω × v
+    ta[1] -= w2 * tv[0] - w0 * tv[2]
+    ta[2] -= w0 * tv[1] - w1 * tv[0]
+    local_v = np.empty(6)
+    local_a = np.empty(6)
+    for i in range(3):
+        v0 = 0.0
+        v1 = 0.0
+        a0 = 0.0
+        a1 = 0.0
+        for j in range(3):
+            r = base_R_tcp[j, i]
+            v0 += r * tv[j]
+            v1 += r * tv[3 + j]
+            a0 += r * ta[j]
+            a1 += r * ta[3 + j]
+        local_v[i], local_v[3 + i], local_a[i], local_a[3 + i] = v0, v1, a0, a1
+    v = _mv(hand_X_tcp, local_v)
+    a = _mv(hand_X_tcp, local_a)
     base_R_hand = np.zeros((3, 3))
     for i in range(3):
         for p in range(3):
             r = base_R_tcp[i, p]
             for j in range(3):
                 base_R_hand[i, j] += r * tcp_R_hand[p, j]
-    for i in range(6):
-        a[i] += adq[i]
     for j in range(3):
         g = 0.0
         for i in range(3):
@@ -139,7 +168,8 @@ def exercise() -> None:
     z6, z7 = np.zeros(6), np.zeros(7)
     base_R_tcp = np.asfortranarray(np.eye(3))  # a rotation as Pinocchio's SE3 gives it: column-major
     wrist_wrench(
-        z6, z7, np.zeros((2, 13)), 0.5, False, 1e-3, np.eye(6, 7), np.eye(6, 7), base_R_tcp, np.eye(3),
+        z6, z7, np.zeros((2, 13)), 0.5, False, 1e-3, np.eye(6, 7), np.eye(6, 7), np.eye(6), base_R_tcp,
+        np.eye(3),
         np.array([0.0, 0.0, -1.0]), np.eye(6), np.zeros((2, 6)), np.zeros(3, dtype=np.int64), np.eye(6),
         np.zeros(6), np.zeros(7),
     )  # fmt: skip
