@@ -7,32 +7,40 @@ beside the cache, then leaves a marker; a process that finds the marker loads wi
 So N agents started at once on a cold cache compile once, not N times at once (numba's cache is
 not safe against concurrent writers: numba/numba#4807, #10128). Once ready, a kernel may not
 compile again: a call with other argument types fails loudly instead of stalling a tick.
+
+`is_ready()` needs neither numba nor the kernels: the launcher asks it before it spawns agents
+and, on a machine's first run, compiles the cache in one process of its own first
+(`python -m agents.kernel_cache`), so that the agents only load it.
 """
 
 from __future__ import annotations
 
 import fcntl
 import hashlib
+import importlib
+import importlib.metadata
 import os
 import time
 from pathlib import Path
-from types import ModuleType
 from typing import NamedTuple
 
-import numba
+HERE = Path(__file__).resolve().parent
+# the modules with compiled kernels: each has exercise() and KERNELS
+MODULES = ("law_kernel", "wrench_kernel", "context_switch", "base_drive", "share_estimator")
 
-from agents import base_drive, context_switch, law_kernel, share_estimator, wrench_kernel
 
-# each has exercise() and KERNELS
-MODULES: tuple[ModuleType, ...] = (law_kernel, wrench_kernel, context_switch, base_drive, share_estimator)
+def _jit_disabled() -> bool:
+    """NUMBA_DISABLE_JIT=1: the kernels run as plain Python, nothing to compile or cache."""
+    return os.environ.get("NUMBA_DISABLE_JIT", "0").strip() not in ("", "0")
 
 
 def cache_key() -> str:
     """What a compiled cache depends on: the kernel modules' sources and time stamps (numba's
     own index checks them), numba's version, the CPU."""
-    h = hashlib.sha256(numba.__version__.encode() + os.uname().machine.encode())
-    for module in MODULES:
-        path = Path(module.__file__ or "")
+    version = importlib.metadata.version("numba")
+    h = hashlib.sha256(version.encode() + os.uname().machine.encode())
+    for name in MODULES:
+        path = HERE / f"{name}.py"
         h.update(path.read_bytes() + str(os.stat(path).st_mtime_ns).encode())
     return h.hexdigest()[:16]
 
@@ -42,7 +50,7 @@ def cache_dir() -> Path:
     that cannot be written (an installed package), a folder of the user's."""
     if os.environ.get("NUMBA_CACHE_DIR"):  # numba caches there instead
         return Path(os.environ["NUMBA_CACHE_DIR"])
-    folder = Path(law_kernel.__file__ or "").resolve().parent / "__pycache__"
+    folder = HERE / "__pycache__"
     try:
         folder.mkdir(parents=True, exist_ok=True)
         if os.access(folder, os.W_OK):
@@ -52,9 +60,19 @@ def cache_dir() -> Path:
     return Path.home() / ".cache" / "force-swarm"
 
 
+def marker() -> Path:
+    """The file that says this cache is compiled."""
+    return cache_dir() / f"kernels.{cache_key()}.ready"
+
+
+def is_ready() -> bool:
+    """Whether an agent starting now only loads its kernels (no compile). Cheap: no numba."""
+    return _jit_disabled() or marker().exists()
+
+
 def _exercise() -> None:
-    for module in MODULES:
-        module.exercise()
+    for name in MODULES:
+        importlib.import_module(f"agents.{name}").exercise()
 
 
 class Warmed(NamedTuple):
@@ -81,9 +99,8 @@ def warm(timeout_s: float = 600.0) -> Warmed:
     t0 = time.perf_counter()
     filled = False
     folder = cache_dir()
-    marker = folder / f"kernels.{cache_key()}.ready"
-    jit = not getattr(numba.config, "DISABLE_JIT", False)  # (plain Python: nothing to cache)
-    if not marker.exists() and jit:
+    ready = marker()
+    if not ready.exists() and not _jit_disabled():
         folder.mkdir(parents=True, exist_ok=True)
         with open(folder / "kernels.lock", "a") as lock:
             deadline = time.monotonic() + timeout_s
@@ -97,15 +114,15 @@ def warm(timeout_s: float = 600.0) -> Warmed:
                         raise TimeoutError(what) from None
                     time.sleep(0.05)
             try:
-                if not marker.exists():  # nobody compiled it while this process waited
+                if not ready.exists():  # nobody compiled it while this process waited
                     _exercise()
-                    marker.touch()
+                    ready.touch()
                     filled = True
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
     _exercise()  # loads (a no-op when it just compiled)
-    for module in MODULES:  # from now on a call with other types fails loudly instead of compiling
-        for kernel in module.KERNELS:
+    for name in MODULES:  # from now on a call with other types fails loudly instead of compiling
+        for kernel in importlib.import_module(f"agents.{name}").KERNELS:
             if hasattr(kernel, "disable_compile"):  # (not with NUMBA_DISABLE_JIT=1: plain Python)
                 kernel.disable_compile()
     _warmed = Warmed(time.perf_counter() - t0, filled)

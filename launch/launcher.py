@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -71,6 +72,7 @@ class Swarm:
         self.leader_session: Any = None  # the session the leader script is put with
         self.running = False  # the world runs: every agent answered
         self.exited: dict[str, int] = {}  # agents that exited while it ran, and their codes
+        self.kernels: Child | None = None  # the first run's compile of the agents' kernels
         self.agents: list[Child] = []
         self.session: Any = None  # the launcher's own Zenoh session, once started
 
@@ -87,7 +89,7 @@ class Swarm:
         self.stop()
 
     def children(self) -> list[Child]:
-        return [c for c in (self.router, self.server) if c] + self.agents
+        return [c for c in (self.kernels, self.router, self.server) if c] + self.agents
 
     def start(self, ready_timeout: float = 120.0) -> None:
         out = self.out
@@ -106,6 +108,7 @@ class Swarm:
             )
             if not self.router.wait_line("swarm-router: up", 60):
                 raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}", "router")
+        kernels = self._compile_kernels(out)
         args = [
             "--config",
             str(out / "config.json"),
@@ -125,6 +128,8 @@ class Swarm:
         self.server = Child("server", args, out / "logs" / "server.log", module="physics_server")
         if not self.server.wait_line("swarm-server: listening", 60):
             raise LaunchError(f"physics server did not start: {self.server.last_lines()}", "server")
+        if kernels is not None:
+            self._wait_compiled(kernels)
         for i, path in write_agent_configs(self.cfg, out / "agents").items():
             link = ["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh else ["--connect", self.endpoint]
             self.agents.append(
@@ -164,6 +169,34 @@ class Swarm:
             raise LaunchError("timed out waiting for the agents to answer")
         self.running = True
 
+    def _compile_kernels(self, out: Path) -> Child | None:
+        """On this machine's first run (or after the kernels changed), compile the agents' kernels
+        in one process of their own, beside the server's start-up, so that the N agents then
+        only load them (agents/kernel_cache.py). None when they are compiled already."""
+        from agents.kernel_cache import is_ready  # stdlib only: no numba in the launcher
+
+        if is_ready():
+            return None
+        log.info("swarm: compiling the agents' kernels, once on this machine (several seconds)")
+        log_path, prefix = out / "logs" / "kernels.log", self.where.agent_prefix
+        self.kernels = Child("kernels", [], log_path, prefix=prefix, module="agents.kernel_cache")
+        return self.kernels
+
+    def _wait_compiled(self, kernels: Child, timeout: float = 600.0) -> None:
+        """Wait for the compile; the agents compile under their lock themselves if it failed."""
+        t0 = time.monotonic()
+        try:
+            kernels.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            pass
+        code = kernels.stop()
+        self.kernels = None
+        if code == 0:
+            log.info("swarm: agents' kernels compiled in %.1f s", time.monotonic() - t0)
+        else:
+            why = kernels.last_lines()
+            log.warning("swarm: compiling the agents' kernels failed (%s); each agent will try", why)
+
     def _wait(self, cond, timeout: float, what: str) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -179,7 +212,7 @@ class Swarm:
         not end the world: the server's watchdog stops that robot, and it is logged here once."""
         for c in self.children():
             code = c.proc.poll()
-            if code is None or (c is self.server and code == 0):
+            if code is None or (c is self.server and code == 0) or c is self.kernels:
                 continue
             if self.running and c in self.agents:
                 if c.name not in self.exited:
@@ -221,6 +254,9 @@ class Swarm:
                 except Exception:
                     pass
         self.session = self.leader_session = None
+        if self.kernels is not None:  # stopped while the first run's compile went on
+            self.kernels.stop()
+            self.kernels = None
         if self.server is not None:
             self.server.stop(timeout=30)
         for c in self.agents:
