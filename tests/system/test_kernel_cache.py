@@ -61,3 +61,30 @@ def test_without_the_jit_the_kernels_give_the_same_answers():
     assert out.returncode == 0, out.stderr
     assert float(out.stdout.strip()) <= 1e-9
     assert set((root / "agents" / "__pycache__").glob("kernels.*.ready")) <= markers
+
+
+def _run(env: dict, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "launch.cli", "run", *args],
+        cwd=Path(__file__).resolve().parents[2], env=env, capture_output=True, text=True, timeout=300,
+        stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+def test_the_launcher_compiles_on_a_first_run_and_the_agents_only_load(tmp_path):
+    """`swarm run` on a cold cache compiles the kernels in one process of its own before it
+    spawns the agents (says so, and how long it took); every agent then loads them."""
+    cache, out = tmp_path / "numba-cache", tmp_path / "run"
+    env = os.environ | {"NUMBA_CACHE_DIR": str(cache)}
+    r = _run(env, "hold", "--robots", "2", "--duration", "0.3", "--out", str(out))
+    text = r.stdout + r.stderr
+    assert r.returncode == 0, text
+    assert "compiling the agents' kernels, once on this machine" in text
+    assert re.search(r"agents' kernels compiled in [\d.]+ s", text)
+    ups = [(out / "logs" / f"agent{i}.log").read_text() for i in range(2)]
+    assert all(re.search(r"up, .*\(kernel: loaded in [\d.]+ s\)", u) for u in ups), ups
+    assert any(cache.glob("kernels.*.ready"))
+    # warm now: a second run neither compiles nor says so
+    r = _run(env, "hold", "--robots", "1", "--duration", "0.2", "--out", str(tmp_path / "again"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "compiling" not in r.stdout + r.stderr
