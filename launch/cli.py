@@ -31,6 +31,24 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("force-swarm")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
+
+
+def _scenario_list() -> str:
+    """The scenarios, one line each, for `swarm run --help`."""
+    from launch.scenario import scenario_summaries
+
+    rows = scenario_summaries()
+    width = max(len(n) for n in rows)
+    return "scenarios:\n" + "\n".join(f"  {n:<{width}}  {s}" for n, s in rows.items())
+
+
 def _scenario_args(p: argparse.ArgumentParser, default_scenario: str | None = None) -> None:
     if default_scenario is None:
         p.add_argument("scenario", help="a scenario name from launch/scenarios/ or a .toml path")
@@ -50,9 +68,15 @@ def _scenario_args(p: argparse.ArgumentParser, default_scenario: str | None = No
 
 def parser() -> argparse.ArgumentParser:
     p = Parser(prog="swarm", description="force-swarm: cooperative manipulation without communication")
+    p.add_argument("--version", action="version", version=f"force-swarm {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
 
-    r = sub.add_parser("run", help="run a scenario to completion and write DIR/summary.json")
+    r = sub.add_parser(
+        "run",
+        help="run a scenario to completion and write DIR/summary.json",
+        epilog=_scenario_list(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _scenario_args(r)
     r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
@@ -129,18 +153,19 @@ def parser() -> argparse.ArgumentParser:
             help="the leader's client config of an access-controlled run (DIR/zenoh/leader.json5)",
         )
         q.add_argument("--world", default="default")
-        q.add_argument(
-            "--max-force", type=float, default=LIMITS.max_force, help=f"N (default {LIMITS.max_force:g})"
-        )
-        q.add_argument(
-            "--max-torque", type=float, default=LIMITS.max_torque, help=f"N·m (default {LIMITS.max_torque:g})"
-        )
-        q.add_argument(
-            "--max-duration",
-            type=float,
-            default=LIMITS.max_duration,
-            help=f"s (default {LIMITS.max_duration:g})",
-        )
+    # the client's own bounds on a push (the server checks again against its own)
+    push.add_argument(
+        "--max-force", type=float, default=LIMITS.max_force, help=f"N (default {LIMITS.max_force:g})"
+    )
+    push.add_argument(
+        "--max-torque", type=float, default=LIMITS.max_torque, help=f"N·m (default {LIMITS.max_torque:g})"
+    )
+    push.add_argument(
+        "--max-duration",
+        type=float,
+        default=LIMITS.max_duration,
+        help=f"s (default {LIMITS.max_duration:g})",
+    )
 
     rb = sub.add_parser("robot", help="an operator's command to a running world's server")
     rbsub = rb.add_subparsers(dest="action", required=True, parser_class=Parser)
@@ -227,9 +252,11 @@ def _existing(path: Path | None, what: str) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from launch import progress
+    from launch.experiments.checks import describe
     from launch.run import run_scenario
     from launch.run_folder import RunFolder, clear_outputs
     from launch.scenario import load_scenario
+    from launch.text import counted, metric_lines
 
     scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
@@ -257,9 +284,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                     print(f"  video {v.path}: {v.frames} frames in {v.seconds:.1f} s ({fps})")
     for c in summary["checks"]:
         mark = "INCOMPLETE" if c.get("incomplete") else "PASS" if c["passed"] else "FAIL"
-        print(f"  {mark} {c['name']}: {c['value']:.6g} (limit {c['limit']:.6g})")
-    m = summary["metrics"]
-    print("  " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
+        print(f"  {mark} {c['name']}: {describe(c['value'], c['limit'], c.get('bound', '≤'))}")
+    for line in metric_lines(summary["metrics"]):
+        print(line)
     for run, stops in summary["stopped_robots"].items():
         for s in stops:
             where = f"{run}: " if len(summary["stopped_robots"]) > 1 else ""
@@ -273,7 +300,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print("  the checks above are on what was recorded, and incomplete")
     verdict = "passed" if summary["passed"] else "FAILED"
     print(
-        f"swarm: {summary['scenario']} with {summary['robots']} robots {verdict}; "
+        f"swarm: {summary['scenario']} with {counted(summary['robots'], 'robot')} {verdict}; "
         f"summary in {out / 'summary.json'}"
     )
     return 0 if summary["passed"] else 1
@@ -316,10 +343,41 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str) -> int:
+def _target(args: argparse.Namespace, role: str) -> tuple[str | None, Path | None, str]:
+    """Where a client goes: (connect, zenoh config, world). As told, or else the one world
+    running from this folder (its credential for `role` if it has access control)."""
+    from launch.worlds import running_worlds
+
+    if args.connect is not None or args.zenoh_config is not None:
+        return args.connect, args.zenoh_config, args.world
+    worlds = running_worlds()
+    if args.world != "default":
+        worlds = [w for w in worlds if w.world == args.world]
+    if len(worlds) > 1:
+        folders = ", ".join(str(w.folder) for w in worlds)
+        w = worlds[0]
+        example = f"--zenoh-config {w.credential(role)}" if w.access_control else f"--connect {w.endpoint}"
+        n = len(worlds)
+        raise UsageError(f"{n} worlds are running from this folder ({folders}); say which, e.g. {example}")
+    if worlds:
+        w = worlds[0]
+        return (None, w.credential(role), w.world) if w.access_control else (w.endpoint, None, w.world)
+    return None, None, args.world
+
+
+def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str, role: str) -> int:
     """One message to the server through a client's `send`; one line says where it went."""
     _existing(args.zenoh_config, "zenoh config")
-    where = send(msg, args.world, args.connect, args.zenoh_config)
+    connect, zenoh_config, world = _target(args, role)
+    try:
+        where = send(msg, world, connect, zenoh_config)
+    except UsageError as exc:
+        if zenoh_config is not None:
+            raise
+        raise UsageError(
+            f"{exc}; if its access control is on (the default), add --zenoh-config DIR/zenoh/{role}.json5 "
+            "(swarm launch prints it)"
+        ) from None
     print(f"swarm: {what} sent to {where}")
     return 0
 
@@ -327,20 +385,20 @@ def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str) -> int:
 def cmd_leader(args: argparse.Namespace) -> int:
     from launch.leader_client import push_message, release_message, send
 
-    limits = LeaderLimits(
-        max_force=args.max_force, max_torque=args.max_torque, max_duration=args.max_duration
-    )
     if args.action == "push":
+        limits = LeaderLimits(
+            max_force=args.max_force, max_torque=args.max_torque, max_duration=args.max_duration
+        )
         msg = push_message(args.force, args.torque, args.at, args.frame, args.duration, args.ramp, limits)
     else:
         msg = release_message(args.ramp)
-    return _send(send, msg, args, f"leader {args.action}")
+    return _send(send, msg, args, f"leader {args.action}", "leader")
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
     from launch.operator_client import reset_message, send
 
-    return _send(send, reset_message(args.robot), args, f"robot {args.robot} {args.action}")
+    return _send(send, reset_message(args.robot), args, f"robot {args.robot} {args.action}", "operator")
 
 
 def cmd_server(args: argparse.Namespace) -> int:
@@ -481,7 +539,19 @@ def main(argv: list[str] | None = None, where: Any = None) -> int:
         transport.use_router_runtime()
     else:
         transport.use_endpoint_runtime()
-    return one_line_errors("swarm", lambda: COMMANDS[args.command](_placed(args)))
+    return one_line_errors("swarm", lambda: COMMANDS[args.command](_placed(_checked(args))))
+
+
+def _checked(args: argparse.Namespace) -> argparse.Namespace:
+    """The options every command shares, checked before any process starts: one line, exit 2."""
+    duration = getattr(args, "duration", None)
+    if args.command in ("run", "server") and duration is not None:
+        if not (math.isfinite(duration) and duration > 0):
+            raise UsageError(f"--duration must be a positive number of seconds, got {duration}")
+    port = getattr(args, "port", None)
+    if args.command == "launch" and port is not None and not 1 <= port <= 65535:
+        raise UsageError(f"--port must be between 1 and 65535, got {port}")
+    return args
 
 
 def _placed(args: argparse.Namespace) -> argparse.Namespace:

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from launch.experiments import evaluate
+from launch.experiments.checks import Check
 from launch.inprocess import CommandDelay, run_inprocess
 from launch.run import load_run
 from launch.scenario import Variant, load_scenario
@@ -42,12 +43,12 @@ TRANSPORT_CHECKS = ("missed_commands",)
 
 
 class LatencyResult(NamedTuple):
-    """One delay's outcome: its label, the checks (name, value, limit, passed), whether every
+    """One delay's outcome: its label, the checks, whether every
     check but the transport's (`TRANSPORT_CHECKS`) passed, and the share of robot-ticks on which
     no new command had arrived."""
 
     delay: str
-    checks: list[tuple[str, float, float, bool]]
+    checks: list[Check]
     passed: bool
     missed_fraction: float
 
@@ -90,7 +91,7 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
         ticks += stats["ticks"] * sim.n
     _, checks = evaluate(scn.kind, runs)
     label = f"{delay[0]}" if delay[0] == delay[1] else f"{delay[0]}-{delay[1]}"
-    passed = all(p for name, *_, p in checks if name not in TRANSPORT_CHECKS)
+    passed = all(c.passed for c in checks if c.name not in TRANSPORT_CHECKS)
     return LatencyResult(label, checks, passed, missed / max(ticks, 1))
 
 
@@ -102,16 +103,16 @@ def latency(
         label = f"{d[0]}" if d[0] == d[1] else f"{d[0]}-{d[1]}"
         r = run_with_delay(scenario, d, out / f"delay-{label}", seed)
         results.append(r)
-        failed = [name for name, _, _, p in r.checks if not p and name not in TRANSPORT_CHECKS]
+        failed = [c.name for c in r.checks if not c.passed and c.name not in TRANSPORT_CHECKS]
         print(
             f"{scenario}, commands {label} tick(s) late: {'PASS' if r.passed else 'FAIL'}; "
             f"{100 * r.missed_fraction:.2f} % of the ticks without a new command"
             + (f"; failed: {', '.join(failed)}" if failed else ""),
             flush=True,
         )
-        for name, value, limit, passed in r.checks:
-            mark = "PASS" if passed else "late" if name in TRANSPORT_CHECKS else "FAIL"
-            print(f"    {mark} {name}: {value:.6g} (limit {limit:.6g})")
+        for c in r.checks:
+            mark = "PASS" if c.passed else "late" if c.name in TRANSPORT_CHECKS else "FAIL"
+            print(f"    {mark} {c.name}: {c.describe()}")
     return results
 
 

@@ -15,6 +15,7 @@ from typing import Any
 from launch.plan import script_messages, write_agent_configs
 from launch.processes import Child
 from launch.scenario import Scenario
+from launch.worlds import write_world
 from swarm import keys, transport
 from swarm.acl import write_configs
 from swarm.errors import LaunchError
@@ -150,6 +151,7 @@ class Swarm:
                 )
             )
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
+        write_world(out, self.world, self.endpoint, zenoh is not None)  # what `swarm leader` finds
         # least privilege (swarm/acl.py): the monitor session only reads (launch/live.py subscribes
         # to the world state on it); the scripted pushes go out with the leader's own credential.
         # Without access control one embedded session does both.

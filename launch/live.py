@@ -9,6 +9,7 @@ from typing import Any
 
 from launch.launcher import Placement, Swarm
 from launch.scenario import Scenario
+from launch.text import counted
 from swarm import keys, protocol
 
 
@@ -50,7 +51,7 @@ def launch_live(
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
         how = f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl else f"--connect {swarm.endpoint}"
         print(
-            f"swarm: {swarm.n} robots running on {swarm.endpoint} (world {swarm.world!r}, "
+            f"swarm: {counted(swarm.n, 'robot')} running on {swarm.endpoint} (world {swarm.world!r}, "
             f"{'access control on' if acl else 'no access control'}); push with "
             f"`swarm leader push --force 10 0 0 --duration 1 {how}`; Ctrl-C stops",
             flush=True,

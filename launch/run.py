@@ -18,10 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from launch.experiments import Run, evaluate, plot
+from launch.experiments.checks import Check, exactly
 from launch.launcher import Placement, Swarm
 from launch.progress import Progress
 from launch.record import Record, RecordError, read_record, trajectory
 from launch.scenario import Scenario, Variant
+from launch.text import counted
 from swarm import record_format as fmt
 from swarm.config import CONTROL_PERIOD_S
 from swarm.errors import LaunchError
@@ -57,8 +59,8 @@ def run_once(
     try:
         with Swarm(scn, out, seed=seed, duration=duration, acl=acl, where=where) as swarm:
             log.info(
-                f"swarm: {label}: server and {swarm.n} agents ready ({time.perf_counter() - t0:.1f} s), "
-                f"running {duration:g} s of sim time"
+                f"swarm: {label}: server and {counted(swarm.n, 'agent')} ready "
+                f"({time.perf_counter() - t0:.1f} s), running {duration:g} s of sim time"
             )
             if progress:
                 line = Progress(swarm.session, swarm.world, swarm.n, duration, label)
@@ -157,7 +159,7 @@ def _server_from_record(
     }
 
 
-def _evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[tuple]]:
+def _evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[Check]]:
     """The scenario's metrics and checks; a run cut short may not have what a metric needs, and
     then the checks say so instead of the error reaching the user."""
     try:
@@ -168,7 +170,7 @@ def _evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[tuple]]:
         log.warning(f"swarm: the checks cannot be computed on what was recorded: {type(exc).__name__}: {exc}")
         wall = sum(r.server.get("wall_time_s", 0.0) for r in runs)
         sim = sum(r.server.get("sim_time_s", 0.0) for r in runs)
-        return {"rtf": sim / wall if wall > 0 else 0.0}, [("evaluable", 0, 1, False)]
+        return {"rtf": sim / wall if wall > 0 else 0.0}, [exactly("evaluable", 0, 1)]
 
 
 def run_scenario(
@@ -225,11 +227,12 @@ def run_scenario(
         "agents_lost": {r.name or "run": [a["id"] for a in r.agents if a.get("lost")] for r in runs},
         "metrics": metrics,
         "checks": [
-            {"name": n, "value": v, "limit": lim, "passed": bool(p) and complete}
+            {"name": c.name, "value": c.value, "limit": c.limit, "bound": c.bound}
+            | {"passed": c.passed and complete}
             | ({"incomplete": True} if not complete else {})
-            for n, v, lim, p in checks
+            for c in checks
         ],
-        "passed": complete and all(p for *_, p in checks),
+        "passed": complete and all(c.passed for c in checks),
         "switches": {
             r.name or "run": [s | {"robot": a["id"]} for a in r.agents for s in a["switches"]] for r in runs
         },

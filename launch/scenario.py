@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,6 +154,21 @@ def scenario_path(name: str) -> Path:
 
 def scenario_names() -> list[str]:
     return sorted(q.stem for q in SCENARIO_DIR.glob("*.toml"))
+
+
+def scenario_summaries(width: int = 84) -> dict[str, str]:
+    """Each scenario's first sentence, from the comment that opens its file."""
+    out = {}
+    for name in scenario_names():
+        head = []
+        for line in (SCENARIO_DIR / f"{name}.toml").read_text().splitlines():
+            if not line.startswith("#"):
+                break
+            head.append(line.lstrip("# ").strip())
+        text = " ".join(head)
+        first = re.split(r"(?<!Fig)(?<!eq)(?<!e\.g)(?<!i\.e)\. ", text)[0].rstrip(".")
+        out[name] = first if len(first) <= width else first[: width - 1].rstrip() + "…"
+    return out
 
 
 def load_scenario(

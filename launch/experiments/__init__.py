@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from launch.experiments.checks import Check, at_most, exactly
 from launch.scenario import Scenario
 
 
@@ -25,7 +26,7 @@ class Run:
     complete: bool = True  # the run reached its end and its record is whole
 
 
-def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
+def common_checks(runs: list[Run], metrics: dict) -> list[Check]:
     """Every run finite, with no missed command and no robot stopped beyond what the scenario
     expects (`checks.expected_stops`)."""
     finite = all(
@@ -37,11 +38,11 @@ def common_checks(runs: list[Run], metrics: dict) -> list[tuple]:
     expected = sum(r.cfg.checks.expected_stops for r in runs)
     failed = [r.server["failure"] for r in runs if r.server.get("failure")]
     return [
-        ("finite", int(finite), 1, finite),
-        ("stopped_robots", stops, expected, stops <= expected),
-        ("server_failures", len(failed), 0, not failed),
-        ("missed_commands", missed, 0, missed == 0),
-        ("physics_diverged", diverged, 0, diverged == 0),
+        exactly("finite", int(finite), 1),
+        at_most("stopped_robots", stops, expected),
+        exactly("server_failures", len(failed), 0),
+        exactly("missed_commands", missed, 0),
+        exactly("physics_diverged", diverged, 0),
     ]
 
 
@@ -49,7 +50,7 @@ def _module(kind: str):
     return importlib.import_module(f"launch.experiments.{kind}")
 
 
-def evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[tuple]]:
+def evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[Check]]:
     metrics, checks = _module(kind).evaluate(runs)
     wall = sum(r.server["wall_time_s"] for r in runs)
     metrics["rtf"] = sum(r.server["sim_time_s"] for r in runs) / wall if wall > 0 else 0.0

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_least, at_most
+from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.collective import internal
 from launch.experiments.geometry import index_at, rotation_from
 
@@ -39,7 +39,7 @@ def straight(run) -> tuple[float, float, float]:
     return force, speed, growth
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     by = {r.name: r for r in runs}
     run = by.get("decoupled", runs[0])
     traj, cfg = run.traj, run.cfg

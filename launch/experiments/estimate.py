@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from launch.experiments.checks import at_most
+from launch.experiments.checks import Check, at_most
 from launch.experiments.plotting import BLUE, ORANGE, pyplot
 
 
@@ -33,7 +33,7 @@ def errors(run) -> dict:
     return {"t": log[:, 0], "mass": mass_err, "com": com_err}
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     run = runs[0]
     c = run.cfg.checks
     e = errors(run)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_least, at_most
+from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
 from launch.scenario import Scenario, event_ramp
@@ -59,7 +59,7 @@ def analyse(run) -> dict:
     return result
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     run = runs[0]
     c = run.cfg.checks
     res = analyse(run)

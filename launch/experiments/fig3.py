@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_least, at_most
+from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import BLUE, ORANGE, TASK, pyplot, shade
 
@@ -29,7 +29,7 @@ def roll_run(run) -> dict:
     }
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     by = {r.name: roll_run(r) for r in runs}
     c = runs[0].cfg.checks
     dec, free = by["decoupled"], by["free"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_least, at_most
+from launch.experiments.checks import Check, at_least, at_most, exactly, within
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
 
@@ -40,7 +40,7 @@ def analyse(run) -> dict:
     }
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     run = runs[0]
     a, c = analyse(run), run.cfg.checks
     delay = a["t_switch"] - a["signal"]["t"] if a["t_switch"] is not None else float("inf")
@@ -54,9 +54,9 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
     }
     t_th = run.cfg.config.agent.switch.t_th
     checks = [
-        ("switched", metrics["robots_switched"], 1, metrics["robots_switched"] == 1),
-        ("switch_delay_s", delay, t_th + 0.5, t_th <= delay <= t_th + 0.5),
-        ("false_switches", a["false"], 0, a["false"] == 0),
+        exactly("switched", metrics["robots_switched"], 1),
+        within("switch_delay_s", delay, t_th, t_th + 0.5),
+        exactly("false_switches", a["false"], 0),
         at_most("roll_rejected_max_deg", a["roll_rejected"], c.roll_rejected_max_deg),
         at_most("max_torque_step_nm", a["step"], c.torque_step_max_nm),
         at_least("key_turn_deg", a["key_turn"], c.key_turn_min_deg),

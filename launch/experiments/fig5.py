@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_least, at_most
+from launch.experiments.checks import Check, at_least, at_most, exactly
 from launch.experiments.collective import internal, local_pose
 from launch.experiments.geometry import index_at, rotation_from
 from launch.experiments.plotting import pyplot
@@ -38,7 +38,7 @@ def stages(cfg: Scenario, t_end: float) -> tuple[tuple[float, float], tuple[floa
     return (events[0], events[1]), (events[1], t_end)
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     run = runs[0]
     traj, cfg = run.traj, run.cfg
     t, com, quat = traj["t"], traj["load_com"], traj["load_pose"][:, 3:]
@@ -63,7 +63,7 @@ def evaluate(runs) -> tuple[dict, list[tuple]]:
         **internal(run, a1, float(t[-1])),
     }
     checks = [check(k, metrics[k], lim) for k, (lim, check) in LIMITS.items()]
-    checks.append(("robots_switched", len(times), n, len(times) == n))
+    checks.append(exactly("robots_switched", len(times), n))
     if not times:
         metrics["switch_spread_s"] = 0.0  # reported as failed above; keep the figures finite
     return metrics, checks

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_most
+from launch.experiments.checks import Check, at_most
 from launch.experiments.geometry import tilt_deg
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     """Drift after the leader's pushes have been released and settled, tilt, and push response."""
     run = runs[0]
     traj, cfg = run.traj, run.cfg

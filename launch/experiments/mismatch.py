@@ -7,15 +7,16 @@ checks. `ke_drift_ratio` is the largest cross drift without K_e over the largest
 from __future__ import annotations
 
 from launch.experiments import fig2
+from launch.experiments.checks import Check
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     metrics, checks = {}, []
     for run in runs:
         m, c = fig2.evaluate([run])
         metrics.update({f"{run.name}/{k}": v for k, v in m.items()})
         if not run.report_only:
-            checks += [(f"{run.name}/{n}", v, lim, p) for n, v, lim, p in c]
+            checks += [k.renamed(f"{run.name}/{k.name}") for k in c]
     with_ke = max(metrics[f"{r.name}/cross_drift_max_m"] for r in runs if not r.report_only)
     without = [metrics[f"{r.name}/cross_drift_max_m"] for r in runs if r.report_only]
     metrics["cross_drift_with_ke_m"] = with_ke

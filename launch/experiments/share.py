@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from launch.experiments.checks import at_most
+from launch.experiments.checks import Check, at_most
 from launch.experiments.plotting import pyplot
 
 BOUND = 0.05
@@ -28,7 +28,7 @@ def shares(run) -> dict:
     return {"t": t, "supported": supported, "estimated": est}
 
 
-def evaluate(runs) -> tuple[dict, list[tuple]]:
+def evaluate(runs) -> tuple[dict, list[Check]]:
     run = runs[0]
     s, cfg = shares(run), run.cfg
     t, sup, est = s["t"], s["supported"], s["estimated"]

@@ -50,5 +50,5 @@ def test_fig5_on_a_ring_of_three_uses_rotated_task_rows_and_passes():
         [t.stats() | {"logs": t.logs()} for t in telemetry],
     )
     metrics, checks = evaluate("fig5", [run])
-    assert all(passed for *_, passed in checks), checks
+    assert all(c.passed for c in checks), checks
     assert metrics["robots_switched"] == 3 and metrics["stage2_rotation_deg"] >= 20

@@ -34,7 +34,7 @@ def test_an_agent_killed_mid_carry_in_lockstep_is_stopped_and_the_load_does_not_
         "run", str(carry_without_variants(tmp_path)), "--robots", "2", "--duration", "4", "--out", str(out),
         out=out,
     )  # fmt: skip
-    wait_for(lambda: any("agents ready" in ln for ln in p.lines) or p.poll() is not None, 120, "the run")
+    wait_for(lambda: any(" ready (" in ln for ln in p.lines) or p.poll() is not None, 120, "the run")
     pids = read_pids(out)
     time.sleep(1.0)  # into the carry
     log = out / "logs" / "server.log"
@@ -69,7 +69,7 @@ def test_an_agent_killed_mid_carry_in_real_time_ends_safe_and_reported(started, 
         "run", str(carry_without_variants(tmp_path)), "--robots", "1", "--duration", "4", "--out", str(out),
         "--no-acl", "--set", "server.mode=realtime", out=out,
     )  # fmt: skip
-    wait_for(lambda: any("agents ready" in ln for ln in p.lines) or p.poll() is not None, 120, "the run")
+    wait_for(lambda: any(" ready (" in ln for ln in p.lines) or p.poll() is not None, 120, "the run")
     pids = read_pids(out)
     time.sleep(1.0)  # into the carry
     if p.poll() is None:

@@ -67,9 +67,7 @@ def test_leader_bypasses_are_refused_and_counted_and_the_load_stays_within_limit
         f"leader.max_torque={MAX_TORQUE}",
         out=out,
     )
-    wait_for(
-        lambda: any("robots running" in ln for ln in p.lines) or p.poll() is not None, 60, "swarm launch"
-    )
+    wait_for(lambda: any(" running on " in ln for ln in p.lines) or p.poll() is not None, 60, "swarm launch")
     assert p.poll() is None, "".join(p.lines)
     assert "access control on" in "".join(p.lines)
     pids = read_pids(out)

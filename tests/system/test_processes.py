@@ -5,7 +5,10 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,7 +105,7 @@ def start_launch(started, tmp_path, n=2, *extra):
     out = tmp_path / "live"
     p = started.swarm("launch", "--robots", str(n), "--port", str(port), "--out", str(out), *extra, out=out)
     wait_for(
-        lambda: any("robots running" in ln for ln in p.lines) or p.poll() is not None,
+        lambda: any(" running on " in ln for ln in p.lines) or p.poll() is not None,
         120,
         "swarm launch to come up",
     )
@@ -155,6 +158,54 @@ def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
     assert wait_dead(pids.values()) == []
     server = json.loads((out / "server.json").read_text())
     assert server["ticks"] > 0
+
+
+def test_the_leader_finds_the_one_world_running_from_this_folder(started, tmp_path):
+    """With one access-controlled world running from the folder, `swarm leader` takes its
+    credential by itself; with none there it says how to give one; with two it asks which."""
+    out = tmp_path / "runs" / "launch"
+    p = started.swarm("launch", "--robots", "1", "--port", str(free_port()), "--out", str(out), out=out)
+    wait_for(lambda: any(" running on " in ln for ln in p.lines) or p.poll() is not None, 120, "a world")
+    assert p.poll() is None, "".join(p.lines)
+    assert json.loads((out / "world.json").read_text())["access_control"] is True
+
+    def leader(cwd, *args):
+        return subprocess.run(
+            [sys.executable, "-m", "launch.cli", "leader", *args], cwd=cwd, capture_output=True, text=True,
+            timeout=60, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+
+    watch = WorldWatch(out)
+    try:
+        s0 = wait_for(watch.latest, 30, "world state")
+        r = leader(tmp_path, "push", "--force", "25", "0", "0", "--duration", "0.5")
+        assert r.returncode == 0, r.stderr
+        assert (
+            r.stdout.strip()
+            == f"swarm: leader push sent to {Path('runs') / 'launch' / 'zenoh' / 'leader.json5'}"
+        )
+        wait_for(lambda: abs(watch.latest().leader_wrench[0] - 25) < 1e-6, 60, "the push to be applied")
+        assert watch.latest().t > s0.t
+    finally:
+        watch.close()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    r = leader(
+        elsewhere, "push", "--force", "5", "0", "0", "--duration", "0.5", "--connect", "tcp/127.0.0.1:1"
+    )
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "no physics server reachable at tcp/127.0.0.1:1" in r.stderr
+    assert "if its access control is on (the default), add --zenoh-config DIR/zenoh/leader.json5" in r.stderr
+    # a second world from the same folder (its files, with the same live server): ambiguous
+    twin = tmp_path / "runs" / "twin"
+    twin.mkdir()
+    for name in ("world.json", "pids.json"):
+        (twin / name).write_text((out / name).read_text())
+    r = leader(tmp_path, "release")
+    assert r.returncode == 2 and "2 worlds are running from this folder" in r.stderr, r.stderr
+    assert "say which, e.g. --zenoh-config" in r.stderr
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 0, "".join(p.lines)
 
 
 def test_an_agent_killed_in_a_launch_is_stopped_by_the_watchdog_and_the_world_goes_on(started, tmp_path):
@@ -220,9 +271,7 @@ def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
 def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, sig):
     out = tmp_path / "interrupted"
     p = started.swarm("run", "fig2", "--out", str(out), out=out)
-    wait_for(
-        lambda: any("agents ready" in ln for ln in p.lines) or p.poll() is not None, 120, "the run to start"
-    )
+    wait_for(lambda: any(" ready (" in ln for ln in p.lines) or p.poll() is not None, 120, "the run to start")
     pids = read_pids(out)
     p.send_signal(sig)
     assert p.wait(60) == 1  # a run cut short: it failed, and says so in its summary

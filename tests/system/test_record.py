@@ -125,7 +125,7 @@ def test_two_worlds_in_two_folders_share_no_port_and_no_file(tmp_path, started):
     outs = [tmp_path / "a", tmp_path / "b"]
     procs = [started.swarm("launch", "--robots", "1", "--out", str(o), out=o) for o in outs]
     lines = [
-        wait_for(lambda p=p: next((ln for ln in p.lines if "robots running on" in ln), None), 120, "a world")
+        wait_for(lambda p=p: next((ln for ln in p.lines if " running on " in ln), None), 120, "a world")
         for p in procs
     ]
     ports = [ln.split("running on ")[1].split(" ")[0] for ln in lines]

@@ -4,7 +4,7 @@ whole.
 
 One code path, `soak(duration_s, warmup_s)`, two lengths: 600 s of wall time with a 60 s warm-up
 (marked `slow`), and 60 s with a 15 s warm-up (the default run; about 70 s in all). Wall time
-counts from the launcher's "robots running" line (every agent has answered, the world steps).
+counts from the launcher's "N robots running on" line (every agent has answered, the world steps).
 
 - Leader: a plan drawn up front from a seeded RNG (`SEED`), so the same messages go out in the
   same order every run (their arrival in sim time follows the machine's speed): every 1–3 s of
@@ -185,7 +185,7 @@ def soak(started, out: Path, duration_s: float, warmup_s: float) -> None:
     sent = {"push": 0, "release": 0}
     try:
         wait_for(
-            lambda: any("robots running" in ln for ln in p.lines) or p.poll() is not None,
+            lambda: any(" running on " in ln for ln in p.lines) or p.poll() is not None,
             120,
             "swarm launch to come up",
         )

@@ -36,7 +36,7 @@ def test_hold_push_and_release(n):
     assert metrics["final_speed_mps"] < 1e-3
     assert metrics["load_drift_m"] < 5e-3
     assert metrics["max_tilt_deg"] < 1.0
-    assert all(c[3] for c in checks), checks
+    assert all(c.passed for c in checks), checks
     assert sim.missed == 0 and sim.stats()["clamped_commands"] == 0
     assert all(a.faults == 0 for a in agents)
 
@@ -51,12 +51,13 @@ def test_a_diverging_world_fails_the_run_check():
     stats = sim.stats() | {"wall_time_s": 1.0}
     assert stats["physics_warnings"].get("bad_qvel", 0) >= 1
     _, checks = evaluate("hold", [Run("", scn, trajectory(sim), stats, [])])
-    assert ("physics_diverged", 1, 0, False) in [tuple(c) for c in checks]
+    assert ("physics_diverged", 1, 0, False, "=") in [tuple(c) for c in checks]
 
 
 def test_the_drift_check_uses_the_scenarios_limit():
     scn, sim, _, telemetry, traj = hold(1, duration=1.0, sets=["checks.drift_max_m=1e-9"])
     server = sim.stats() | {"wall_time_s": 1.0}
     _, checks = evaluate("hold", [Run("", scn, traj, server, [tm.stats() for tm in telemetry])])
-    (drift,) = [c for c in checks if c[0] == "load_drift_m"]
-    assert drift[2] == 1e-9 and drift[1] > 1e-9 and not drift[3]
+    (drift,) = [c for c in checks if c.name == "load_drift_m"]
+    assert drift.limit == 1e-9 and drift.value > 1e-9 and not drift.passed and drift.bound == "≤"
+    assert drift.describe() == f"{drift.value:.6g} (must be ≤ 1e-09)"

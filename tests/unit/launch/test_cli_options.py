@@ -1,0 +1,66 @@
+"""The command line's options: checked before anything starts (one line, exit 2), the version, the
+scenario list, and its wording (launch/cli.py, launch/text.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from launch.cli import main
+from launch.scenario import scenario_names
+from launch.text import counted, metric_lines
+
+
+def run_main(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own exits (--help, --version, a bad option)
+        code = int(exc.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-1", "0"])
+@pytest.mark.parametrize("command", ["run", "server"])
+def test_a_bad_duration_is_one_line_and_exit_2_before_anything_starts(capsys, command, value):
+    code, out, err = run_main(capsys, command, "hold", "--duration", value)
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [
+        f"swarm: error: --duration must be a positive number of seconds, got {float(value)}"
+    ]
+
+
+@pytest.mark.parametrize("port", ["0", "65536", "99999", "-5"])
+def test_a_port_out_of_range_is_one_line_and_exit_2(capsys, port):
+    code, _, err = run_main(capsys, "launch", "--port", port)
+    assert code == 2 and err.strip() == f"swarm: error: --port must be between 1 and 65535, got {port}"
+
+
+def test_version_and_the_scenario_list(capsys):
+    code, out, _ = run_main(capsys, "--version")
+    assert code == 0 and out.startswith("force-swarm ")
+    code, out, _ = run_main(capsys, "run", "--help")
+    assert code == 0 and "scenarios:" in out
+    listed = [ln.split()[0] for ln in out.split("scenarios:")[1].strip().splitlines()]
+    assert listed == scenario_names()
+    assert "fig2      Paper Fig. 2 (§6.1)" in out  # the first sentence, not cut at "Fig."
+
+
+def test_a_release_has_no_push_limits(capsys):
+    _, out, _ = run_main(capsys, "leader", "release", "--help")
+    assert "--max-force" not in out and "--ramp" in out
+    _, out, _ = run_main(capsys, "leader", "push", "--help")
+    assert "--max-force" in out
+
+
+def test_wording():
+    assert (
+        counted(1, "robot") == "1 robot"
+        and counted(4, "robot") == "4 robots"
+        and counted(0, "agent") == "0 agents"
+    )
+    metrics = {f"variant{i}/remaining_frac": 1e-3 * i for i in range(40)}
+    lines = metric_lines(metrics, width=100)
+    assert len(lines) > 1 and all(len(ln) <= 100 and ln.startswith("  ") for ln in lines)
+    items = [item for ln in lines for item in ln.strip().split(", ")]
+    assert items == [f"{k}={v:.4g}" for k, v in metrics.items()]
+    assert metric_lines({}) == [] and metric_lines({"a": 1.0}) == ["  a=1"]
