@@ -7,24 +7,44 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pinocchio as pin
+
 from launch.launcher import Placement, Swarm
 from launch.scenario import Scenario
 from launch.text import counted
 from swarm import keys, protocol
 
 
+def load_displacement(first: np.ndarray, now: np.ndarray) -> np.ndarray:
+    """The load's motion since `first`, from two poses [position, quaternion wxyz] (world):
+    [Δx, Δy, Δz] (m) and the roll, pitch and yaw (rad) of the rotation between them, world axes."""
+
+    def rotation(pose: np.ndarray) -> np.ndarray:
+        w, x, y, z = pose[3:7]
+        out: np.ndarray = pin.Quaternion(w, x, y, z).normalized().matrix()
+        return out
+
+    rpy = pin.rpy.matrixToRpy(rotation(now).dot(rotation(first).T))
+    return np.concatenate((now[:3] - first[:3], rpy))
+
+
 class Status:
-    """Latest world state, from the monitoring topic."""
+    """Latest world state, from the monitoring topic, and the load's pose when it was first seen."""
 
     def __init__(self):
         self.state: protocol.WorldState | None = None
+        self.first_pose: np.ndarray | None = None
         self.prev: tuple[float, float] | None = None
 
     def __call__(self, sample: Any) -> None:
         try:
-            self.state = protocol.decode_world_state(sample.payload.to_bytes())
+            state = protocol.decode_world_state(sample.payload.to_bytes())
         except protocol.ProtocolError:
-            pass
+            return
+        if self.first_pose is None:
+            self.first_pose = state.load_pose.copy()
+        self.state = state
 
     def line(self, n: int) -> str:
         s = self.state
@@ -37,10 +57,18 @@ class Status:
         self.prev = (s.t, now)
         f, tq = s.leader_wrench[:3], s.leader_wrench[3:]
         fmt = lambda v: "[" + " ".join(f"{x:+.1f}" for x in v) + "]"  # noqa: E731
-        return (
+        assert self.first_pose is not None
+        d = load_displacement(self.first_pose, s.load_pose)
+        line = (
             f"t={s.t:8.2f} s  rtf {rtf:4.2f}  robots {s.answering}/{n}  "
-            f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  load z={s.load_pose[2]:.3f} m"
+            f"leader F={fmt(f)} N  tau={fmt(tq)} N·m  "
+            f"load moved {fmt(1000 * d[:3])} mm {fmt(np.degrees(d[3:]))}°"
         )
+        if s.contexts:
+            line += "  contexts " + " ".join("?" if c < 0 else str(c) for c in s.contexts)
+        if s.stopped:
+            line += "  STOPPED " + " ".join(str(i) for i in s.stopped)
+        return line
 
 
 def launch_live(

@@ -192,6 +192,7 @@ def _serve(
     inbox = CommandInbox(sim)
     timer = TickTimer()
     telemetry_q: queue.Queue[tuple[int, bytes]] = queue.Queue(maxsize=INBOX_LIMIT)
+    contexts = [-1] * sim.n  # each robot's context as its telemetry last said (for monitors)
     deferred = Deferred(writer) if writer is not None else None
     if deferred is not None:
         sim.attach(deferred)
@@ -251,6 +252,10 @@ def _serve(
                     with inbox.lock:
                         sim.rejected[exc.reason] += 1
                     continue
+                if rep.switches:
+                    contexts[i] = rep.switches[-1].target
+                elif contexts[i] < 0:  # its first report: every agent starts in context 0
+                    contexts[i] = 0
                 msg, events = fmt.agent_report(i, rep)
                 deferred.writer.agent_log(i, rep.t, msg)
                 for e in events:
@@ -358,7 +363,7 @@ def _serve(
                 with inbox.lock:
                     sim.step()
                     if sim.tick % sim.record_every == 0:
-                        state_pub.put(sim.world_state_message())
+                        state_pub.put(sim.world_state_message(contexts))
                 t3 = time.perf_counter()
                 timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
                 if realtime:

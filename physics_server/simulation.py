@@ -9,6 +9,7 @@ each answer (checked and held), `step()` (every held command limited and applied
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import mujoco
@@ -371,7 +372,9 @@ class Simulation:
             mocap_quat=d.mocap_quat.copy(),
         )
 
-    def world_state_message(self) -> bytes:
+    def world_state_message(self, contexts: Sequence[int] = ()) -> bytes:
+        """The monitors' ground truth; `contexts` is each robot's context as its telemetry last
+        reported it (the server's, from the record's stream)."""
         w = self.world
         return protocol.encode_world_state(
             self.tick,
@@ -381,6 +384,8 @@ class Simulation:
             self.leader.applied,
             w.hand_poses(),
             self.answering(),
+            stopped=np.flatnonzero(self.guards.stopped).tolist(),
+            contexts=contexts,
         )
 
     def answering(self, window: int = 100) -> int:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import msgpack
@@ -181,6 +182,8 @@ class WorldState(NamedTuple):
     leader_wrench: np.ndarray  # (6,) applied [force, torque about the CoM], world
     hand_poses: np.ndarray  # (n, 7)
     answering: int  # robots that answered recently
+    stopped: tuple[int, ...] = ()  # the robots in a safe stop
+    contexts: tuple[int, ...] = ()  # each robot's context as it last reported it (−1: not yet)
 
 
 # --- sensors: server -> agent i ------------------------------------------------------------------
@@ -465,9 +468,12 @@ def encode_world_state(
     leader_wrench: ArrayLike,
     hand_poses: ArrayLike,
     answering: int,
+    stopped: Sequence[int] = (),
+    contexts: Sequence[int] = (),
 ) -> bytes:
     """`load_pose` is [pos, quat wxyz]; `load_twist` [linear, angular] in the world frame;
-    `leader_wrench` the applied [force, torque] about the load's CoM (world); `hand_poses` N×7."""
+    `leader_wrench` the applied [force, torque] about the load's CoM (world); `hand_poses` N×7;
+    `stopped` the robots in a safe stop; `contexts` each robot's context as it reported it."""
     hp = np.asarray(hand_poses, dtype=_F64)
     return _packb(
         {
@@ -481,6 +487,8 @@ def encode_world_state(
             "leader_wrench": pack_array(leader_wrench),
             "hand_poses": pack_array(hp),
             "answering": answering,
+            "stopped": [int(i) for i in stopped],
+            "contexts": [int(c) for c in contexts],
         }
     )
 
@@ -498,7 +506,21 @@ def decode_world_state(payload: bytes) -> WorldState:
         leader_wrench=_array(m, k, "leader_wrench", 6),
         hand_poses=_array(m, k, "hand_poses", 7 * n).reshape(n, 7),
         answering=_int(m, k, "answering"),
+        stopped=_ints(m, k, "stopped", n, 0, n - 1),
+        contexts=_ints(m, k, "contexts", n, -1, 2**31 - 1),
     )
+
+
+def _ints(msg: dict[str, Any], kind: str, name: str, most: int, lo: int, hi: int) -> tuple[int, ...]:
+    """An optional list of at most `most` integers in [lo, hi] (absent: empty)."""
+    v = msg.get(name, [])
+    if type(v) is not list or not all(type(x) is int for x in v):
+        raise ProtocolError("type", f"{kind}.{name}: expected a list of integers")
+    if len(v) > most:
+        raise ProtocolError("length", f"{kind}.{name}: {len(v)} values for {most} robots")
+    if not all(lo <= x <= hi for x in v):
+        raise ProtocolError("range", f"{kind}.{name}: expected integers in [{lo}, {hi}]")
+    return tuple(v)
 
 
 # --- telemetry: agent i -> server (into the record only; no agent may read it) -------------------

@@ -131,6 +131,9 @@ def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
     watch = WorldWatch(out)
     try:
         s0 = wait_for(watch.latest, 30, "world state")
+        # each robot's context, from its telemetry (hold has one context), and nobody stopped
+        wait_for(lambda: watch.latest().contexts == (0, 0), 30, "each robot's context in the world state")
+        assert watch.latest().stopped == ()
         leader = str(out / "zenoh" / "leader.json5")
         r = swarm("leader", "push", "--force", "30", "0", "0", "--duration", "0.4", "--zenoh-config", leader)
         assert r.returncode == 0, r.stderr

@@ -114,6 +114,8 @@ SCHEMA: dict[str, tuple[F, ...]] = {
         _arr("leader_wrench", 6),
         _arr("hand_poses", 7),
         F("answering", "uint"),
+        F("stopped", "ids", default=lambda: ()),  # robot ids, 0 to n − 1
+        F("contexts", "contexts", default=lambda: ()),  # a context index per robot, −1 unknown
     ),
 }
 RECORDS = {
@@ -148,6 +150,17 @@ def _judge_field(f: F, value: Any, values: dict[str, Any]) -> str | None:
             return "type"
         if value not in f.choices:
             return "range"
+    elif f.type in ("ids", "contexts"):
+        if "n" not in values:
+            return None  # n is rejected first
+        lo, hi = (0, values["n"] - 1) if f.type == "ids" else (-1, 2**31 - 1)
+        if type(value) is not list or not all(type(x) is int for x in value):
+            return "type"
+        if len(value) > values["n"]:
+            return "length"
+        if not all(lo <= x <= hi for x in value):
+            return "range"
+        value = tuple(value)
     elif f.type in ("float", "duration"):
         if f.type == "duration" and type(value) is float and value == math.inf:
             pass  # "until released"
@@ -261,6 +274,9 @@ def assert_sane(kind: str, rec: Any) -> None:
             assert math.isfinite(value) or (name == "duration" and value == math.inf), name
         elif isinstance(value, str):
             assert value in CHOICES[kind, name], name
+        elif isinstance(value, tuple):  # the world's stopped robots and their contexts
+            assert kind == "world" and len(value) <= rec.n and all(type(x) is int for x in value), name
+            assert all(0 <= x < rec.n for x in value) if name == "stopped" else all(x >= -1 for x in value)
         else:
             assert value is None and (kind, name) == ("cmd", "base")
     if kind == "leader":
@@ -355,6 +371,8 @@ def valid_world(draw: st.DrawFn) -> tuple[bytes, Any]:
         leader_wrench=draw(vec(6)),
         hand_poses=np.array(hands, dtype=np.float64).reshape(n, 7),
         answering=draw(uint),
+        stopped=tuple(draw(st.lists(st.integers(0, max(n - 1, 0)), max_size=n))) if n else (),
+        contexts=tuple(draw(st.lists(st.integers(-1, 5), min_size=n, max_size=n))),
     )
     kw = want._asdict()
     del kw["n"]
@@ -432,6 +450,8 @@ def field_values(f: F) -> st.SearchStrategy[Any]:
     if f.type == "choice":
         every = protocol.AGENT_STATUSES + protocol.LEADER_KINDS + protocol.LEADER_FRAMES
         return st.sampled_from(f.choices) | st.sampled_from(every + protocol.OPERATOR_ACTIONS) | st.text()
+    if f.type in ("ids", "contexts"):
+        return st.lists(ints | st.sampled_from([-1, 0, 1, 2, True, 1.0, "0"]), max_size=8)
     n = f.n if f.name != "hand_poses" else 7 * 2
     exact = st.lists(floats, min_size=n, max_size=n).map(f64)
     return exact | st.binary(min_size=8 * n, max_size=8 * n) | array_bytes
@@ -572,7 +592,7 @@ def test_unknown_extra_fields_are_ignored(kind, data):
 
 # what `mutate` may do to a valid message; it records in `touched` the fields it changed
 MUTATIONS = ("drop", "retype", "array", "uint", "float", "choice", "nonfinite", "extra", "strange-key")
-MUTATIONS += ("version", "kind")
+MUTATIONS += ("version", "kind", "ids")
 
 
 def _retyped(value: Any) -> st.SearchStrategy[Any]:
@@ -628,6 +648,10 @@ def mutate(data: st.DataObject, kind: str, msg: dict[Any, Any], touched: set[Any
             name = data.draw(st.sampled_from(names), label=op)
             msg[name] = data.draw(field_values(fields[name]), label=f"{name} =")
             touched.add(name)
+    elif op == "ids" and kind == "world":  # the lists of robot ids and contexts
+        name = data.draw(st.sampled_from(["stopped", "contexts"]), label="ids")
+        msg[name] = data.draw(field_values(fields[name]), label=f"{name} =")
+        touched.add(name)
     elif op == "extra":
         key = data.draw(ok_keys.filter(lambda k: k not in fields and k not in ("v", "kind")), label="extra")
         msg[key] = data.draw(accepted_values, label=f"{key!r} =")
