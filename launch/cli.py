@@ -143,6 +143,11 @@ def parser() -> argparse.ArgumentParser:
     push.add_argument("--frame", choices=("world", "load"), default="world")
     push.add_argument("--duration", type=float, default=math.inf, help="s (default: until release)")
     push.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S, help=f"s (default: {DEFAULT_RAMP_S:g})")
+    push.add_argument(
+        "--queue",
+        action="store_true",
+        help="begin when the pushes already scheduled have ended (default: replace the current push now)",
+    )
     rel = lsub.add_parser("release")
     rel.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S)
     for q in (push, rel):
@@ -389,7 +394,9 @@ def cmd_leader(args: argparse.Namespace) -> int:
         limits = LeaderLimits(
             max_force=args.max_force, max_torque=args.max_torque, max_duration=args.max_duration
         )
-        msg = push_message(args.force, args.torque, args.at, args.frame, args.duration, args.ramp, limits)
+        msg = push_message(
+            args.force, args.torque, args.at, args.frame, args.duration, args.ramp, limits, queued=args.queue
+        )
     else:
         msg = release_message(args.ramp)
     return _send(send, msg, args, f"leader {args.action}", "leader")

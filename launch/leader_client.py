@@ -30,8 +30,10 @@ def push_message(
     duration: float,
     ramp: float,
     limits: LeaderLimits,
+    queued: bool = False,
 ) -> bytes:
-    """A push checked against `limits` (the server checks again against its own)."""
+    """A push checked against `limits` (the server checks again against its own); `queued`:
+    it begins when what is scheduled has ended, instead of replacing the current push."""
     for name, v in (("force", force), ("torque", torque), ("at", at)):
         _finite(name, v)
     if math.isnan(duration) or duration <= 0:
@@ -45,7 +47,7 @@ def push_message(
         raise UsageError(f"torque {t:.1f} N·m exceeds --max-torque {limits.max_torque:g} N·m")
     if duration != math.inf and duration > limits.max_duration:
         raise UsageError(f"duration {duration:g} s exceeds --max-duration {limits.max_duration:g} s")
-    return protocol.encode_leader("push", force, torque, at, frame, duration, ramp)
+    return protocol.encode_leader("push", force, torque, at, frame, duration, ramp, queued=queued)
 
 
 def release_message(ramp: float) -> bytes:

@@ -114,14 +114,30 @@ class LeaderWrench:
             self.errors.append(line)
         return line
 
-    def submit(self, msg: LeaderPush, now: float, limits: LeaderLimits | None = None) -> None:
-        """Accept a decoded leader message; it takes effect at `start` (or now). `limits` (the
-        ones it was checked against) become the per-tick guard's."""
+    def schedule_end(self, now: float) -> float:
+        """When everything scheduled has ended (sim time): the last push's onset plus its
+        duration (inf for a push until released); `now` if nothing is scheduled."""
+        if self.pending:
+            last = self.pending[-1]
+            return max(now, last.start if last.action == "release" else last.start + last.duration)
+        p = self.push
+        if p is None or p.action == "release":
+            return now
+        return max(now, self.t0 + p.duration)
+
+    def submit(self, msg: LeaderPush, now: float, limits: LeaderLimits | None = None) -> float:
+        """Accept a decoded leader message; it takes effect at `start` (or now), or, if queued,
+        once everything scheduled before it has ended. `limits` (the ones it was checked
+        against) become the per-tick guard's. Returns when it takes effect (sim time)."""
         if limits is not None:
             self.limits = limits
         start = msg.start if msg.start >= 0 else now
-        self.pending.append(msg._replace(start=max(start, now)))
+        if msg.queued:
+            start = max(start, self.schedule_end(now))
+        start = max(start, now)
+        self.pending.append(msg._replace(start=start))
         self.pending.sort(key=lambda m: m.start)
+        return start
 
     def _target(self, msg: LeaderPush, t: float) -> np.ndarray:
         """The full wrench of `msg` about the load's CoM in the world frame, right now."""

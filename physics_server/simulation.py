@@ -201,19 +201,26 @@ class Simulation:
             self.rejected["pending"] += 1
             n, most = len(leader.pending), lim.max_pending
             return leader.reject(f"leader message refused: {n} already scheduled (max_pending {most})")
-        leader.submit(msg, now, lim)
+        if msg.queued and np.isinf(leader.schedule_end(now)):
+            self.rejected["range"] += 1
+            return leader.reject(
+                "leader push refused: queued behind a push with no end; release that one, or send this "
+                "one without --queue to replace it"
+            )
+        start = leader.submit(msg, now, lim)
         self.emit(
             LEADER_PUSH,
             -1,
             f"leader {msg.action}: force {np.round(msg.force, 2).tolist()} N, torque "
-            f"{np.round(msg.torque, 2).tolist()} N·m, from t={max(msg.start, now):.3f} s",
+            f"{np.round(msg.torque, 2).tolist()} N·m, from t={start:.3f} s"
+            + (" (queued)" if msg.queued else ""),
             {
                 "action": msg.action,
                 "force": msg.force.tolist(),
                 "torque": msg.torque.tolist(),
                 "point": msg.point.tolist(),
                 "frame": msg.frame,
-                "start": max(msg.start, now),
+                "start": start,
                 "duration": msg.duration if np.isfinite(msg.duration) else None,
                 "ramp": msg.ramp,
             },

@@ -90,6 +90,14 @@ def _array(msg: dict[str, Any], kind: str, name: str, n: int) -> np.ndarray:
     return a
 
 
+def _bool(msg: dict[str, Any], kind: str, name: str, default: bool) -> bool:
+    """An optional true/false field."""
+    v = msg.get(name, default)
+    if type(v) is not bool:
+        raise ProtocolError("type", f"{kind}.{name}: expected true or false, got {type(v).__name__}")
+    return v
+
+
 def _int(msg: dict[str, Any], kind: str, name: str) -> int:
     v = _field(msg, kind, name)
     if not isinstance(v, int) or isinstance(v, bool):
@@ -162,6 +170,7 @@ class LeaderPush(NamedTuple):
     wobble: np.ndarray  # (3,) N: slowly varying force amplitudes
     wobble_period: float  # s
     until_angle: float  # rad: end once the load turned this far (0: never)
+    queued: bool = False  # begin when what is scheduled ends, instead of replacing it now
 
 
 class OperatorCommand(NamedTuple):
@@ -392,12 +401,15 @@ def encode_leader(
     wobble: ArrayLike = (0, 0, 0),
     wobble_period: float = DEFAULT_WOBBLE_PERIOD_S,
     until_angle: float = 0.0,
+    queued: bool = False,
 ) -> bytes:
     """A leader push (or release). `point` is on the load, in the load frame; `duration` is the
     time from onset to the start of the release ramp (inf: until released); `start` is the sim
     time of onset (negative: as soon as received). A human-like push may add a slowly varying
     force `wobble` (amplitudes along x, y, z, phases 0, π/2, π, period `wobble_period`) and end
-    early once the load has turned `until_angle` rad about the torque's axis (0: never)."""
+    early once the load has turned `until_angle` rad about the torque's axis (0: never). A
+    `queued` message begins when everything scheduled before it has ended; otherwise it replaces
+    what is being applied when it takes effect."""
     return _packb(
         {
             "v": VERSION,
@@ -413,6 +425,7 @@ def encode_leader(
             "wobble": pack_array(wobble),
             "wobble_period": float(wobble_period),
             "until_angle": float(until_angle),
+            "queued": bool(queued),
         }
     )
 
@@ -435,6 +448,7 @@ def decode_leader(payload: bytes) -> LeaderPush:
         wobble=_array(m, k, "wobble", 3) if "wobble" in m else np.zeros(3),
         wobble_period=_float(m, k, "wobble_period", DEFAULT_WOBBLE_PERIOD_S),
         until_angle=_float(m, k, "until_angle", 0.0),
+        queued=_bool(m, k, "queued", False),
     )
     if out.duration < 0 or out.ramp < 0:
         raise ProtocolError("range", f"{k}: duration and ramp must be non-negative")

@@ -181,14 +181,21 @@ def test_the_leader_finds_the_one_world_running_from_this_folder(started, tmp_pa
     watch = WorldWatch(out)
     try:
         s0 = wait_for(watch.latest, 30, "world state")
-        r = leader(tmp_path, "push", "--force", "25", "0", "0", "--duration", "0.5")
+        r = leader(tmp_path, "push", "--force", "25", "0", "0", "--duration", "1.5")
         assert r.returncode == 0, r.stderr
-        assert (
-            r.stdout.strip()
-            == f"swarm: leader push sent to {Path('runs') / 'launch' / 'zenoh' / 'leader.json5'}"
+        sent = f"swarm: leader push sent to {Path('runs') / 'launch' / 'zenoh' / 'leader.json5'}"
+        assert r.stdout.strip() == sent
+        first = wait_for(
+            lambda: (s := watch.latest()) and abs(s.leader_wrench[0] - 25) < 1e-6 and s, 60, "the push"
         )
-        wait_for(lambda: abs(watch.latest().leader_wrench[0] - 25) < 1e-6, 60, "the push to be applied")
-        assert watch.latest().t > s0.t
+        assert first.t > s0.t
+        # a queued push waits for the first to end (1.5 s after its onset), then takes over
+        r = leader(tmp_path, "push", "--force", "0", "15", "0", "--duration", "0.5", "--queue")
+        assert r.returncode == 0, r.stderr
+        second = wait_for(
+            lambda: (s := watch.latest()) and abs(s.leader_wrench[1] - 15) < 1e-6 and s, 60, "the queued push"
+        )
+        assert second.t - first.t >= 1.5 - 0.1
     finally:
         watch.close()
     elsewhere = tmp_path / "elsewhere"

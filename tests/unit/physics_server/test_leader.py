@@ -214,3 +214,36 @@ def test_submit_keeps_the_message_and_orders_by_start(world):
     assert all(isinstance(m, protocol.LeaderPush) for m in lw.pending)
     np.testing.assert_array_equal(lw.pending[0].force, [2.0, 0.0, 0.0])
     assert late.start == 0.3  # submitted records are not changed in place
+
+
+def test_a_new_push_replaces_the_current_one_by_default_and_a_queued_one_waits(world):
+    """By default a push takes over when it arrives (blending from what is applied); a queued
+    push begins when everything scheduled before it has ended, so a 2 s push is held for 2 s."""
+    F1, F2, ramp = np.array([20.0, 0.0, 0.0]), np.array([0.0, 15.0, 0.0]), 0.05
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F1, ramp=ramp, duration=2.0), now=0.0)
+    run_ticks(lw, 0.0, 0.3)
+    assert lw.submit(leader_msg(force=F2, ramp=ramp, duration=0.5), now=0.3) == 0.3  # replaces
+    np.testing.assert_allclose(run_ticks(lw, 0.3, 0.4)[1][-1], wrench(F2), atol=1e-9)
+
+    lw = LeaderWrench(world)
+    lw.submit(leader_msg(force=F1, ramp=ramp, duration=2.0), now=0.0)
+    run_ticks(lw, 0.0, 0.3)
+    start = lw.submit(leader_msg(force=F2, ramp=ramp, duration=0.5, queued=True), now=0.3)
+    assert start == pytest.approx(2.0)  # the first one's onset plus its duration
+    ts, w = run_ticks(lw, 0.3, 2.6)
+    held = (ts >= 0.3) & (ts < 2.0)
+    np.testing.assert_allclose(w[held], np.tile(wrench(F1), (held.sum(), 1)), atol=1e-9)  # F1 kept
+    np.testing.assert_allclose(w[ts >= 2.0 + ramp][0], wrench(F2), atol=1e-9)  # then F2 took over
+    third = lw.submit(leader_msg(force=F1, ramp=ramp, duration=0.2, queued=True), now=2.6)
+    assert third == pytest.approx(2.6)  # behind the second, which is over: at once
+
+
+def test_nothing_can_be_queued_behind_a_push_without_end():
+    from physics_server.simulation import Simulation
+
+    sim = Simulation(load_scenario("hold", robots=1).config)
+    assert sim.leader_message(protocol.encode_leader(force=(10.0, 0, 0))) is None  # until released
+    err = sim.leader_message(protocol.encode_leader(force=(0, 10.0, 0), duration=1.0, queued=True))
+    assert err is not None and err.startswith("leader push refused: queued behind a push with no end")
+    assert sim.rejected["range"] == 1 and len(sim.leader.pending) == 1

@@ -100,6 +100,7 @@ SCHEMA: dict[str, tuple[F, ...]] = {
         _arr("wobble", 3, default=lambda: np.zeros(3)),
         F("wobble_period", "float", default=lambda: protocol.DEFAULT_WOBBLE_PERIOD_S, low=">0"),
         F("until_angle", "float", default=lambda: 0.0, low=">=0"),
+        F("queued", "bool", default=lambda: False),
     ),
     "operator": (
         F("action", "choice", choices=protocol.OPERATOR_ACTIONS),
@@ -267,7 +268,7 @@ def assert_sane(kind: str, rec: Any) -> None:
             assert value.shape == shape and value.dtype == np.float64, name
             assert np.isfinite(value).all(), name
         elif isinstance(value, bool):
-            assert name == "grasp"
+            assert name in ("grasp", "queued")
         elif isinstance(value, int):
             assert value >= 0, name
         elif isinstance(value, float):
@@ -346,6 +347,7 @@ def valid_leader(draw: st.DrawFn) -> tuple[bytes, Any]:
         wobble=draw(vec(3)),
         wobble_period=draw(positive),
         until_angle=draw(non_negative),
+        queued=draw(st.booleans()),
     )
     kw = want._asdict()
     kw["kind"] = kw.pop("action")
