@@ -109,7 +109,7 @@ def parser() -> argparse.ArgumentParser:
     )
 
     la = sub.add_parser("launch", help="start a server and N agents and keep them running")
-    _scenario_args(la, "hold")
+    _scenario_args(la, "team")
     la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")
     la.add_argument(
         "--port",

@@ -64,3 +64,13 @@ def test_wording():
     items = [item for ln in lines for item in ln.strip().split(", ")]
     assert items == [f"{k}={v:.4g}" for k, v in metrics.items()]
     assert metric_lines({}) == [] and metric_lines({"a": 1.0}) == ["  a=1"]
+
+
+def test_launch_defaults_to_a_team_that_follows_its_leader():
+    from launch.cli import parser
+    from launch.scenario import load_scenario
+
+    assert parser().parse_args(["launch"]).scenario == "team"
+    scn = load_scenario("team").without_script()
+    assert scn.robots == 4 and scn.config.robot.mobile and scn.script == ()
+    assert scn.config.agent.switch.context_vectors == ((1, 1, 0, 0, 0, 1),)  # x, y, yaw follow
