@@ -139,7 +139,7 @@ def run(
             "filled the cache" if kernel.filled else "loaded",
             kernel.seconds,
         )
-        code = _watch(robot_id, cfg, responder, stop, parent)
+        code = _watch(robot_id, cfg, responder, stop, parent, lambda: transport.matched(pub))
         done.set()
         # a blocked recv() holds the subscriber: wake it with a message that never leaves this
         # session, then undeclare (a live subscriber can hang the interpreter at exit)
@@ -158,10 +158,24 @@ def run(
     return code
 
 
-def _watch(robot_id: int, cfg: AgentConfig, responder: Responder, stop: threading.Event, parent: int) -> int:
-    """Wait for a stop; 1 if the server fell silent, 0 otherwise. Time this process itself did
-    not run (it was suspended, e.g. SIGSTOP) does not count as the server's silence."""
+SERVER_GONE_S = 1.0  # s: the server's command subscription gone this long means it has ended
+
+
+def _watch(
+    robot_id: int,
+    cfg: AgentConfig,
+    responder: Responder,
+    stop: threading.Event,
+    parent: int,
+    server_listens: Callable[[], bool] = lambda: True,
+) -> int:
+    """Wait for a stop; 1 if the server fell silent or ended, 0 otherwise. Time this process
+    itself did not run (it was suspended, e.g. SIGSTOP) does not count as the server's silence.
+    `server_listens` says whether the server subscribes to this robot's commands: once it has,
+    its subscription gone for `SERVER_GONE_S` means the server ended, even before its first
+    sensor message."""
     t_start = last_note = resumed = before = time.monotonic()
+    seen_server, unseen_since = False, None
     while not stop.wait(0.2):
         if os.getppid() != parent:  # the launcher died: do not linger as an orphan
             return 0
@@ -169,6 +183,17 @@ def _watch(robot_id: int, cfg: AgentConfig, responder: Responder, stop: threadin
         if now - before > 1.0:  # this loop did not run for a while: we were suspended
             resumed = now
         before = now
+        if server_listens():
+            seen_server, unseen_since = True, None
+        elif seen_server:
+            unseen_since = unseen_since if unseen_since is not None else now
+            if now - unseen_since > SERVER_GONE_S:
+                log.error(
+                    "swarm-agent %d: the server no longer listens for this robot; the server is gone. "
+                    "Exiting",
+                    robot_id,
+                )
+                return 1
         last = responder.last_rx
         if last is not None:
             last = max(last, resumed)

@@ -98,6 +98,11 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--video", action="store_true", help="render DIR/SCENARIO.mp4 from the record at the end")
     r.add_argument("--quiet", action="store_true", help="no live progress line")
 
+    cf = sub.add_parser(
+        "config", help="a scenario's resolved configuration: every --set key, its value and default"
+    )
+    _scenario_args(cf)
+
     ex = sub.add_parser("export", help="derived exports of a run's record")
     ex.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder holding record.mcap")
     ex.add_argument(
@@ -337,6 +342,17 @@ def cmd_launch(args: argparse.Namespace) -> int:
         return launch_live(scn, out, args.seed, port, acl=not args.no_acl, where=args.where)
 
 
+def cmd_config(args: argparse.Namespace) -> int:
+    from launch.config_listing import lines
+    from launch.scenario import load_scenario
+
+    scn = load_scenario(args.scenario, args.robots, None, args.sets)
+    print(f"# {scn.name}: every key, as --set KEY=VALUE takes it; * where it differs from the default")
+    for line in lines(scn):
+        print(line)
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from launch.record import export_npz
 
@@ -507,6 +523,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 COMMANDS = {
     "bench": cmd_bench,
     "render": cmd_render,
+    "config": cmd_config,
     "export": cmd_export,
     "router": cmd_router,
     "run": cmd_run,

@@ -75,3 +75,57 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         at_most("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0),
     ]
     return metrics, checks
+
+
+def plot(runs, path) -> None:
+    """The checked team's path seen from above (the CoM: its sideways drift in mm against its
+    travel in m, so that a straight path does not hide its drift, the leader's force as arrows),
+    and against time: the leader's force and yaw torque (blue), the load's speed and yaw
+    (orange). The other teams' speeds under the same straight push are dashed."""
+    from launch.experiments.plotting import BLUE, ORANGE, pyplot
+
+    by = {r.name: r for r in runs}
+    run = by.get("decoupled", runs[0])
+    traj = run.traj
+    t, com, pose, w = traj["t"], traj["load_com"], traj["load_pose"], traj["leader_wrench"]
+    yaw = np.degrees(rotation_from(pose[:, 3:], pose[0, 3:])[:, 2])
+    plt = pyplot()
+    fig = plt.figure(figsize=(12, 6.5), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=[1, 1.3])
+    top = fig.add_subplot(grid[:, 0])
+    top.plot(com[:, 0], 1000 * (com[:, 1] - com[0, 1]), color=ORANGE, lw=1.6)
+    every = max(1, len(t) // 25)
+    s = slice(None, None, every)
+    top.quiver(
+        com[s, 0], 1000 * (com[s, 1] - com[0, 1]), w[s, 0], w[s, 1], color=BLUE, width=0.004, angles="xy"
+    )
+    top.set_xlabel("x, travel (m)")
+    top.set_ylabel("y, sideways (mm)")
+    top.set_title("from above: the CoM's path (orange), the leader's force (blue)")
+    ax = fig.add_subplot(grid[0, 1])
+    ax.plot(t, w[:, 0], color=BLUE, lw=1.2, label="Fx (N)")
+    ax.plot(t, w[:, 5], color=BLUE, ls="--", lw=1.2, label="torque z (N·m)")
+    ax.set_ylabel("leader", color=BLUE)
+    ax.legend(loc="upper left", fontsize=8)
+    speed = fig.add_subplot(grid[1, 1], sharex=ax)
+    speed.plot(
+        t,
+        np.linalg.norm(traj["load_twist"][:, :2], axis=1),
+        color=ORANGE,
+        lw=1.4,
+        label=f"{run.name or 'team'} speed",
+    )
+    for name, other in by.items():
+        if other is not run:
+            speed.plot(
+                other.traj["t"], other.traj["load_twist"][:, 0], ls="--", lw=1.0, label=f"{name} x speed"
+            )
+    speed.set_ylabel("load speed (m/s)", color=ORANGE)
+    speed.set_xlabel("time (s)")
+    speed.legend(loc="upper left", fontsize=8)
+    turn = speed.twinx()
+    turn.plot(t, yaw, color=ORANGE, ls=":", lw=1.4)
+    turn.set_ylabel("yaw (°, dotted)", color=ORANGE)
+    fig.suptitle(f"carry: {run.cfg.robots} robots on mobile bases carry the beam straight, then turn it")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

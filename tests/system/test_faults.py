@@ -135,8 +135,9 @@ def test_a_killed_router_ends_every_process_within_5_s(started, tmp_path):
     router.kill()
     took = ended_within([server, *agents], 5.0)
     assert server.returncode == 1 and any("the router is gone" in ln for ln in server.lines)
-    for a in agents:
-        assert a.returncode == 1 and any("no sensor message for 2 s" in ln for ln in a.lines)
+    gone = ("no sensor message for 2 s", "the server no longer listens for this robot")
+    for a in agents:  # whichever it noticed first: the silence, or the subscription gone
+        assert a.returncode == 1 and any(g in ln for ln in a.lines for g in gone), a.lines
         assert not any("Traceback" in ln for ln in a.lines)
     assert json.loads((out / "server.json").read_text())["failure"] == "the router is gone"
     print(f"router killed: every process ended within {took:.2f} s")

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -379,3 +380,26 @@ def test_no_acl_runs_embedded_peers(tmp_path):
     assert summary["access_control"] is False and summary["missed_commands"] == 0
     assert set(json.loads((out / "pids.json").read_text())) == {"server", "agent0", "agent1"}
     assert not (out / "zenoh").exists()
+
+
+def test_an_agent_started_by_hand_exits_when_its_server_ends_even_before_a_first_message(started, tmp_path):
+    """A server by hand waits for two agents; one starts. When the server is stopped before the
+    world ever ran, the agent sees the server's subscription to its commands go and exits
+    within seconds (not after its 60 s first-message timeout), saying why."""
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    server = started.swarm(
+        "server", "hold", "--robots", "2", "--listen", endpoint, "--out", str(tmp_path / "s")
+    )
+    wait_for(lambda: any("swarm-server: listening" in ln for ln in server.lines), 60, "the server")
+    agent = started.swarm("agent", "--id", "0", "--connect", endpoint)
+    wait_for(lambda: any(": up," in ln for ln in agent.lines) or agent.poll() is not None, 60, "the agent")
+    time.sleep(1.0)  # the agent has seen the server's subscription by now
+    assert agent.poll() is None, "".join(agent.lines)
+    server.send_signal(signal.SIGTERM)
+    t0 = time.monotonic()
+    assert agent.wait(15) == 1
+    took = time.monotonic() - t0
+    assert took < 10, took
+    gone = "the server no longer listens for this robot; the server is gone"
+    assert any(gone in ln for ln in agent.lines), agent.lines

@@ -83,6 +83,11 @@ def test_mismatch_keeps_fig2_checks_and_ke_reduces_the_leak(tmp_path):
     assert m["cross_drift_with_ke_m"] <= 0.005
     assert m["cross_drift_without_ke_m"] > 2 * m["cross_drift_with_ke_m"]
     assert [r["name"] for r in s["runs"]] == ["minus20", "plus20", "minus20_noke", "plus20_noke"]
+    # its figure compares the four runs (a bar per run per push), not fig2's plot of the first
+    import matplotlib.image
+
+    image = matplotlib.image.imread(s["figure"])
+    assert image.shape[1] > 1400 and s["figure"].endswith("mismatch.png")  # fig2's is 1210 px wide
 
 
 def test_share_a_team_takes_over_an_unknown_load(tmp_path):
