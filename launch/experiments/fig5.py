@@ -18,7 +18,7 @@ import numpy as np
 from launch.experiments.checks import Check, at_least, at_most, exactly
 from launch.experiments.collective import internal, local_pose
 from launch.experiments.geometry import index_at, rotation_from
-from launch.experiments.plotting import pyplot
+from launch.experiments.plotting import BLUE, ORANGE, pyplot
 from launch.scenario import Scenario
 
 LIMITS = {
@@ -70,31 +70,55 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
 
 
 def plot(runs, path) -> None:
+    """The load from above (its sideways drift in mm against its travel, so a straight path
+    shows its drift, with the leader's force as arrows); the leader's wrench (blue) and the
+    load's travel (orange) against time; the load's rotation with each robot's own context
+    switch marked; and robot 0's view of the same motion in its own frame."""
     plt = pyplot()
     run = runs[0]
     traj = run.traj
-    t, com = traj["t"], traj["load_com"]
+    t, com, w = traj["t"], traj["load_com"], traj["leader_wrench"]
     (a1, _), (a2, _) = stages(run.cfg, float(t[-1]))
     rot = np.degrees(rotation_from(traj["load_pose"][:, 3:], traj["load_pose"][0, 3:]))
     p, r = local_pose(traj, 0)
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
-    ax[0, 0].plot(com[:, 0], com[:, 1], lw=1.5)
-    ax[0, 0].set(xlabel="load x (m)", ylabel="load y (m)", title="load path (top view)")
-    ax[0, 0].axis("equal")
-    for k, name in enumerate("xyz"):
-        ax[0, 1].plot(t, com[:, k] - com[0, k], label=name)
-    ax[0, 1].set(xlabel="time (s)", ylabel="load CoM displacement (m)")
-    ax[0, 1].legend(fontsize=8)
-    for k, name in enumerate(("roll (about X)", "pitch", "yaw")):
-        ax[1, 0].plot(t, rot[:, k], label=name)
-    ax[1, 0].set(xlabel="time (s)", ylabel="load rotation (deg)")
-    ax[1, 0].legend(fontsize=8)
-    ax[1, 1].plot(t, p[:, 1] - p[0, 1], label="local y (m)")
-    ax2 = ax[1, 1].twinx()
-    ax2.plot(t, np.degrees(r[:, 1]), color="C1", label="local pitch (deg)")
-    ax[1, 1].set(xlabel="time (s)", ylabel="robot 0: local y (m)", title="one robot's own frame")
-    ax2.set_ylabel("robot 0: local pitch (deg)", color="C1")
-    for a in ax.ravel()[1:]:
+    fig, ax = plt.subplots(2, 2, figsize=(12, 7.5), constrained_layout=True)
+    top = ax[0, 0]
+    side = 1000 * (com[:, 1] - com[0, 1])
+    top.plot(com[:, 0] - com[0, 0], side, color=ORANGE, lw=1.6)
+    every = max(1, len(t) // 30)
+    k = slice(None, None, every)
+    top.quiver(com[k, 0] - com[0, 0], side[k], w[k, 0], w[k, 1], color=BLUE, width=0.004, angles="xy")
+    top.set(
+        xlabel="x, travel (m)", ylabel="y, sideways (mm)", title="the load from above: path, leader's force"
+    )
+    lead = ax[0, 1]
+    lead.plot(t, w[:, 0], color=BLUE, lw=1.2, label="force x (N)")
+    lead.plot(t, w[:, 3], color=BLUE, ls="--", lw=1.2, label="torque about X (N·m)")
+    lead.set_ylabel("leader's wrench", color=BLUE)
+    lead.legend(loc="upper left", fontsize=8)
+    travel = lead.twinx()
+    travel.plot(t, com[:, 0] - com[0, 0], color=ORANGE, lw=1.4)
+    travel.set_ylabel("load travel along X (m)", color=ORANGE)
+    lead.set(xlabel="time (s)", title="the leader and what it moved")
+    turn = ax[1, 0]
+    for j, name in enumerate(("roll (about X)", "pitch", "yaw")):
+        turn.plot(t, rot[:, j], color=ORANGE, ls=("-", "--", ":")[j], lw=1.4, label=name)
+    switched = [s["t"] for a in run.agents for s in a.get("switches", [])]
+    for n, ts in enumerate(switched):
+        turn.axvline(ts, color="#2ca02c", lw=0.9, alpha=0.8, label="a robot's own switch" if n == 0 else None)
+    turn.set(
+        xlabel="time (s)",
+        ylabel="load rotation (°)",
+        title=f"rotation; {len(switched)} switches, each robot alone",
+    )
+    turn.legend(fontsize=8, loc="upper left")
+    own = ax[1, 1]
+    own.plot(t, 1000 * (p[:, 1] - p[0, 1]), color=ORANGE, lw=1.2, label="local y (mm)")
+    ax2 = own.twinx()
+    ax2.plot(t, np.degrees(r[:, 1]), color=ORANGE, ls="--", lw=1.2)
+    own.set(xlabel="time (s)", ylabel="robot 0: local y (mm)", title="one robot's own frame")
+    ax2.set_ylabel("robot 0: local pitch (°, dashed)", color=ORANGE)
+    for a in (lead, turn, own):
         a.axvline(a1, color="k", lw=0.8, ls="--")
         a.axvline(a2, color="k", lw=0.8, ls="-.")
     fig.suptitle(f"fig5: {len(run.agents)} robots, stage 1 (--) force along X, stage 2 (-.) torque about X")

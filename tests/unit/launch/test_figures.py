@@ -21,7 +21,7 @@ def has_colour(image: np.ndarray, hex_color: str, tol: float = 0.08) -> int:
     return int((np.abs(image[..., :3] - _rgb(hex_color)).max(axis=-1) < tol).sum())
 
 
-@pytest.mark.parametrize("name,robots,duration", [("hold", 2, 2.0), ("carry", 2, 1.5)])
+@pytest.mark.parametrize("name,robots,duration", [("hold", 2, 2.0), ("carry", 2, 1.5), ("fig5", 2, 4.5)])
 def test_the_figure_draws_the_leader_and_the_response(tmp_path, name, robots, duration):
     import matplotlib.image
 
