@@ -51,8 +51,7 @@ class SelfMotion:
 
     def start(self, model: RobotModel, q: np.ndarray) -> None:
         b = NullBasis.for_task(model.base_J_tcp)
-        self.perm, self.m_cols = b.perm, b.m_cols
-        self.n = b.Z[:, 0].copy()
+        self.perm = b.perm
         self.q0 = np.array(q, dtype=float)
 
     def torque(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:

@@ -16,8 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from agents.filters import LowPass
-from agents.wrench_kernel import low_pass
+from agents.filters import LowPass, low_pass
 from swarm.config import CONTROL_PERIOD_S, SwitchConfig
 
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -101,7 +100,7 @@ class ContextSwitch:
         filter_hz = cfg.switch_filter_hz
         self.lp = LowPass(6, filter_hz, dt) if filter_hz > 0 else None
         self._lp_state = self.lp.state if self.lp is not None else np.zeros((2, 6))
-        self._lp_a = float(self.lp.a) if self.lp is not None else 0.0
+        self._lp_a = self.lp.a if self.lp is not None else 0.0
         self.watched = np.zeros(6)  # the wrench the timers saw last (heading axes, filtered)
         self.last_switch = -np.inf
         self.log: list[Switch] = []

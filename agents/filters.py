@@ -1,10 +1,27 @@
-"""Causal filters for the 1 kHz loop (in place, no allocation per tick)."""
+"""Causal filters for the 1 kHz loop (in place, no allocation per tick). The arithmetic is one
+compiled step (`low_pass`), which `LowPass` and the compiled estimators share."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def low_pass(
+    x: np.ndarray, y: np.ndarray, step: np.ndarray, a: float, started: bool
+) -> None:  # pragma: no cover (compiled)
+    """First-order low-pass in place: y += a (x − y), with the change kept in `step`; the first
+    sample sets y."""
+    if not started:
+        for i in range(x.shape[0]):
+            y[i] = x[i]
+        return
+    for i in range(x.shape[0]):
+        step[i] = (x[i] - y[i]) * a
+        y[i] += step[i]
 
 
 class LowPass:
@@ -12,17 +29,21 @@ class LowPass:
 
     def __init__(self, n: int, cutoff_hz: float, dt: float):
         tau = 1.0 / (2 * math.pi * cutoff_hz)
-        self.a = dt / (tau + dt)
+        self.a = float(dt / (tau + dt))
         self.state = np.zeros((2, n))  # [y; its last change] (what a compiled caller updates)
         self.y, self.step = self.state  # views; step is y's derivative times dt
         self.started = False
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        if not self.started:
-            self.y[:] = x
-            self.started = True
-        else:
-            np.subtract(x, self.y, out=self.step)
-            self.step *= self.a
-            self.y += self.step
+        low_pass(x, self.y, self.step, self.a, self.started)
+        self.started = True
         return self.y
+
+
+def exercise() -> None:
+    """Call the kernel once with the agent's types (compiles or loads it)."""
+    z = np.zeros(6)
+    low_pass(z, np.zeros(6), np.zeros(6), 0.5, True)
+
+
+KERNELS = (low_pass,)

@@ -24,7 +24,7 @@ import pinocchio as pin
 from agents.fastmath import solve
 from agents.filters import LowPass
 from agents.model import RobotModel
-from agents.wrench_kernel import wrist_wrench
+from agents.wrench_kernel import tare_step, wrist_wrench
 from swarm.config import WrenchEstimatorConfig
 from swarm.protocol import SensorReading
 
@@ -67,15 +67,8 @@ class Tare:
         self.counts[0] = self.counts[1] + self.counts[2]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        k, skip, n = (int(c) for c in self.counts)
-        if k < skip + n:
-            if k >= skip:
-                self.sum += x
-                self.bias[:] = self.sum / (k - skip + 1)
-            self.counts[0] = k + 1
-            x[:] = 0.0
-        else:
-            x -= self.bias
+        """`x` through the tare, in place (the step the compiled estimate takes too)."""
+        tare_step(x, self.acc, self.counts)
         return x
 
 
@@ -84,7 +77,6 @@ class WristWrench:
         self.model, self.dt = model, float(dt)
         self.tare = Tare(6, tare_s, dt)
         self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)] filtered together
-        self.lp.a = float(self.lp.a)
         self.ddq = np.zeros(7)
         self.wrench = np.zeros(6)
         self._tcp_X_hand_force = np.ascontiguousarray(model.hand_T_tcp.toActionMatrix().T)  # hand → TCP

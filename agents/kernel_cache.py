@@ -1,12 +1,13 @@
 """Getting the agent's compiled kernels ready: compiled once per machine, loaded by every agent.
 
 The kernels (agents/law_kernel.py and agents/wrench_kernel.py, and the small steps in
-agents/context_switch.py, agents/base_drive.py and agents/share_estimator.py) are cached on disk
-by numba (`cache=True`). `warm()` compiles (or loads) every one of them under an exclusive file lock
-beside the cache, then leaves a marker; a process that finds the marker loads without the lock.
-So N agents started at once on a cold cache compile once, not N times at once (numba's cache is
-not safe against concurrent writers: numba/numba#4807, #10128). Once ready, a kernel may not
-compile again: a call with other argument types fails loudly instead of stalling a tick.
+agents/filters.py, agents/context_switch.py, agents/base_drive.py and agents/share_estimator.py)
+are cached on disk by numba (`cache=True`). `warm()` compiles (or loads) every one of them
+under an exclusive file lock beside the cache, then leaves a marker; a process that finds the
+marker loads without the lock. So N agents started at once on a cold cache compile once, not N
+times at once (numba's cache is not safe against concurrent writers: numba/numba#4807, #10128).
+Once ready, a kernel may not compile again: a call with other argument types fails loudly
+instead of stalling a tick.
 
 `is_ready()` needs neither numba nor the kernels: the launcher asks it before it spawns agents
 and, on a machine's first run, compiles the cache in one process of its own first
@@ -26,7 +27,7 @@ from typing import NamedTuple
 
 HERE = Path(__file__).resolve().parent
 # the modules with compiled kernels: each has exercise() and KERNELS
-MODULES = ("law_kernel", "wrench_kernel", "context_switch", "base_drive", "share_estimator")
+MODULES = ("law_kernel", "filters", "wrench_kernel", "context_switch", "base_drive", "share_estimator")
 
 
 def _jit_disabled() -> bool:

@@ -1,6 +1,6 @@
 """The decoupled law's arithmetic, compiled (numba; issue 13, docs/control-law.md).
 
-Pinocchio computes the model quantities (M, M⁻¹, J, J̇q̇, the frames); these kernels do the
+Pinocchio computes the model quantities (M, C q̇ + g, J, J̇, the frames); these kernels do the
 per-tick linear algebra of the law on those arrays in one call each, with small solvers of their
 own: Cholesky for the symmetric positive definite inertias (Λ_x⁻¹ = J_t M⁻¹ J_tᵀ and
 Λ_ν = ZᵀMZ), LU with partial pivoting for the k×k block J_m of Ott's basis. numba's `@` and

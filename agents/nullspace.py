@@ -39,11 +39,8 @@ class NullBasis:
     def update(self, J_t: np.ndarray, M: np.ndarray) -> None:
         """Z, Λ_ν = ZᵀMZ and Z# at the current configuration (the compiled kernel,
         agents/law_kernel.py::null_basis)."""
-        self.set(*null_basis(np.ascontiguousarray(J_t), np.ascontiguousarray(M), self.perm, self.k))
-
-    def set(self, Z: np.ndarray, Lambda: np.ndarray, Zpinv: np.ndarray) -> None:
-        """The basis as a kernel computed it this tick."""
-        self.Z, self.Lambda, self.Zpinv = Z, Lambda, Zpinv
+        J_t, M = np.ascontiguousarray(J_t), np.ascontiguousarray(M)
+        self.Z, self.Lambda, self.Zpinv = null_basis(J_t, M, self.perm, self.k)
 
     @classmethod
     def for_task(cls, J_t: np.ndarray) -> NullBasis:

@@ -18,25 +18,35 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from agents.filters import low_pass
 from agents.law_kernel import _mv
+from agents.model import GRAVITY as G
 
-G = 9.81  # m/s²; the sensors give only gravity's direction (agents/model.py, GRAVITY)
 OMEGA2_VXIV = 0.0625  # (0.25 rad/s)²: below it v ×* I v is under 0.03 N and skipped
 
 
 @njit(cache=True, nogil=True)
-def low_pass(
-    x: np.ndarray, y: np.ndarray, step: np.ndarray, a: float, started: bool
-) -> None:  # pragma: no cover (compiled)
-    """First-order low-pass in place (agents/filters.py, `LowPass`): y += a (x − y), with the
-    change kept in `step`; the first sample sets y."""
-    if not started:
+def tare_step(x: np.ndarray, acc: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover
+    """One sample through a tare, in place (agents/guiding_wrench.py, `Tare`): while taring, its
+    running mean becomes the bias and the sample reads zero; after, the bias is subtracted.
+
+    Args:
+        x: (n,) the sample.
+        acc: (2, n) the running sum, then the bias.
+        counts: (3,) int: samples seen, samples to settle, samples to average.
+    """
+    k, skip, n = counts[0], counts[1], counts[2]
+    if k < skip + n:
+        if k >= skip:
+            for i in range(x.shape[0]):
+                acc[0, i] += x[i]
+                acc[1, i] = acc[0, i] / (k - skip + 1)
+        counts[0] = k + 1
         for i in range(x.shape[0]):
-            y[i] = x[i]
-        return
-    for i in range(x.shape[0]):
-        step[i] = (x[i] - y[i]) * a
-        y[i] += step[i]
+            x[i] = 0.0
+    else:
+        for i in range(x.shape[0]):
+            x[i] -= acc[1, i]
 
 
 @njit(cache=True, nogil=True)
@@ -139,19 +149,7 @@ def wrist_wrench(
         f[3] += w1 * h[5] - w2 * h[4] + v[1] * h[2] - v[2] * h[1]
         f[4] += w2 * h[3] - w0 * h[5] + v[2] * h[0] - v[0] * h[2]
         f[5] += w0 * h[4] - w1 * h[3] + v[0] * h[1] - v[1] * h[0]
-    # the tare: a sensor bias is constant in the sensor's own frame
-    k, skip, n = tare_k[0], tare_k[1], tare_k[2]
-    if k < skip + n:
-        if k >= skip:
-            for i in range(6):
-                tare[0, i] += f[i]
-                tare[1, i] = tare[0, i] / (k - skip + 1)
-        tare_k[0] = k + 1
-        for i in range(6):
-            f[i] = 0.0
-    else:
-        for i in range(6):
-            f[i] -= tare[1, i]
+    tare_step(f, tare, tare_k)  # a sensor bias is constant in the sensor's own frame
     f = _mv(tcp_X_hand_force, f)  # about the TCP, TCP frame
     for i in range(3):  # base axes
         t0 = 0.0
@@ -173,7 +171,7 @@ def exercise() -> None:
         np.array([0.0, 0.0, -1.0]), np.eye(6), np.zeros((2, 6)), np.zeros(3, dtype=np.int64), np.eye(6),
         np.zeros(6), np.zeros(7),
     )  # fmt: skip
-    low_pass(z6, np.zeros(6), np.zeros(6), 0.5, True)
+    tare_step(z6, np.zeros((2, 6)), np.zeros(3, dtype=np.int64))
 
 
-KERNELS = (wrist_wrench, low_pass)
+KERNELS = (wrist_wrench, tare_step)

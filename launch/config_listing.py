@@ -11,7 +11,7 @@ import typing
 from typing import Any, NamedTuple
 
 from launch.scenario import TABLES, Scenario
-from swarm.config import table_fields, to_table
+from swarm.config import defaults_table, table_fields, to_table
 
 _FIELD_LINE = re.compile(r"^\s+(\w+):[^#]*?(?:#\s*(.*))?$")
 
@@ -40,18 +40,15 @@ def _doc(cls: type, path: tuple[str, ...]) -> str:
     return _comments(cls).get(path[-1], "")
 
 
-def _plain(v: Any) -> Any:
-    return list(v) if isinstance(v, tuple) else v
-
-
 def listing(scn: Scenario) -> list[Key]:
     """Every key of every section, in order."""
     tables = scn.config.to_tables() | {"checks": to_table(scn.checks)}
     out = []
     for section, cls in TABLES.items():
         assert dataclasses.is_dataclass(cls)
-        for key, (_, default, path) in table_fields(cls).items():
-            out.append(Key(f"{section}.{key}", tables[section][key], _plain(default), _doc(cls, path)))
+        defaults = defaults_table(cls)
+        for key, (_, _, path) in table_fields(cls).items():
+            out.append(Key(f"{section}.{key}", tables[section][key], defaults[key], _doc(cls, path)))
     return out
 
 
