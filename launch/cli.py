@@ -131,6 +131,20 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="access control in a separate router process, between the server and everyone else",
     )
+    la.add_argument(
+        "--view",
+        action="store_true",
+        help="open a live window on the world (swarm view) once it runs; the mouse is the leader",
+    )
+    la.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=...,  # no port named (argparse would run a str const through int): see cmd_launch
+        type=int,
+        metavar="PORT",
+        help="serve the run's record live to Foxglove on ws://127.0.0.1:PORT (default 8765, or a free "
+        "port if that one is taken); put it after the scenario",
+    )
 
     ld = sub.add_parser("leader", help="push on (or release) the load of a running world")
     lsub = ld.add_subparsers(dest="action", required=True, parser_class=Parser)
@@ -247,6 +261,11 @@ def parser() -> argparse.ArgumentParser:
     from launch import render
 
     render.add_arguments(sub.add_parser("render", help="an MP4 of a run, replayed from its record"))
+    from launch import view
+
+    view.add_arguments(
+        sub.add_parser("view", help="a live window on a running world; the mouse is the leader")
+    )
 
     a = sub.add_parser(
         "agent", help="run one robot's agent (swarm agent --help for its options)", add_help=False
@@ -317,29 +336,54 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from launch.live import launch_live
+    from launch.live import FOXGLOVE_PORT, launch_live
     from launch.run_folder import RunFolder, clear_outputs
     from launch.scenario import load_scenario
     from swarm import transport
 
+    # --foxglove, before anything starts: a port named must be free; without one, the default
+    # if it is free, else a free one
+    fox = args.foxglove
+    fox_host = "127.0.0.1" if args.where is None else args.where.listen_host or args.where.host
+    if fox is ...:
+        fox = FOXGLOVE_PORT
+        if fox == args.port or not transport.port_is_free(fox, fox_host):
+            fox = transport.free_port(fox_host)
+    elif fox is not None:
+        if not 1 <= fox <= 65535:
+            raise UsageError(f"--foxglove must be a port between 1 and 65535, got {fox}")
+        if fox == args.port:
+            raise UsageError(f"--foxglove {fox} is the world's --port too; give each its own")
+        if not transport.port_is_free(fox, fox_host):
+            raise UsageError(f"--foxglove: port {fox} is in use; name another, or give --foxglove alone")
+    if args.view:
+        from launch.view import check_display
+
+        check_display()
     scn = load_scenario(args.scenario, args.robots, None, args.sets).without_script()
     out = args.out or Path("runs") / "launch"
+
+    def live(port: int) -> int:
+        where, acl = args.where, not args.no_acl
+        return launch_live(scn, out, args.seed, port, acl=acl, where=where, foxglove=fox, view=args.view)
+
     with RunFolder(out):
         clear_outputs(out, scn.name)
         if args.port is not None:
-            return launch_live(scn, out, args.seed, args.port, acl=not args.no_acl, where=args.where)
+            return live(args.port)
         # the default port if no other world holds it, else a free one; two launches at once
         # may both see it free, and then the one that lost the race moves to a free port
-        port = DEFAULT_PORT if transport.port_is_free(DEFAULT_PORT) else transport.free_port()
+        free = DEFAULT_PORT != fox and transport.port_is_free(DEFAULT_PORT)
+        port = DEFAULT_PORT if free else transport.free_port()
         try:
-            return launch_live(scn, out, args.seed, port, acl=not args.no_acl, where=args.where)
+            return live(port)
         except LaunchError as exc:
             if "Address already in use" not in str(exc):
                 raise
         port = transport.free_port()
         logging.getLogger("swarm").warning(f"swarm: port {DEFAULT_PORT} was taken meanwhile; using {port}")
         clear_outputs(out, scn.name)
-        return launch_live(scn, out, args.seed, port, acl=not args.no_acl, where=args.where)
+        return live(port)
 
 
 def cmd_config(args: argparse.Namespace) -> int:
@@ -365,25 +409,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def _target(args: argparse.Namespace, role: str) -> tuple[str | None, Path | None, str]:
-    """Where a client goes: (connect, zenoh config, world). As told, or else the one world
-    running from this folder (its credential for `role` if it has access control)."""
-    from launch.worlds import running_worlds
+    """Where a client goes: (connect, zenoh config, world), as told or found (launch/worlds.py)."""
+    from launch.worlds import find_target
 
-    if args.connect is not None or args.zenoh_config is not None:
-        return args.connect, args.zenoh_config, args.world
-    worlds = running_worlds()
-    if args.world != "default":
-        worlds = [w for w in worlds if w.world == args.world]
-    if len(worlds) > 1:
-        folders = ", ".join(str(w.folder) for w in worlds)
-        w = worlds[0]
-        example = f"--zenoh-config {w.credential(role)}" if w.access_control else f"--connect {w.endpoint}"
-        n = len(worlds)
-        raise UsageError(f"{n} worlds are running from this folder ({folders}); say which, e.g. {example}")
-    if worlds:
-        w = worlds[0]
-        return (None, w.credential(role), w.world) if w.access_control else (w.endpoint, None, w.world)
-    return None, None, args.world
+    return tuple(find_target(args.connect, args.zenoh_config, args.world, role))  # type: ignore[return-value]
 
 
 def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str, role: str) -> int:
@@ -520,9 +549,16 @@ def cmd_render(args: argparse.Namespace) -> int:
     return render_main(args)
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from launch.view import main as view_main
+
+    return view_main(args)
+
+
 COMMANDS = {
     "bench": cmd_bench,
     "render": cmd_render,
+    "view": cmd_view,
     "config": cmd_config,
     "export": cmd_export,
     "router": cmd_router,

@@ -54,12 +54,16 @@ class Swarm:
         port: int | None = None,
         acl: bool = True,
         where: Placement | None = None,
+        foxglove: int | None = None,
     ):
         """With `acl` (the default) every process connects as a client to the server's own
         session, which is a Zenoh router with access control and per-run credentials
         (swarm/acl.py); without, they are embedded peers. `where` (default: everything on
         loopback) says which address clients connect to, where the server listens, how agents
-        start on another host, and whether a separate router process sits in between."""
+        start on another host, and whether a separate router process sits in between. With
+        `foxglove` (a port; 0: a free one) the server also serves the record's channels live
+        over Foxglove's WebSocket protocol, on the address it listens on; `foxglove_url` is then
+        where to connect."""
         self.scenario, self.cfg = scn, scn.config
         self.out, self.seed, self.duration, self.acl = Path(out), seed, duration, acl
         self.where = where or Placement()
@@ -76,6 +80,8 @@ class Swarm:
         self.kernels: Child | None = None  # the first run's compile of the agents' kernels
         self.agents: list[Child] = []
         self.session: Any = None  # the launcher's own Zenoh session, once started
+        self.foxglove = foxglove
+        self.foxglove_url: str | None = None  # ws://HOST:PORT, once the server serves it
 
     # --- lifecycle ---------------------------------------------------------------------------------
     def __enter__(self) -> Swarm:
@@ -88,6 +94,17 @@ class Swarm:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+    def _foxglove_url(self, lines: list[str]) -> str:
+        """Where a client connects to the server's Foxglove WebSocket: the address clients
+        connect to, and the port the server's own line says it bound."""
+        said = "swarm-server: foxglove live on ws://"
+        line = next((ln for ln in lines if said in ln), None)  # it comes before "listening"
+        if line is None:
+            raise LaunchError("the physics server did not say where it serves Foxglove", "server")
+        port = int(line.rsplit(":", 1)[1])
+        host = self.where.host
+        return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
 
     def children(self) -> list[Child]:
         return [c for c in (self.kernels, self.router, self.server) if c] + self.agents
@@ -126,9 +143,14 @@ class Swarm:
             args += ["--listen", self.listen]
         if self.duration is not None:
             args += ["--duration", repr(self.duration)]
+        if self.foxglove is not None:
+            host = self.where.listen_host or self.where.host
+            args += ["--foxglove", f"[{host}]:{self.foxglove}" if ":" in host else f"{host}:{self.foxglove}"]
         self.server = Child("server", args, out / "logs" / "server.log", module="physics_server")
         if not self.server.wait_line("swarm-server: listening", 60):
             raise LaunchError(f"physics server did not start: {self.server.last_lines()}", "server")
+        if self.foxglove is not None:
+            self.foxglove_url = self._foxglove_url(self.server.lines)
         if kernels is not None:
             self._wait_compiled(kernels)
         for i, path in write_agent_configs(self.cfg, out / "agents").items():

@@ -11,9 +11,12 @@ import numpy as np
 import pinocchio as pin
 
 from launch.launcher import Placement, Swarm
+from launch.processes import Child
 from launch.scenario import Scenario
 from launch.text import counted
 from swarm import keys, protocol
+
+FOXGLOVE_PORT = 8765  # `swarm launch --foxglove`'s default: the Foxglove app's own default
 
 
 def load_displacement(first: np.ndarray, now: np.ndarray) -> np.ndarray:
@@ -72,9 +75,20 @@ class Status:
 
 
 def launch_live(
-    scn: Scenario, out: Path, seed: int, port: int, acl: bool = True, where: Placement | None = None
+    scn: Scenario,
+    out: Path,
+    seed: int,
+    port: int,
+    acl: bool = True,
+    where: Placement | None = None,
+    foxglove: int | None = None,
+    view: bool = False,
 ) -> int:
-    with Swarm(scn, out, seed=seed, duration=None, port=port, acl=acl, where=where) as swarm:
+    """Keep the world of `scn` running (Zenoh on `port`) until Ctrl-C, with a live status line.
+    With `foxglove` (a port), the server also serves the record's channels live to Foxglove;
+    with `view`, a `swarm view` window opens on it (its own process, stopped first)."""
+    swarm = Swarm(scn, out, seed=seed, duration=None, port=port, acl=acl, where=where, foxglove=foxglove)
+    with swarm:
         status = Status()
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)
         how = f"--zenoh-config {out / 'zenoh' / 'leader.json5'}" if acl else f"--connect {swarm.endpoint}"
@@ -84,14 +98,46 @@ def launch_live(
             f"`swarm leader push --force 10 0 0 --duration 1 {how}`; Ctrl-C stops",
             flush=True,
         )
+        if swarm.foxglove_url is not None:
+            print(
+                f"swarm: live in Foxglove: open {swarm.foxglove_url} (Open connection → Foxglove WebSocket)",
+                flush=True,
+            )
+        viewer = _open_viewer(swarm, out, acl) if view else None
         try:
             while True:
                 swarm.check()
+                if viewer is not None and not viewer.alive():
+                    code = viewer.stop()
+                    why = "" if code == 0 else f" (exit {code}: {viewer.last_lines(1)})"
+                    print(f"\nswarm: the viewer closed{why}; the world goes on, Ctrl-C stops it", flush=True)
+                    viewer = None
                 sys.stdout.write("\r" + status.line(swarm.n) + "\033[K")
                 sys.stdout.flush()
                 time.sleep(0.5)
         except KeyboardInterrupt:
             print("\nswarm: stopping", flush=True)
         finally:
+            if viewer is not None:
+                viewer.stop()
             sub.undeclare()
     return 0
+
+
+def _open_viewer(swarm: Swarm, out: Path, acl: bool) -> Child:
+    """`swarm view` on the running world, with the monitor's and the leader's credentials."""
+    link = ["--connect", swarm.endpoint]
+    if acl:
+        zenoh = out / "zenoh"
+        link = [
+            "--zenoh-config",
+            str(zenoh / "monitor.json5"),
+            "--leader-config",
+            str(zenoh / "leader.json5"),
+        ]
+    viewer = Child("viewer", ["view", "--world", swarm.world, *link], out / "logs" / "viewer.log")
+    print(
+        f"swarm: a viewer opens (log {out / 'logs' / 'viewer.log'}); close its window to stop watching",
+        flush=True,
+    )
+    return viewer

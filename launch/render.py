@@ -321,6 +321,80 @@ def snapshot(
     )
 
 
+def lower_floor(world: World) -> np.ndarray:
+    """Put the floor just below the mobile bases' boxes (in the physics their tops are flush
+    with it, which flickers when drawn); returns the floor's geom ids."""
+    m = world.model
+    bases = [m.geom(f"{fmt.frame_prefix(i)}base").id for i in range(world.layout.n) if world.mobile]
+    floor = np.flatnonzero((m.geom_type == 0) & (m.geom_bodyid == 0))  # mjGEOM_PLANE
+    if bases and len(floor):
+        bottom = min(float(m.geom_pos[g][2] - m.geom_size[g][2]) for g in bases)
+        m.geom_pos[floor, 2] = min(0.0, bottom - 1e-3)
+    return floor
+
+
+def camera_of(world: World, name: str, path: np.ndarray | None = None, camera: Any = None) -> Any:
+    """An MjvCamera (`camera`, or a new one) set to a preset (PRESETS) around the team, or to
+    the model's camera `name`. `path`: (K, 3) load positions (m, world) the preset also frames."""
+    import mujoco
+
+    m, w = world.model, world
+    cam = mujoco.MjvCamera() if camera is None else camera
+    if name not in PRESETS:
+        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        cam.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, name)
+        return cam
+    preset = PRESETS[name]
+    center, half = w.layout.load_center, w.layout.load_half_size
+    corners = center + half * np.array([[sx, sy, 0] for sx in (-1, 1) for sy in (-1, 1)])
+    points = [corners] + [p.base_pos[None] for p in w.layout.placements]
+    if path is not None and len(path):
+        points.append(np.asarray(path, float).reshape(-1, 3))
+    lookat, distance = team_framing(np.concatenate(points), center)
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = lookat
+    cam.distance = distance * preset.zoom
+    cam.azimuth, cam.elevation = preset.azimuth, preset.elevation
+    return cam
+
+
+def add_arrow(scn: Any, ends: tuple[np.ndarray, np.ndarray] | None, kind: Any, rgba: Sequence[float]) -> None:
+    """Append an arrow from ends[0] to ends[1] (world, m) to the scene `scn` (an MjvScene), if
+    it has room. MuJoCo's renderer draws mjGEOM_ARROW from its pos along its z axis over
+    size[2]/2, and mjGEOM_ARROW2 centred on its pos over size[2] (render_gl3.c), so both are
+    placed here by hand."""
+    import mujoco
+
+    if ends is None or scn.ngeom >= scn.maxgeom:
+        return
+    tail, head = np.asarray(ends[0], float), np.asarray(ends[1], float)
+    length = float(np.linalg.norm(head - tail))
+    if length <= 0:
+        return
+    quat, mat = np.zeros(4), np.zeros(9)
+    mujoco.mju_quatZ2Vec(quat, (head - tail) / length)
+    mujoco.mju_quat2Mat(mat, quat)
+    double = kind == mujoco.mjtGeom.mjGEOM_ARROW2
+    pos, size = ((tail + head) / 2, length) if double else (tail, 2 * length)
+    g = scn.geoms[scn.ngeom]
+    size3 = np.array([ARROW_WIDTH, ARROW_WIDTH, size])
+    mujoco.mjv_initGeom(g, kind, size3, pos, mat, np.asarray(rgba, np.float32))
+    g.category = mujoco.mjtCatBit.mjCAT_DECOR
+    scn.ngeom += 1
+
+
+def add_leader_arrows(scn: Any, world: World, wrench: np.ndarray, point: np.ndarray) -> None:
+    """The leader's force (on its line of action, at `point`) and torque (about the load's CoM)
+    as arrows in `scn`, for a world posed and through its kinematics."""
+    import mujoco
+
+    d, b = world.data, world.load_body
+    box = (d.xpos[b], d.xmat[b].reshape(3, 3), np.asarray(world.load_spec.half_size, dtype=float))
+    w = np.asarray(wrench, dtype=float)
+    add_arrow(scn, force_arrow(point, w[:3], box), mujoco.mjtGeom.mjGEOM_ARROW, FORCE_RGBA)
+    add_arrow(scn, torque_arrow(d.xipos[b], w[3:], box), mujoco.mjtGeom.mjGEOM_ARROW2, TORQUE_RGBA)
+
+
 class Renderer:
     """Turns FrameStates of one world into RGB frames, reusing one GL context and scene.
 
@@ -358,9 +432,8 @@ class Renderer:
         m.vis.quality.shadowsize = 1024
         m.vis.headlight.ambient[:] = 0.2
         m.vis.headlight.diffuse[:] = 0.4
-        self._lower_floor()
+        self._floor = lower_floor(world)
         self.hands = hand_geoms(m, world.layout.n)
-        self._load_half = np.asarray(world.load_spec.half_size, dtype=float)
         self._ctx = gl_context(self.backend, w, h)
         self._con: Any = None
         try:
@@ -377,34 +450,8 @@ class Renderer:
         self.rect = mujoco.MjrRect(0, 0, w, h)
         self._rgb = np.empty((h, w, 3), np.uint8)
 
-    def _lower_floor(self) -> None:
-        m, w = self.world.model, self.world
-        bases = [m.geom(f"{fmt.frame_prefix(i)}base").id for i in range(w.layout.n) if w.mobile]
-        self._floor = np.flatnonzero((m.geom_type == 0) & (m.geom_bodyid == 0))  # mjGEOM_PLANE
-        if bases and len(self._floor):
-            bottom = min(float(m.geom_pos[g][2] - m.geom_size[g][2]) for g in bases)
-            m.geom_pos[self._floor, 2] = min(0.0, bottom - 1e-3)
-
     def _camera(self, path: np.ndarray | None) -> Any:
-        import mujoco
-
-        m, w, cam = self.world.model, self.world, mujoco.MjvCamera()
-        if self.camera_name not in PRESETS:
-            cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-            cam.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name)
-            return cam
-        preset = PRESETS[self.camera_name]
-        center, half = w.layout.load_center, w.layout.load_half_size
-        corners = center + half * np.array([[sx, sy, 0] for sx in (-1, 1) for sy in (-1, 1)])
-        points = [corners] + [p.base_pos[None] for p in w.layout.placements]
-        if path is not None and len(path):
-            points.append(np.asarray(path, float).reshape(-1, 3))
-        lookat, distance = team_framing(np.concatenate(points), center)
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:] = lookat
-        cam.distance = distance * preset.zoom
-        cam.azimuth, cam.elevation = preset.azimuth, preset.elevation
-        return cam
+        return camera_of(self.world, self.camera_name, path)
 
     def pose(self, s: FrameState) -> None:
         """Set the world to `s`: joint and mocap positions, kinematics, hand colours."""
@@ -431,11 +478,7 @@ class Renderer:
         mujoco.mjv_updateScene(
             m, d, self.option, self.perturb, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene
         )
-        b = self.world.load_body
-        box = (d.xpos[b], d.xmat[b].reshape(3, 3), self._load_half)
-        w = np.asarray(s.leader_wrench, dtype=float)
-        self._arrow(force_arrow(s.leader_point, w[:3], box), mujoco.mjtGeom.mjGEOM_ARROW, FORCE_RGBA)
-        self._arrow(torque_arrow(d.xipos[b], w[3:], box), mujoco.mjtGeom.mjGEOM_ARROW2, TORQUE_RGBA)
+        add_leader_arrows(self.scene, self.world, s.leader_wrench, s.leader_point)
         mujoco.mjr_render(self.rect, self.scene, self._con)
         font, grid = mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos
         leader, per_line = overlay_layout(self.size[1], int(self._con.charHeight), len(s.contexts))
@@ -445,30 +488,6 @@ class Renderer:
             mujoco.mjr_overlay(font, grid.mjGRID_BOTTOMLEFT, self.rect, text, "", self._con)
         mujoco.mjr_readPixels(self._rgb, None, self.rect, self._con)
         return np.ascontiguousarray(self._rgb[::-1])  # GL's rows run bottom-up
-
-    def _arrow(self, ends: tuple[np.ndarray, np.ndarray] | None, kind: Any, rgba: Sequence[float]) -> None:
-        """Append an arrow from ends[0] to ends[1] (world, m) to the scene. MuJoCo's renderer
-        draws mjGEOM_ARROW from its pos along its z axis over size[2]/2, and mjGEOM_ARROW2
-        centred on its pos over size[2] (render_gl3.c), so both are placed here by hand."""
-        import mujoco
-
-        scn = self.scene
-        if ends is None or scn.ngeom >= scn.maxgeom:
-            return
-        tail, head = np.asarray(ends[0], float), np.asarray(ends[1], float)
-        length = float(np.linalg.norm(head - tail))
-        if length <= 0:
-            return
-        quat, mat = np.zeros(4), np.zeros(9)
-        mujoco.mju_quatZ2Vec(quat, (head - tail) / length)
-        mujoco.mju_quat2Mat(mat, quat)
-        double = kind == mujoco.mjtGeom.mjGEOM_ARROW2
-        pos, size = ((tail + head) / 2, length) if double else (tail, 2 * length)
-        g = scn.geoms[scn.ngeom]
-        size3 = np.array([ARROW_WIDTH, ARROW_WIDTH, size])
-        mujoco.mjv_initGeom(g, kind, size3, pos, mat, np.asarray(rgba, np.float32))
-        g.category = mujoco.mjtCatBit.mjCAT_DECOR
-        scn.ngeom += 1
 
     def close(self) -> None:
         """Free the render and GL contexts (idempotent)."""

@@ -10,6 +10,8 @@ import os
 from pathlib import Path
 from typing import NamedTuple
 
+from swarm.errors import UsageError
+
 WORLD_FILE = "world.json"
 
 
@@ -56,3 +58,35 @@ def running_worlds(root: Path = Path("runs")) -> list[RunningWorld]:
         if _is_server(pid):
             found.append(RunningWorld(folder, str(w["world"]), str(w["endpoint"]), bool(w["access_control"])))
     return found
+
+
+class Target(NamedTuple):
+    """Where a client goes: an endpoint to connect to (no access control), or the client config
+    of its role (access control), and the world's name."""
+
+    connect: str | None
+    zenoh_config: Path | None
+    world: str
+
+
+def find_target(connect: str | None, zenoh_config: Path | None, world: str, role: str) -> Target:
+    """As told (`connect` or `zenoh_config`), or else the one world running from this folder
+    (named `world` unless that is "default"), through its credential for `role` if it has access
+    control; UsageError if several are running. Nothing found: as told (Zenoh's defaults)."""
+    if connect is not None or zenoh_config is not None:
+        return Target(connect, zenoh_config, world)
+    worlds = running_worlds()
+    if world != "default":
+        worlds = [w for w in worlds if w.world == world]
+    if len(worlds) > 1:
+        folders = ", ".join(str(w.folder) for w in worlds)
+        w = worlds[0]
+        example = f"--zenoh-config {w.credential(role)}" if w.access_control else f"--connect {w.endpoint}"
+        n = len(worlds)
+        raise UsageError(f"{n} worlds are running from this folder ({folders}); say which, e.g. {example}")
+    if worlds:
+        w = worlds[0]
+        if w.access_control:
+            return Target(None, w.credential(role), w.world)
+        return Target(w.endpoint, None, w.world)
+    return Target(None, None, world)

@@ -51,6 +51,10 @@ from swarm.robot_description import panda_urdf_text
 
 log = logging.getLogger("swarm.server")
 
+# channel metadata key of a live-only copy of a channel (physics_server/foxglove_live.py): the
+# record's file leaves such channels out
+LIVE_COPY = "swarm.live_copy"
+
 PACKAGES = ("force-swarm", "mujoco", "eclipse-zenoh", "numpy", "msgpack", "foxglove-sdk", "pin")
 
 
@@ -231,7 +235,12 @@ class RecordWriter:
         self.path = path
         self.ctx = foxglove.Context()
         options = MCAPWriteOptions(compression_threads=0, profile=fmt.PROFILE, chunk_size=None)
-        self.writer = foxglove.open_mcap(path, context=self.ctx, writer_options=options)
+        self.writer = foxglove.open_mcap(
+            path,
+            context=self.ctx,
+            writer_options=options,
+            channel_filter=lambda ch: LIVE_COPY not in ch.metadata,  # asked once per channel
+        )
         self.n = world.layout.n
         self.flush_every_s, self.flush_wall_s = flush_every_s, flush_wall_s
         self._channels: dict[str, foxglove.Channel] = {}
@@ -239,6 +248,7 @@ class RecordWriter:
         self.tf = FrameTransformsChannel(fmt.TF, context=self.ctx)
         self.closed = False
         self.samples = 0
+        self.t = 0.0  # sim time of the latest sample (s)
         self._last_flush_t = 0.0
         self._last_flush_wall = time.monotonic()
         model = world.model
@@ -266,9 +276,15 @@ class RecordWriter:
                 "robots": str(self.n),
             },
         )
-        SceneUpdateChannel(fmt.SCENE, context=self.ctx).log(scene(model, self.tree.names), log_time=0)
+        scene_channel = SceneUpdateChannel(fmt.SCENE, context=self.ctx)
+        scene_msg = scene(model, self.tree.names)
+        scene_channel.log(scene_msg, log_time=0)
+        # what is logged once, at t=0, as (channel, encoded message): a live view sends it again
+        self.static: list[tuple[Any, bytes]] = [(scene_channel, scene_msg.encode())]
         for i in range(self.n):
-            self._log(fmt.robot_description(i), "swarm.RobotDescription", {"data": prefixed_urdf(i)}, 0.0)
+            topic, description = fmt.robot_description(i), {"data": prefixed_urdf(i)}
+            self._log(topic, "swarm.RobotDescription", description, 0.0)
+            self.static.append((self._channels[topic], json.dumps(description).encode()))
 
     def _channel(self, topic: str, schema: str) -> foxglove.Channel:
         ch = self._channels.get(topic)
@@ -289,6 +305,7 @@ class RecordWriter:
         """One state-rate sample: every numeric topic and the moving frames."""
         if self.closed:
             return
+        self.t = s.t
         for topic, schema, msg in fmt.sample_messages(s):
             self._log(topic, schema, msg, s.t)
         tree = self.tree
@@ -317,6 +334,13 @@ class RecordWriter:
         self.tf.log(FrameTransforms(transforms=tree.transforms(t, tree.static)), log_time=_ns(t))
         self.writer.flush()
         self._last_flush_t, self._last_flush_wall = t, now
+
+    def discard(self) -> None:
+        """Close and remove the file, quietly: for a run that ends before it starts."""
+        if not self.closed:
+            self.writer.close()
+            self.closed = True
+        self.path.unlink(missing_ok=True)
 
     def close(self, end: dict[str, Any] | None = None, t: float | None = None) -> None:
         """Write the end (the server's counters as metadata `end`), the summary section, and close."""

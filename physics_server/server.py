@@ -5,7 +5,7 @@ every command answering k, apply them and step. In `realtime` mode the wait ends
 wall-clock deadline instead. A late or missing command reuses the last torque and is counted.
 
     python -m physics_server --config FILE [--seed K] [--listen tcp/HOST:PORT] [--out DIR]
-                             [--duration S] [--zenoh-config FILE]
+                             [--duration S] [--zenoh-config FILE] [--foxglove [HOST:]PORT]
 
 `FILE` is a resolved configuration (`SwarmConfig` tables, as the launcher writes `config.json`).
 """
@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
@@ -155,17 +156,31 @@ def serve(
     duration: float | None,
     expect_script: int = 0,
     zenoh_config: Path | None = None,
+    foxglove: tuple[str, int] | None = None,
 ) -> int:
     """Run the world until `duration` (None: until SIGINT/SIGTERM). Returns an exit code. With
     `out_dir`, the run's record streams to `out_dir/record.mcap` and its counters go to
-    `out_dir/server.json` at the end; the record is closed whatever happens."""
+    `out_dir/server.json` at the end; the record is closed whatever happens. With `foxglove`
+    (host, port) too, the record's channels are served live on Foxglove's WebSocket protocol
+    (physics_server/foxglove_live.py)."""
+    if foxglove is not None and out_dir is None:
+        raise UsageError("--foxglove serves the run's record live: it needs --out DIR")
     sim = Simulation(cfg, seed)
-    writer = None
+    writer = live = None
     if out_dir is not None:
         writer = RecordWriter(out_dir / fmt.RECORD_FILE, cfg, sim.world, seed)
     try:
+        if writer is not None and foxglove is not None:
+            try:
+                live = LiveServer(writer, *foxglove, name=f"force-swarm world {cfg.scenario.world}")
+            except UsageError:
+                writer.discard()  # the run never started: no record of it
+                raise
+            log.info(f"swarm-server: foxglove live on {live.url}")
         return _serve(cfg, sim, seed, listen, out_dir, duration, expect_script, zenoh_config, writer)
     finally:
+        if live is not None:
+            live.stop()
         if writer is not None:
             writer.close()  # a no-op after a clean end
 
@@ -217,6 +232,11 @@ def _serve(
         )
         subs.append(
             session.declare_subscriber(keys.operator(world), direct(lambda s: enqueue(operator_q, s)))
+        )
+        # what a viewer rebuilds the world from (launch/view.py): the resolved config, on query
+        description = protocol.encode_description(world, cfg.to_tables())
+        describer = session.declare_queryable(
+            keys.world_description(world), lambda q: q.reply(q.key_expr, description)
         )
         where = ", ".join(listen)
         if zenoh_config is not None:
@@ -382,6 +402,7 @@ def _serve(
         wall = time.perf_counter() - wall0
         for s in subs:
             s.undeclare()
+        describer.undeclare()
         try:
             write_record()
         except Exception as exc:
@@ -481,7 +502,21 @@ def parser(prog: str = "python -m physics_server") -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="sim seconds (default: run until stopped)")
     p.add_argument("--expect-script", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--zenoh-config", type=Path, help="a complete Zenoh config (e.g. a router client)")
+    p.add_argument(
+        "--foxglove",
+        type=_foxglove_address,
+        metavar="[HOST:]PORT",
+        help="serve the record's channels live over Foxglove's WebSocket protocol (needs --out; 0: any port)",
+    )
     return p
+
+
+def _foxglove_address(text: str) -> tuple[str, int]:
+    """`--foxglove`'s value (`parse_address`), refused as argparse refuses a bad option."""
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def read_config(path: Path) -> SwarmConfig:
@@ -506,6 +541,7 @@ def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
         args.duration,
         args.expect_script,
         args.zenoh_config,
+        getattr(args, "foxglove", None),  # `swarm server` has no --foxglove
     )
 
 

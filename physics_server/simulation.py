@@ -393,6 +393,10 @@ class Simulation:
             self.answering(),
             stopped=np.flatnonzero(self.guards.stopped).tolist(),
             contexts=contexts,
+            qpos=w.data.qpos,
+            mocap_pos=w.data.mocap_pos,
+            mocap_quat=w.data.mocap_quat,
+            leader_point=self.leader.point(),
         )
 
     def answering(self, window: int = 100) -> int:

@@ -5,9 +5,10 @@ that the server joins as the client `server`. Every key comes from `swarm.keys`.
 
 Rights, least privilege (each user only what its role needs):
 - server (the physics server): put every robot's sensors and the world state; subscribe to and
-  receive every robot's command and telemetry, the leader topic and the operator topic;
-- monitor (recorders, the launcher's status line): subscribe to and receive every key of the
-  world; it puts nothing;
+  receive every robot's command and telemetry, the leader topic and the operator topic; answer
+  queries for the world's description;
+- monitor (recorders, the launcher's status line, `swarm view`): subscribe to and receive every
+  key of the world, and query the world's description; it puts nothing;
 - leader: put to the leader topic only;
 - operator: put to the operator topic only (e.g. reset a stopped robot);
 - robot<i> (an agent): subscribe to its own sensors only, put its own command and its own
@@ -51,8 +52,26 @@ def _subscribe(rid: str, key_exprs: list[str]) -> list[dict[str, Any]]:
     ]
 
 
+def _answer(rid: str, key_exprs: list[str]) -> list[dict[str, Any]]:
+    """Declare a queryable on `key_exprs`, be sent the queries and send the replies."""
+    return [
+        _rule(f"{rid}_queryable", ["ingress"], ["declare_queryable"], key_exprs),
+        _rule(f"{rid}_queried", ["egress"], ["query"], key_exprs),
+        _rule(f"{rid}_reply", ["ingress"], ["reply"], key_exprs),
+    ]
+
+
+def _ask(rid: str, key_exprs: list[str]) -> list[dict[str, Any]]:
+    """Query `key_exprs` and be sent the replies."""
+    return [
+        _rule(f"{rid}_query", ["ingress"], ["query"], key_exprs),
+        _rule(f"{rid}_answered", ["egress"], ["reply"], key_exprs),
+    ]
+
+
 def access_control(world: str, n: int) -> dict[str, Any]:
     everything, leader, operator = keys.everything(world), keys.leader_wrench(world), keys.operator(world)
+    description = keys.world_description(world)
     sensors = [keys.sensors(world, i) for i in range(n)]
     commands = [keys.cmd(world, i) for i in range(n)]
     telemetry = [keys.telemetry(world, i) for i in range(n)]
@@ -64,8 +83,9 @@ def access_control(world: str, n: int) -> dict[str, Any]:
             _rule("server_put", ["ingress"], ["put"], [*sensors, keys.world_state(world)]),
             _rule("server_matching", ["egress"], ["declare_subscriber"], [everything]),
             *_subscribe("server", [*commands, *telemetry, leader, operator]),
+            *_answer("server", [description]),
         ],
-        "monitor": _subscribe("monitor", [everything]),
+        "monitor": [*_subscribe("monitor", [everything]), *_ask("monitor", [description])],
         "leader": _publish("leader", [leader]),
         "operator": _publish("operator", [operator]),
     }

@@ -6,6 +6,8 @@ so several worlds can share a network.
     swarm/<world>/robot/<i>/telemetry agent i → server (its own estimates, for the record only)
     swarm/<world>/leader/wrench       leader → server
     swarm/<world>/world/state         server → monitors (ground truth; never an agent)
+    swarm/<world>/world/description   server → monitors, on query (the resolved config a viewer
+                                      rebuilds the world from; never an agent)
     swarm/<world>/operator            operator → server (e.g. reset a stopped robot)
 """
 
@@ -44,6 +46,12 @@ def leader_wrench(world: str) -> str:
 def world_state(world: str) -> str:
     """Ground truth, for monitoring and recording only: no agent may subscribe to it."""
     return f"{world_prefix(world)}/world/state"
+
+
+def world_description(world: str) -> str:
+    """The server's queryable: the world's resolved configuration, for a viewer to rebuild the
+    MuJoCo world it mirrors (launch/view.py); monitors only."""
+    return f"{world_prefix(world)}/world/description"
 
 
 def operator(world: str) -> str:

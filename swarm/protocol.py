@@ -193,6 +193,16 @@ class WorldState(NamedTuple):
     answering: int  # robots that answered recently
     stopped: tuple[int, ...] = ()  # the robots in a safe stop
     contexts: tuple[int, ...] = ()  # each robot's context as it last reported it (−1: not yet)
+    # the whole MuJoCo world, for a viewer that mirrors it (launch/view.py): (nq,) joint
+    # positions, (nmocap, 3) and (nmocap, 4) mocap poses, and where the leader pushes (3,), world
+    qpos: np.ndarray = np.zeros(0)
+    mocap_pos: np.ndarray = np.zeros((0, 3))
+    mocap_quat: np.ndarray = np.zeros((0, 4))
+    leader_point: np.ndarray = np.zeros(3)
+
+
+WORLD_MAX_QPOS = 4096  # joint positions a world state may carry (16 robots on bases: about 200)
+WORLD_MAX_MOCAP = 256  # mocap bodies
 
 
 # --- sensors: server -> agent i ------------------------------------------------------------------
@@ -484,11 +494,18 @@ def encode_world_state(
     answering: int,
     stopped: Sequence[int] = (),
     contexts: Sequence[int] = (),
+    qpos: ArrayLike = (),
+    mocap_pos: ArrayLike = (),
+    mocap_quat: ArrayLike = (),
+    leader_point: ArrayLike = (0.0, 0.0, 0.0),
 ) -> bytes:
     """`load_pose` is [pos, quat wxyz]; `load_twist` [linear, angular] in the world frame;
     `leader_wrench` the applied [force, torque] about the load's CoM (world); `hand_poses` N×7;
-    `stopped` the robots in a safe stop; `contexts` each robot's context as it reported it."""
+    `stopped` the robots in a safe stop; `contexts` each robot's context as it reported it;
+    `qpos`, `mocap_pos` (K×3) and `mocap_quat` (K×4) the whole MuJoCo world's pose, and
+    `leader_point` where the leader pushes (m, world), for a viewer that mirrors the world."""
     hp = np.asarray(hand_poses, dtype=_F64)
+    mp, mq = np.asarray(mocap_pos, dtype=_F64), np.asarray(mocap_quat, dtype=_F64)
     return _packb(
         {
             "v": VERSION,
@@ -503,6 +520,10 @@ def encode_world_state(
             "answering": answering,
             "stopped": [int(i) for i in stopped],
             "contexts": [int(c) for c in contexts],
+            "qpos": pack_array(qpos),
+            "mocap_pos": pack_array(mp),
+            "mocap_quat": pack_array(mq),
+            "leader_point": pack_array(leader_point),
         }
     )
 
@@ -522,7 +543,26 @@ def decode_world_state(payload: bytes) -> WorldState:
         answering=_int(m, k, "answering"),
         stopped=_ints(m, k, "stopped", n, 0, n - 1),
         contexts=_ints(m, k, "contexts", n, -1, 2**31 - 1),
+        qpos=_optional_array(m, k, "qpos", WORLD_MAX_QPOS, 1),
+        mocap_pos=_optional_array(m, k, "mocap_pos", 3 * WORLD_MAX_MOCAP, 3).reshape(-1, 3),
+        mocap_quat=_optional_array(m, k, "mocap_quat", 4 * WORLD_MAX_MOCAP, 4).reshape(-1, 4),
+        leader_point=_array(m, k, "leader_point", 3) if "leader_point" in m else np.zeros(3),
     )
+
+
+def _optional_array(msg: dict[str, Any], kind: str, name: str, most: int, step: int) -> np.ndarray:
+    """An optional float64 array of at most `most` values, a multiple of `step` of them
+    (absent: empty), all finite."""
+    raw = msg.get(name, b"")
+    if not isinstance(raw, bytes):
+        raise ProtocolError("type", f"{kind}.{name}: expected float64 bytes, got {type(raw).__name__}")
+    if len(raw) % (8 * step) or len(raw) > 8 * most:
+        what = f"{len(raw)} bytes, not a multiple of {step} float64 up to {most}"
+        raise ProtocolError("length", f"{kind}.{name}: {what}")
+    a = np.frombuffer(raw, dtype=_F64)
+    if not np.isfinite(a).all():
+        raise ProtocolError("nonfinite", f"{kind}.{name}: non-finite value")
+    return a
 
 
 def _ints(msg: dict[str, Any], kind: str, name: str, most: int, lo: int, hi: int) -> tuple[int, ...]:
@@ -535,6 +575,32 @@ def _ints(msg: dict[str, Any], kind: str, name: str, most: int, lo: int, hi: int
     if not all(lo <= x <= hi for x in v):
         raise ProtocolError("range", f"{kind}.{name}: expected integers in [{lo}, {hi}]")
     return tuple(v)
+
+
+# --- the world's description: server -> monitors, on query -------------------------------------
+
+DESCRIPTION_MAX_BYTES = 1 << 20  # a resolved config is a few kB
+
+
+def encode_description(world: str, tables: dict[str, Any]) -> bytes:
+    """The world's resolved configuration (`SwarmConfig.to_tables()`), which a viewer rebuilds
+    the MuJoCo world from; `world` is the world's name."""
+    return _packb({"v": VERSION, "kind": "description", "world": world, "config": tables})
+
+
+def decode_description(payload: bytes) -> tuple[str, dict[str, Any]]:
+    """(world name, config tables); ProtocolError on anything else. The tables are checked by
+    `SwarmConfig.from_tables`, not here."""
+    k = "description"
+    if len(payload) > DESCRIPTION_MAX_BYTES:
+        raise ProtocolError("length", f"{k}: {len(payload)} bytes, more than {DESCRIPTION_MAX_BYTES}")
+    m = _loads(payload, k)
+    world, tables = _field(m, k, "world"), _field(m, k, "config")
+    if not isinstance(world, str):
+        raise ProtocolError("type", f"{k}.world: expected a string, got {type(world).__name__}")
+    if not isinstance(tables, dict):
+        raise ProtocolError("type", f"{k}.config: expected a map, got {type(tables).__name__}")
+    return world, tables
 
 
 # --- telemetry: agent i -> server (into the record only; no agent may read it) -------------------

@@ -386,3 +386,29 @@ def test_an_agents_telemetry_reaches_the_server_and_no_other_agent(router):
     settle()
     assert server.count(payload=b"t0") == N and server_other.count() == 0
     assert peer.count() == 0 and peer_wild.count(payload=b"t0") == 0 and peer_wild.count(payload=SPOOF) == 0
+
+
+def test_only_a_monitor_may_ask_for_the_worlds_description(router):
+    """`swarm view` rebuilds the world from the server's description (its resolved config); a
+    robot, the leader or the operator asking for it gets no answer, and nobody else may answer."""
+    _, session = router
+    server = session("server")
+    answer = protocol.encode_description(W, {"scenario": {"name": "team"}})
+    queryable = server.declare_queryable(keys.world_description(W), lambda q: q.reply(q.key_expr, answer))
+    impostor = session("robot1", "impostor").declare_queryable(
+        keys.world_description(W), lambda q: q.reply(q.key_expr, SPOOF)
+    )
+    settle()
+
+    def ask(user):
+        return [
+            r.ok.payload.to_bytes() for r in session(user).get(keys.world_description(W), timeout=2.0) if r.ok
+        ]
+
+    try:
+        assert ask("monitor") == [answer]  # the server's answer, not the robot's
+        for user in ("robot0", "robot1", "leader", "operator"):
+            assert ask(user) == [], user
+    finally:
+        queryable.undeclare()
+        impostor.undeclare()

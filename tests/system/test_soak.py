@@ -2,8 +2,10 @@
 random bounded leader pushes, then stopped with Ctrl-C; memory stays flat and the run's files are
 whole.
 
-One code path, `soak(duration_s, warmup_s)`, two lengths: 600 s of wall time with a 60 s warm-up
-(marked `slow`), and 60 s with a 15 s warm-up (the default run; about 70 s in all). Wall time
+One code path, `soak(duration_s, warmup_s)`, three lengths: 600 s of wall time with a 60 s
+warm-up and 60 s with a 15 s warm-up (both marked `slow`), and 30 s with a 10 s warm-up (the
+default run, about 40 s in all: five samples from the warm-up on, which keeps the default test run
+under its 10 minutes). Wall time
 counts from the launcher's "N robots running on" line (every agent has answered, the world steps).
 
 - Leader: a plan drawn up front from a seeded RNG (`SEED`), so the same messages go out in the
@@ -317,7 +319,8 @@ def soak(started, out: Path, duration_s: float, warmup_s: float) -> None:
 @pytest.mark.parametrize(
     "duration_s, warmup_s",
     [
-        pytest.param(60.0, 15.0, id="60s"),
+        pytest.param(30.0, 10.0, id="30s"),
+        pytest.param(60.0, 15.0, id="60s", marks=pytest.mark.slow),
         pytest.param(600.0, 60.0, id="10min", marks=pytest.mark.slow),
     ],
 )

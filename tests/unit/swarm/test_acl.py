@@ -53,8 +53,13 @@ def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command_and_te
     monitor = [rules[r] for r in policies["monitor"]["rules"]]
     assert sorted((r["flows"], r["messages"], r["key_exprs"]) for r in monitor) == [
         (["egress"], ["put"], [keys.everything(W)]),
+        (["egress"], ["reply"], [keys.world_description(W)]),
         (["ingress"], ["declare_subscriber"], [keys.everything(W)]),
-    ]  # a monitor only reads
+        (["ingress"], ["query"], [keys.world_description(W)]),
+    ]  # a monitor only reads: the world's samples, and the description it asks for
+    for user in ("leader", "operator", "robot0", "robot1"):  # nobody else may ask for it
+        own = [rules[r] for r in policies[user]["rules"]]
+        assert not [r for r in own if "query" in r["messages"] or "reply" in r["messages"]]
     server = [rules[r] for r in policies["server"]["rules"]]
     server_puts = {e for r in server if r["flows"] == ["ingress"] and r["messages"] == ["put"]
                    for e in r["key_exprs"]}  # fmt: skip

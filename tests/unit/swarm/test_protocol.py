@@ -260,3 +260,60 @@ def test_every_rejection_message_is_one_line():
 
 def test_reasons_are_the_documented_set():
     assert {b[3] for b in BAD} == set(protocol.REASONS)
+
+
+def test_world_state_carries_the_whole_world_for_a_viewer():
+    qpos, mpos, mquat = RNG.normal(size=47), RNG.normal(size=(2, 3)), RNG.normal(size=(2, 4))
+    point = RNG.normal(size=3)
+    payload = protocol.encode_world_state(
+        3, 0.5, RNG.normal(size=7), np.zeros(6), np.zeros(6), HANDS, 4,
+        qpos=qpos, mocap_pos=mpos, mocap_quat=mquat, leader_point=point,
+    )  # fmt: skip
+    w = protocol.decode_world_state(payload)
+    np.testing.assert_array_equal(w.qpos, qpos)
+    np.testing.assert_array_equal(w.mocap_pos, mpos)
+    np.testing.assert_array_equal(w.mocap_quat, mquat)
+    np.testing.assert_array_equal(w.leader_point, point)
+    # an older sender's message, without them: empty, and the leader at the origin
+    old = msgpack.unpackb(payload, raw=False)
+    for k in ("qpos", "mocap_pos", "mocap_quat", "leader_point"):
+        del old[k]
+    w = protocol.decode_world_state(msgpack.packb(old))
+    assert w.qpos.shape == (0,) and w.mocap_pos.shape == (0, 3) and w.mocap_quat.shape == (0, 4)
+    np.testing.assert_array_equal(w.leader_point, np.zeros(3))
+
+
+@pytest.mark.parametrize(
+    "field, raw, reason",
+    [
+        ("qpos", b"\x00" * 8 * (protocol.WORLD_MAX_QPOS + 1), "length"),
+        ("mocap_pos", b"\x00" * 8 * 4, "length"),  # not rows of three
+        ("mocap_quat", np.array([1.0, 0, 0, np.nan]).tobytes(), "nonfinite"),
+        ("qpos", [0.0, 1.0], "type"),
+        ("leader_point", b"", "length"),
+    ],
+)
+def test_world_state_rejects_a_bad_world_pose(field, raw, reason):
+    msg = msgpack.unpackb(
+        protocol.encode_world_state(1, 0.0, np.zeros(7), np.zeros(6), np.zeros(6), HANDS, 4)
+    )
+    msg[field] = raw
+    with pytest.raises(protocol.ProtocolError) as e:
+        protocol.decode_world_state(msgpack.packb(msg))
+    assert e.value.reason == reason and field in str(e.value)
+
+
+def test_description_round_trip_and_bad_ones():
+    tables = {"scenario": {"name": "team"}, "robots": {"count": 4}}
+    assert protocol.decode_description(protocol.encode_description("w", tables)) == ("w", tables)
+    bad = [
+        b"\xc1",  # not msgpack
+        msgpack.packb({"v": 1, "kind": "description", "world": "w"}),  # no config
+        msgpack.packb({"v": 1, "kind": "description", "world": 3, "config": {}}),
+        msgpack.packb({"v": 1, "kind": "description", "world": "w", "config": [1]}),
+        msgpack.packb({"v": 1, "kind": "world", "world": "w", "config": {}}),
+        b"\x00" * (protocol.DESCRIPTION_MAX_BYTES + 1),
+    ]
+    for payload in bad:
+        with pytest.raises(protocol.ProtocolError):
+            protocol.decode_description(payload)

@@ -55,7 +55,8 @@ REQUIRED = object()
 
 
 class F(NamedTuple):
-    """One field: `type` is uint, float, duration (float ≥ 0 or +inf), bool, choice or array."""
+    """One field: `type` is uint, float, duration (float ≥ 0 or +inf), bool, choice, array or
+    varray (any number of rows of `n` float64, up to `most` values)."""
 
     name: str
     type: str
@@ -63,10 +64,16 @@ class F(NamedTuple):
     choices: tuple[str, ...] = ()
     default: Any = REQUIRED  # a value for an optional field, or a factory (called when absent)
     low: str = ""  # "" (any), ">=0" or ">0"
+    most: int = 0  # a varray's most values
 
 
 def _arr(name: str, n: int, default: Any = REQUIRED) -> F:
     return F(name, "array", n, default=default)
+
+
+def _rows(name: str, n: int, most: int) -> F:
+    """An optional varray of rows of `n` (absent: no rows)."""
+    return F(name, "varray", n, default=lambda: np.zeros((0, n)) if n > 1 else np.zeros(0), most=most)
 
 
 SCHEMA: dict[str, tuple[F, ...]] = {
@@ -117,6 +124,10 @@ SCHEMA: dict[str, tuple[F, ...]] = {
         F("answering", "uint"),
         F("stopped", "ids", default=lambda: ()),  # robot ids, 0 to n − 1
         F("contexts", "contexts", default=lambda: ()),  # a context index per robot, −1 unknown
+        _rows("qpos", 1, protocol.WORLD_MAX_QPOS),
+        _rows("mocap_pos", 3, 3 * protocol.WORLD_MAX_MOCAP),
+        _rows("mocap_quat", 4, 4 * protocol.WORLD_MAX_MOCAP),
+        _arr("leader_point", 3, default=lambda: np.zeros(3)),
     ),
 }
 RECORDS = {
@@ -174,6 +185,16 @@ def _judge_field(f: F, value: Any, values: dict[str, Any]) -> str | None:
             return "range"
         if f.low == ">0" and not value > 0:
             return "range"
+    elif f.type == "varray":
+        if type(value) is not bytes:
+            return "type"
+        if len(value) % (8 * f.n) or len(value) > 8 * f.most:
+            return "length"
+        if not _all_finite(value):
+            return "nonfinite"
+        value = np.frombuffer(value, dtype="<f8")
+        if f.n > 1:
+            value = value.reshape(-1, f.n)
     else:
         n = f.n
         if f.name == "hand_poses":
@@ -256,6 +277,7 @@ def assert_same(got: Any, want: Any, names: tuple[str, ...] | None = None) -> No
 
 
 SHAPES = {(kind, f.name): (f.n,) for kind, fields in SCHEMA.items() for f in fields if f.type == "array"}
+ROWS = {(kind, f.name): f.n for kind, fields in SCHEMA.items() for f in fields if f.type == "varray"}
 CHOICES = {(kind, f.name): f.choices for kind, fields in SCHEMA.items() for f in fields if f.choices}
 
 
@@ -264,7 +286,11 @@ def assert_sane(kind: str, rec: Any) -> None:
     assert type(rec) is RECORDS[kind]
     for name, value in zip(rec._fields, rec):
         if isinstance(value, np.ndarray):
-            shape = (rec.n, 7) if name == "hand_poses" else SHAPES[kind, name]
+            if (kind, name) in ROWS:
+                n = ROWS[kind, name]
+                shape = (len(value),) if n == 1 else (value.shape[0], n)
+            else:
+                shape = (rec.n, 7) if name == "hand_poses" else SHAPES[kind, name]
             assert value.shape == shape and value.dtype == np.float64, name
             assert np.isfinite(value).all(), name
         elif isinstance(value, bool):
@@ -362,7 +388,7 @@ def valid_operator(draw: st.DrawFn) -> tuple[bytes, Any]:
 
 @st.composite
 def valid_world(draw: st.DrawFn) -> tuple[bytes, Any]:
-    n = draw(st.integers(0, 6))
+    n, k = draw(st.integers(0, 6)), draw(st.integers(0, 3))
     hands = draw(st.lists(finite, min_size=7 * n, max_size=7 * n))
     want = protocol.WorldState(
         seq=draw(uint),
@@ -375,6 +401,14 @@ def valid_world(draw: st.DrawFn) -> tuple[bytes, Any]:
         answering=draw(uint),
         stopped=tuple(draw(st.lists(st.integers(0, max(n - 1, 0)), max_size=n))) if n else (),
         contexts=tuple(draw(st.lists(st.integers(-1, 5), min_size=n, max_size=n))),
+        qpos=np.array(draw(st.lists(finite, max_size=40)), dtype=np.float64),
+        mocap_pos=np.array(draw(st.lists(finite, min_size=3 * k, max_size=3 * k)), dtype=np.float64).reshape(
+            k, 3
+        ),
+        mocap_quat=np.array(draw(st.lists(finite, min_size=4 * k, max_size=4 * k)), dtype=np.float64).reshape(
+            k, 4
+        ),
+        leader_point=draw(vec(3)),
     )
     kw = want._asdict()
     del kw["n"]
@@ -454,6 +488,9 @@ def field_values(f: F) -> st.SearchStrategy[Any]:
         return st.sampled_from(f.choices) | st.sampled_from(every + protocol.OPERATOR_ACTIONS) | st.text()
     if f.type in ("ids", "contexts"):
         return st.lists(ints | st.sampled_from([-1, 0, 1, 2, True, 1.0, "0"]), max_size=8)
+    if f.type == "varray":
+        rows = st.integers(0, 4).flatmap(lambda k: st.lists(floats, min_size=k * f.n, max_size=k * f.n))
+        return rows.map(f64) | array_bytes
     n = f.n if f.name != "hand_poses" else 7 * 2
     exact = st.lists(floats, min_size=n, max_size=n).map(f64)
     return exact | st.binary(min_size=8 * n, max_size=8 * n) | array_bytes
@@ -625,7 +662,8 @@ def mutate(data: st.DataObject, kind: str, msg: dict[Any, Any], touched: set[Any
         msg[name] = data.draw(_retyped(msg.get(name)), label=f"{name} =")
         touched.add(name)
     elif op == "array" and kind != "operator":  # the one kind without arrays
-        f = data.draw(st.sampled_from([f for f in fields.values() if f.type == "array"]), label="array")
+        arrays = [f for f in fields.values() if f.type in ("array", "varray")]
+        f = data.draw(st.sampled_from(arrays), label="array")
         raw = msg.get(f.name)
         raw = raw if isinstance(raw, bytes) else bytes(8 * f.n)
         how = data.draw(st.sampled_from(["short", "long", "odd", "nonfinite", "bits"]), label=f.name)
