@@ -408,6 +408,8 @@ def run_view(
                 log.warning(
                     "swarm view: the server does not hear this leader (no leader credential?); watching only"
                 )
+        else:
+            log.info("swarm view: watching only (--watch, or a monitor credential without --leader-config)")
         t0 = time.monotonic()
         while mirror.latest()[0] is None:
             if time.monotonic() - t0 > FIRST_STATE_S:
@@ -464,7 +466,7 @@ def _loop(
     rtf = 0.0
     hint = "double-click the load, then Ctrl+right-drag: pull, Ctrl+left-drag: twist"
     if link is None:
-        hint = "watching only (no leader credential)"
+        hint = "watching only"
     drag_text = hint
     period = 1.0 / fps
     log.info(f"swarm view: showing world {mirror.nq} joint positions, {n} robots")
