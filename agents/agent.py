@@ -13,6 +13,7 @@ from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
 from agents.kernel_cache import warm
 from agents.load_belief import BeliefSample, initial_belief, make_belief
+from agents.membership import Membership
 from agents.model import RobotModel
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
@@ -28,6 +29,7 @@ class Action(NamedTuple):
     status: str  # "ok" or "fault"
     base: np.ndarray | None  # (3,) base velocity setpoint [vx, vy, ω], own frame; None if fixed
     belief: BeliefSample | None  # the load belief, when it was revised this tick (for logs)
+    grip: str | None = None  # its own gripper: "close" while it takes hold again, else None
 
 
 class Agent:
@@ -63,6 +65,12 @@ class Agent:
         self.ticks = 0
         self.wrench: np.ndarray | None = None  # the latest guiding-wrench estimate
         self.tau = np.zeros(7)
+        self.grasped: bool | None = None  # its own grasp, as it last read it
+        self.membership = Membership(
+            cfg=cfg.membership, gains=cfg.baselines, k_posture=cfg.law_gains.k_posture, dt=DT
+        )
+        self.grip: str | None = None
+        self.grasp_changes: list[tuple[float, bool]] = []  # (t, closed) at each change it saw
 
     def step(self, s: SensorReading) -> Action:
         """The action answering one (decoded) sensor reading."""
@@ -78,7 +86,7 @@ class Agent:
             tau, status = self.limiter.last.copy(), "fault"
         self.tau = self.limiter(tau)
         self.ticks += 1
-        return Action(self.tau, status, self.base_cmd, sample)
+        return Action(self.tau, status, self.base_cmd, sample, self.grip)
 
     def _control(self, s: SensorReading) -> tuple[np.ndarray, BeliefSample | None]:
         model, tick, base = self.model, self.ticks, self.base
@@ -94,7 +102,22 @@ class Agent:
         self.wrench = wrench = estimator.update(s, gravity)
         sample = belief.after_wrench(tick, s, wrench, gravity, estimator.tare.done) or sample
         obs = Observation(s.t, s.q, s.dq, estimator.ddq, wrench, s.heading)
+        # a helper leaving (its grasp opens) or joining again (it closes after it had opened);
+        # the first close of a grasp that starts open is the scenario's start, not a join
+        if self.started and self.grasped is not None and s.grasp != self.grasped:
+            if not s.grasp or self.grasp_changes:
+                self._grasp_changed(s.grasp, obs)
+        self.grasped = s.grasp
         tau = None
+        free = self.membership.step(model, s.q, s.dq, s.t, s.handle) if self.grasp_changes else None
+        self.grip = free.grip if free is not None else None
+        if free is not None and free.tare:
+            estimator.tare.restart()
+        if free is not None and free.tau is not None:  # away from the load: its own hand's law
+            if base is not None:
+                follows = base.update(model, np.eye(2), True) if free.base_follows else np.zeros(3)
+                self.base_cmd = follows
+            return free.tau, sample
         if belief.drives_arm:
             tau, excited = belief.torque(tick, s, gravity)
             sample = excited or sample
@@ -108,6 +131,22 @@ class Agent:
         if base is not None:
             self.base_cmd = base.update(model, *self.law.base_follows())
         return tau, sample
+
+    def _grasp_changed(self, closed: bool, obs: Observation) -> None:
+        """Its own grasp opened (it left the team) or closed (it joined): its share goes, or is
+        taken up again, and the law starts afresh where the hand is now, so that it holds there
+        (a new null origin, a new posture, the base's own start)."""
+        self.grasp_changes.append((obs.t, closed))
+        if closed:
+            self.belief.take_hold(obs.t, self._believe)
+            self.membership.took_hold(obs.t)
+            self.law.start(self.model, obs)
+        else:
+            self._believe(0.0, np.zeros(3))
+            self.belief.let_go(obs.t)
+            self.membership.let_go(self.model, obs.q, obs.t)
+            if self.base is not None:  # where the hand sat on the base: the join drives back to it
+                self.base.start(self.model)
 
     def _believe(self, mass: float, tcp_com: np.ndarray) -> None:
         """A new belief about this robot's share, for the model (eq. 1), the wrench estimate

@@ -78,15 +78,38 @@ class HoldController(_Share):
         self.switches: list[Switch] = []
 
     def start(self, model: RobotModel, obs: Observation) -> None:
+        self.start_at(model, obs.q)
+
+    def start_at(self, model: RobotModel, q: np.ndarray) -> None:
+        """Hold the TCP where it is now (the setpoint p0, R0), and the posture at `q`."""
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
-        self.posture.start(model, obs.q)
+        self.posture.start(model, q)
+
+    def move_towards(self, goal_p: np.ndarray, goal_R: np.ndarray, dp: float, dtheta: float) -> None:
+        """Move the setpoint towards a goal pose (base frame) by at most `dp` m and `dtheta` rad."""
+        step = goal_p - self.p0
+        n = float(np.linalg.norm(step))
+        self.p0 = goal_p.copy() if n <= dp else self.p0 + step * (dp / n)
+        w = pin.log3(goal_R.dot(self.R0.T))  # the turn left to go, base axes
+        a = float(np.linalg.norm(w))
+        self.R0 = goal_R.copy() if a <= dtheta else pin.exp3(w * (dtheta / a)).dot(self.R0)
+
+    def at(self, model: RobotModel, tol_m: float, tol_rad: float) -> bool:
+        """Is the TCP within `tol_m` and `tol_rad` of the setpoint?"""
+        e_p = float(np.linalg.norm(self.p0 - model.base_p_tcp))
+        e_r = float(np.linalg.norm(pin.log3(self.R0.dot(model.base_R_tcp.T))))
+        return e_p <= tol_m and e_r <= tol_rad
 
     def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
+        return self.torque_at(model, obs.q, obs.dq)
+
+    def torque_at(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """The impedance about the setpoint, the posture on the self-motion, and C q̇ + g."""
         J = model.base_J_tcp
         self._err[:3] = self.p0 - model.base_p_tcp
         self._err[3:] = pin.log3(self.R0.dot(model.base_R_tcp.T))  # rotation error, base frame
         wrench = self.K * self._err - self.D * model.base_v_tcp
-        out: np.ndarray = wrench.dot(J) + self.posture.torque(model, obs.q, obs.dq) + model.nle
+        out: np.ndarray = wrench.dot(J) + self.posture.torque(model, q, dq) + model.nle
         return out
 
 

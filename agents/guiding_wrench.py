@@ -61,6 +61,12 @@ class Tare:
         self._done = bool(k >= skip + n)
         return self._done
 
+    def restart(self) -> None:
+        """Tare again from now (a helper about to take hold again, its hand free and still)."""
+        self.counts[0] = 0
+        self.acc[:] = 0.0
+        self._done = False
+
     def finish(self, bias: np.ndarray) -> None:
         """End the tare now with a bias found elsewhere."""
         self.bias[:] = bias

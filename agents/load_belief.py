@@ -14,6 +14,11 @@ revise it during the run through `believe(mass, com)`, which the agent routes to
 
 A strategy's `before_wrench` runs before the tick's wrench estimate and `after_wrench` after it;
 both return a `BeliefSample` (for the agent's logs) when they revised the belief this tick.
+
+A helper may leave and join (issue 15): when the agent's own grasp opens, it holds nothing, so
+its model carries no share (`let_go`, the agent believes 0 kg); when the grasp closes again, each
+strategy takes its share up again as it did the first time (`take_hold`). Nobody tells the agent
+why; its grasp is its own reading.
 """
 
 from __future__ import annotations
@@ -55,6 +60,14 @@ class ConfiguredShare:
     def __init__(self, cfg: LoadBelief):
         self.initial_mass = max(0.0, cfg.share_mass) * (1.0 + cfg.mass_bias)
         self.initial_com = np.array(cfg.share_com, dtype=float)
+        self.configured = (self.initial_mass, self.initial_com.copy())  # taken up again on a regrasp
+
+    def let_go(self, t: float) -> None:
+        """The grasp opened at `t` (s): the agent holds nothing now (it believes 0 kg itself)."""
+
+    def take_hold(self, t: float, believe: Believe) -> None:
+        """The grasp closed again at `t` (s): take the share up again (the configured one)."""
+        believe(*self.configured)
 
     def torque(
         self, tick: int, s: SensorReading, gravity: np.ndarray
@@ -85,6 +98,12 @@ class KnownShare(ConfiguredShare):
         self.model, self.believe, self.ramp_s = model, believe, ramp_s
         self.t0: float | None = None
 
+    def let_go(self, t: float) -> None:
+        self.t0 = None  # ramped in again from the next close
+
+    def take_hold(self, t: float, believe: Believe) -> None:
+        self.t0 = t
+
     def before_wrench(self, tick: int, s: SensorReading) -> BeliefSample | None:
         if not s.grasp:
             return None
@@ -107,6 +126,11 @@ class ExcitedEstimate(ConfiguredShare):
         self.excitation = Excitation(cfg.excite_s)
         self.inertial = InertialEstimator(model, dt)
         self.drives_arm = True
+
+    def take_hold(self, t: float, believe: Believe) -> None:
+        """Back on the load: the share it estimated the first time (none if it never finished)."""
+        if self.adopted is not None and not self.drives_arm:
+            believe(max(0.0, self.adopted.mass) * (1.0 + self.cfg.mass_bias), self.adopted.com)
 
     def torque(
         self, tick: int, s: SensorReading, gravity: np.ndarray
@@ -148,7 +172,14 @@ class TeamShareEstimate(ConfiguredShare):
         super().__init__(cfg)
         self.initial_mass, self.initial_com = 0.0, np.zeros(3)
         self.model, self.believe = model, believe
+        self.dt = dt
         self.share = ShareEstimator(dt)
+
+    def let_go(self, t: float) -> None:
+        self.share = ShareEstimator(self.dt)  # from nothing again, as at the first grasp
+
+    def take_hold(self, t: float, believe: Believe) -> None:
+        pass  # the estimate takes the share over from the wrist (`after_wrench`)
 
     def after_wrench(
         self, tick: int, s: SensorReading, wrench: np.ndarray, gravity: np.ndarray, tared: bool

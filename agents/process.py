@@ -86,7 +86,9 @@ class Responder:
                 action = self.agent.step(s)
                 self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
                 self.last_seq = s.seq
-                self.last_reply = protocol.encode_command(s.seq, action.tau, action.status, action.base)
+                self.last_reply = protocol.encode_command(
+                    s.seq, action.tau, action.status, action.base, action.grip
+                )
                 self.pub.put(self.last_reply, source_info=self.source)
                 if self.reports is not None and self.telemetry.report_due():
                     self.reports.put(self.telemetry.report(s.seq, s.t))

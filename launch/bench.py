@@ -67,7 +67,7 @@ def replay_times(config: AgentConfig, messages: list[bytes]) -> np.ndarray:
             s = protocol.decode_sensors(payload)
             action = agent.step(s)
             telemetry.record(s.t, action, 0.0)
-            protocol.encode_command(s.seq, action.tau, action.status, action.base)
+            protocol.encode_command(s.seq, action.tau, action.status, action.base, action.grip)
             out[k] = (clock() - t0) / 1e3
     finally:
         gc.enable()

@@ -108,7 +108,7 @@ def spine_cost(scenario: str, robots: int, seconds: float, seed: int = 0) -> Spi
             for i, agent in enumerate(agents):  # not timed: the agents' own work
                 s = protocol.decode_sensors(payloads[i])
                 a = agent.step(s)
-                replies.append(protocol.encode_command(s.seq, a.tau, a.status, a.base))
+                replies.append(protocol.encode_command(s.seq, a.tau, a.status, a.base, a.grip))
             t2 = clock()
             for i, r in enumerate(replies):
                 sim.command(i, r)

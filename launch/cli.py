@@ -193,15 +193,20 @@ def parser() -> argparse.ArgumentParser:
 
     rb = sub.add_parser("robot", help="an operator's command to a running world's server")
     rbsub = rb.add_subparsers(dest="action", required=True, parser_class=Parser)
-    reset = rbsub.add_parser("reset", help="reset robot I's safe stop")
-    reset.add_argument("robot", type=int, metavar="I", help=f"the robot's id (0 to {MAX_ROBOTS - 1})")
-    reset.add_argument("--world", default="default")
-    reset.add_argument("--connect", default=None, help=f"server endpoint (default {DEFAULT_ENDPOINT})")
-    reset.add_argument(
-        "--zenoh-config",
-        type=Path,
-        help="the operator's client config of an access-controlled run (DIR/zenoh/operator.json5)",
-    )
+    for action, what in (
+        ("reset", "reset robot I's safe stop"),
+        ("release", "open robot I's grasp: it lets go of the load and leaves the team"),
+        ("grasp", "close robot I's grasp again (it joins the team), if its hand is at its grasp"),
+    ):
+        op = rbsub.add_parser(action, help=what)
+        op.add_argument("robot", type=int, metavar="I", help=f"the robot's id (0 to {MAX_ROBOTS - 1})")
+        op.add_argument("--world", default="default")
+        op.add_argument("--connect", default=None, help=f"server endpoint (default {DEFAULT_ENDPOINT})")
+        op.add_argument(
+            "--zenoh-config",
+            type=Path,
+            help="the operator's client config of an access-controlled run (DIR/zenoh/operator.json5)",
+        )
 
     s = sub.add_parser("server", help="run the physics server alone")
     _scenario_args(s, "hold")
@@ -448,9 +453,10 @@ def cmd_leader(args: argparse.Namespace) -> int:
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
-    from launch.operator_client import reset_message, send
+    from launch.operator_client import operator_message, send
 
-    return _send(send, reset_message(args.robot), args, f"robot {args.robot} {args.action}", "operator")
+    msg = operator_message(args.action, args.robot)
+    return _send(send, msg, args, f"robot {args.robot} {args.action}", "operator")
 
 
 def cmd_server(args: argparse.Namespace) -> int:

@@ -63,13 +63,15 @@ def run_inprocess(
                     for e in events:
                         sink.event(e)
                 if lines is None:
-                    sim.command(i, protocol.encode_command(s.seq, action.tau, action.status, action.base))
+                    sim.command(
+                        i, protocol.encode_command(s.seq, action.tau, action.status, action.base, action.grip)
+                    )
                 else:
                     lines[i].send(s.seq, action)
             for i, line in enumerate(lines or ()):
                 due = line.due(sim.tick)  # the newest command that has arrived, if any
                 if due is not None:
-                    sim.command(i, protocol.encode_command(sim.tick, due.tau, due.status, due.base))
+                    sim.command(i, protocol.encode_command(sim.tick, due.tau, due.status, due.base, due.grip))
             sim.step()
     finally:
         if isinstance(sink, RecordWriter):

@@ -303,7 +303,7 @@ def _serve(
                         sim.rejected[exc.reason] += 1
                     continue
                 with inbox.lock:
-                    err = sim.reset_robot(cmd.robot)
+                    err = sim.operator(cmd)
                 if err:
                     log.error(f"swarm-server: operator {cmd.action} refused: {err}")
 

@@ -8,6 +8,7 @@ each answer (checked and held), `step()` (every held command limited and applied
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any, Protocol
@@ -25,7 +26,7 @@ from swarm import protocol
 from swarm.config import LeaderLimits, SwarmConfig
 from swarm.internal_wrench import characteristic_length
 from swarm.protocol import SENSOR_ROW
-from swarm.record_format import GRASP, LEADER_PUSH, RESET, STOP, Event, Sample
+from swarm.record_format import GRASP, JOIN, LEADER_PUSH, RELEASE, RESET, STOP, Event, Sample
 from swarm.safety import TeamTorqueLimiter
 
 
@@ -86,6 +87,10 @@ class Simulation:
         self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
         self.missed = 0
+        self.released = np.zeros(self.n, int)  # grasps opened (helpers that left), per robot
+        self.joining = np.zeros(self.n, bool)  # asked to join: their sensors show their handle
+        self.grips_refused = np.zeros(self.n, int)  # gripper closes away from the handle
+        self.grasped_again = np.zeros(self.n, int)  # and closed again (helpers that joined)
         self.late = 0
         self.duplicates = 0
         self.ignored_while_stopped = 0
@@ -93,6 +98,8 @@ class Simulation:
         self.guards = Guards(self.n, cfg.server.missed_ticks_limit)
         self.stop_mode = cfg.server.stop_mode
         self._injected = False
+        self._grasps_closed = cfg.world.grasp_close_s < 0  # the scripted close, done (or none)
+        self._left = self._joined = False  # the scripted leave and join, done
         self.realtime = cfg.server.mode == "realtime"
         self.nonfinite_state = False
         self.support_drop = 0.0
@@ -122,8 +129,14 @@ class Simulation:
         grasped = w.data.eq_active[w.grasp_eqs].astype(bool).tolist()
         headings = rows[:, SENSOR_ROW].tolist()
         tick, t = self.tick, self.time
+        handles: list[bytes | None] = [None] * self.n  # a joining robot sees its own handle
+        if self.joining.any():
+            for k in np.flatnonzero(self.joining & ~np.asarray(grasped)).tolist():
+                handles[k] = protocol.pack_array(w.handle_pose(k))
         return [
-            protocol.encode_sensor_row(tick, t, raw[i * width : (i + 1) * width], grasped[i], headings[i])
+            protocol.encode_sensor_row(
+                tick, t, raw[i * width : (i + 1) * width], grasped[i], headings[i], handles[i]
+            )
             for i in range(self.n)
         ]
 
@@ -175,8 +188,21 @@ class Simulation:
         self.received[i] = True
         self.status[i] = msg.status
         self.last_answer[i] = self.tick
+        if msg.grip is not None:
+            self._grip(i, msg.grip)
         return True
 
+    def _grip(self, i: int, grip: str) -> None:
+        """Robot i's own gripper command: "open" lets go; "close" takes hold if its hand is at
+        its handle (within `world.grasp_reach_m` and `grasp_reach_rad`), else nothing closes
+        and it is counted (`grips_refused`)."""
+        grasped = self.world.grasped(i)
+        if grip == "open" and grasped:
+            self.release_robot(i, "its own gripper")
+        elif grip == "close" and not grasped:
+            err = self._take_hold(i, "its own gripper")
+            if err is not None:
+                self.grips_refused[i] += 1
     def leader_message(self, payload: bytes, limits: LeaderLimits | None = None) -> str | None:
         """Schedule a leader push; returns a one-line error if rejected.
 
@@ -233,6 +259,7 @@ class Simulation:
         if not self.guards.latch(i, self.time, self.tick, reason):
             return False
         self.world.brake(i)
+        self.joining[i] = False
         self.emit(STOP, i, f"robot {i} stopped: {reason}", {"reason": reason, "mode": self.stop_mode})
         if self.stop_mode == "release":
             self.world.open_grasp(i)
@@ -250,6 +277,61 @@ class Simulation:
             return f"robot {i} is not stopped"
         self.emit(RESET, i, f"robot {i} reset by the operator")
         return None
+
+    # --- the team: helpers leave and join ------------------------------------------------------
+    def release_robot(self, i: int, why: str = "by the operator") -> str | None:
+        """Open robot i's grasp: it lets go of the load and leaves the team (its agent sees its
+        own grasp open, nothing else). A one-line error if it cannot."""
+        if not 0 <= i < self.n:
+            return f"no robot {i} (robots 0 to {self.n - 1})"
+        if not self.world.grasped(i):
+            return f"robot {i} holds nothing to let go of"
+        self.world.open_grasp(i)
+        self.released[i] += 1
+        self.emit(RELEASE, i, f"robot {i} lets go of the load ({why})", {"why": why})
+        return None
+
+    def grasp_robot(self, i: int, why: str = "by the operator") -> str | None:
+        """Ask robot i to join: if its hand is at its handle (within `world.grasp_reach_m` and
+        `grasp_reach_rad`), its grasp closes now; else its sensors show it its handle until its
+        own gripper closes there (the agent approaches, tares and closes, agents/membership.py).
+        A one-line error if it cannot be asked."""
+        if not 0 <= i < self.n:
+            return f"no robot {i} (robots 0 to {self.n - 1})"
+        if self.world.grasped(i):
+            return f"robot {i} holds the load already"
+        if self.guards.stopped[i]:
+            return f"robot {i} is in a safe stop; reset it first"
+        if self._take_hold(i, why) is None:
+            return None
+        if not self.joining[i]:
+            self.joining[i] = True
+            dist, _ = self.world.grasp_error(i)
+            self.emit(JOIN, i, f"robot {i} is asked to join ({why}); its hand is {100 * dist:.1f} cm away")
+        return None
+
+    def _take_hold(self, i: int, why: str) -> str | None:
+        """Close robot i's grasp if its hand is at its handle; the one-line reason if not."""
+        wc = self.cfg.world
+        dist, angle = self.world.grasp_error(i)
+        if dist > wc.grasp_reach_m or angle > wc.grasp_reach_rad:
+            return (
+                f"robot {i}'s hand is {100 * dist:.1f} cm and {math.degrees(angle):.1f}° from its grasp "
+                f"(reach {100 * wc.grasp_reach_m:g} cm, {math.degrees(wc.grasp_reach_rad):.1f}°)"
+            )
+        self.world.close_grasp(i)
+        self.joining[i] = False
+        self.grasped_again[i] += 1
+        self.emit(GRASP, i, f"robot {i} takes hold of the load ({why})", {"why": why, "reach_m": dist})
+        return None
+
+    def operator(self, cmd: protocol.OperatorCommand) -> str | None:
+        """An operator's command (reset, release, grasp); a one-line error if refused."""
+        if cmd.action == "release":
+            return self.release_robot(cmd.robot)
+        if cmd.action == "grasp":
+            return self.grasp_robot(cmd.robot)
+        return self.reset_robot(cmd.robot)
 
     @property
     def waiting_for(self) -> np.ndarray:
@@ -324,9 +406,21 @@ class Simulation:
         if 0 <= sc.inject_stop_robot < self.n and t >= sc.inject_stop_at_s and not self._injected:
             self._injected = True
             self.stop(sc.inject_stop_robot, "an injected fault (server.inject_stop_robot)")
-        if 0 <= wc.grasp_close_s <= t and not self.world.grasped(0):
+        if not self._grasps_closed and wc.grasp_close_s <= t:
+            self._grasps_closed = True
             self.world.close_grasps()
             self.emit(GRASP, -1, "every grasp closes")
+        if 0 <= wc.leave_robot < self.n:
+            if not self._left and 0 <= wc.leave_s <= t:
+                self._left = True
+                err = self.release_robot(wc.leave_robot, "scheduled (world.leave_s)")
+                if err:
+                    self.emit(RELEASE, wc.leave_robot, f"scheduled release refused: {err}", {"refused": err})
+            if not self._joined and 0 <= wc.join_s <= t:
+                self._joined = True
+                err = self.grasp_robot(wc.leave_robot, "scheduled (world.join_s)")
+                if err:
+                    self.emit(GRASP, wc.leave_robot, f"scheduled grasp refused: {err}", {"refused": err})
         if wc.support and t >= wc.support_lower_s and self.support_drop < wc.support_drop_m:
             dz = wc.support_speed * self.world.model.opt.timestep
             self.world.lower_support(dz)
@@ -413,6 +507,9 @@ class Simulation:
             "late_commands": self.late,
             "duplicate_commands": self.duplicates,
             "ignored_while_stopped": self.ignored_while_stopped,
+            "releases": self.released.tolist(),
+            "grasps": self.grasped_again.tolist(),
+            "grips_refused": self.grips_refused.tolist(),
             "clamped_commands": clamps,
             "limit_clamps": int(lim.limit_clamps.sum()),
             "rate_clamps": int(lim.rate_clamps.sum()),

@@ -277,6 +277,38 @@ class World:
         """Robot i lets go of the load."""
         self.data.eq_active[self.grasp_eqs[i]] = 0
 
+    def close_grasp(self, i: int) -> None:
+        """Robot i takes hold of the load again, at its grasp (the weld's point and orientation)."""
+        self.data.eq_active[self.grasp_eqs[i]] = 1
+
+    def handle_pose(self, i: int) -> np.ndarray:
+        """Where robot i's TCP must be to take hold of the load at its grasp, in its base frame
+        (7: position m, quaternion wxyz): what a camera on its hand would see of its handle."""
+        m, d, eq, r = self.model, self.data, self.grasp_eqs[i], self.robots[i]
+        load = self.load_body
+        p = d.xpos[load] + d.xmat[load].reshape(3, 3) @ m.eq_data[eq, 0:3]
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, d.xquat[load], _conj(m.eq_data[eq, 6:10]))  # the TCP's, world
+        base_R = d.xmat[r.base_body].reshape(3, 3)
+        out = np.empty(7)
+        out[:3] = base_R.T @ (p - d.xpos[r.base_body])
+        mujoco.mju_mulQuat(out[3:], _conj(d.xquat[r.base_body]), q)
+        return out
+
+    def grasp_error(self, i: int) -> tuple[float, float]:
+        """How far robot i's hand is from its grasp on the load: the distance (m) between the
+        weld's two anchors and the angle (rad) between the hand's orientation and the grasp's."""
+        m, d, eq = self.model, self.data, self.grasp_eqs[i]
+        tcp, load = self.robots[i].tcp_body, self.load_body
+        on_load = d.xpos[load] + d.xmat[load].reshape(3, 3) @ m.eq_data[eq, 0:3]
+        on_hand = d.xpos[tcp] + d.xmat[tcp].reshape(3, 3) @ m.eq_data[eq, 3:6]
+        want = np.empty(4)  # the hand's orientation at its grasp: load ⊗ (hand⁻¹ load)⁻¹
+        mujoco.mju_mulQuat(want, d.xquat[load], _conj(m.eq_data[eq, 6:10]))
+        err, vel = np.empty(4), np.empty(3)
+        mujoco.mju_mulQuat(err, want, _conj(d.xquat[tcp]))
+        mujoco.mju_quat2Vel(vel, err, 1.0)
+        return float(np.linalg.norm(on_load - on_hand)), float(np.linalg.norm(vel))
+
     def brake(self, i: int) -> None:
         """Engage robot i's joint brakes: each joint is held where it is now (a stiff equality
         constraint q = q_now, as the Panda's brakes hold against any motor torque)."""

@@ -253,6 +253,24 @@ class LoadBelief:
 
 
 @dataclass(frozen=True)
+class MembershipConfig:
+    """How a helper leaves and joins (agents/membership.py): in the `[agent]` table."""
+
+    retreat_m: float = 0.05  # m: how far a released hand backs off, along its approach axis
+    reach_speed: float = 0.1  # m/s: the free hand's setpoint speed, backing off or approaching
+    reach_turn: float = 0.5  # rad/s: and its turn rate
+    standoff_m: float = 0.02  # m: where it stops short of its handle to tare its wrist
+    at_m: float = 0.003  # m: close enough to a setpoint to go on
+    at_rad: float = 0.03  # rad: and turned close enough
+    rejoin_tare_s: float = 0.3  # s: the wrist's tare before the gripper closes again
+    close_timeout_s: float = 2.0  # s: a close that does not take hold is given up, and retried
+
+    def __post_init__(self) -> None:
+        _positive("agent", self, "retreat_m", "reach_speed", "reach_turn", "standoff_m", "at_m", "at_rad")
+        _positive("agent", self, "rejoin_tare_s", "close_timeout_s")
+
+
+@dataclass(frozen=True)
 class AgentConfig:
     """One agent's whole configuration: the `[agent]` table."""
 
@@ -267,6 +285,7 @@ class AgentConfig:
     base: BaseDriveConfig = BaseDriveConfig()
     baselines: BaselineGains = BaselineGains()
     load: LoadBelief = LoadBelief()
+    membership: MembershipConfig = MembershipConfig()
 
     def __post_init__(self) -> None:
         one_of("agent.controller", self.controller, CONTROLLERS)
@@ -361,10 +380,23 @@ class WorldConfig:
     support_lower_s: float = 1.0  # s: when it starts going down
     support_speed: float = 0.05  # m/s
     support_drop_m: float = 0.15  # m: how far
+    leave_robot: int = -1  # the robot whose grasp opens at leave_s (< 0: none)
+    leave_s: float = -1.0  # s: when leave_robot lets go (< 0: never)
+    join_s: float = -1.0  # s: when it takes hold again (< 0: never; its hand must be at its grasp)
+    grasp_reach_m: float = 0.02  # m: how far from its grasp point a hand may be to take hold
+    grasp_reach_rad: float = 0.1  # rad: and how far turned from its grasp orientation
 
     def __post_init__(self) -> None:
         _length("world.weld_solref", self.weld_solref, 2)
         _length("world.weld_solimp", self.weld_solimp, 5)
+        for name in ("grasp_reach_m", "grasp_reach_rad"):
+            v = getattr(self, name)
+            _require(v > 0, f"world.{name} must be positive, got {v}")
+        if self.join_s >= 0:
+            _require(
+                0 <= self.leave_s < self.join_s,
+                f"world.join_s ({self.join_s}) must come after world.leave_s ({self.leave_s})",
+            )
 
 
 @dataclass(frozen=True)

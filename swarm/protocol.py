@@ -22,7 +22,7 @@ REASONS = ("malformed", "version", "kind", "missing", "type", "length", "nonfini
 AGENT_STATUSES = ("ok", "starting", "fault", "stopping")
 LEADER_FRAMES = ("world", "load")
 LEADER_KINDS = ("push", "release")
-OPERATOR_ACTIONS = ("reset",)
+OPERATOR_ACTIONS = ("reset", "release", "grasp")
 _F64 = np.dtype("<f8")
 
 
@@ -145,6 +145,13 @@ class SensorReading(NamedTuple):
     ft: np.ndarray  # (6,) wrist [force N, torque N·m], sensor frame
     gravity: np.ndarray  # (3,) unit gravity direction, base frame
     base: np.ndarray  # (6,) odometry [x, y, yaw] since the start, [vx, vy, ω] own frame
+    # while the robot is asked to join the team and its grasp is open: where it sees its own
+    # handle on the load, the pose its TCP takes to grasp (7: position m, quaternion wxyz, base
+    # frame), as a hand camera would; None otherwise
+    handle: np.ndarray | None = None
+
+
+GRIPS = ("open", "close")  # what an agent may command its own gripper to do
 
 
 class Command(NamedTuple):
@@ -154,6 +161,7 @@ class Command(NamedTuple):
     tau: np.ndarray  # (7,) N·m
     status: str  # one of AGENT_STATUSES
     base: np.ndarray | None  # (3,) [vx, vy, ω] base velocity setpoint (m/s, rad/s), own frame
+    grip: str | None = None  # its own gripper: "close" on its handle, "open"; None: as it is
 
 
 class LeaderPush(NamedTuple):
@@ -176,7 +184,8 @@ class LeaderPush(NamedTuple):
 class OperatorCommand(NamedTuple):
     """An operator's command to the server (operator → server)."""
 
-    action: str  # one of OPERATOR_ACTIONS: "reset" unlatches a stopped robot
+    action: str  # one of OPERATOR_ACTIONS: "reset" unlatches a stopped robot; "release" opens
+    # its grasp (it leaves the team); "grasp" closes it again (it joins), if its hand is there
     robot: int  # the robot it concerns
 
 
@@ -221,28 +230,31 @@ def encode_sensors(
     grasp: bool = True,
     base: ArrayLike = _NO_BASE,
     heading: float = 0.0,
+    handle: ArrayLike | None = None,
 ) -> bytes:
     """One robot's local readings at tick `seq`. `ft` is [force, torque] in the sensor frame;
     `gravity` is the unit gravity direction in the robot's base frame; `grasp` is the robot's own
     gripper state (closed on the load or not); `base` is the base's odometry, [x, y, yaw] since
     the start in its start frame and [vx, vy, ω] in its own frame (zeros for a fixed base);
-    `heading` is the base's yaw in the shared reference frame (rad)."""
-    return _packb(
-        {
-            "v": VERSION,
-            "kind": "sensors",
-            "seq": seq,
-            "t": t,
-            "grasp": bool(grasp),
-            "q": pack_array(q),
-            "dq": pack_array(dq),
-            "tau": pack_array(tau),
-            "ft": pack_array(ft),
-            "gravity": pack_array(gravity),
-            "base": pack_array(base),
-            "heading": float(heading),
-        }
-    )
+    `heading` is the base's yaw in the shared reference frame (rad); `handle` the pose of its
+    own handle on the load while it is asked to join (7, base frame), else absent."""
+    msg: dict[str, Any] = {
+        "v": VERSION,
+        "kind": "sensors",
+        "seq": seq,
+        "t": t,
+        "grasp": bool(grasp),
+        "q": pack_array(q),
+        "dq": pack_array(dq),
+        "tau": pack_array(tau),
+        "ft": pack_array(ft),
+        "gravity": pack_array(gravity),
+        "base": pack_array(base),
+        "heading": float(heading),
+    }
+    if handle is not None:
+        msg["handle"] = pack_array(handle)
+    return _packb(msg)
 
 
 _SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("base", 6))
@@ -256,7 +268,9 @@ _ROW_SLICES = tuple(
 )
 
 
-def encode_sensor_row(seq: int, t: float, row: bytes, grasp: bool, heading: float) -> bytes:
+def encode_sensor_row(
+    seq: int, t: float, row: bytes, grasp: bool, heading: float, handle: bytes | None = None
+) -> bytes:
     """The message `encode_sensors` makes, byte for byte, from one robot's arrays as raw
     little-endian float64 bytes (`SENSOR_ROW` values, in the order q, dq, tau, ft, gravity,
     base). The server reads every robot into one array per tick and encodes each message from its
@@ -265,6 +279,8 @@ def encode_sensor_row(seq: int, t: float, row: bytes, grasp: bool, heading: floa
     for name, sl in _ROW_SLICES:
         msg[name] = row[sl]
     msg["heading"] = heading
+    if handle is not None:
+        msg["handle"] = handle
     return _packb(msg)
 
 
@@ -300,6 +316,9 @@ def decode_sensors(payload: bytes) -> SensorReading:
         finite = False
     if not finite:
         return _decode_sensors_checked(m)
+    handle = m.get("handle")
+    if handle is not None:
+        return _decode_sensors_checked(m)  # rare (a joining robot): the checked path
     return SensorReading(
         seq, t, grasp, heading, values[0:7], values[7:14], values[14:21], values[21:27], values[27:30],
         values[30:36],
@@ -341,6 +360,7 @@ def _decode_sensors_checked(m: dict[str, Any]) -> SensorReading:
         for name, n in _SENSOR_ARRAYS:
             _array(m, k, name, n)  # raises for the first non-finite field
     assert isinstance(seq, int)
+    handle = _array(m, k, "handle", 7).copy() if "handle" in m else None
     return SensorReading(
         seq,
         t,
@@ -352,18 +372,23 @@ def _decode_sensors_checked(m: dict[str, Any]) -> SensorReading:
         values[21:27],
         values[27:30],
         values[30:36],
+        handle,
     )
 
 
 # --- command: agent i -> server ------------------------------------------------------------------
 
 
-def encode_command(seq: int, tau: ArrayLike, status: str = "ok", base: ArrayLike | None = None) -> bytes:
-    """Joint torques for tick `seq`, and for a mobile base its velocity setpoint [vx, vy, ω] in
-    its own frame (m/s, rad/s)."""
+def encode_command(
+    seq: int, tau: ArrayLike, status: str = "ok", base: ArrayLike | None = None, grip: str | None = None
+) -> bytes:
+    """Joint torques for tick `seq`, for a mobile base its velocity setpoint [vx, vy, ω] in its
+    own frame (m/s, rad/s), and what its own gripper should do (GRIPS; None: nothing)."""
     msg = {"v": VERSION, "kind": "cmd", "seq": seq, "tau": pack_array(tau), "status": status}
     if base is not None:
         msg["base"] = pack_array(base)
+    if grip is not None:
+        msg["grip"] = grip
     return _packb(msg)
 
 
@@ -382,6 +407,7 @@ def decode_command(payload: bytes) -> Command:
         and type(status) is str
         and status in AGENT_STATUSES
         and "base" not in m
+        and "grip" not in m
     ):
         a = np.frombuffer(tau, dtype=_F64)
         # a Python float sum is non-finite if any value is (or, harmlessly, if finite values
@@ -393,6 +419,7 @@ def decode_command(payload: bytes) -> Command:
         _array(m, k, "tau", 7),
         _choice(m, k, "status", AGENT_STATUSES),
         _array(m, k, "base", 3) if "base" in m else None,
+        _choice(m, k, "grip", GRIPS) if "grip" in m else None,
     )
 
 

@@ -42,6 +42,8 @@ SCENE = "/scene"
 
 # event kinds
 SWITCH, STOP, RESET, GRASP, LEADER_PUSH, END = ("switch", "stop", "reset", "grasp", "leader", "end")
+RELEASE = "release"  # a robot lets go of the load (it leaves the team); GRASP: it takes hold
+JOIN = "join"  # a robot is asked to join: it sees its handle until its own gripper closes there
 
 
 def robot_state(i: int) -> str:

@@ -19,6 +19,7 @@ from launch.inprocess import run_inprocess
 from launch.record import read_record, trajectory
 from launch.scenario import load_scenario
 from swarm import keys, protocol, transport
+from swarm import record_format as fmt
 
 SUMMARY_KEYS = {
     "scenario",
@@ -403,3 +404,43 @@ def test_an_agent_started_by_hand_exits_when_its_server_ends_even_before_a_first
     assert took < 10, took
     gone = "the server no longer listens for this robot; the server is gone"
     assert any(gone in ln for ln in agent.lines), agent.lines
+
+
+def test_the_operator_takes_a_helper_out_of_the_team_and_back(started, tmp_path):
+    """`swarm robot release I` opens robot I's grasp in a running world: its agent backs off.
+    `swarm robot grasp I` asks it back: it sees its handle, comes back, tares and closes its own
+    gripper (issue 15). Each is sent with the operator's credential, the world records it, and
+    what the world cannot do is refused in one line of the server's log."""
+    p, out, _, pids = start_launch(started, tmp_path, 4, "hold")
+    op = str(out / "zenoh" / "operator.json5")
+
+    def robot(*args):
+        r = swarm("robot", *args, "--zenoh-config", op, timeout=60)
+        assert r.returncode == 0 and r.stdout.strip() == f"swarm: robot {args[1]} {args[0]} sent to {op}", r
+        return r
+
+    log = out / "logs" / "server.log"
+    robot("release", "3")
+    robot("release", "3")  # it holds nothing: refused by the world
+    wait_for(
+        lambda: "operator release refused: robot 3 holds nothing to let go of" in log.read_text(),
+        30,
+        "refusal",
+    )
+    time.sleep(1.0)
+    robot("grasp", "3")  # 5 cm off, where its agent backed off to: asked to join, it comes back
+
+    def back() -> bool:  # once it holds again, another grasp is refused
+        robot("grasp", "3")
+        time.sleep(0.5)
+        return "operator grasp refused: robot 3 holds the load already" in log.read_text()
+
+    wait_for(back, 60, "robot 3 to take hold again")
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 0
+    assert not wait_dead(pids.values())
+    stats = json.loads((out / "server.json").read_text())
+    assert stats["releases"] == [0, 0, 0, 1] and stats["grasps"] == [0, 0, 0, 1]
+    assert not stats["stopped_robots"]
+    events = [(e["kind"], e["robot"]) for e in read_record(out).messages[fmt.EVENTS]]
+    assert events.count((fmt.RELEASE, 3)) == 1 and events.count((fmt.GRASP, 3)) == 1

@@ -99,8 +99,9 @@ def test_sensors_round_trip():
     payload = sensors_payload()
     s = protocol.decode_sensors(payload)
     assert isinstance(s, protocol.SensorReading)
-    assert set(s._fields) == {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity", "base", "heading"}
-    assert s.seq == 42 and s.t == 0.042 and s.grasp is True
+    fields = {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity", "base", "heading", "handle"}
+    assert set(s._fields) == fields
+    assert s.seq == 42 and s.t == 0.042 and s.grasp is True and s.handle is None
     assert s.heading == 0.0
     np.testing.assert_array_equal(s.base, np.zeros(6))
     for name, value in (("q", Q), ("dq", DQ), ("tau", TAU), ("ft", FT), ("gravity", GRAVITY)):
@@ -317,3 +318,22 @@ def test_description_round_trip_and_bad_ones():
     for payload in bad:
         with pytest.raises(protocol.ProtocolError):
             protocol.decode_description(payload)
+
+
+def test_a_joining_robot_sees_its_handle_and_commands_its_gripper():
+    handle = np.array([0.4, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0])
+    payload = protocol.encode_sensors(1, 0.001, *(np.zeros(n) for n in (7, 7, 7, 6)), np.array([0, 0, -1.0]),
+                                      handle=handle)  # fmt: skip
+    s = protocol.decode_sensors(payload)
+    np.testing.assert_array_equal(s.handle, handle)
+    msg = msgpack.unpackb(payload)
+    msg["handle"] = np.array([np.nan] * 7).tobytes()
+    with pytest.raises(ProtocolError, match="handle"):
+        protocol.decode_sensors(msgpack.packb(msg))
+    c = protocol.decode_command(protocol.encode_command(3, np.zeros(7), "ok", None, "close"))
+    assert c.grip == "close" and c.base is None
+    assert protocol.decode_command(protocol.encode_command(3, np.zeros(7))).grip is None
+    with pytest.raises(ProtocolError) as e:
+        bad = {"v": 1, "kind": "cmd", "seq": 1, "tau": bytes(56), "status": "ok", "grip": "squeeze"}
+        protocol.decode_command(msgpack.packb(bad))
+    assert e.value.reason == "range"

@@ -88,12 +88,14 @@ SCHEMA: dict[str, tuple[F, ...]] = {
         _arr("ft", 6),
         _arr("gravity", 3),
         _arr("base", 6),
+        _arr("handle", 7, default=lambda: None),  # a joining robot's view of its handle
     ),
     "cmd": (
         F("seq", "uint"),
         _arr("tau", 7),
         F("status", "choice", choices=protocol.AGENT_STATUSES),
         _arr("base", 3, default=lambda: None),
+        F("grip", "choice", choices=protocol.GRIPS, default=lambda: None),
     ),
     "leader": (
         F("action", "choice", choices=protocol.LEADER_KINDS),
@@ -305,7 +307,7 @@ def assert_sane(kind: str, rec: Any) -> None:
             assert kind == "world" and len(value) <= rec.n and all(type(x) is int for x in value), name
             assert all(0 <= x < rec.n for x in value) if name == "stopped" else all(x >= -1 for x in value)
         else:
-            assert value is None and (kind, name) == ("cmd", "base")
+            assert value is None and (kind, name) in (("cmd", "base"), ("cmd", "grip"), ("sensors", "handle"))
     if kind == "leader":
         assert rec.duration >= 0 and rec.ramp >= 0 and rec.until_angle >= 0 and rec.wobble_period > 0
 
@@ -345,18 +347,21 @@ def vec(n: int) -> st.SearchStrategy[np.ndarray]:
 @st.composite
 def valid_sensors(draw: st.DrawFn) -> tuple[bytes, Any]:
     seq, t, grasp, heading = draw(uint), draw(finite), draw(st.booleans()), draw(finite)
-    a = {f.name: draw(vec(f.n)) for f in SCHEMA["sensors"] if f.type == "array"}
-    payload = protocol.encode_sensors(
-        seq, t, a["q"], a["dq"], a["tau"], a["ft"], a["gravity"], grasp=grasp, base=a["base"], heading=heading
-    )
-    return payload, protocol.SensorReading(seq=seq, t=t, grasp=grasp, heading=heading, **a)
+    a = {f.name: draw(vec(f.n)) for f in SCHEMA["sensors"] if f.type == "array" and f.name != "handle"}
+    handle = draw(st.none() | vec(7))
+    q, dq, tau, ft, g = a["q"], a["dq"], a["tau"], a["ft"], a["gravity"]
+    payload = protocol.encode_sensors(seq, t, q, dq, tau, ft, g, grasp, a["base"], heading, handle)
+    return payload, protocol.SensorReading(seq=seq, t=t, grasp=grasp, heading=heading, handle=handle, **a)
 
 
 @st.composite
 def valid_command(draw: st.DrawFn) -> tuple[bytes, Any]:
     seq, tau = draw(uint), draw(vec(7))
     status, base = draw(st.sampled_from(protocol.AGENT_STATUSES)), draw(st.none() | vec(3))
-    return protocol.encode_command(seq, tau, status, base), protocol.Command(seq, tau, status, base)
+    grip = draw(st.none() | st.sampled_from(protocol.GRIPS))
+    return protocol.encode_command(seq, tau, status, base, grip), protocol.Command(
+        seq, tau, status, base, grip
+    )
 
 
 @st.composite

@@ -1,0 +1,197 @@
+"""Helpers leave and join at run time (issue 15): the world opens one robot's grasp and closes it
+again if its hand is back at its grasp, by the operator's command or on a schedule; the agent,
+told nothing, sees its own grasp open, holds nothing and holds still, and takes its share up
+again when it closes. In-process runs (launch/inprocess.py): the same messages as the real path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.agent import Agent
+from launch.inprocess import run_inprocess
+from launch.plan import agent_configs
+from launch.scenario import load_scenario
+from physics_server.simulation import Simulation
+from swarm import protocol
+from swarm import record_format as fmt
+from swarm.config import ConfigError
+
+LEAVE_JOIN = ["world.leave_robot=3", "world.leave_s=1.0", "world.join_s=2.0"]
+
+
+def test_release_and_grasp_refuse_what_cannot_be_done_in_one_line():
+    sim = Simulation(load_scenario("hold", robots=2).config, 0)
+    sink = fmt.MemorySink()
+    sim.attach(sink)
+    assert sim.grasp_robot(0) == "robot 0 holds the load already"
+    assert sim.release_robot(5) == "no robot 5 (robots 0 to 1)"
+    assert sim.grasp_robot(-1) == "no robot -1 (robots 0 to 1)"
+    assert sim.release_robot(1) is None and not sim.world.grasped(1)
+    assert sim.release_robot(1) == "robot 1 holds nothing to let go of"
+    assert sim.grasp_robot(1) is None and sim.world.grasped(1)  # the hand never moved: in reach
+    assert sim.stats()["releases"] == [0, 1] and sim.stats()["grasps"] == [0, 1]
+    events = [(e["kind"], e["robot"]) for e in sink.messages[fmt.EVENTS]]
+    assert events == [(fmt.RELEASE, 1), (fmt.GRASP, 1)]  # the refusals leave no event
+
+
+def test_a_hand_away_from_its_handle_is_shown_its_handle_and_cannot_close_there():
+    import mujoco
+
+    sim = Simulation(load_scenario("hold", robots=2).config, 0)
+    sink = fmt.MemorySink()
+    sim.attach(sink)
+    w = sim.world
+    assert sim.release_robot(1) is None
+    w.data.qpos[w.load_qpos] += 0.05  # the load moved 5 cm along x, away from the open hand
+    mujoco.mj_kinematics(w.model, w.data)
+    dist, angle = w.grasp_error(1)
+    assert dist == pytest.approx(0.05, abs=1e-6) and angle == pytest.approx(0.0, abs=1e-9)
+    assert not any(protocol.decode_sensors(m).handle is not None for m in sim.sensor_messages())
+    assert sim.grasp_robot(1) is None  # asked to join: not closed, shown its handle
+    assert not w.grasped(1) and sim.joining[1]
+    assert (
+        sink.messages[fmt.EVENTS][-1]["kind"] == fmt.JOIN
+        and "5.0 cm away" in sink.messages[fmt.EVENTS][-1]["detail"]
+    )
+    seen = [protocol.decode_sensors(m) for m in sim.sensor_messages()]
+    assert seen[0].handle is None  # robot 0 holds on: it sees nothing new
+    handle = seen[1].handle
+    # its handle is where its TCP was, 5 cm along the world's x in its own base frame
+    r = w.robots[1]
+    base_R = w.data.xmat[r.base_body].reshape(3, 3)
+    tcp = base_R.T @ (w.data.xpos[r.tcp_body] - w.data.xpos[r.base_body])
+    np.testing.assert_allclose(handle[:3] - tcp, base_R.T @ [0.05, 0, 0], atol=1e-9)
+    # its gripper closing there, 5 cm short, takes no hold: counted
+    sim.command(1, protocol.encode_command(sim.tick, np.zeros(7), "ok", None, "close"))
+    assert not w.grasped(1) and sim.grips_refused[1] == 1
+    # back at the handle it does
+    w.data.qpos[w.load_qpos] -= 0.05
+    mujoco.mj_kinematics(w.model, w.data)
+    sim.step()
+    sim.command(1, protocol.encode_command(sim.tick, np.zeros(7), "ok", None, "close"))
+    assert w.grasped(1) and not sim.joining[1]
+    sim.stop(0, "test")
+    assert sim.grasp_robot(0) == "robot 0 holds the load already"
+    assert sim.release_robot(1) is None
+    sim.stop(1, "test")
+    assert sim.grasp_robot(1) == "robot 1 is in a safe stop; reset it first"
+
+
+def test_the_operators_release_and_grasp_reach_the_world():
+    sim = Simulation(load_scenario("hold", robots=2).config, 0)
+    assert sim.operator(protocol.decode_operator(protocol.encode_operator("release", 0))) is None
+    assert not sim.world.grasped(0)
+    assert sim.operator(protocol.decode_operator(protocol.encode_operator("grasp", 0))) is None
+    assert sim.world.grasped(0)
+    assert (
+        sim.operator(protocol.decode_operator(protocol.encode_operator("reset", 0)))
+        == "robot 0 is not stopped"
+    )
+
+
+def test_a_join_before_the_leave_is_refused():
+    with pytest.raises(ConfigError, match="join_s"):
+        load_scenario("hold", sets=["world.leave_robot=1", "world.leave_s=2", "world.join_s=1"])
+
+
+def hand_to_grasp(sim, msgs, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """(t, distance (m) from robot i's TCP to its grasp point on the load) at every sample."""
+    import mujoco
+
+    eq = sim.world.grasp_eqs[i]
+    anchor = sim.world.model.eq_data[eq, 0:3]
+    loads, states = msgs[fmt.LOAD], msgs[fmt.robot_state(i)]
+    t = np.array([m["t"] for m in loads])
+    out = []
+    for load, st in zip(loads, states):
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, np.array(load["pose"][3:7]))
+        grasp = np.array(load["pose"][:3]) + R.reshape(3, 3) @ anchor
+        out.append(np.linalg.norm(np.array(st["hand_pose"][:3]) - grasp))
+    return t, np.array(out)
+
+
+@pytest.fixture(scope="module")
+def left_and_joined():
+    scn = load_scenario("hold", robots=4, sets=[*LEAVE_JOIN, "scenario.duration=4.0"])
+    return run_inprocess(scn)
+
+
+def test_a_helper_leaves_backs_off_and_joins_again_and_the_others_hold_the_load(left_and_joined):
+    sim, agents, _ = left_and_joined
+    msgs = sim.sink.messages
+    ev = [
+        (e["kind"], e["robot"], e["t"]) for e in msgs[fmt.EVENTS] if e["kind"] in ("release", "join", "grasp")
+    ]
+    assert [(k, r) for k, r, _ in ev] == [("release", 3), ("join", 3), ("grasp", 3)]
+    t_leave, t_ask, t_grasp = (t for _, _, t in ev)
+    assert t_leave == pytest.approx(1.0) and t_ask == pytest.approx(2.0, abs=2e-3)
+    assert 2.5 < t_grasp < 3.8  # back off 5 cm, come back, tare 0.3 s, take hold
+    # the phases it went through, from its own grasp and its view of its handle alone
+    phases = [ph for _, ph in agents[3].membership.log]
+    assert phases == ["away", "approach", "tare", "insert", "close", "holding"]
+    t, dist = hand_to_grasp(sim, msgs, 3)
+    away = (t > 1.6) & (t < 2.0)
+    assert 0.04 < dist[away].min() and dist[away].max() < 0.07  # backed off 5 cm, clear of the load
+    assert dist[-1] < 1e-3  # on its handle again
+    # three hold the weight of four: the load sags a few mm, and comes back when four hold it
+    t = np.array([m["t"] for m in msgs[fmt.LOAD]])
+    pos = np.array([m["pose"][:3] for m in msgs[fmt.LOAD]])
+    before = pos[t <= 1.0][-1]
+    drop = before[2] - pos[(t > 1.0) & (t < t_grasp), 2].min()
+    assert 0.001 < drop < 0.01
+    assert np.linalg.norm(pos[-1] - before) < 0.003
+    st = sim.stats()
+    assert st["releases"] == [0, 0, 0, 1] and st["grasps"] == [0, 0, 0, 1] and not st["stopped_robots"]
+    assert st["grips_refused"] == [0, 0, 0, 0]
+    assert [c for _, c in agents[3].grasp_changes] == [False, True]
+    assert agents[3].model.share_mass == pytest.approx(agents[0].model.share_mass)
+    assert all(not a.grasp_changes for a in agents[:3])  # nobody told the others
+
+
+def test_a_helper_on_a_mobile_base_drives_back_to_a_moving_load():
+    """The team carries the beam on; the helper that left is asked back a second later, 0.2 m
+    behind, and its base drives it in to its handle, which it follows as the load moves."""
+    sets = ["world.leave_robot=3", "world.leave_s=3.0", "world.join_s=4.0"]
+    sim, agents, _ = run_inprocess(load_scenario("team", sets=sets))
+    msgs = sim.sink.messages
+    kinds = [(e["kind"], e["robot"]) for e in msgs[fmt.EVENTS] if e["kind"] in ("release", "join", "grasp")]
+    assert kinds == [("release", 3), ("join", 3), ("grasp", 3)]
+    phases = [ph for _, ph in agents[3].membership.log]
+    assert phases == ["away", "approach", "tare", "insert", "close", "holding"]
+    t, dist = hand_to_grasp(sim, msgs, 3)
+    assert dist[(t > 4.0) & (t < 4.1)].max() > 0.15  # the load had gone on without it
+    assert dist[-1] < 1e-3
+    assert not sim.stats()["stopped_robots"]
+    assert agents[3].model.share_mass == pytest.approx(agents[0].model.share_mass)
+
+
+def test_an_agent_with_its_grasp_open_holds_nothing_and_stays_clear_until_asked_back():
+    scn = load_scenario("hold", robots=4)
+    sim = Simulation(scn.config, 0)
+    agents = [Agent(i, a) for i, a in agent_configs(scn.config, sim.world)]
+    share = agents[3].model.share_mass
+    assert share > 0
+    tips = []
+    for tick in range(2600):
+        if tick == 200:
+            assert sim.release_robot(3) is None
+        if tick == 1200:
+            assert sim.grasp_robot(3) is None  # 5 cm away: asked to join
+        for i, (agent, payload) in enumerate(zip(agents, sim.sensor_messages())):
+            s = protocol.decode_sensors(payload)
+            assert (s.handle is not None) == (i == 3 and sim.joining[3]), (tick, i)
+            a = agent.step(s)
+            sim.command(i, protocol.encode_command(s.seq, a.tau, a.status, a.base, a.grip))
+        sim.step()
+        if 210 <= tick < 1200:
+            assert agents[3].model.share_mass == 0.0
+            tips.append(agents[3].model.base_p_tcp.copy())
+    tips = np.array(tips)
+    moved = np.linalg.norm(tips[-1] - tips[0])
+    assert moved == pytest.approx(0.05, abs=0.005)  # backed off its retreat, 5 cm
+    assert np.ptp(tips[-300:], axis=0).max() < 0.002  # and held there
+    assert sim.world.grasped(3) and not sim.joining[3]  # came back and took hold
+    assert agents[3].model.share_mass == pytest.approx(share)
+    assert not any(a.grasp_changes for a in agents[:3])
