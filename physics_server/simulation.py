@@ -203,6 +203,7 @@ class Simulation:
             err = self._take_hold(i, "its own gripper")
             if err is not None:
                 self.grips_refused[i] += 1
+
     def leader_message(self, payload: bytes, limits: LeaderLimits | None = None) -> str | None:
         """Schedule a leader push; returns a one-line error if rejected.
 
