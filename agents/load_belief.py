@@ -187,7 +187,7 @@ class TeamShareEstimate(ConfiguredShare):
         if not (s.grasp and tared):
             return None
         est = self.share
-        est.update(wrench, gravity)
+        est.update(wrench, gravity, float(self.model.world_v_tcp[:3].dot(gravity)))
         if tick % 10 == 0:
             com = est.com_tcp(self.model.base_R_tcp)
             self.believe(est.mass, com)

@@ -18,6 +18,16 @@ so the estimate keeps refining online as the load moves and the team shifts its 
 cannot tell guidance from load (§3), so refinement only absorbs small residuals: a force residual beyond
 `refine_band_kg` or a moment residual beyond `refine_band_kgm` is a leader's signal (the switch
 thresholds are 5 N and 0.5 N·m), and while one lasts the estimate holds still.
+
+Unless it is a lost helper's weight (issue 15, docs/share-adaptation.md): when a helper lets go,
+the weight it carried falls on the others, and each sees a force residual along gravity that
+persists while the load does not move along gravity. So a force residual beyond the band that
+has lasted `relearn_s` while the hand's speed along gravity stayed under `still_mps` is load:
+the estimate takes it over at the take-over's gain until the residual is under `relearned_kg`,
+and refines from there. A leader's push along a followed dimension moves the load, and one across
+the load's weight (horizontal) leaves f·ĝ alone, so neither is learned. A leader pressing the
+load down (or lifting it) along a held dimension for longer than `relearn_s` is, and that is
+this test's failure case.
 """
 
 from __future__ import annotations
@@ -29,18 +39,20 @@ from agents.model import GRAVITY
 from swarm.config import ShareEstimatorConfig
 
 # entries of the estimator's state and of its constants (`integrate`)
-MASS, MISSING_LP, QUIET, SETTLED = range(4)
+MASS, MISSING_LP, QUIET, SETTLED, HELD = range(5)  # HELD: ticks a force residual has persisted
 GAIN, REFINE_GAIN, MAX_DM, MAX_DU, SETTLED_KG, SETTLE_TICKS = range(6)
-BAND_KG, BAND_KGM2, SMOOTH, MIN_TAKE, DT = range(6, 11)
+BAND_KG, BAND_KGM2, SMOOTH, MIN_TAKE, DT, RELEARN_TICKS, STILL, RELEARNED_KG = range(6, 14)
 
 
 @njit(cache=True, nogil=True)
 def integrate(
-    wrench: np.ndarray, gravity: np.ndarray, state: np.ndarray, u: np.ndarray, c: np.ndarray
+    wrench: np.ndarray, gravity: np.ndarray, state: np.ndarray, u: np.ndarray, c: np.ndarray, v_g: float
 ) -> None:  # pragma: no cover (compiled)
     """One tick of `ShareEstimator.update` (compiled), in place: `state` holds the entries named
-    above (the mass in kg, the low-passed residual in kg, the quiet ticks, settled 0/1), `u` (3,)
-    the moment m·c (kg·m, base frame), `c` the constants."""
+    above (the mass in kg, the low-passed residual in kg, the quiet ticks, settled 0/1, the ticks
+    a force residual beyond the band has persisted with the hand still along gravity), `u` (3,)
+    the moment m·c (kg·m, base frame), `c` the constants, `v_g` the hand's speed along gravity
+    (m/s)."""
     missing = (wrench[0] * gravity[0] + wrench[1] * gravity[1] + wrench[2] * gravity[2]) / GRAVITY
     state[MISSING_LP] += c[SMOOTH] * (missing - state[MISSING_LP])
     settled = state[SETTLED] > 0.0
@@ -58,7 +70,17 @@ def integrate(
     mu0 = (-g2 * t1 + g1 * t2) / GRAVITY
     mu1 = (g2 * t0 - g0 * t2) / GRAVITY
     mu2 = (-g1 * t0 + g0 * t1) / GRAVITY
-    if settled and (abs(state[MISSING_LP]) > c[BAND_KG] or mu0 * mu0 + mu1 * mu1 + mu2 * mu2 > c[BAND_KGM2]):
+    beyond = abs(state[MISSING_LP]) > c[BAND_KG]
+    if settled and state[HELD] >= c[RELEARN_TICKS]:  # taking a lost helper's weight over
+        if abs(state[MISSING_LP]) < c[RELEARNED_KG]:
+            state[HELD] = 0.0  # done: refine from here
+    elif settled and beyond and abs(v_g) < c[STILL]:
+        state[HELD] += 1.0  # a force residual, and the load still along gravity: load, if it lasts
+    else:
+        state[HELD] = 0.0
+    if settled and state[HELD] >= c[RELEARN_TICKS]:
+        gain = c[GAIN]  # a lost helper's weight: take it over, down to RELEARNED_KG
+    elif settled and (beyond or mu0 * mu0 + mu1 * mu1 + mu2 * mu2 > c[BAND_KGM2]):
         return  # a leader's signal, not load: hold the estimate
     dm = gain * missing * c[DT]
     state[MASS] += min(max(dm, -c[MAX_DM]), c[MAX_DM])
@@ -71,7 +93,7 @@ def integrate(
 
 def exercise() -> None:
     """Call the kernel once with the agent's types (compiles or loads it)."""
-    integrate(np.zeros(6), np.array([0.0, 0.0, -1.0]), np.zeros(4), np.zeros(3), np.ones(11))
+    integrate(np.zeros(6), np.array([0.0, 0.0, -1.0]), np.zeros(5), np.zeros(3), np.ones(14), 0.0)
 
 
 KERNELS = (integrate,)
@@ -89,12 +111,17 @@ class ShareEstimator:
         self.band_kg, self.band_kgm2 = cfg.refine_band_kg, cfg.refine_band_kgm**2
         self.smooth = dt / cfg.smooth_s
         self.min_take = cfg.min_take_kg
-        c = np.zeros(11)  # the compiled step's constants, by the names above
+        c = np.zeros(14)  # the compiled step's constants, by the names above
         c[GAIN], c[REFINE_GAIN], c[MAX_DM], c[MAX_DU] = self.gain, self.refine_gain, self.max_dm, self.max_du
         c[SETTLED_KG], c[SETTLE_TICKS], c[BAND_KG] = self.settled_kg, self.settle_ticks, self.band_kg
         c[BAND_KGM2], c[SMOOTH], c[MIN_TAKE], c[DT] = self.band_kgm2, self.smooth, self.min_take, dt
+        c[RELEARN_TICKS], c[STILL], c[RELEARNED_KG] = (
+            round(cfg.relearn_s / dt),
+            cfg.still_mps,
+            cfg.relearned_kg,
+        )
         self._constants = c
-        self._state = np.zeros(4)  # mass, the low-passed residual, quiet ticks, settled
+        self._state = np.zeros(5)  # mass, the low-passed residual, quiet ticks, settled, held
         self.u = np.zeros(3)  # m·c in the base frame, about the TCP
 
     @property
@@ -117,10 +144,15 @@ class ShareEstimator:
         """The take-over is done: refinement from now on."""
         return bool(self._state[SETTLED])
 
-    def update(self, wrench: np.ndarray, gravity: np.ndarray) -> None:
-        """One tick of the estimated external wrench at the TCP (base frame) and ĝ (base), in the
-        compiled step (`integrate`)."""
-        integrate(wrench, gravity, self._state, self.u, self._constants)
+    @property
+    def relearning(self) -> bool:
+        """A persistent force residual is being taken over as load (a lost helper's weight)."""
+        return bool(self._state[HELD] >= self._constants[RELEARN_TICKS])
+
+    def update(self, wrench: np.ndarray, gravity: np.ndarray, v_g: float = 0.0) -> None:
+        """One tick of the estimated external wrench at the TCP (base frame), ĝ (base) and the
+        hand's speed along gravity (m/s), in the compiled step (`integrate`)."""
+        integrate(wrench, gravity, self._state, self.u, self._constants, v_g)
 
     def com_tcp(self, base_R_tcp: np.ndarray) -> np.ndarray:
         """The share's centre of mass relative to the TCP, in the TCP frame."""

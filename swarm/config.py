@@ -200,6 +200,9 @@ class ShareEstimatorConfig:
     refine_band_kgm: float = 0.02  # kg·m: a larger moment residual is a leader's signal
     smooth_s: float = 0.1  # s: low-pass time constant of the residual
     min_take_kg: float = 0.2  # kg: taken over before settling may count
+    relearn_s: float = 1.5  # s: a force residual beyond the band this long, the load still, is load
+    still_mps: float = 0.01  # m/s: the hand's speed along gravity under which the load is still
+    relearned_kg: float = 0.02  # kg: a lost helper's weight is taken over down to this residual
 
     def __post_init__(self) -> None:
         _positive("share estimator", self, "gain", "rate_kg_s", "rate_kgm_s", "settle_s", "smooth_s")

@@ -195,3 +195,18 @@ def test_an_agent_with_its_grasp_open_holds_nothing_and_stays_clear_until_asked_
     assert sim.world.grasped(3) and not sim.joining[3]  # came back and took hold
     assert agents[3].model.share_mass == pytest.approx(share)
     assert not any(a.grasp_changes for a in agents[:3])
+
+
+def test_the_others_learn_a_lost_helpers_weight_from_their_own_wrists():
+    """`share`: four on bases take over an 8 kg beam from their wrists; robot 3 lets go at 6 s.
+    Nobody tells the others: each sees its own residual along gravity persist with the load
+    still, and takes it over (agents/share_estimator.py, docs/share-adaptation.md). By 9.5 s each
+    remaining share is within 5 % of what its grasp now carries (the world's own grasp wrench)."""
+    sets = ["scenario.duration=9.5", "world.leave_robot=3", "world.leave_s=6.0"]
+    sim, agents, _ = run_inprocess(load_scenario("share", sets=sets))
+    carried = np.abs(sim.sample().grasp_wrenches[:3, 2]) / 9.81  # kg each grasp holds up now
+    assert carried.sum() == pytest.approx(8.0, rel=0.02)
+    learned = np.array([a.belief.share.mass for a in agents[:3]])
+    np.testing.assert_allclose(learned, carried, rtol=0.05)
+    assert np.abs(learned - 2.0).max() > 0.5  # they did change: from 2 kg each, unevenly
+    assert agents[3].model.share_mass == 0.0  # the one that left carries nothing
