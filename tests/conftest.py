@@ -18,16 +18,21 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def swarm(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    """Run `swarm ARGS...` to completion and capture its output."""
+def run_module(module: str, *args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    """Run `python -m MODULE ARGS...` to completion and capture its output."""
     return subprocess.run(
-        [sys.executable, "-m", "launch.cli", *args],
+        [sys.executable, "-m", module, *args],
         capture_output=True,
         text=True,
         timeout=timeout,
         cwd=ROOT,
         stdin=subprocess.DEVNULL,
     )
+
+
+def swarm(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    """Run `swarm ARGS...` to completion and capture its output."""
+    return run_module("launch.cli", *args, timeout=timeout)
 
 
 def alive(pid: int) -> bool:

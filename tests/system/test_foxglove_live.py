@@ -9,13 +9,12 @@ import signal
 import socket
 import struct
 import subprocess
-import sys
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from conftest import ROOT, free_port, read_pids, swarm, wait_dead, wait_for
+from conftest import free_port, read_pids, run_module, swarm, wait_dead, wait_for
 from mcap.reader import make_reader
 from websockets.sync.client import connect
 
@@ -255,14 +254,7 @@ def test_a_bad_foxglove_port_is_one_line_and_exit_2_before_any_process_starts(tm
 
 
 def server(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "physics_server", *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=ROOT,
-        stdin=subprocess.DEVNULL,
-    )
+    return run_module("physics_server", *args, timeout=60)
 
 
 def test_the_servers_foxglove_option_is_refused_in_one_line_without_a_record_or_a_free_port(tmp_path):

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, wait_dead
+from conftest import ROOT, run_module, wait_dead
 
 from launch.hosts import NetnsUnavailable, TwoHosts, run_two_hosts
 from launch.processes import Child
@@ -41,14 +41,7 @@ def _endpoints(path, section):
 
 
 def hosts_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "launch.hosts", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=ROOT,
-        stdin=subprocess.DEVNULL,
-    )
+    return run_module("launch.hosts", *args, timeout=120)
 
 
 @pytest.mark.slow  # fig5 across the namespaces; the by-hand test below crosses them in the default run
