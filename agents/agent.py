@@ -107,6 +107,8 @@ class Agent:
         if self.started and self.grasped is not None and s.grasp != self.grasped:
             if not s.grasp or self.grasp_changes:
                 self._grasp_changed(s.grasp, obs)
+                m = model.share_mass  # what it believes now, for its log
+                sample = BeliefSample(s.t, m, model.share_com.copy() if m > 0 else np.zeros(3))
         self.grasped = s.grasp
         tau = None
         free = self.membership.step(model, s.q, s.dq, s.t, s.handle) if self.grasp_changes else None

@@ -148,6 +148,11 @@ def test_a_helper_leaves_backs_off_and_joins_again_and_the_others_hold_the_load(
     assert [c for _, c in agents[3].grasp_changes] == [False, True]
     assert agents[3].model.share_mass == pytest.approx(agents[0].model.share_mass)
     assert all(not a.grasp_changes for a in agents[:3])  # nobody told the others
+    # its own log says what it believed: nothing while away, its share again once back
+    beliefs = [(m["t"], b[1]) for m in msgs[fmt.robot_agent(3)] for b in m.get("beliefs", [])]
+    away_beliefs = [mass for t, mass in beliefs if 1.0 < t < t_grasp]
+    assert away_beliefs and all(mass == 0.0 for mass in away_beliefs)
+    assert beliefs[-1][1] == pytest.approx(agents[0].model.share_mass)
 
 
 def test_a_helper_on_a_mobile_base_drives_back_to_a_moving_load():
