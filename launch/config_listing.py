@@ -5,6 +5,7 @@ launch/scenario.py, which starts with its unit where it has one)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import re
 import typing
@@ -23,8 +24,9 @@ class Key(NamedTuple):
     doc: str
 
 
+@functools.cache
 def _comments(cls: type) -> dict[str, str]:
-    """Field name → the comment on the line that declares it."""
+    """Field name → the comment on the line that declares it (read once per class)."""
     out = {}
     for line in inspect.getsource(cls).splitlines():
         m = _FIELD_LINE.match(line)
