@@ -35,7 +35,7 @@ from agents.guiding_wrench import WrenchEstimator
 from agents.inertial_estimator import InertialEstimator
 from agents.model import RobotModel
 from agents.share_estimator import ShareEstimator
-from swarm.config import LoadBelief
+from swarm.config import LoadBelief, ShareEstimatorConfig
 from swarm.protocol import SensorReading
 
 log = logging.getLogger(__name__)
@@ -173,10 +173,11 @@ class TeamShareEstimate(ConfiguredShare):
         self.initial_mass, self.initial_com = 0.0, np.zeros(3)
         self.model, self.believe = model, believe
         self.dt = dt
-        self.share = ShareEstimator(dt)
+        self.estimator_cfg = ShareEstimatorConfig(relearn_s=cfg.relearn_s)
+        self.share = ShareEstimator(dt, self.estimator_cfg)
 
     def let_go(self, t: float) -> None:
-        self.share = ShareEstimator(self.dt)  # from nothing again, as at the first grasp
+        self.share = ShareEstimator(self.dt, self.estimator_cfg)  # from nothing, as at the first grasp
 
     def take_hold(self, t: float, believe: Believe) -> None:
         pass  # the estimate takes the share over from the wrist (`after_wrench`)

@@ -248,11 +248,14 @@ class LoadBelief:
     # "auto": as `estimation` says; "known": the true share, taken when the grasp closes;
     # "estimate": the agent's own estimate (estimation = "share")
     share: str = "auto"
+    # very long (1e9): shares stay frozen after the take-over, the estimator's old rule
+    relearn_s: float = ShareEstimatorConfig.relearn_s  # s: a residual this long, the load still, is load
 
     def __post_init__(self) -> None:
         one_of("agent.estimation", self.estimation, ESTIMATIONS)
         one_of("agent.share", self.share, SHARES)
         _length("agent.share_com", self.share_com, 3)
+        _require(self.relearn_s > 0, f"agent.relearn_s must be positive, got {self.relearn_s}")
 
 
 @dataclass(frozen=True)
@@ -385,7 +388,7 @@ class WorldConfig:
     support_drop_m: float = 0.15  # m: how far
     leave_robot: int = -1  # the robot whose grasp opens at leave_s (< 0: none)
     leave_s: float = -1.0  # s: when leave_robot lets go (< 0: never)
-    join_s: float = -1.0  # s: when it takes hold again (< 0: never; its hand must be at its grasp)
+    join_s: float = -1.0  # s: when it is asked back (< 0: never): it returns to its handle and takes hold
     grasp_reach_m: float = 0.02  # m: how far from its grasp point a hand may be to take hold
     grasp_reach_rad: float = 0.1  # rad: and how far turned from its grasp orientation
 

@@ -215,3 +215,10 @@ def test_the_others_learn_a_lost_helpers_weight_from_their_own_wrists():
     np.testing.assert_allclose(learned, carried, rtol=0.05)
     assert np.abs(learned - 2.0).max() > 0.5  # they did change: from 2 kg each, unevenly
     assert agents[3].model.share_mass == 0.0  # the one that left carries nothing
+    # the same run with the shares frozen (the estimator's old rule: no residual beyond its band
+    # is ever load): they stay at the four-robot share, a third of a kilogram or more off
+    frozen, fagents, _ = run_inprocess(load_scenario("share", sets=[*sets, "agent.relearn_s=1e9"]))
+    stale = np.array([a.belief.share.mass for a in fagents[:3]])
+    np.testing.assert_allclose(stale, 2.0, atol=0.05)
+    fcarried = np.abs(frozen.sample().grasp_wrenches[:3, 2]) / 9.81
+    assert (np.abs(stale - fcarried) / fcarried).max() > 0.3
