@@ -13,7 +13,7 @@ from agents.controller import Observation, make_law
 from agents.guiding_wrench import make_estimator
 from agents.kernel_cache import warm
 from agents.load_belief import BeliefSample, initial_belief, make_belief
-from agents.membership import Membership
+from agents.membership import HOLDING, Membership
 from agents.model import RobotModel
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
@@ -111,7 +111,8 @@ class Agent:
                 sample = BeliefSample(s.t, m, model.share_com.copy() if m > 0 else np.zeros(3))
         self.grasped = s.grasp
         tau = None
-        free = self.membership.step(model, s.q, s.dq, s.t, s.handle) if self.grasp_changes else None
+        away = self.membership.phase != HOLDING  # only after its grasp has opened
+        free = self.membership.step(model, s.q, s.dq, s.t, s.handle) if away else None
         self.grip = free.grip if free is not None else None
         if free is not None and free.tare:
             estimator.tare.restart()

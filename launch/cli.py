@@ -15,10 +15,13 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from swarm.config import DEFAULT_ENDPOINT, DEFAULT_PORT, DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
 from swarm.errors import LaunchError, UsageError, one_line_errors, setup_logging
+
+if TYPE_CHECKING:
+    from launch.worlds import Target
 
 __all__ = ["Parser", "UsageError", "interruptible", "main", "parser"]
 
@@ -413,11 +416,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _target(args: argparse.Namespace, role: str) -> tuple[str | None, Path | None, str]:
+def _target(args: argparse.Namespace, role: str) -> Target:
     """Where a client goes: (connect, zenoh config, world), as told or found (launch/worlds.py)."""
     from launch.worlds import find_target
 
-    return tuple(find_target(args.connect, args.zenoh_config, args.world, role))  # type: ignore[return-value]
+    return find_target(args.connect, args.zenoh_config, args.world, role)
 
 
 def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str, role: str) -> int:

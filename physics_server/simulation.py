@@ -89,6 +89,7 @@ class Simulation:
         self.missed = 0
         self.released = np.zeros(self.n, int)  # grasps opened (helpers that left), per robot
         self.joining = np.zeros(self.n, bool)  # asked to join: their sensors show their handle
+        self._no_handles: list[bytes | None] = [None] * self.n  # the sensors of a team that holds on
         self.grips_refused = np.zeros(self.n, int)  # gripper closes away from the handle
         self.grasped_again = np.zeros(self.n, int)  # and closed again (helpers that joined)
         self.late = 0
@@ -129,8 +130,9 @@ class Simulation:
         grasped = w.data.eq_active[w.grasp_eqs].astype(bool).tolist()
         headings = rows[:, SENSOR_ROW].tolist()
         tick, t = self.tick, self.time
-        handles: list[bytes | None] = [None] * self.n  # a joining robot sees its own handle
+        handles = self._no_handles  # a joining robot sees its own handle; nobody else anything
         if self.joining.any():
+            handles = list(handles)
             for k in np.flatnonzero(self.joining & ~np.asarray(grasped)).tolist():
                 handles[k] = protocol.pack_array(w.handle_pose(k))
         return [
@@ -270,10 +272,14 @@ class Simulation:
         self.received[i] = False
         return True
 
+    def _no_robot(self, i: int) -> str:
+        """The one-line refusal of an operator's command for a robot id out of range."""
+        return f"no robot {i} (robots 0 to {self.n - 1})"
+
     def reset_robot(self, i: int) -> str | None:
         """An operator's reset of robot i's stop; a one-line error if there is nothing to reset."""
         if not 0 <= i < self.n:
-            return f"no robot {i} (robots 0 to {self.n - 1})"
+            return self._no_robot(i)
         if not self.guards.unlatch(i, self.time, self.tick):
             return f"robot {i} is not stopped"
         self.emit(RESET, i, f"robot {i} reset by the operator")
@@ -284,7 +290,7 @@ class Simulation:
         """Open robot i's grasp: it lets go of the load and leaves the team (its agent sees its
         own grasp open, nothing else). A one-line error if it cannot."""
         if not 0 <= i < self.n:
-            return f"no robot {i} (robots 0 to {self.n - 1})"
+            return self._no_robot(i)
         if not self.world.grasped(i):
             return f"robot {i} holds nothing to let go of"
         self.world.open_grasp(i)
@@ -298,7 +304,7 @@ class Simulation:
         own gripper closes there (the agent approaches, tares and closes, agents/membership.py).
         A one-line error if it cannot be asked."""
         if not 0 <= i < self.n:
-            return f"no robot {i} (robots 0 to {self.n - 1})"
+            return self._no_robot(i)
         if self.world.grasped(i):
             return f"robot {i} holds the load already"
         if self.guards.stopped[i]:

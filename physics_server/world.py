@@ -281,14 +281,20 @@ class World:
         """Robot i takes hold of the load again, at its grasp (the weld's point and orientation)."""
         self.data.eq_active[self.grasp_eqs[i]] = 1
 
+    def _grasp_target(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Robot i's grasp on the load as the world has it now: the weld's anchor on the load
+        (3, m) and the hand's orientation there, load ⊗ (hand⁻¹ load)⁻¹ (4, wxyz), world frame."""
+        m, d, eq, load = self.model, self.data, self.grasp_eqs[i], self.load_body
+        p = d.xpos[load] + d.xmat[load].reshape(3, 3) @ m.eq_data[eq, 0:3]
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, d.xquat[load], _conj(m.eq_data[eq, 6:10]))
+        return p, q
+
     def handle_pose(self, i: int) -> np.ndarray:
         """Where robot i's TCP must be to take hold of the load at its grasp, in its base frame
         (7: position m, quaternion wxyz): what a camera on its hand would see of its handle."""
-        m, d, eq, r = self.model, self.data, self.grasp_eqs[i], self.robots[i]
-        load = self.load_body
-        p = d.xpos[load] + d.xmat[load].reshape(3, 3) @ m.eq_data[eq, 0:3]
-        q = np.empty(4)
-        mujoco.mju_mulQuat(q, d.xquat[load], _conj(m.eq_data[eq, 6:10]))  # the TCP's, world
+        d, r = self.data, self.robots[i]
+        p, q = self._grasp_target(i)
         base_R = d.xmat[r.base_body].reshape(3, 3)
         out = np.empty(7)
         out[:3] = base_R.T @ (p - d.xpos[r.base_body])
@@ -298,12 +304,9 @@ class World:
     def grasp_error(self, i: int) -> tuple[float, float]:
         """How far robot i's hand is from its grasp on the load: the distance (m) between the
         weld's two anchors and the angle (rad) between the hand's orientation and the grasp's."""
-        m, d, eq = self.model, self.data, self.grasp_eqs[i]
-        tcp, load = self.robots[i].tcp_body, self.load_body
-        on_load = d.xpos[load] + d.xmat[load].reshape(3, 3) @ m.eq_data[eq, 0:3]
+        m, d, eq, tcp = self.model, self.data, self.grasp_eqs[i], self.robots[i].tcp_body
+        on_load, want = self._grasp_target(i)
         on_hand = d.xpos[tcp] + d.xmat[tcp].reshape(3, 3) @ m.eq_data[eq, 3:6]
-        want = np.empty(4)  # the hand's orientation at its grasp: load ⊗ (hand⁻¹ load)⁻¹
-        mujoco.mju_mulQuat(want, d.xquat[load], _conj(m.eq_data[eq, 6:10]))
         err, vel = np.empty(4), np.empty(3)
         mujoco.mju_mulQuat(err, want, _conj(d.xquat[tcp]))
         mujoco.mju_quat2Vel(vel, err, 1.0)
