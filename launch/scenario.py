@@ -40,7 +40,7 @@ from swarm.config import (
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 # each kind has its metrics and checks in launch/experiments/<kind>.py
-KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share", "fig5", "carry")
+KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share", "fig5", "carry", "leave_join")
 SCRIPT_KEYS = {
     "t",
     "force",

@@ -1,0 +1,126 @@
+"""`leave_join` (issue 15): four robots on bases carry the beam while the leader pushes; one lets
+go mid-carry and is asked back a few seconds later. Nobody tells anyone (docs/leave-join.md,
+docs/share-adaptation.md).
+
+Ground truth, for checking only: the vertical force each grasp's weld carries
+(`grasp_wrenches`), over g, is what that robot supports (kg). From it:
+- `leave_drop_m`: the load's largest drop after the release, until the join;
+- `reshare_time_s`: from the release until every remaining robot's estimate is within 5 % of
+  what it supports, for good (until the join is asked);
+- `reshare_error_max_frac`: the largest of those errors over the last 0.5 s before the join;
+- `join_time_s`: from the join being asked until the robot's grasp is closed again;
+- `travel_m` along the leader's force, `lateral_drift_m` across it, `heading_error_deg` of the
+  load's yaw, `internal_force_rms_n`.
+The `frozen` variant (`agent.relearn_s = 1e9`, the estimator's old rule) is measured beside it
+and not checked: its `reshare_error_max_frac_frozen` says what the test is for.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from launch.experiments.checks import Check, at_least, at_most
+from launch.experiments.collective import internal
+from launch.experiments.geometry import rotation_from
+from launch.experiments.plotting import pyplot
+
+BOUND = 0.05  # the shares' tolerance
+GRAVITY = 9.81
+WINDOW_S = 0.5  # s before the join over which the settled error is taken
+
+
+def shares(run) -> dict:
+    """(t, supported (T, N) kg, estimated (T, N) kg) of one run."""
+    t = run.traj["t"]
+    supported = np.abs(run.traj["grasp_wrenches"][:, :, 2]) / GRAVITY
+    est = np.zeros_like(supported)
+    for i, a in enumerate(run.agents):
+        log = a["logs"]["inertial"]
+        if len(log):
+            est[:, i] = np.interp(t, log[:, 0], log[:, 1], left=0.0)
+    return {"t": t, "supported": supported, "estimated": est}
+
+
+def _share_figures(run) -> dict:
+    wc = run.cfg.config.world
+    s = shares(run)
+    t, sup, est = s["t"], s["supported"], s["estimated"]
+    stay = [i for i in range(sup.shape[1]) if i != wc.leave_robot]
+    err = np.abs(est[:, stay] - sup[:, stay]) / np.maximum(sup[:, stay], 1e-3)
+    worst = err.max(axis=1)
+    between = (t >= wc.leave_s) & (t < wc.join_s)
+    bad = np.flatnonzero(between & (worst > BOUND))
+    if not len(bad):
+        reshare = 0.0
+    elif bad[-1] + 1 < len(t) and t[bad[-1] + 1] < wc.join_s:
+        reshare = float(t[bad[-1] + 1] - wc.leave_s)
+    else:
+        reshare = float("inf")  # never within the bound before the join
+    settled = between & (t >= wc.join_s - WINDOW_S)
+    return {"reshare_time_s": reshare, "reshare_error_max_frac": float(err[settled].mean(axis=0).max())}
+
+
+def evaluate(runs) -> tuple[dict, list[Check]]:
+    by = {r.name: r for r in runs}
+    run = by.get("adaptive", runs[0])
+    traj, wc = run.traj, run.cfg.config.world
+    t, com = traj["t"], traj["load_com"]
+    i_leave = int(np.searchsorted(t, wc.leave_s))
+    between = (t >= wc.leave_s) & (t < wc.join_s)
+    grasped = np.asarray(traj["grasped"][:, wc.leave_robot]).astype(bool)
+    closed = np.flatnonzero((t >= wc.join_s) & grasped)
+    join = float(t[closed[0]] - wc.join_s) if len(closed) else float("inf")
+    start = sorted(run.cfg.script, key=lambda e: e["t"])[0]
+    i0 = int(np.searchsorted(t, start["t"]))
+    moved = com[-1] - com[i0]
+    yaw = np.degrees(rotation_from(traj["load_pose"][:, 3:], traj["load_pose"][i0, 3:])[:, 2])
+    metrics = {
+        "leave_drop_m": float(com[i_leave, 2] - com[between, 2].min()),
+        **_share_figures(run),
+        "join_time_s": join,
+        "travel_m": float(moved[0]),
+        "lateral_drift_m": float(abs(moved[1])),
+        "heading_error_deg": float(np.abs(yaw[i0:]).max()),
+        **internal(run, float(t[i0]), float(t[-1])),
+    }
+    if "frozen" in by:
+        frozen = _share_figures(by["frozen"])
+        metrics["reshare_error_max_frac_frozen"] = frozen["reshare_error_max_frac"]
+    c = run.cfg.checks
+    checks = [
+        at_most("leave_drop_m", metrics["leave_drop_m"], 0.03),
+        at_most("reshare_time_s", metrics["reshare_time_s"], 3.0),
+        at_most("reshare_error_max_frac", metrics["reshare_error_max_frac"], BOUND),
+        at_most("join_time_s", metrics["join_time_s"], c.converge_max_s),
+        at_least("travel_m", metrics["travel_m"], 0.2),
+        at_most("lateral_drift_m", metrics["lateral_drift_m"], 0.05),
+        at_most("heading_error_deg", metrics["heading_error_deg"], 3.0),
+        at_most("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0),
+    ]
+    return metrics, checks
+
+
+def plot(runs, path) -> None:
+    plt = pyplot()
+    by = {r.name: r for r in runs}
+    run = by.get("adaptive", runs[0])
+    wc = run.cfg.config.world
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True, constrained_layout=True)
+    for ax, name in zip(axes, ("adaptive", "frozen")):
+        r = by.get(name)
+        if r is None:
+            ax.set_visible(False)
+            continue
+        s = shares(r)
+        for i in range(s["supported"].shape[1]):
+            (line,) = ax.plot(s["t"], s["estimated"][:, i], lw=1.3, label=f"robot {i}")
+            ax.plot(s["t"], s["supported"][:, i], color=line.get_color(), ls=":", lw=1.0)
+        for x, style in ((wc.leave_s, "--"), (wc.join_s, "-.")):
+            ax.axvline(x, color="k", lw=0.8, ls=style)
+        ax.set_ylabel("share (kg)")
+        who = f"robot {wc.leave_robot} leaves (--), is asked back (-.)"
+        ax.set_title(f"{name}: estimated (solid) and supported (dotted) shares; {who}")
+        ax.legend(fontsize=8, ncol=4)
+    axes[-1].set_xlabel("time (s)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
