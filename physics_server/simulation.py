@@ -29,6 +29,9 @@ from swarm.protocol import SENSOR_ROW
 from swarm.record_format import GRASP, JOIN, LEADER_PUSH, RELEASE, RESET, STOP, Event, Sample
 from swarm.safety import TeamTorqueLimiter
 
+REGRASP_SOFT_S = 0.1  # s: the time constant a weld that closes again starts from
+REGRASP_RAMP_S = 0.3  # s: and how long it takes to stiffen to the configured one
+
 
 class RecordSink(Protocol):
     """Where the spine's ground truth goes: a record writer, or an in-memory log in tests."""
@@ -90,6 +93,7 @@ class Simulation:
         self.released = np.zeros(self.n, int)  # grasps opened (helpers that left), per robot
         self.joining = np.zeros(self.n, bool)  # asked to join: their sensors show their handle
         self._no_handles: list[bytes | None] = [None] * self.n  # the sensors of a team that holds on
+        self._stiffening: dict[int, float] = {}  # robot → when its weld closed again (s)
         self.grips_refused = np.zeros(self.n, int)  # gripper closes away from the handle
         self.grasped_again = np.zeros(self.n, int)  # and closed again (helpers that joined)
         self.late = 0
@@ -327,6 +331,7 @@ class Simulation:
                 f"(reach {100 * wc.grasp_reach_m:g} cm, {math.degrees(wc.grasp_reach_rad):.1f}°)"
             )
         self.world.close_grasp(i)
+        self._stiffening[i] = self.time  # the weld comes in soft and stiffens (`_stiffen`)
         self.joining[i] = False
         self.grasped_again[i] += 1
         self.emit(GRASP, i, f"robot {i} takes hold of the load ({why})", {"why": why, "reach_m": dist})
@@ -406,8 +411,22 @@ class Simulation:
             np.copyto(self.base_cmd, v, where=based[:, None])
             self.has_base[:] = False
 
+    def _stiffen(self) -> None:
+        """A weld that closed again comes in soft: its time constant falls from
+        `REGRASP_SOFT_S` to the configured one over `REGRASP_RAMP_S`, geometrically, so the hand
+        is drawn the last millimetres onto its handle instead of snapped there."""
+        if not self._stiffening:
+            return
+        m, stiff = self.world.model, float(self.cfg.world.weld_solref[0])
+        for i, t0 in list(self._stiffening.items()):
+            a = min(1.0, (self.time - t0) / REGRASP_RAMP_S)
+            m.eq_solref[self.world.grasp_eqs[i], 0] = REGRASP_SOFT_S ** (1.0 - a) * stiff**a
+            if a >= 1.0:
+                del self._stiffening[i]
+
     def _schedule(self) -> None:
         """Scripted world events: the grasps close, the support is lowered away."""
+        self._stiffen()
         wc, t = self.cfg.world, self.time
         sc = self.cfg.server
         if 0 <= sc.inject_stop_robot < self.n and t >= sc.inject_stop_at_s and not self._injected:
