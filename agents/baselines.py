@@ -74,6 +74,7 @@ class HoldController(_Share):
         self.D = np.array([gains.d_pos] * 3 + [gains.d_rot] * 3)
         self.posture = SelfMotion(k_posture, gains.d_posture)
         self.p0, self.R0 = np.zeros(3), np.eye(3)
+        self.v0 = np.zeros(6)  # the setpoint's twist (base frame, m/s and rad/s): D acts on v − v0
         self._err = np.zeros(6)
         self.switches: list[Switch] = []
 
@@ -81,8 +82,9 @@ class HoldController(_Share):
         self.start_at(model, obs.q)
 
     def start_at(self, model: RobotModel, q: np.ndarray) -> None:
-        """Hold the TCP where it is now (the setpoint p0, R0), and the posture at `q`."""
+        """Hold the TCP where it is now (the setpoint p0, R0, at rest), and the posture at `q`."""
         self.p0, self.R0 = model.base_p_tcp.copy(), model.base_R_tcp.copy()
+        self.v0[:] = 0.0
         self.posture.start(model, q)
 
     def move_towards(self, goal_p: np.ndarray, goal_R: np.ndarray, dp: float, dtheta: float) -> None:
@@ -104,11 +106,12 @@ class HoldController(_Share):
         return self.torque_at(model, obs.q, obs.dq)
 
     def torque_at(self, model: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """The impedance about the setpoint, the posture on the self-motion, and C q̇ + g."""
+        """The impedance about the setpoint (moving at `v0`), the posture on the self-motion,
+        and C q̇ + g: τ = Jᵀ(K e + D (v0 − v)) + τ_self + C q̇ + g."""
         J = model.base_J_tcp
         self._err[:3] = self.p0 - model.base_p_tcp
         self._err[3:] = pin.log3(self.R0.dot(model.base_R_tcp.T))  # rotation error, base frame
-        wrench = self.K * self._err - self.D * model.base_v_tcp
+        wrench = self.K * self._err + self.D * (self.v0 - model.base_v_tcp)
         out: np.ndarray = wrench.dot(J) + self.posture.torque(model, q, dq) + model.nle
         return out
 

@@ -17,7 +17,11 @@ its dynamically consistent inverse,
 
 - ŵ is the estimated external wrench at the TCP (base frame), less a small deadband (0.3 N,
   0.03 N·m; a soft threshold, continuous) so that residuals of the sensor and load model are not
-  followed as a slow drift; α = 1 assists the leader 1:1.
+  followed as a slow drift; α = 1 assists the leader 1:1. The law follows the estimate at most at
+  `slew_force` (200 N/s) and `slew_torque` (20 N·m/s): a leader's push, which ramps over a tenth
+  of a second or more, passes unchanged, but the spike of a bump (the load hitting something, a
+  hundred newtons within milliseconds) becomes a ramp instead of a torque step beyond the Panda's
+  1 N·m per tick (docs/control-law.md, "Bumps"). The context switch watches the estimate itself.
 - f_leak = Λ_x J_t M⁻¹ Jᵀ P_n ŵ cancels what a wrench in the null dimensions would do to
   the task coordinates through the inertial coupling (docs/leak.md): with it, a pure
   null-dimension wrench gives no task acceleration.
@@ -43,6 +47,7 @@ from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_blend import ContextBlend
 from agents.context_switch import ContextSwitch, Switch
+from agents.filters import SlewLimit
 from agents.law_kernel import decoupled_law
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
@@ -125,6 +130,7 @@ class DecoupledController:
         self._zero7 = np.zeros(7)
         self.switch = ContextSwitch(switch, dt)
         self.switches = self.switch.log
+        self.guide = SlewLimit(np.array([g.slew_force] * 3 + [g.slew_torque] * 3), dt)
         self.blend = ContextBlend(switch.switch_blend_s, dt)
         self.ke_every = 10  # the model-error term runs at 100 Hz
         self.window = np.zeros((max(1, round(g.ke_window_s / (dt * self.ke_every))), 6))
@@ -143,6 +149,7 @@ class DecoupledController:
     def start(self, model: RobotModel, obs: Observation) -> None:
         self.heading = obs.heading
         self._watch(self.heading)
+        self.guide.reset()
         self.self_motion.start(model, obs.q)
         self.gains7[lk.POSTURE_Q0] = self.self_motion.q0
         self._set_context(model, obs.q)
@@ -183,6 +190,7 @@ class DecoupledController:
         if blend.weight < 1.0 or blend.t0 is not None:  # in a transition
             if blend.advance(t):  # new null origin at the current pose; the new law fades in
                 self._set_context(model, q)
+        w = self.guide(w)  # what the law follows: the estimate, slew-limited (a bump is not followed)
         weight = blend.weight  # ~50 ms of compensation (and damping) only around a switch (§5.1)
         if weight == 1.0:
             return self._law(model, q, dq, w, obs.ddq, model.nle)

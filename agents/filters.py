@@ -40,6 +40,39 @@ class LowPass:
         return self.y
 
 
+class SlewLimit:
+    """Follows its input, changing by at most `rate · dt` per call in each component: a signal
+    that changes more slowly passes unchanged (bit for bit); a step is turned into a ramp. The
+    first call after `reset` passes its input through."""
+
+    def __init__(self, rate: np.ndarray, dt: float):
+        """Args:
+        rate: (n,) the largest rate of change of each component (units/s; inf: unlimited).
+        dt: the call period (s).
+        """
+        self.max_step = np.asarray(rate, dtype=float) * dt
+        self.y = np.zeros_like(self.max_step)
+        self.started = False
+        self.clamps = 0  # calls at which some component was held back
+
+    def reset(self) -> None:
+        self.started = False
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        y, step = self.y, self.max_step
+        if not self.started:
+            y[:] = x
+            self.started = True
+            return y
+        lo, hi = y - step, y + step
+        if (x < lo).any() or (x > hi).any():
+            self.clamps += 1
+            np.clip(x, lo, hi, out=y)
+        else:
+            y[:] = x
+        return y
+
+
 def exercise() -> None:
     """Call the kernel once with the agent's types (compiles or loads it)."""
     z = np.zeros(6)

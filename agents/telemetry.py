@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from agents.agent import Action, Agent
+from agents.controller import DecoupledController
 from swarm import protocol
 
 log = logging.getLogger("swarm.agent")
@@ -120,6 +121,7 @@ class Telemetry:
             "faults": a.faults,
             "rate_clamps": a.limiter.rate_clamps,
             "limit_clamps": a.limiter.limit_clamps,
+            "slew_clamps": a.law.guide.clamps if isinstance(a.law, DecoupledController) else 0,
             "compute_p50_us": float(np.percentile(c, 50)),
             "compute_p99_us": float(np.percentile(c, 99)),
             "switches": [s.as_dict() for s in a.law.switches],

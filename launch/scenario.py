@@ -40,7 +40,19 @@ from swarm.config import (
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 # each kind has its metrics and checks in launch/experiments/<kind>.py
-KINDS = ("hold", "fig2", "fig3", "fig4", "estimate", "mismatch", "share", "fig5", "carry", "leave_join")
+KINDS = (
+    "hold",
+    "fig2",
+    "fig3",
+    "fig4",
+    "estimate",
+    "mismatch",
+    "share",
+    "fig5",
+    "carry",
+    "leave_join",
+    "bump",
+)
 SCRIPT_KEYS = {
     "t",
     "force",
@@ -81,6 +93,12 @@ class Checks:
     mass_error_max: float = 0.05  # relative
     com_error_max: float = 0.10  # relative
     converge_max_s: float = 5.0  # s
+    # leave_join: the path is still followed
+    travel_min_m: float = 0.2  # m: the load's travel along the leader's force
+    lateral_drift_max_m: float = 0.05  # m: across it
+    heading_error_max_deg: float = 10.0  # deg: the load's velocity against the leader's force
+    # bump
+    bump_drift_max_m: float = 0.01  # m: the load's drift once the leader has let go
     # every run: robots latched into a safe stop that the scenario expects (e.g. a fault test)
     expected_stops: int = 0
 

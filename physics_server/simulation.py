@@ -90,6 +90,7 @@ class Simulation:
         self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
         self.missed = 0
+        self.post_peak = 0.0  # N: the largest force of the post on the load, over every tick
         self.released = np.zeros(self.n, int)  # grasps opened (helpers that left), per robot
         self.joining = np.zeros(self.n, bool)  # asked to join: their sensors show their handle
         self._no_handles: list[bytes | None] = [None] * self.n  # the sensors of a team that holds on
@@ -370,6 +371,8 @@ class Simulation:
         self.leader.update(self.time)
         self._schedule()
         mujoco.mj_step(w.model, w.data)
+        if w.post_geom >= 0:  # the bump's peak, at the tick rate (a sample may fall between)
+            self.post_peak = max(self.post_peak, float(np.linalg.norm(w.contact_force())))
         self.received[:] = False
         self.tick += 1
         if self.tick % self.record_every == 0:
@@ -479,6 +482,7 @@ class Simulation:
             load_pose=w.load_pose() if pose is None else pose,
             load_twist=w.load_twist(),
             load_com=com,
+            contact_force=w.contact_force(),
             leader_wrench=self.leader.applied.copy(),
             leader_point=self.leader.point(),
             q=d.qpos[w.arm_qpos].reshape(n, -1),
@@ -526,27 +530,31 @@ class Simulation:
     def stats(self) -> dict:
         lim = self.limiter
         clamps = int(lim.limit_clamps.sum() + lim.rate_clamps.sum())
-        return {
-            "ticks": self.tick,
-            "sim_time_s": self.time,
-            "missed_commands": self.missed,
-            "late_commands": self.late,
-            "duplicate_commands": self.duplicates,
-            "ignored_while_stopped": self.ignored_while_stopped,
-            "releases": self.released.tolist(),
-            "grasps": self.grasped_again.tolist(),
-            "grips_refused": self.grips_refused.tolist(),
-            "clamped_commands": clamps,
-            "limit_clamps": int(lim.limit_clamps.sum()),
-            "rate_clamps": int(lim.rate_clamps.sum()),
-            "base_clamps": self.base_clamps,
-            "rejected_messages": dict(self.rejected),
-            "leader_errors_total": self.leader.error_count,
-            "leader_clamps": self.leader.clamps,
-            "leader_peak": list(self.leader.peak),
-            "nonfinite_state": self.nonfinite_state,
-            "physics_warnings": self.physics_warnings(),
-        } | self.guards.stats()
+        return (
+            {
+                "ticks": self.tick,
+                "sim_time_s": self.time,
+                "missed_commands": self.missed,
+                "late_commands": self.late,
+                "duplicate_commands": self.duplicates,
+                "ignored_while_stopped": self.ignored_while_stopped,
+                "releases": self.released.tolist(),
+                "grasps": self.grasped_again.tolist(),
+                "grips_refused": self.grips_refused.tolist(),
+                "clamped_commands": clamps,
+                "limit_clamps": int(lim.limit_clamps.sum()),
+                "rate_clamps": int(lim.rate_clamps.sum()),
+                "base_clamps": self.base_clamps,
+                "rejected_messages": dict(self.rejected),
+                "leader_errors_total": self.leader.error_count,
+                "leader_clamps": self.leader.clamps,
+                "leader_peak": list(self.leader.peak),
+                "nonfinite_state": self.nonfinite_state,
+                "physics_warnings": self.physics_warnings(),
+            }
+            | self.guards.stats()
+            | ({"post_force_peak_n": self.post_peak} if self.world.post_geom >= 0 else {})
+        )
 
     def physics_warnings(self) -> dict:
         """MuJoCo's own counters of diverging states (it resets the state when they occur)."""

@@ -151,6 +151,16 @@ class World:
                 name="support", mocap=True, pos=[layout.load_center[0], layout.load_center[1], top - half[2]]
             )
             body.add_geom(name="support", type=mujoco.mjtGeom.mjGEOM_BOX, size=half, rgba=[0.4, 0.4, 0.45, 1])
+        if cfg.post_gap_m >= 0:  # a column from the floor to above the load, in the load's way along X
+            c, half = layout.load_center, load.half_size
+            height = c[2] + half[2] + 0.2
+            spec.worldbody.add_geom(
+                name="post",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[cfg.post_half_m, cfg.post_half_m, height / 2],
+                pos=[c[0] + half[0] + cfg.post_gap_m + cfg.post_half_m, c[1] + cfg.post_y_m, height / 2],
+                rgba=[0.25, 0.35, 0.6, 1],
+            )
         for i, p in enumerate(layout.placements):
             if mobile:  # yaw is a joint, set at reset
                 base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos)
@@ -226,6 +236,9 @@ class World:
         )
         support = _body_id(m, "support")
         self.support_mocap = int(m.body_mocapid[support]) if support >= 0 else -1
+        self.load_geom = int(m.geom("load").id)
+        self.post_geom = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "post"))  # -1: no post
+        self._contact = np.empty(6)
 
     def _base_index(self, i: int) -> dict:
         m = self.model
@@ -354,6 +367,25 @@ class World:
     def load_pose(self) -> np.ndarray:
         """[position of the load frame's origin, quaternion wxyz] in the world."""
         return self.data.qpos[self.load_qpos : self.load_qpos + 7].copy()
+
+    def contact_force(self) -> np.ndarray:
+        """The force (3, N, world frame) that the post applies to the load now: the sum over
+        their contacts of MuJoCo's contact force, turned out of each contact's frame. Zero without
+        a post. MuJoCo's force is the one geom1 applies to geom2, along the frame's normal from
+        geom1 to geom2."""
+        out = np.zeros(3)
+        if self.post_geom < 0:
+            return out
+        m, d, f = self.model, self.data, self._contact
+        pair = {self.load_geom, self.post_geom}
+        for k in range(d.ncon):
+            c = d.contact[k]
+            if {int(c.geom1), int(c.geom2)} != pair:
+                continue
+            mujoco.mj_contactForce(m, d, k, f)
+            on_second = c.frame.reshape(3, 3).T @ f[:3]
+            out += on_second if int(c.geom2) == self.load_geom else -on_second
+        return out
 
     def load_twist(self) -> np.ndarray:
         """[linear velocity of the load origin, angular velocity], world frame."""

@@ -90,6 +90,8 @@ class DecoupledGains:
     alpha: float = 1.0  # assist ratio on the guiding wrench (1 = 1:1)
     deadband_force: float = 0.3  # N: soft deadband on the guiding force
     deadband_torque: float = 0.03  # N·m: soft deadband on the guiding torque
+    slew_force: float = 1000.0  # N/s: the fastest the law follows a change of the guiding force
+    slew_torque: float = 50.0  # N·m/s: and of the guiding torque (a bump's spike becomes a ramp)
     dx_pos: float = 100.0  # N·s/m: task damping D_x, translation
     dx_rot: float = 5.0  # N·m·s/rad: task damping D_x, rotation
     ke_pos: float = 800.0  # N/m: model-error spring K_e, translation (eq. 9)
@@ -108,7 +110,7 @@ class DecoupledGains:
     d_self: float = 4.0  # N·m·s/rad: self-motion damping D_ν
 
     def __post_init__(self) -> None:
-        _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s")
+        _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s", "slew_force", "slew_torque")
         one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
         _length("agent.kv", self.kv, 7)
         if self.gamma <= 2.0 and self.gamma not in _WARNED_GAMMAS:  # once per process and value
@@ -377,7 +379,7 @@ class LoadConfig:
 
 @dataclass(frozen=True)
 class WorldConfig:
-    """The `[world]` table: grasps and the support under the load."""
+    """The `[world]` table: grasps, the support under the load and a post in its way."""
 
     weld_solref: tuple[float, ...] = (0.004, 1.0)  # MuJoCo solref of each grasp weld
     weld_solimp: tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)  # its solimp
@@ -391,9 +393,13 @@ class WorldConfig:
     join_s: float = -1.0  # s: when it is asked back (< 0: never): it returns to its handle and takes hold
     grasp_reach_m: float = 0.02  # m: how far from its grasp point a hand may be to take hold
     grasp_reach_rad: float = 0.1  # rad: and how far turned from its grasp orientation
+    post_gap_m: float = -1.0  # m: a fixed post this far ahead (+X) of the load's front face (< 0: none)
+    post_y_m: float = 0.0  # m: the post's offset across (Y) from the load's centre line
+    post_half_m: float = 0.03  # m: half the post's width (a square column from the floor up)
 
     def __post_init__(self) -> None:
         _length("world.weld_solref", self.weld_solref, 2)
+        _require(self.post_half_m > 0, f"world.post_half_m must be positive, got {self.post_half_m}")
         _length("world.weld_solimp", self.weld_solimp, 5)
         for name in ("grasp_reach_m", "grasp_reach_rad"):
             v = getattr(self, name)

@@ -75,7 +75,9 @@ def _object(title: str, props: dict[str, Any]) -> dict[str, Any]:
 
 
 SCHEMAS: dict[str, dict[str, Any]] = {
-    "swarm.Load": _object("swarm.Load", {"pose": _array(7), "twist": _array(6), "com": _array(3)}),
+    "swarm.Load": _object(
+        "swarm.Load", {"pose": _array(7), "twist": _array(6), "com": _array(3), "contact": _array(3)}
+    ),
     "swarm.Leader": _object("swarm.Leader", {"wrench": _array(6), "point": _array(3)}),
     "swarm.RobotState": _object(
         "swarm.RobotState",
@@ -139,6 +141,7 @@ class Sample(NamedTuple):
     load_pose: np.ndarray  # (7,) the load frame
     load_twist: np.ndarray  # (6,) linear velocity of the frame's origin, angular velocity
     load_com: np.ndarray  # (3,) m
+    contact_force: np.ndarray  # (3,) N: what the world's obstacles (the post) apply to the load
     leader_wrench: np.ndarray  # (6,) about the load's CoM
     leader_point: np.ndarray  # (3,) m: where the current push acts (the CoM when none)
     q: np.ndarray  # (N, 7) rad
@@ -173,7 +176,13 @@ def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
         (
             LOAD,
             "swarm.Load",
-            {"t": t, "pose": _list(s.load_pose), "twist": _list(s.load_twist), "com": _list(s.load_com)},
+            {
+                "t": t,
+                "pose": _list(s.load_pose),
+                "twist": _list(s.load_twist),
+                "com": _list(s.load_com),
+                "contact": _list(s.contact_force),
+            },
         ),
         (LEADER, "swarm.Leader", {"t": t, "wrench": _list(s.leader_wrench), "point": _list(s.leader_point)}),
         (
@@ -250,7 +259,8 @@ def trajectory(
 ) -> dict[str, np.ndarray]:
     """The run's ground truth as arrays (what the experiments measure), from decoded messages.
 
-    Keys: t (T,), load_pose (T, 7), load_twist (T, 6), load_com (T, 3), leader_wrench (T, 6),
+    Keys: t (T,), load_pose (T, 7), load_twist (T, 6), load_com (T, 3), contact_force (T, 3) (zero
+    in a record from before it was recorded), leader_wrench (T, 6),
     leader_point (T, 3), q, dq, tau (T, N, 7), cmd_step (T, N), ft_world (T, N, 6), hand_poses
     (T, N, 7), base_poses (T, N, 3), grasped, stopped (T, N), grasp_wrenches (T, N, 6),
     grasp_points (T, N, 3), internal_force, internal_moment (T, N, 3), qpos (T, nq), and the
@@ -276,6 +286,7 @@ def trajectory(
         "load_pose": field(load, "pose"),
         "load_twist": field(load, "twist"),
         "load_com": field(load, "com"),
+        "contact_force": np.array([m.get("contact", (0.0,) * 3) for m in load[:T]], float).reshape(T, 3),
         "leader_wrench": field(leader, "wrench"),
         "leader_point": field(leader, "point"),
         "q": per_robot("q"),

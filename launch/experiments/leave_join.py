@@ -9,8 +9,14 @@ Ground truth, for checking only: the vertical force each grasp's weld carries
   what it supports, for good (until the join is asked);
 - `reshare_error_max_frac`: the largest of those errors over the last 0.5 s before the join;
 - `join_time_s`: from the join being asked until the robot's grasp is closed again;
-- `travel_m` along the leader's force, `lateral_drift_m` across it, `heading_error_deg` of the
-  load's yaw, `internal_force_rms_n`.
+- `travel_m` along the leader's force, `lateral_drift_m` across it, `heading_error_deg` as in
+  `carry`: the largest angle between the load's velocity and the leader's force while the load
+  moves faster than 2 cm/s, `internal_force_rms_n`;
+- `load_yaw_deg`: the load's largest yaw from the carry's start, reported, not checked. A team
+  that loses a helper on one side resists about the centre of the grasps left, which is off the
+  load's CoM, so the leader's push at the CoM also turns the load. It does so as much with frozen
+  shares (`load_yaw_frozen_deg`): it is the team's geometry, not the share estimate, and a leader
+  who wants the load's heading kept corrects it with a torque (docs/leave-join.md).
 The `frozen` variant (`agent.relearn_s = 1e9`, the estimator's old rule) is measured beside it
 and not checked: its `reshare_error_max_frac_frozen` says what the test is for.
 """
@@ -27,6 +33,7 @@ from launch.experiments.plotting import pyplot
 BOUND = 0.05  # the shares' tolerance
 GRAVITY = 9.81
 WINDOW_S = 0.5  # s before the join over which the settled error is taken
+MOVING_MPS = 0.02  # m/s: a load this fast has a heading
 
 
 def shares(run) -> dict:
@@ -60,6 +67,26 @@ def _share_figures(run) -> dict:
     return {"reshare_time_s": reshare, "reshare_error_max_frac": float(err[settled].mean(axis=0).max())}
 
 
+def heading_error(run, t0: float, t1: float) -> float:
+    """The largest angle (deg) between the load's horizontal velocity and the leader's force
+    between `t0` and `t1`, while the load moves faster than `MOVING_MPS`."""
+    t, v = run.traj["t"], run.traj["load_twist"][:, :2]
+    f = run.traj["leader_wrench"][:, :2]
+    k = (t >= t0) & (t <= t1) & (np.linalg.norm(v, axis=1) > MOVING_MPS) & (np.linalg.norm(f, axis=1) > 0)
+    if not k.any():
+        return 180.0
+    cross = v[k, 0] * f[k, 1] - v[k, 1] * f[k, 0]
+    dot = (v[k] * f[k]).sum(axis=1)
+    return float(np.degrees(np.abs(np.arctan2(cross, dot))).max())
+
+
+def load_yaw(run, t0: float) -> float:
+    """The load's largest yaw (deg) from its orientation at `t0`."""
+    t, pose = run.traj["t"], run.traj["load_pose"]
+    i0 = int(np.searchsorted(t, t0))
+    return float(np.abs(np.degrees(rotation_from(pose[:, 3:], pose[i0, 3:])[i0:, 2])).max())
+
+
 def evaluate(runs) -> tuple[dict, list[Check]]:
     by = {r.name: r for r in runs}
     run = by.get("adaptive", runs[0])
@@ -73,28 +100,29 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
     start = sorted(run.cfg.script, key=lambda e: e["t"])[0]
     i0 = int(np.searchsorted(t, start["t"]))
     moved = com[-1] - com[i0]
-    yaw = np.degrees(rotation_from(traj["load_pose"][:, 3:], traj["load_pose"][i0, 3:])[:, 2])
     metrics = {
         "leave_drop_m": float(com[i_leave, 2] - com[between, 2].min()),
         **_share_figures(run),
         "join_time_s": join,
         "travel_m": float(moved[0]),
         "lateral_drift_m": float(abs(moved[1])),
-        "heading_error_deg": float(np.abs(yaw[i0:]).max()),
+        "heading_error_deg": heading_error(run, float(start["t"]), float(start["t"] + start["duration"])),
+        "load_yaw_deg": load_yaw(run, float(start["t"])),
         **internal(run, float(t[i0]), float(t[-1])),
     }
     if "frozen" in by:
-        frozen = _share_figures(by["frozen"])
-        metrics["reshare_error_max_frac_frozen"] = frozen["reshare_error_max_frac"]
+        frozen = by["frozen"]
+        metrics["reshare_error_max_frac_frozen"] = _share_figures(frozen)["reshare_error_max_frac"]
+        metrics["load_yaw_frozen_deg"] = load_yaw(frozen, float(start["t"]))
     c = run.cfg.checks
     checks = [
         at_most("leave_drop_m", metrics["leave_drop_m"], 0.03),
         at_most("reshare_time_s", metrics["reshare_time_s"], 3.0),
         at_most("reshare_error_max_frac", metrics["reshare_error_max_frac"], BOUND),
         at_most("join_time_s", metrics["join_time_s"], c.converge_max_s),
-        at_least("travel_m", metrics["travel_m"], 0.2),
-        at_most("lateral_drift_m", metrics["lateral_drift_m"], 0.05),
-        at_most("heading_error_deg", metrics["heading_error_deg"], 3.0),
+        at_least("travel_m", metrics["travel_m"], c.travel_min_m),
+        at_most("lateral_drift_m", metrics["lateral_drift_m"], c.lateral_drift_max_m),
+        at_most("heading_error_deg", metrics["heading_error_deg"], c.heading_error_max_deg),
         at_most("internal_force_rms_n", metrics["internal_force_rms_n"], 20.0),
     ]
     return metrics, checks

@@ -168,6 +168,11 @@ def test_a_helper_on_a_mobile_base_drives_back_to_a_moving_load():
     t, dist = hand_to_grasp(sim, msgs, 3)
     assert dist[(t > 4.0) & (t < 4.1)].max() > 0.15  # the load had gone on without it
     assert dist[-1] < 1e-3
+    # it tared and took hold while the load was still carried (its hand follows the handle's
+    # own motion), not once the leader had stopped pushing
+    t_grasp = next(e["t"] for e in msgs[fmt.EVENTS] if e["kind"] == "grasp")
+    speed = np.linalg.norm([m["twist"][:2] for m in msgs[fmt.LOAD] if m["t"] >= t_grasp][0])
+    assert t_grasp < 8.5 and speed > 0.05
     assert not sim.stats()["stopped_robots"]
     assert agents[3].model.share_mass == pytest.approx(agents[0].model.share_mass)
 

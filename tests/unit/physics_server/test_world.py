@@ -155,3 +155,36 @@ def test_a_mobile_world_has_based_robots_of_the_configured_mass():
         BaseParams()  # type: ignore[call-arg]  # no default mass: it is robot.base_mass
     direct = World(fixed.layout, fixed.load_spec, WorldConfig(), RobotConfig(mobile=True, base_mass=12.0))
     assert direct.model.body_mass[direct.model.body("r0/base").id] == pytest.approx(12.0)
+
+
+def test_a_post_stands_in_the_loads_way_and_reports_the_force_it_applies():
+    """A post 5 cm ahead of the load's front face, the load slid into it with its grasps open:
+    the contact force on the load points back (−X), and is zero before the contact and without
+    a post."""
+    w = world_for(2, "world.post_gap_m=0.05", "world.post_y_m=0.02", "world.grasp_close_s=1.0")
+    m, d = w.model, w.data
+    post = m.geom("post").id
+    assert w.post_geom == post
+    half = w.load_spec.half_size
+    front = w.layout.load_center[0] + half[0]
+    assert d.geom_xpos[post][0] - m.geom_size[post][0] == pytest.approx(front + 0.05)
+    assert d.geom_xpos[post][1] == pytest.approx(w.layout.load_center[1] + 0.02)
+    assert d.geom_xpos[post][2] + m.geom_size[post][2] > w.layout.load_center[2] + half[2]  # above the load
+    np.testing.assert_array_equal(w.contact_force(), np.zeros(3))
+    d.qvel[w.load_dof] = 0.5  # m/s along X: the front face reaches the post in 0.1 s
+    forces = []
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+        forces.append(w.contact_force())
+    forces = np.array(forces)
+    touching = np.linalg.norm(forces, axis=1) > 1.0
+    assert touching.any() and not touching[:50].any()
+    hit = forces[touching]
+    assert (hit[:, 0] < 0).all() and np.abs(hit[:, 0]).max() > 10 * np.abs(hit[:, 1]).max()
+    assert d.qpos[w.load_qpos] < front + 0.05 - half[0] + 0.01  # stopped at the post
+
+
+def test_a_world_without_a_post_has_no_contact_force():
+    w = world_for(1)
+    assert w.post_geom == -1
+    np.testing.assert_array_equal(w.contact_force(), np.zeros(3))
