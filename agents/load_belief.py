@@ -175,12 +175,24 @@ class TeamShareEstimate(ConfiguredShare):
         self.dt = dt
         self.estimator_cfg = ShareEstimatorConfig(relearn_s=cfg.relearn_s)
         self.share = ShareEstimator(dt, self.estimator_cfg)
+        self.carried: tuple[float, np.ndarray] = (0.0, np.zeros(3))  # at the last let-go (kg, m TCP)
 
     def let_go(self, t: float) -> None:
-        self.share = ShareEstimator(self.dt, self.estimator_cfg)  # from nothing, as at the first grasp
+        """Remember the share it supplied (its mass and its CoM in the TCP frame), and start a
+        new estimate from nothing."""
+        est = self.share
+        self.carried = (est.mass, est.com_tcp(self.model.base_R_tcp))
+        self.share = ShareEstimator(self.dt, self.estimator_cfg)
 
     def take_hold(self, t: float, believe: Believe) -> None:
-        pass  # the estimate takes the share over from the wrist (`after_wrench`)
+        """Back on the load: take up the share it carried when it let go, at the estimator's rate
+        limit, and learn from the wrist from there (`after_wrench`). Without that memory a helper
+        that joins a team already holding the load would take up nothing: with every grasp where
+        its hand is, nobody's wrist sees a residual, and which robot carries what is not
+        determined by the load (docs/share-adaptation.md, "When one joins")."""
+        mass, com = self.carried
+        if mass > 0:
+            self.share.resume(mass, mass * self.model.base_R_tcp.dot(com))
 
     def after_wrench(
         self, tick: int, s: SensorReading, wrench: np.ndarray, gravity: np.ndarray, tared: bool

@@ -123,6 +123,16 @@ class ShareEstimator:
         self._constants = c
         self._state = np.zeros(5)  # mass, the low-passed residual, quiet ticks, settled, held
         self.u = np.zeros(3)  # m·c in the base frame, about the TCP
+        self._resume: tuple[float, np.ndarray] | None = None  # (kg, kg·m base frame) to ramp to
+        self._ramp = 0.0  # kg: how far the ramp to it has come
+
+    def resume(self, mass: float, u: np.ndarray) -> None:
+        """Take up a share this agent carried before (its own memory, `TeamShareEstimate`): the
+        estimate ramps to `mass` (kg) and the moment to `u` (kg·m, base frame) at the rate limits,
+        on top of what the take-over integrates meanwhile, and then counts as settled, so the
+        refinement and the relearn test (a changed team) go on from there."""
+        self._resume = (max(0.0, float(mass)), np.array(u, dtype=float))
+        self._ramp = 0.0
 
     @property
     def mass(self) -> float:
@@ -153,6 +163,19 @@ class ShareEstimator:
         """One tick of the estimated external wrench at the TCP (base frame), ĝ (base) and the
         hand's speed along gravity (m/s), in the compiled step (`integrate`)."""
         integrate(wrench, gravity, self._state, self.u, self._constants, v_g)
+        if self._resume is not None:
+            self._ramp_to(*self._resume)
+
+    def _ramp_to(self, mass: float, u: np.ndarray) -> None:
+        """The ramp's next tick: it rises at the rate limit whatever the take-over integrates,
+        and the estimate is held at least at it."""
+        self._ramp = min(mass, self._ramp + self.max_dm)
+        state, frac = self._state, self._ramp / mass if mass > 0 else 1.0
+        if state[MASS] < self._ramp:
+            state[MASS] = self._ramp
+            self.u[:] = u * frac
+        if self._ramp >= mass:
+            state[SETTLED], self._resume = 1.0, None
 
     def com_tcp(self, base_R_tcp: np.ndarray) -> np.ndarray:
         """The share's centre of mass relative to the TCP, in the TCP frame."""

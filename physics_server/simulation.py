@@ -416,8 +416,9 @@ class Simulation:
 
     def _stiffen(self) -> None:
         """A weld that closed again comes in soft: its time constant falls from
-        `REGRASP_SOFT_S` to the configured one over `REGRASP_RAMP_S`, geometrically, so the hand
-        is drawn the last millimetres onto its handle instead of snapped there."""
+        `REGRASP_SOFT_S` to the configured one over `REGRASP_RAMP_S`, geometrically, so what is
+        left of the hand's motion relative to its handle (under 1 cm/s, agents/membership.py)
+        is taken up over a tenth of a second instead of in one step."""
         if not self._stiffening:
             return
         m, stiff = self.world.model, float(self.cfg.world.weld_solref[0])

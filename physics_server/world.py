@@ -291,8 +291,19 @@ class World:
         self.data.eq_active[self.grasp_eqs[i]] = 0
 
     def close_grasp(self, i: int) -> None:
-        """Robot i takes hold of the load again, at its grasp (the weld's point and orientation)."""
-        self.data.eq_active[self.grasp_eqs[i]] = 1
+        """Robot i takes hold of the load again, where its hand is now (the caller checks that
+        it is within reach of its grasp): the weld's anchor on the load and its relative
+        orientation become the present ones, so the weld pulls nothing. A weld set to the old
+        grasp would draw the hand the last millimetres onto it, against the arm's own impedance,
+        which then holds that as a standing internal force; the share estimates of the team would
+        take it for load and drift without end (docs/share-adaptation.md, "When one joins")."""
+        m, d, eq, r = self.model, self.data, self.grasp_eqs[i], self.robots[i]
+        tcp_R = d.xmat[r.tcp_body].reshape(3, 3)
+        load_R = d.xmat[self.load_body].reshape(3, 3)
+        on_hand = d.xpos[r.tcp_body] + tcp_R @ m.eq_data[eq, 3:6]
+        m.eq_data[eq, 0:3] = load_R.T @ (on_hand - d.xpos[self.load_body])
+        mujoco.mju_mulQuat(m.eq_data[eq, 6:10], _conj(d.xquat[r.tcp_body]), d.xquat[self.load_body])
+        d.eq_active[eq] = 1
 
     def _grasp_target(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Robot i's grasp on the load as the world has it now: the weld's anchor on the load

@@ -32,12 +32,13 @@ import numpy as np
 
 from launch.experiments.checks import Check, at_least, at_most, exactly, within
 from launch.experiments.collective import internal
-from launch.experiments.plotting import pyplot
+from launch.experiments.plotting import ORANGE, pyplot, twin
 
 CONTACT_N = 1.0  # N: a post force above this is a contact
 BEFORE_S = 0.1  # s: the speed at contact is the mean over this long before it
 SPEED = (0.15, 0.25)  # m/s: "about 0.2 m/s"
 PUSH_AFTER = (0.7, 1.3)  # s: "keeps pushing for 1 s"
+OTHER_COLOURS = ("#777777", "#9467bd")  # the free and amplify teams in the figure
 
 
 def _push(run) -> dict:
@@ -110,34 +111,59 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
 
 
 def plot(runs, path) -> None:
+    """The leader's force (blue) and the post's force on the load (orange), the load's travel,
+    and the largest per-tick torque step of each robot, for the decoupled team; the free and
+    amplify teams dashed (grey, purple). The post's force is on a log scale above 10 N: the free
+    team's impact is several times the decoupled one's."""
     plt = pyplot()
     by = {r.name: r for r in runs}
     run = by.get("decoupled", runs[0])
     push = _push(run)
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
-    for name, r in by.items():
-        tr = r.traj
-        axes[0].plot(tr["t"], np.linalg.norm(tr["contact_force"], axis=1), lw=1.2, label=name)
-        axes[1].plot(tr["t"], tr["load_com"][:, 0] - tr["load_com"][0, 0], lw=1.2, label=name)
-    tr = run.traj
-    for i in range(tr["cmd_step"].shape[1]):
-        axes[2].plot(tr["t"], tr["cmd_step"][:, i], lw=0.9, label=f"robot {i}")
-    axes[2].axhline(run.cfg.checks.torque_step_max_nm, color="r", lw=0.8, ls=":")
     m = measure(run)
+    tr = run.traj
+    t = tr["t"]
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True, constrained_layout=True)
+    ax2 = twin(
+        axes[0],
+        t,
+        tr["leader_wrench"][:, 0],
+        np.linalg.norm(tr["contact_force"], axis=1),
+        "leader Fx (N)",
+        "post force on the load (N)",
+    )
+    axes[1].plot(t, tr["load_com"][:, 0] - tr["load_com"][0, 0], color=ORANGE, lw=1.5, label=run.name)
+    others = [r for r in by.values() if r is not run]
+    for r, colour in zip(others, OTHER_COLOURS):
+        o = r.traj
+        style = {"ls": "--", "lw": 1.0, "color": colour}
+        ax2.plot(o["t"], np.linalg.norm(o["contact_force"], axis=1), label=r.name, **style)
+        axes[1].plot(o["t"], o["load_com"][:, 0] - o["load_com"][0, 0], label=r.name, **style)
+        axes[2].plot(o["t"], o["cmd_step"].max(axis=1), label=f"{r.name} (largest)", **style)
+    ax2.set_yscale("symlog", linthresh=10.0)
+    if others:
+        ax2.legend(fontsize=8, loc="upper right")
+    for i in range(tr["cmd_step"].shape[1]):
+        axes[2].plot(t, tr["cmd_step"][:, i], lw=0.9, color=ORANGE, alpha=0.4 + 0.6 / (i + 1))
+    axes[2].axhline(run.cfg.checks.torque_step_max_nm, color="r", lw=0.8, ls=":")
     for ax in axes:
         ax.axvline(push["end"], color="k", lw=0.8, ls="--")
         if np.isfinite(m["contact_time_s"]):
             ax.axvline(m["contact_time_s"], color="k", lw=0.8, ls=":")
-    axes[0].set_ylabel("post force (N)")
     axes[0].set_title(
-        f"bump: contact at {m['speed_at_contact_mps']:.2f} m/s (:), the leader lets go (--); "
-        f"{m['context_switches']} switches"
+        f"contact at {m['speed_at_contact_mps']:.2f} m/s (dotted line), the leader lets go (dashed); "
+        f"peak {m['contact_force_peak_n']:.0f} N at the tick rate (samples: 100 Hz)"
     )
     axes[1].set_ylabel("load x (m)")
+    axes[1].legend(fontsize=8, loc="upper left")
+    axes[1].set_title(
+        f"drift after the release {1000 * m['drift_after_release_m']:.2f} mm; "
+        f"{m['context_switches']} context switches"
+    )
     axes[2].set_ylabel("torque step (N·m)")
-    axes[2].set_title("decoupled team: largest commanded torque change per tick, each robot")
+    axes[2].set_title("largest commanded torque change per tick: each decoupled robot (orange), 1 N·m (red)")
+    axes[2].legend(fontsize=8, loc="upper left")
     axes[2].set_xlabel("time (s)")
-    for ax in axes:
-        ax.legend(fontsize=8, ncol=4)
+    bases = "on mobile bases" if run.cfg.config.robot.mobile else "on fixed bases"
+    fig.suptitle(f"bump: {run.cfg.robots} robots {bases} carry the beam into a post")
     fig.savefig(path, dpi=110)
     plt.close(fig)

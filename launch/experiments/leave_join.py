@@ -9,6 +9,11 @@ Ground truth, for checking only: the vertical force each grasp's weld carries
   what it supports, for good (until the join is asked);
 - `reshare_error_max_frac`: the largest of those errors over the last 0.5 s before the join;
 - `join_time_s`: from the join being asked until the robot's grasp is closed again;
+- `join_reshare_time_s`: from that close until every robot's estimate, the joiner's too, is
+  within 5 % of what it supports, for good (to the end of the run); `join_reshare_error_max_frac`
+  the largest of those errors over the run's last 0.5 s; `joined_share_kg` what the joiner
+  supports then (it takes up the share it carried when it let go, and the team settles from
+  there: docs/share-adaptation.md, "When one joins");
 - `travel_m` along the leader's force, `lateral_drift_m` across it, `heading_error_deg` as in
   `carry`: the largest angle between the load's velocity and the leader's force while the load
   moves faster than 2 cm/s, `internal_force_rms_n`;
@@ -28,7 +33,7 @@ import numpy as np
 from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.collective import internal
 from launch.experiments.geometry import rotation_from
-from launch.experiments.plotting import pyplot
+from launch.experiments.plotting import BLUE, ORANGE, pyplot, twin
 
 BOUND = 0.05  # the shares' tolerance
 GRAVITY = 9.81
@@ -87,6 +92,29 @@ def load_yaw(run, t0: float) -> float:
     return float(np.abs(np.degrees(rotation_from(pose[:, 3:], pose[i0, 3:])[i0:, 2])).max())
 
 
+def _join_figures(run, t_grasp: float) -> dict:
+    s = shares(run)
+    t, sup, est = s["t"], s["supported"], s["estimated"]
+    err = (np.abs(est - sup) / np.maximum(sup, 1e-3)).max(axis=1)
+    after = t >= t_grasp
+    bad = np.flatnonzero(after & (err > BOUND))
+    if not np.isfinite(t_grasp) or not after.any():
+        settle = float("inf")
+    elif not len(bad):
+        settle = 0.0
+    elif bad[-1] + 1 < len(t):
+        settle = float(t[bad[-1] + 1] - t_grasp)
+    else:
+        settle = float("inf")  # still off at the end
+    last = t >= t[-1] - WINDOW_S
+    who = run.cfg.config.world.leave_robot
+    return {
+        "join_reshare_time_s": settle,
+        "join_reshare_error_max_frac": float(err[last].max()),
+        "joined_share_kg": float(sup[last, who].mean()),
+    }
+
+
 def evaluate(runs) -> tuple[dict, list[Check]]:
     by = {r.name: r for r in runs}
     run = by.get("adaptive", runs[0])
@@ -104,6 +132,7 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         "leave_drop_m": float(com[i_leave, 2] - com[between, 2].min()),
         **_share_figures(run),
         "join_time_s": join,
+        **_join_figures(run, wc.join_s + join),
         "travel_m": float(moved[0]),
         "lateral_drift_m": float(abs(moved[1])),
         "heading_error_deg": heading_error(run, float(start["t"]), float(start["t"] + start["duration"])),
@@ -120,6 +149,8 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         at_most("reshare_time_s", metrics["reshare_time_s"], 3.0),
         at_most("reshare_error_max_frac", metrics["reshare_error_max_frac"], BOUND),
         at_most("join_time_s", metrics["join_time_s"], c.converge_max_s),
+        at_most("join_reshare_time_s", metrics["join_reshare_time_s"], c.converge_max_s),
+        at_most("join_reshare_error_max_frac", metrics["join_reshare_error_max_frac"], BOUND),
         at_least("travel_m", metrics["travel_m"], c.travel_min_m),
         at_most("lateral_drift_m", metrics["lateral_drift_m"], c.lateral_drift_max_m),
         at_most("heading_error_deg", metrics["heading_error_deg"], c.heading_error_max_deg),
@@ -129,26 +160,57 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
 
 
 def plot(runs, path) -> None:
+    """The adaptive team's path seen from above (the CoM, the leader's force as arrows), the
+    leader's force (blue) and the load's height (orange) against time, and each robot's
+    estimated share (solid) against what its grasp supports (dotted), adaptive and frozen."""
     plt = pyplot()
     by = {r.name: r for r in runs}
     run = by.get("adaptive", runs[0])
     wc = run.cfg.config.world
-    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True, constrained_layout=True)
-    for ax, name in zip(axes, ("adaptive", "frozen")):
+    traj = run.traj
+    t, com, w = traj["t"], traj["load_com"], traj["leader_wrench"]
+    fig = plt.figure(figsize=(13, 8), constrained_layout=True)
+    grid = fig.add_gridspec(3, 2, width_ratios=[1, 1.5])
+    top = fig.add_subplot(grid[:, 0])
+    top.plot(com[:, 0], 1000 * (com[:, 1] - com[0, 1]), color=ORANGE, lw=1.6)
+    s = slice(None, None, max(1, len(t) // 25))
+    top.quiver(
+        com[s, 0], 1000 * (com[s, 1] - com[0, 1]), w[s, 0], w[s, 1], color=BLUE, width=0.004, angles="xy"
+    )
+    for x, mark in ((wc.leave_s, "v"), (wc.join_s, "^")):
+        k = int(np.searchsorted(t, x))
+        if k < len(t):
+            top.plot(com[k, 0], 1000 * (com[k, 1] - com[0, 1]), mark, color="k", ms=8)
+    top.set_xlabel("x, travel (m)")
+    top.set_ylabel("y, sideways (mm)")
+    top.set_title(
+        "from above: the CoM (orange), the leader's force (blue);\n"
+        f"robot {wc.leave_robot} leaves (▼), is asked back (▲)"
+    )
+    ax = fig.add_subplot(grid[0, 1])
+    twin(ax, t, w[:, 0], 1000 * (com[:, 2] - com[0, 2]), "leader Fx (N)", "load height (mm)")
+    ax.set_title("the leader's push, and the load's height: the drop when a helper leaves")
+    panels = [fig.add_subplot(grid[1, 1], sharex=ax), fig.add_subplot(grid[2, 1], sharex=ax)]
+    for axis, name in zip(panels, ("adaptive", "frozen")):
         r = by.get(name)
         if r is None:
-            ax.set_visible(False)
+            axis.set_visible(False)
             continue
-        s = shares(r)
-        for i in range(s["supported"].shape[1]):
-            (line,) = ax.plot(s["t"], s["estimated"][:, i], lw=1.3, label=f"robot {i}")
-            ax.plot(s["t"], s["supported"][:, i], color=line.get_color(), ls=":", lw=1.0)
+        sh = shares(r)
+        for i in range(sh["supported"].shape[1]):
+            (line,) = axis.plot(sh["t"], sh["estimated"][:, i], lw=1.3, label=f"robot {i}")
+            axis.plot(sh["t"], sh["supported"][:, i], color=line.get_color(), ls=":", lw=1.0)
+        axis.set_ylabel("share (kg)")
+        axis.set_title(f"{name}: each robot's estimate (solid), what its grasp supports (dotted)")
+        axis.legend(fontsize=8, ncol=4, loc="upper left")
+    for axis in (ax, *panels):
         for x, style in ((wc.leave_s, "--"), (wc.join_s, "-.")):
-            ax.axvline(x, color="k", lw=0.8, ls=style)
-        ax.set_ylabel("share (kg)")
-        who = f"robot {wc.leave_robot} leaves (--), is asked back (-.)"
-        ax.set_title(f"{name}: estimated (solid) and supported (dotted) shares; {who}")
-        ax.legend(fontsize=8, ncol=4)
-    axes[-1].set_xlabel("time (s)")
+            axis.axvline(x, color="k", lw=0.8, ls=style)
+    panels[-1].set_xlabel("time (s)")
+    bases = "on mobile bases" if run.cfg.config.robot.mobile else "on fixed bases"
+    fig.suptitle(
+        f"leave_join: {run.cfg.robots} robots {bases}; robot {wc.leave_robot} lets go mid-carry and "
+        "comes back, nobody told"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)

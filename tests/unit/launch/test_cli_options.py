@@ -3,6 +3,8 @@ scenario list, and its wording (launch/cli.py, launch/text.py)."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from launch.cli import main
@@ -42,7 +44,7 @@ def test_version_and_the_scenario_list(capsys):
     assert code == 0 and "scenarios:" in out
     listed = [ln.split()[0] for ln in out.split("scenarios:")[1].strip().splitlines()]
     assert listed == scenario_names()
-    assert "fig2      Paper Fig. 2 (§6.1)" in out  # the first sentence, not cut at "Fig."
+    assert re.search(r"\n  fig2 +Paper Fig\. 2 \(§6\.1\)", out)  # the first sentence, not cut at "Fig."
 
 
 def test_a_release_has_no_push_limits(capsys):

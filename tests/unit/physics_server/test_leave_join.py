@@ -135,13 +135,14 @@ def test_a_helper_leaves_backs_off_and_joins_again_and_the_others_hold_the_load(
     away = (t > 1.6) & (t < 2.0)
     assert 0.04 < dist[away].min() and dist[away].max() < 0.07  # backed off 5 cm, clear of the load
     assert dist[-1] < 1e-3  # on its handle again
-    # three hold the weight of four: the load sags a few mm, and comes back when four hold it
+    # three hold the weight of four: the load sags a few mm, and comes back up at least halfway
+    # when four hold it (the joiner takes hold where the sagged load is, then lifts its share)
     t = np.array([m["t"] for m in msgs[fmt.LOAD]])
     pos = np.array([m["pose"][:3] for m in msgs[fmt.LOAD]])
     before = pos[t <= 1.0][-1]
     drop = before[2] - pos[(t > 1.0) & (t < t_grasp), 2].min()
     assert 0.001 < drop < 0.01
-    assert np.linalg.norm(pos[-1] - before) < 0.003
+    assert np.linalg.norm(pos[-1] - before) < 0.6 * drop
     st = sim.stats()
     assert st["releases"] == [0, 0, 0, 1] and st["grasps"] == [0, 0, 0, 1] and not st["stopped_robots"]
     assert st["grips_refused"] == [0, 0, 0, 0]
@@ -170,7 +171,7 @@ def test_a_helper_on_a_mobile_base_drives_back_to_a_moving_load():
     assert dist[-1] < 1e-3
     # it tared and took hold while the load was still carried (its hand follows the handle's
     # own motion), not once the leader had stopped pushing
-    t_grasp = next(e["t"] for e in msgs[fmt.EVENTS] if e["kind"] == "grasp")
+    t_grasp = next(e["t"] for e in msgs[fmt.EVENTS] if e["kind"] == "grasp" and e["t"] > 4.0)
     speed = np.linalg.norm([m["twist"][:2] for m in msgs[fmt.LOAD] if m["t"] >= t_grasp][0])
     assert t_grasp < 8.5 and speed > 0.05
     assert not sim.stats()["stopped_robots"]
@@ -227,3 +228,26 @@ def test_the_others_learn_a_lost_helpers_weight_from_their_own_wrists():
     np.testing.assert_allclose(stale, 2.0, atol=0.05)
     fcarried = np.abs(frozen.sample().grasp_wrenches[:3, 2]) / 9.81
     assert (np.abs(stale - fcarried) / fcarried).max() > 0.3
+
+
+def test_a_helper_that_joins_again_takes_up_a_share_and_the_team_settles():
+    """`share`, robot 3 leaves at 6 s and is asked back at 8 s. It takes hold where its hand is,
+    takes up the share it carried when it let go, and the others' shares shrink: by the end every
+    estimate is within 5 % of what its grasp carries, and none has run away (the team's split
+    has a direction the load does not fix, along which a standing residual would drift it)."""
+    sets = ["scenario.duration=14", "world.leave_robot=3", "world.leave_s=6.0", "world.join_s=8.0"]
+    sim, agents, _ = run_inprocess(load_scenario("share", sets=sets))
+    msgs = sim.sink.messages
+    t_grasp = next(e["t"] for e in msgs[fmt.EVENTS] if e["kind"] == "grasp" and e["t"] > 8.0)
+    assert t_grasp < 10.5
+    carried = np.abs(sim.sample().grasp_wrenches[:, 2]) / 9.81
+    learned = np.array([a.belief.share.mass for a in agents])
+    assert carried.sum() == pytest.approx(8.0, rel=0.02)
+    np.testing.assert_allclose(learned, carried, rtol=0.05)
+    assert learned[3] > 0.5 and learned.min() > 0.5 and learned.max() < 3.5
+    # the three that carried it alone gave some of it back
+    alone = [
+        [b[1] for m in msgs[fmt.robot_agent(i)] for b in m.get("beliefs", []) if b[0] < t_grasp][-1]
+        for i in range(3)
+    ]
+    assert learned[:3].sum() < sum(alone) - 0.5
