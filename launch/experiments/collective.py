@@ -21,6 +21,18 @@ def internal(run, t0: float, t1: float) -> dict:
     return {key: s[key] for key in ("internal_force_rms_n", "internal_force_max_n", "internal_moment_rms_nm")}
 
 
+def estimated_shares(run) -> np.ndarray:
+    """(T, N) each agent's own share estimate (kg) at the ground truth's times, from its belief
+    log (0 before its first entry)."""
+    t = run.traj["t"]
+    est = np.zeros((len(t), len(run.agents)))
+    for i, a in enumerate(run.agents):
+        log = a["logs"]["inertial"]
+        if len(log):
+            est[:, i] = np.interp(t, log[:, 0], log[:, 1], left=0.0)
+    return est
+
+
 def local_pose(traj: dict, i: int) -> tuple[np.ndarray, np.ndarray]:
     """Robot i's TCP position in its own base frame (T×3) and the hand's rotation vector
     relative to its first sample, in base axes (T×3): the paper's 'local' pose (Fig. 5)."""

@@ -14,9 +14,9 @@ Ground truth, for checking only: the vertical force each grasp's weld carries
   the largest of those errors over the run's last 0.5 s; `joined_share_kg` what the joiner
   supports then (it takes up the share it carried when it let go, and the team settles from
   there: docs/share-adaptation.md, "When one joins");
-- `travel_m` along the leader's force, `lateral_drift_m` across it, `heading_error_deg` as in
-  `carry`: the largest angle between the load's velocity and the leader's force while the load
-  moves faster than 2 cm/s, `internal_force_rms_n`;
+- `travel_m` along the leader's force, `lateral_drift_m` across it, `heading_error_deg`: the
+  largest angle between the load's travel over each second of the push and the leader's force
+  (`heading_error`), `internal_force_rms_n`;
 - `load_yaw_deg`: the load's largest yaw from the carry's start, reported, not checked. A team
   that loses a helper on one side resists about the centre of the grasps left, which is off the
   load's CoM, so the leader's push at the CoM also turns the load. It does so as much with frozen
@@ -31,26 +31,22 @@ from __future__ import annotations
 import numpy as np
 
 from launch.experiments.checks import Check, at_least, at_most
-from launch.experiments.collective import internal
+from launch.experiments.collective import estimated_shares, internal
 from launch.experiments.geometry import rotation_from
 from launch.experiments.plotting import BLUE, ORANGE, pyplot, twin
 
 BOUND = 0.05  # the shares' tolerance
 GRAVITY = 9.81
 WINDOW_S = 0.5  # s before the join over which the settled error is taken
-MOVING_MPS = 0.02  # m/s: a load this fast has a heading
+HEADING_WINDOW_S = 1.0  # s: the heading is that of the load's travel over this long
+HEADING_MIN_M = 0.005  # m: a window with less travel has no heading
 
 
 def shares(run) -> dict:
     """(t, supported (T, N) kg, estimated (T, N) kg) of one run."""
     t = run.traj["t"]
     supported = np.abs(run.traj["grasp_wrenches"][:, :, 2]) / GRAVITY
-    est = np.zeros_like(supported)
-    for i, a in enumerate(run.agents):
-        log = a["logs"]["inertial"]
-        if len(log):
-            est[:, i] = np.interp(t, log[:, 0], log[:, 1], left=0.0)
-    return {"t": t, "supported": supported, "estimated": est}
+    return {"t": t, "supported": supported, "estimated": estimated_shares(run)}
 
 
 def _share_figures(run) -> dict:
@@ -73,16 +69,22 @@ def _share_figures(run) -> dict:
 
 
 def heading_error(run, t0: float, t1: float) -> float:
-    """The largest angle (deg) between the load's horizontal velocity and the leader's force
-    between `t0` and `t1`, while the load moves faster than `MOVING_MPS`."""
-    t, v = run.traj["t"], run.traj["load_twist"][:, :2]
-    f = run.traj["leader_wrench"][:, :2]
-    k = (t >= t0) & (t <= t1) & (np.linalg.norm(v, axis=1) > MOVING_MPS) & (np.linalg.norm(f, axis=1) > 0)
-    if not k.any():
+    """The largest angle (deg) between the load's travel over each `HEADING_WINDOW_S` and the
+    leader's force, between `t0` and `t1`, over the windows in which it travelled at least
+    `HEADING_MIN_M`. Over a window, not from the instantaneous velocity as in `carry`: the fixed
+    arms' carry is slow (1.4 cm/s), and the leave's transient moves the load sideways at about
+    that speed for a moment, which says nothing about the path (the instantaneous angle was 54°
+    there, and the path's drift 3 mm)."""
+    t, com, f = run.traj["t"], run.traj["load_com"][:, :2], run.traj["leader_wrench"][:, :2]
+    w = max(1, int(round(HEADING_WINDOW_S / (t[1] - t[0])))) if len(t) > 1 else 1
+    k = np.flatnonzero((t >= t0 + HEADING_WINDOW_S) & (t <= t1))
+    k = k[k >= w]
+    d, g = com[k] - com[k - w], f[k]
+    ok = (np.linalg.norm(d, axis=1) >= HEADING_MIN_M) & (np.linalg.norm(g, axis=1) > 0)
+    if not ok.any():
         return 180.0
-    cross = v[k, 0] * f[k, 1] - v[k, 1] * f[k, 0]
-    dot = (v[k] * f[k]).sum(axis=1)
-    return float(np.degrees(np.abs(np.arctan2(cross, dot))).max())
+    cross = d[ok, 0] * g[ok, 1] - d[ok, 1] * g[ok, 0]
+    return float(np.degrees(np.abs(np.arctan2(cross, (d[ok] * g[ok]).sum(axis=1)))).max())
 
 
 def load_yaw(run, t0: float) -> float:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from launch.experiments.checks import Check, at_most
+from launch.experiments.collective import estimated_shares
 from launch.experiments.plotting import pyplot
 
 BOUND = 0.05
@@ -20,12 +21,7 @@ BOUND = 0.05
 def shares(run) -> dict:
     t = run.traj["t"]
     supported = run.traj["ft_world"][:, :, 2] / 9.81 - run.traj["hand_mass"][:, None]
-    est = np.zeros_like(supported)
-    for i, a in enumerate(run.agents):
-        log = a["logs"]["inertial"]
-        if len(log):
-            est[:, i] = np.interp(t, log[:, 0], log[:, 1], left=0.0)
-    return {"t": t, "supported": supported, "estimated": est}
+    return {"t": t, "supported": supported, "estimated": estimated_shares(run)}
 
 
 def evaluate(runs) -> tuple[dict, list[Check]]:

@@ -97,3 +97,26 @@ def test_share_a_team_takes_over_an_unknown_load(tmp_path):
     assert m["settle_time_s"] <= 5.0 and m["max_torque_step_nm"] <= 1.0
     assert m["load_final_offset_m"] < 0.002
     assert all(abs(a["estimate"]["mass"] - 2.0) < 0.1 for a in s["runs"][0]["agents"])
+
+
+@pytest.mark.slow  # two 20 s runs of four robots
+@pytest.mark.parametrize("scenario", ["leave_join", "leave_join_fixed"])
+def test_leave_join_a_helper_leaves_and_joins_and_the_shares_follow(tmp_path, scenario):
+    s = run(tmp_path, scenario)
+    m = s["metrics"]
+    assert m["leave_drop_m"] <= 0.03 and m["reshare_time_s"] <= 3.0 and m["reshare_error_max_frac"] <= 0.05
+    assert m["join_time_s"] <= 5.0 and m["join_reshare_error_max_frac"] <= 0.05 and m["joined_share_kg"] > 0.5
+    assert m["reshare_error_max_frac_frozen"] > 0.3  # the frozen team, measured beside it, is off
+    assert [r["name"] for r in s["runs"]] == ["adaptive", "frozen"]
+    assert s["switches"] == {"adaptive": [], "frozen": []}
+
+
+@pytest.mark.slow  # three 7 s runs of four robots
+@pytest.mark.parametrize("scenario", ["bump", "bump_fixed"])
+def test_bump_the_team_rides_out_a_hit_on_a_post(tmp_path, scenario):
+    s = run(tmp_path, scenario)
+    m = s["metrics"]
+    assert m["context_switches"] == 0 and m["torque_step_max_nm"] <= 1.0 and m["agent_limit_clamps"] == 0
+    assert m["drift_after_release_m"] <= 0.01 and 0.15 <= m["speed_at_contact_mps"] <= 0.25
+    assert m["contact_force_peak_n_free"] > m["contact_force_peak_n"]  # the free team hits harder
+    assert [r["name"] for r in s["runs"]] == ["decoupled", "free", "amplify"]
