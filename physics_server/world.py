@@ -14,15 +14,12 @@ import mujoco
 import numpy as np
 
 from physics_server.layout import Layout
+from swarm import arms
 from swarm.config import CONTROL_PERIOD_S, RobotConfig, WorldConfig
 from swarm.robot_description import (
     FLANGE_LINK,
-    HAND_LINK,
-    PANDA_FINGER_JOINTS,
     PANDA_JOINTS,
     TCP_LINK,
-    TORQUE_LIMITS,
-    panda_urdf_text,
 )
 
 TIMESTEP = CONTROL_PERIOD_S  # s: the physics step is one control tick
@@ -30,6 +27,12 @@ TIMESTEP = CONTROL_PERIOD_S  # s: the physics step is one control tick
 # under full gravity with no motor torque a braked arm drifts by a fraction of a milliradian
 BRAKE_SOLREF = (0.004, 1.0)
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
+# a <collision> element whose mesh is COLLADA (the file name is its group 1)
+_UNDECODABLE = (
+    r"<collision>(?:(?!</collision>).)*?"
+    r'filename="([^"]+\.(?:dae|DAE))"'
+    r"(?:(?!</collision>).)*?</collision>"
+)
 _MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/></mujoco>'
 
 
@@ -73,16 +76,38 @@ class RobotIndex:
 
 def panda_spec() -> mujoco.MjSpec:
     """A fresh 7-DoF Panda spec: fingers removed (rigid hand), torque motors, wrist F/T."""
-    text = re.sub(r"(<robot[^>]*>)", r"\1" + _MJ_COMPILER, panda_urdf_text(), count=1)
+    return arm_spec("panda")
+
+
+def _decodable(text: str) -> tuple[str, list[str]]:
+    """The URDF without the collision geoms whose mesh MuJoCo cannot read (only STL, OBJ and
+    MSH: the Kinova's are COLLADA), and the files dropped. Robots collide with nothing here, and
+    their inertias are the URDF's own, so only the drawing of those links is lost."""
+    dropped: list[str] = []
+
+    def drop(m: re.Match[str]) -> str:
+        dropped.append(m.group(1))
+        return ""
+
+    return re.sub(_UNDECODABLE, drop, text, flags=re.S), dropped
+
+
+def arm_spec(name: str) -> mujoco.MjSpec:
+    """A fresh spec of arm `name` (swarm/arms.py) from its own URDF: every joint that is not the
+    arm's removed (a rigid hand), a torque motor per joint limited to its URDF effort, and the
+    wrist F/T site on the body beyond the flange (`ArmSpec.sensor`)."""
+    arm = arms.arm(name)
+    text, _ = _decodable(arms.urdf_text(name, arm.spec))
+    text = re.sub(r"(<robot[^>]*>)", r"\1" + _MJ_COMPILER, text, count=1)
     spec = mujoco.MjSpec.from_string(text)
-    for eq in list(spec.equalities):  # the finger mimic
+    for eq in list(spec.equalities):  # e.g. the Panda's finger mimic
         spec.delete(eq)
-    for name in PANDA_FINGER_JOINTS:
-        spec.delete(spec.joint(name))
+    for joint in [j for j in spec.joints if j.name not in arm.spec.joints]:
+        spec.delete(joint)
     for geom in spec.geoms:  # robots touch nothing: no self, robot-robot or robot-load contacts
         geom.contype = 0
         geom.conaffinity = 0
-    for name, limit in zip(PANDA_JOINTS, TORQUE_LIMITS):
+    for name, limit in zip(arm.spec.joints, arm.torque_limits):
         spec.add_actuator(
             name=name,
             target=name,
@@ -92,7 +117,7 @@ def panda_spec() -> mujoco.MjSpec:
             forcelimited=True,
             forcerange=[-limit, limit],
         )
-    spec.body(HAND_LINK).add_site(name="ft", size=[0.01, 0, 0])
+    spec.body(arm.spec.sensor).add_site(name="ft", size=[0.01, 0, 0])
     spec.add_sensor(
         name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft"
     )

@@ -41,6 +41,8 @@ class ArmSpec(NamedTuple):
         urdf: the URDF's path under example-robot-data's `robots/` folder.
         joints: the arm's actuated joints, base to tip.
         flange: the link the wrist F/T sensor is mounted on.
+        sensor: the body on the far side of the sensor, fixed to the flange: the sensor reads
+            what this body and everything beyond it exert (the Panda's hand; the others' TCP).
         tcp: the link (or frame) the arm grasps with.
         rate_nm_per_tick: the largest change of a joint torque command per 1 ms tick (N·m).
     """
@@ -48,6 +50,7 @@ class ArmSpec(NamedTuple):
     urdf: str
     joints: tuple[str, ...]
     flange: str
+    sensor: str
     tcp: str
     rate_nm_per_tick: float
 
@@ -57,6 +60,7 @@ ARMS: dict[str, ArmSpec] = {
         urdf="panda_description/urdf/panda.urdf",
         joints=tuple(f"panda_joint{i}" for i in range(1, 8)),
         flange="panda_link8",
+        sensor="panda_hand",
         tcp="panda_hand_tcp",
         rate_nm_per_tick=1.0,  # the FCI's 1000 N·m/s
     ),
@@ -64,6 +68,7 @@ ARMS: dict[str, ArmSpec] = {
         urdf="xarm_description/urdf/xarm7.urdf",
         joints=tuple(f"joint{i}" for i in range(1, 8)),
         flange="link7",
+        sensor="link_eef",
         tcp="link_eef",
         rate_nm_per_tick=1.0,
     ),
@@ -78,6 +83,7 @@ ARMS: dict[str, ArmSpec] = {
             "wrist_3_joint",
         ),
         flange="wrist_3_link",
+        sensor="tool0",
         tcp="tool0",
         rate_nm_per_tick=1.0,
     ),
@@ -85,6 +91,7 @@ ARMS: dict[str, ArmSpec] = {
         urdf="kinova_description/robots/kinova.urdf",
         joints=tuple(f"j2s6s200_joint_{i}" for i in range(1, 7)),
         flange="j2s6s200_link_6",
+        sensor="j2s6s200_end_effector",
         tcp="j2s6s200_end_effector",
         rate_nm_per_tick=1.0,
     ),
@@ -178,12 +185,18 @@ def describe(name: str, spec: ArmSpec, text: str) -> Arm:
     """The arm from URDF `text`, refusing in one line a description that lacks a part: a joint,
     the flange or TCP link, an effort limit, a joint range, or a moving link's inertia."""
     m = _reduced(name, spec, text)
-    for link in (spec.flange, spec.tcp):
+    for link in (spec.flange, spec.sensor, spec.tcp):
         if not m.existFrame(link):
             raise ArmError(f"robot model {name}: its URDF has no link {link!r}")
     ids = [m.getJointId(j) for j in spec.joints]
     if ids != sorted(ids):
         raise ArmError(f"robot model {name}: its joints {', '.join(spec.joints)} are not in chain order")
+    last = ids[-1]
+    for link in (spec.flange, spec.sensor, spec.tcp):
+        if m.frames[m.getFrameId(link)].parentJoint != last:
+            raise ArmError(
+                f"robot model {name}: link {link!r} is not fixed beyond its last joint {spec.joints[-1]!r}"
+            )
     idx = np.array([m.idx_vs[i] for i in ids])
     effort = np.asarray(m.effortLimit)[idx]
     lower, upper = np.asarray(m.lowerPositionLimit)[idx], np.asarray(m.upperPositionLimit)[idx]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import re
 
 import mujoco
 import numpy as np
@@ -188,3 +189,44 @@ def test_a_world_without_a_post_has_no_contact_force():
     w = world_for(1)
     assert w.post_geom == -1
     np.testing.assert_array_equal(w.contact_force(), np.zeros(3))
+
+
+@pytest.mark.parametrize("name", ["panda", "xarm7", "ur5", "kinova"])
+def test_each_arm_builds_in_mujoco_with_the_dynamics_of_its_own_pinocchio_model(name):
+    """The MuJoCo arm (`arm_spec`) and the agent-side Pinocchio model (`swarm.arms.model`) come
+    from the same URDF and agree on M(q) and C(q, q̇)q̇ + g(q) to 1e-9; the motors are limited to
+    the URDF's efforts and the wrist sensor sits on the body beyond the flange."""
+    import pinocchio as pin
+
+    from physics_server.world import arm_spec
+    from swarm import arms
+
+    arm, pm = arms.arm(name), arms.model(name)
+    m = arm_spec(name).compile()
+    d, pd = mujoco.MjData(m), pm.createData()
+    assert m.nv == arm.n and m.nu == arm.n
+    np.testing.assert_array_equal(m.actuator_ctrlrange[:, 1], arm.torque_limits)
+    site_body = m.site_bodyid[m.site("ft").id]
+    assert m.body(site_body).name == arm.spec.sensor
+    assert m.body(m.body_parentid[site_body]).name == arm.spec.flange
+    rng = np.random.default_rng(7)
+    lo, hi = np.maximum(arm.lower, -np.pi), np.minimum(arm.upper, np.pi)
+    for _ in range(3):
+        q, dq = rng.uniform(lo, hi), rng.uniform(-1.0, 1.0, arm.n)
+        d.qpos[:], d.qvel[:] = q, dq
+        mujoco.mj_forward(m, d)
+        M = pin.crba(pm, pd, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(M, full_inertia(m, d), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(pin.nonLinearEffects(pm, pd, q, dq), d.qfrc_bias, rtol=0, atol=1e-9)
+        assert np.abs(d.qfrc_bias).max() > 1.0
+
+
+def test_an_arm_whose_meshes_mujoco_cannot_read_loses_only_their_drawing():
+    from physics_server.world import _decodable
+    from swarm import arms
+
+    text, dropped = _decodable(arms.urdf_text("kinova", arms.ARMS["kinova"]))
+    assert dropped and all(f.endswith(".dae") for f in dropped)
+    assert re.search(r"<collision>(?:(?!</collision>).)*\.dae", text, flags=re.S) is None  # visuals kept
+    assert _decodable(arms.urdf_text("panda", arms.ARMS["panda"]))[1] == []

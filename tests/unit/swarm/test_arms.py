@@ -105,6 +105,10 @@ def test_a_part_the_spec_names_that_its_urdf_lacks_is_refused_naming_it():
     text = urdf_text("xarm7", ARMS["xarm7"])
     with pytest.raises(ArmError, match=r"^robot model xarm7: its URDF has no link 'link_tip'$"):
         describe("xarm7", ARMS["xarm7"]._replace(tcp="link_tip"), text)
+    with pytest.raises(
+        ArmError, match=r"^robot model xarm7: link 'link6' is not fixed beyond its last joint 'joint7'$"
+    ):
+        describe("xarm7", ARMS["xarm7"]._replace(sensor="link6"), text)
     with pytest.raises(ArmError, match=r"are not in chain order$"):
         describe(
             "xarm7", ARMS["xarm7"]._replace(joints=("joint2", "joint1", *ARMS["xarm7"].joints[2:])), text
