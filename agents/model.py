@@ -1,5 +1,6 @@
-"""The agent's own model of its robot: Pinocchio from the same URDF, 7 DoF, fingers locked, with
-the agent's belief about its load share lumped into the hand (paper eq. 1)."""
+"""The agent's own model of its robot: Pinocchio from its own arm's URDF (swarm/arms.py: the
+Panda's by default, 7 DoF, fingers locked), with the agent's belief about its load share lumped
+into the hand (paper eq. 1)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pinocchio as pin
 
 from agents.fastmath import inv
 from agents.law_kernel import symmetrize
-from swarm.robot_description import HAND_LINK, PANDA_FINGER_JOINTS, TCP_LINK, panda_urdf_path
+from swarm import arms
 
 GRAVITY = 9.81  # m/s²; the sensors give only its direction
 _NO_TWIST = np.zeros(3)  # a fixed base's odometry [vx, vy, ω]
@@ -18,9 +19,7 @@ _NO_TWIST = np.zeros(3)  # a fixed base's odometry [vx, vy, ω]
 
 def panda_model() -> pin.Model:
     """The 7-DoF arm: fingers locked at zero, their mass merged into the hand."""
-    full = pin.buildModelFromUrdf(str(panda_urdf_path()))
-    lock = [full.getJointId(j) for j in PANDA_FINGER_JOINTS]
-    return pin.buildReducedModel(full, lock, pin.neutral(full))
+    return arms.model("panda")
 
 
 class RobotModel:
@@ -31,12 +30,26 @@ class RobotModel:
     `hand_J` is the hand's (sensor's) Jacobian in its own frame (LOCAL).
     """
 
-    def __init__(self, share_mass: float = 0.0, share_com: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)):
-        self.model = panda_model()
+    def __init__(
+        self,
+        share_mass: float = 0.0,
+        share_com: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+        *,
+        arm: str = "panda",
+    ):
+        """Args:
+        share_mass: kg, the believed share (eq. 1).
+        share_com: (3,) m, its CoM in the TCP frame.
+        arm: the robot model (swarm/arms.py); its URDF gives the joints, the TCP and the hand
+            (the body beyond the wrist sensor, `ArmSpec.sensor`).
+        """
+        spec = arms.spec_of(arm)
+        self.arm = arm
+        self.model = arms.model(arm)
         self._arm_inertia = self.model.inertias[self.model.njoints - 1].copy()
         self.data = self.model.createData()
-        self.tcp = self.model.getFrameId(TCP_LINK)
-        self.hand = self.model.getFrameId(HAND_LINK)
+        self.tcp = self.model.getFrameId(spec.tcp)
+        self.hand = self.model.getFrameId(spec.sensor)
         self.set_share(share_mass, share_com)
         self.hand_inertia = self._beyond_sensor_inertia()
         self.M, self.nle, self.gravity = self.data.M, self.data.nle, self.data.g  # views
@@ -47,17 +60,20 @@ class RobotModel:
         self._tcp_R_hand = self.hand_T_tcp.rotation.T.copy()
 
     def _beyond_sensor_inertia(self) -> pin.Inertia:
-        """Inertia of what the wrist sensor carries (hand and fingers), in the hand frame."""
+        """Inertia of what the wrist sensor carries (the hand's body and every link fixed beyond
+        it: the Panda's hand and fingers; nothing for an arm whose TCP is the sensor's body and
+        massless), in the hand frame. Fixed links' inertias live on their FIXED_JOINT frames."""
         m = self.model
         last = m.njoints - 1
         joint_T_hand = m.frames[self.hand].placement
+        beyond = arms.beyond_sensor(self.arm)  # the URDF's joints into and past the hand
         total = pin.Inertia.Zero()
-        for f in m.frames:  # inertias of fixed links live on their FIXED_JOINT frames
+        for f in m.frames:
             if (
-                f.parentJoint == last
+                f.name in beyond
+                and f.parentJoint == last
                 and f.type == pin.FrameType.FIXED_JOINT
                 and f.inertia.mass > 0
-                and f.name.startswith(("panda_hand", "panda_finger"))
             ):
                 total += joint_T_hand.actInv(f.placement).act(f.inertia)
         return total

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import re
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import NamedTuple
 
@@ -150,6 +151,30 @@ def urdf_text(name: str, spec: ArmSpec) -> str:
         raise ArmError(f"robot model {name}: example-robot-data has no {spec.urdf}")
     text = path.read_text().replace("package://", str(share_dir()) + "/")
     return re.sub(r'type\s*=\s*"continuous"', 'type="revolute"', text)
+
+
+@functools.cache
+def beyond_sensor(name: str) -> frozenset[str]:
+    """The URDF joints whose child link is the sensor's body or hangs from it: what the wrist
+    sensor carries (the Panda's hand joint and its fingers' joints, locked)."""
+    spec = spec_of(name)
+    root = ET.fromstring(urdf_text(name, spec))
+    children: dict[str, list[tuple[str, str]]] = {}
+    for j in root.findall("joint"):
+        up, down = j.find("parent"), j.find("child")
+        if up is not None and down is not None:
+            children.setdefault(up.get("link", ""), []).append((j.get("name", ""), down.get("link", "")))
+    into = [
+        j.get("name", "")
+        for j in root.findall("joint")
+        if (c := j.find("child")) is not None and c.get("link") == spec.sensor
+    ]
+    out, todo = set(into), [spec.sensor]
+    while todo:
+        for joint, link in children.get(todo.pop(), []):
+            out.add(joint)
+            todo.append(link)
+    return frozenset(out)
 
 
 @functools.cache

@@ -230,3 +230,27 @@ def test_an_arm_whose_meshes_mujoco_cannot_read_loses_only_their_drawing():
     assert dropped and all(f.endswith(".dae") for f in dropped)
     assert re.search(r"<collision>(?:(?!</collision>).)*\.dae", text, flags=re.S) is None  # visuals kept
     assert _decodable(arms.urdf_text("panda", arms.ARMS["panda"]))[1] == []
+
+
+@pytest.mark.parametrize("name", ["panda", "xarm7", "ur5", "kinova"])
+def test_the_agents_model_of_each_arm_is_the_worlds(name):
+    """An agent's own model of its arm (`RobotModel(arm=...)`) has the MuJoCo arm's dynamics, and
+    the inertia it believes its wrist sensor carries is what MuJoCo hangs beyond the sensor's
+    site: the same mass and centre of mass."""
+    from physics_server.world import arm_spec
+
+    m = arm_spec(name).compile()
+    d = mujoco.MjData(m)
+    model = RobotModel(0.0, arm=name)
+    q = np.clip(np.zeros(m.nq), m.jnt_range[:, 0], m.jnt_range[:, 1]) + 0.3
+    d.qpos[:], d.qvel[:] = q, 0.5
+    mujoco.mj_forward(m, d)
+    model.update(q, d.qvel.copy())
+    np.testing.assert_allclose(model.M, full_inertia(m, d), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(model.nle, d.qfrc_bias, rtol=0, atol=1e-9)
+    sensor = m.site_bodyid[m.site("ft").id]
+    assert model.hand_inertia.mass == pytest.approx(m.body_subtreemass[sensor], abs=1e-12)
+    if m.body_subtreemass[sensor] > 0:  # its CoM, seen from the sensor's body, in that body's frame
+        R = d.xmat[sensor].reshape(3, 3)
+        com = R.T @ (d.subtree_com[sensor] - d.xpos[sensor])
+        np.testing.assert_allclose(model.hand_inertia.lever, com, atol=1e-9)
