@@ -22,6 +22,10 @@ from swarm.safety import TorqueLimiter
 DT = CONTROL_PERIOD_S  # the control period (s)
 
 
+_EVERY_WAY = np.eye(2)  # a joining base follows the hand in every horizontal direction
+_STAND_STILL = np.zeros(3)  # an away base's velocity setpoint (never written to)
+
+
 class Action(NamedTuple):
     """What the agent answers one sensor reading with."""
 
@@ -110,17 +114,16 @@ class Agent:
                 m = model.share_mass  # what it believes now, for its log
                 sample = BeliefSample(s.t, m, model.share_com.copy() if m > 0 else np.zeros(3))
         self.grasped = s.grasp
-        tau = None
-        away = self.membership.phase != HOLDING  # only after its grasp has opened
-        free = self.membership.step(model, s.q, s.dq, s.t, s.handle) if away else None
-        self.grip = free.grip if free is not None else None
-        if free is not None and free.tare:
-            estimator.tare.restart()
-        if free is not None and free.tau is not None:  # away from the load: its own hand's law
-            if base is not None:
-                follows = base.update(model, np.eye(2), True) if free.base_follows else np.zeros(3)
-                self.base_cmd = follows
+        self.grip = None
+        if self.membership.phase != HOLDING:  # away from the load (its grasp opened): its own hand's law
+            free = self.membership.step(model, s.q, s.dq, s.t, s.handle)
+            self.grip = free.grip
+            if free.tare:
+                estimator.tare.restart()
+            if base is not None:  # it drives in following the hand, everywhere, or stands still
+                self.base_cmd = base.update(model, _EVERY_WAY, True) if free.base_follows else _STAND_STILL
             return free.tau, sample
+        tau = None
         if belief.drives_arm:
             tau, excited = belief.torque(tick, s, gravity)
             sample = excited or sample

@@ -18,7 +18,7 @@ its dynamically consistent inverse,
 - ŵ is the estimated external wrench at the TCP (base frame), less a small deadband (0.3 N,
   0.03 N·m; a soft threshold, continuous) so that residuals of the sensor and load model are not
   followed as a slow drift; α = 1 assists the leader 1:1. The law follows the estimate at most at
-  `slew_force` (200 N/s) and `slew_torque` (20 N·m/s): a leader's push, which ramps over a tenth
+  `slew_force` (1000 N/s) and `slew_torque` (50 N·m/s): a leader's push, which ramps over a tenth
   of a second or more, passes unchanged, but the spike of a bump (the load hitting something, a
   hundred newtons within milliseconds) becomes a ramp instead of a torque step beyond the Panda's
   1 N·m per tick (docs/control-law.md, "Bumps"). The context switch watches the estimate itself.

@@ -1,5 +1,6 @@
 """Causal filters for the 1 kHz loop (in place, no allocation per tick). The arithmetic is one
-compiled step (`low_pass`), which `LowPass` and the compiled estimators share."""
+compiled step each (`low_pass`, `slew`), which `LowPass`, `SlewLimit` and the compiled
+estimators share."""
 
 from __future__ import annotations
 
@@ -22,6 +23,20 @@ def low_pass(
     for i in range(x.shape[0]):
         step[i] = (x[i] - y[i]) * a
         y[i] += step[i]
+
+
+@njit(cache=True, nogil=True)
+def slew(x: np.ndarray, y: np.ndarray, max_step: np.ndarray) -> bool:  # pragma: no cover (compiled)
+    """y follows x by at most `max_step` per component, in place; True if any was held back."""
+    held = False
+    for i in range(x.shape[0]):
+        lo, hi, v = y[i] - max_step[i], y[i] + max_step[i], x[i]
+        if v < lo:
+            v, held = lo, True
+        elif v > hi:
+            v, held = hi, True
+        y[i] = v
+    return held
 
 
 class LowPass:
@@ -59,24 +74,19 @@ class SlewLimit:
         self.started = False
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        y, step = self.y, self.max_step
         if not self.started:
-            y[:] = x
+            self.y[:] = x
             self.started = True
-            return y
-        lo, hi = y - step, y + step
-        if (x < lo).any() or (x > hi).any():
+        elif slew(x, self.y, self.max_step):
             self.clamps += 1
-            np.clip(x, lo, hi, out=y)
-        else:
-            y[:] = x
-        return y
+        return self.y
 
 
 def exercise() -> None:
     """Call the kernel once with the agent's types (compiles or loads it)."""
     z = np.zeros(6)
     low_pass(z, np.zeros(6), np.zeros(6), 0.5, True)
+    slew(z, np.zeros(6), np.ones(6))
 
 
-KERNELS = (low_pass,)
+KERNELS = (low_pass, slew)

@@ -126,11 +126,12 @@ class ExcitedEstimate(ConfiguredShare):
         self.excitation = Excitation(cfg.excite_s)
         self.inertial = InertialEstimator(model, dt)
         self.drives_arm = True
+        self.believed: tuple[float, np.ndarray] | None = None  # (kg, TCP-frame CoM) once adopted
 
     def take_hold(self, t: float, believe: Believe) -> None:
         """Back on the load: the share it estimated the first time (none if it never finished)."""
-        if self.adopted is not None and not self.drives_arm:
-            believe(max(0.0, self.adopted.mass) * (1.0 + self.cfg.mass_bias), self.adopted.com)
+        if self.believed is not None:
+            believe(*self.believed)
 
     def torque(
         self, tick: int, s: SensorReading, gravity: np.ndarray
@@ -155,8 +156,8 @@ class ExcitedEstimate(ConfiguredShare):
 
     def _adopt(self, t: float) -> None:
         est = self.inertial
-        mass = max(0.0, est.mass) * (1.0 + self.cfg.mass_bias)
-        self.believe(mass, est.com_tcp())
+        self.believed = (max(0.0, est.mass) * (1.0 + self.cfg.mass_bias), est.com_tcp())
+        self.believe(*self.believed)
         self.estimator.set_bias(est.sensor_bias)
         self.adopted = BeliefSample(t, est.mass, est.com_tcp())
         self.drives_arm = False

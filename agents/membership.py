@@ -55,13 +55,13 @@ class Step(NamedTuple):
     """What the membership asks of this tick.
 
     Attributes:
-        tau: (7,) N·m, the free hand's torque; None while holding (the team's law runs).
+        tau: (7,) N·m, the free hand's torque.
         grip: "close" while it closes its gripper, else None.
         base_follows: the base follows the hand in every direction (approaching), or stands still.
         tare: start the wrist's tare this tick.
     """
 
-    tau: np.ndarray | None
+    tau: np.ndarray
     grip: str | None
     base_follows: bool
     tare: bool
@@ -123,9 +123,8 @@ class Membership:
     def step(
         self, model: RobotModel, q: np.ndarray, dq: np.ndarray, t: float, handle: np.ndarray | None
     ) -> Step:
-        """This tick's free-hand torque, gripper command and base mode (all None while holding)."""
-        if self.phase == HOLDING:
-            return Step(None, None, False, False)
+        """This tick's free-hand torque, gripper command and base mode, while it is not holding
+        (the team's law runs then, and this is not asked)."""
         c, tare = self.cfg, False
         if handle is not None:
             hp, hR = pose_of(handle)

@@ -293,16 +293,21 @@ class World:
             # (the TCP, its frame), body2's orientation relative to body1, torquescale. The
             # anchor is the grasp point, so the weld's position error is measured there.
             eq = self.grasp_eqs[i]
-            tcp_R = d.xmat[r.tcp_body].reshape(3, 3)
-            load_R = d.xmat[self.load_body].reshape(3, 3)
             grasp = d.xpos[r.tcp_body]
-            rel_quat = np.empty(4)
-            mujoco.mju_mulQuat(rel_quat, _conj(d.xquat[r.tcp_body]), d.xquat[self.load_body])
-            m.eq_data[eq, 0:3] = load_R.T @ (grasp - d.xpos[self.load_body])
-            m.eq_data[eq, 3:6] = tcp_R.T @ (grasp - d.xpos[r.tcp_body])
-            m.eq_data[eq, 6:10] = rel_quat
+            m.eq_data[eq, 3:6] = d.xmat[r.tcp_body].reshape(3, 3).T @ (grasp - d.xpos[r.tcp_body])
+            self._weld_here(i, grasp)
             m.eq_data[eq, 10] = 1.0
         mujoco.mj_forward(m, d)
+
+    def _weld_here(self, i: int, on_hand: np.ndarray) -> None:
+        """Set robot i's weld to the present pose: its anchor on the load where the hand's anchor
+        `on_hand` (world, m) is now, and the load's orientation relative to the hand as it is."""
+        m, d, eq = self.model, self.data, self.grasp_eqs[i]
+        load_R = d.xmat[self.load_body].reshape(3, 3)
+        m.eq_data[eq, 0:3] = load_R.T @ (on_hand - d.xpos[self.load_body])
+        mujoco.mju_mulQuat(
+            m.eq_data[eq, 6:10], _conj(d.xquat[self.robots[i].tcp_body]), d.xquat[self.load_body]
+        )
 
     def close_grasps(self) -> None:
         """Engage every weld: the hands take hold of the load where it is now."""
@@ -322,12 +327,8 @@ class World:
         grasp would draw the hand the last millimetres onto it, against the arm's own impedance,
         which then holds that as a standing internal force; the share estimates of the team would
         take it for load and drift without end (docs/share-adaptation.md, "When one joins")."""
-        m, d, eq, r = self.model, self.data, self.grasp_eqs[i], self.robots[i]
-        tcp_R = d.xmat[r.tcp_body].reshape(3, 3)
-        load_R = d.xmat[self.load_body].reshape(3, 3)
-        on_hand = d.xpos[r.tcp_body] + tcp_R @ m.eq_data[eq, 3:6]
-        m.eq_data[eq, 0:3] = load_R.T @ (on_hand - d.xpos[self.load_body])
-        mujoco.mju_mulQuat(m.eq_data[eq, 6:10], _conj(d.xquat[r.tcp_body]), d.xquat[self.load_body])
+        m, d, eq, tcp = self.model, self.data, self.grasp_eqs[i], self.robots[i].tcp_body
+        self._weld_here(i, d.xpos[tcp] + d.xmat[tcp].reshape(3, 3) @ m.eq_data[eq, 3:6])
         d.eq_active[eq] = 1
 
     def _grasp_target(self, i: int) -> tuple[np.ndarray, np.ndarray]:

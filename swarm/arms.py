@@ -186,7 +186,8 @@ def arm(name: str) -> Arm:
 
 def model(name: str) -> pin.Model:
     """The arm's Pinocchio model from its own URDF, with every joint that is not the arm's
-    (fingers, a gripper) locked at zero: nq = nv = the arm's joint count."""
+    (fingers, a gripper) locked at zero: nq = nv = the arm's joint count. A new one each call,
+    since its owner changes it (`RobotModel.set_share` lumps the share into the last link)."""
     spec = spec_of(name)
     return _reduced(name, spec, urdf_text(name, spec))
 

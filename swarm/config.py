@@ -399,8 +399,8 @@ class WorldConfig:
 
     def __post_init__(self) -> None:
         _length("world.weld_solref", self.weld_solref, 2)
-        _require(self.post_half_m > 0, f"world.post_half_m must be positive, got {self.post_half_m}")
         _length("world.weld_solimp", self.weld_solimp, 5)
+        _require(self.post_half_m > 0, f"world.post_half_m must be positive, got {self.post_half_m}")
         for name in ("grasp_reach_m", "grasp_reach_rad"):
             v = getattr(self, name)
             _require(v > 0, f"world.{name} must be positive, got {v}")

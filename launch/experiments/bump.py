@@ -33,6 +33,7 @@ import numpy as np
 from launch.experiments.checks import Check, at_least, at_most, exactly, within
 from launch.experiments.collective import internal
 from launch.experiments.plotting import ORANGE, pyplot, twin
+from launch.scenario import event_duration, event_ramp
 
 CONTACT_N = 1.0  # N: a post force above this is a contact
 BEFORE_S = 0.1  # s: the speed at contact is the mean over this long before it
@@ -42,9 +43,10 @@ OTHER_COLOURS = ("#777777", "#9467bd")  # the free and amplify teams in the figu
 
 
 def _push(run) -> dict:
-    ev = sorted(run.cfg.script, key=lambda e: e["t"])[0]
-    ramp = float(ev.get("ramp", 0.0))
-    return {"t": float(ev["t"]), "end": float(ev["t"] + ev["duration"]), "ramp": ramp}
+    """The leader's push into the post: when it starts and ends, and its ramp (s)."""
+    ev = min(run.cfg.script, key=lambda e: e["t"])
+    t = float(ev["t"])
+    return {"t": t, "end": t + event_duration(ev), "ramp": event_ramp(ev)}
 
 
 def measure(run) -> dict:

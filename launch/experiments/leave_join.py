@@ -34,6 +34,7 @@ from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.collective import estimated_shares, internal
 from launch.experiments.geometry import rotation_from
 from launch.experiments.plotting import BLUE, ORANGE, pyplot, twin
+from launch.scenario import event_duration
 
 BOUND = 0.05  # the shares' tolerance
 GRAVITY = 9.81
@@ -49,23 +50,37 @@ def shares(run) -> dict:
     return {"t": t, "supported": supported, "estimated": estimated_shares(run)}
 
 
-def _share_figures(run) -> dict:
-    wc = run.cfg.config.world
-    s = shares(run)
-    t, sup, est = s["t"], s["supported"], s["estimated"]
-    stay = [i for i in range(sup.shape[1]) if i != wc.leave_robot]
-    err = np.abs(est[:, stay] - sup[:, stay]) / np.maximum(sup[:, stay], 1e-3)
-    worst = err.max(axis=1)
-    between = (t >= wc.leave_s) & (t < wc.join_s)
-    bad = np.flatnonzero(between & (worst > BOUND))
+def settle_time(t: np.ndarray, err: np.ndarray, t0: float, t1: float = np.inf) -> float:
+    """From `t0` until `err` (T,) stays within `BOUND` for good, before `t1` (s); inf if it
+    never does, or nothing was sampled in between."""
+    span = (t >= t0) & (t < t1)
+    if not np.isfinite(t0) or not span.any():
+        return float("inf")
+    bad = np.flatnonzero(span & (err > BOUND))
     if not len(bad):
-        reshare = 0.0
-    elif bad[-1] + 1 < len(t) and t[bad[-1] + 1] < wc.join_s:
-        reshare = float(t[bad[-1] + 1] - wc.leave_s)
-    else:
-        reshare = float("inf")  # never within the bound before the join
-    settled = between & (t >= wc.join_s - WINDOW_S)
-    return {"reshare_time_s": reshare, "reshare_error_max_frac": float(err[settled].mean(axis=0).max())}
+        return 0.0
+    k = bad[-1] + 1
+    return float(t[k] - t0) if k < len(t) and t[k] < t1 else float("inf")
+
+
+def share_errors(run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t (T,), supported (T, N) kg, each robot's relative share error (T, N):
+    |estimated − supported| / supported)."""
+    s = shares(run)
+    sup = s["supported"]
+    return s["t"], sup, np.abs(s["estimated"] - sup) / np.maximum(sup, 1e-3)
+
+
+def _share_figures(run) -> dict:
+    """The re-share after the leave, over the robots that stay, until the join is asked."""
+    wc = run.cfg.config.world
+    t, _, err = share_errors(run)
+    err = np.delete(err, wc.leave_robot, axis=1)
+    settled = (t >= wc.leave_s) & (t < wc.join_s) & (t >= wc.join_s - WINDOW_S)
+    return {
+        "reshare_time_s": settle_time(t, err.max(axis=1), wc.leave_s, wc.join_s),
+        "reshare_error_max_frac": float(err[settled].mean(axis=0).max()),
+    }
 
 
 def heading_error(run, t0: float, t1: float) -> float:
@@ -95,25 +110,13 @@ def load_yaw(run, t0: float) -> float:
 
 
 def _join_figures(run, t_grasp: float) -> dict:
-    s = shares(run)
-    t, sup, est = s["t"], s["supported"], s["estimated"]
-    err = (np.abs(est - sup) / np.maximum(sup, 1e-3)).max(axis=1)
-    after = t >= t_grasp
-    bad = np.flatnonzero(after & (err > BOUND))
-    if not np.isfinite(t_grasp) or not after.any():
-        settle = float("inf")
-    elif not len(bad):
-        settle = 0.0
-    elif bad[-1] + 1 < len(t):
-        settle = float(t[bad[-1] + 1] - t_grasp)
-    else:
-        settle = float("inf")  # still off at the end
+    """The re-share after the joiner took hold at `t_grasp`, over every robot, to the end."""
+    t, sup, err = share_errors(run)
     last = t >= t[-1] - WINDOW_S
-    who = run.cfg.config.world.leave_robot
     return {
-        "join_reshare_time_s": settle,
+        "join_reshare_time_s": settle_time(t, err.max(axis=1), t_grasp),
         "join_reshare_error_max_frac": float(err[last].max()),
-        "joined_share_kg": float(sup[last, who].mean()),
+        "joined_share_kg": float(sup[last, run.cfg.config.world.leave_robot].mean()),
     }
 
 
@@ -127,8 +130,9 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
     grasped = np.asarray(traj["grasped"][:, wc.leave_robot]).astype(bool)
     closed = np.flatnonzero((t >= wc.join_s) & grasped)
     join = float(t[closed[0]] - wc.join_s) if len(closed) else float("inf")
-    start = sorted(run.cfg.script, key=lambda e: e["t"])[0]
-    i0 = int(np.searchsorted(t, start["t"]))
+    start = min(run.cfg.script, key=lambda e: e["t"])
+    t_push = float(start["t"])
+    i0 = int(np.searchsorted(t, t_push))
     moved = com[-1] - com[i0]
     metrics = {
         "leave_drop_m": float(com[i_leave, 2] - com[between, 2].min()),
@@ -137,14 +141,14 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         **_join_figures(run, wc.join_s + join),
         "travel_m": float(moved[0]),
         "lateral_drift_m": float(abs(moved[1])),
-        "heading_error_deg": heading_error(run, float(start["t"]), float(start["t"] + start["duration"])),
-        "load_yaw_deg": load_yaw(run, float(start["t"])),
+        "heading_error_deg": heading_error(run, t_push, t_push + event_duration(start)),
+        "load_yaw_deg": load_yaw(run, t_push),
         **internal(run, float(t[i0]), float(t[-1])),
     }
     if "frozen" in by:
         frozen = by["frozen"]
         metrics["reshare_error_max_frac_frozen"] = _share_figures(frozen)["reshare_error_max_frac"]
-        metrics["load_yaw_frozen_deg"] = load_yaw(frozen, float(start["t"]))
+        metrics["load_yaw_frozen_deg"] = load_yaw(frozen, t_push)
     c = run.cfg.checks
     checks = [
         at_most("leave_drop_m", metrics["leave_drop_m"], 0.03),
