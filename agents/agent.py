@@ -15,6 +15,7 @@ from agents.kernel_cache import warm
 from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.membership import HOLDING, Membership
 from agents.model import RobotModel
+from swarm import arms
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
 from swarm.protocol import SensorReading
 from swarm.safety import TorqueLimiter
@@ -29,7 +30,7 @@ _STAND_STILL = np.zeros(3)  # an away base's velocity setpoint (never written to
 class Action(NamedTuple):
     """What the agent answers one sensor reading with."""
 
-    tau: np.ndarray  # (7,) N·m, limited
+    tau: np.ndarray  # (n,) N·m, limited (its arm's n joints)
     status: str  # "ok" or "fault"
     base: np.ndarray | None  # (3,) base velocity setpoint [vx, vy, ω], own frame; None if fixed
     belief: BeliefSample | None  # the load belief, when it was revised this tick (for logs)
@@ -53,14 +54,16 @@ class Agent:
         self.id, self.cfg = robot_id, cfg
         warm()  # the compiled law: loaded from its cache, or compiled once under a lock
         mass, com = initial_belief(cfg.load)
-        self.model = RobotModel(mass, com)
+        self.model = RobotModel(mass, com, arm=cfg.model)  # its own arm, from its own config
+        self.arm = arms.arm(cfg.model)
+        self.joints = self.arm.n
         wrench_cfg = cfg.wrench
         if cfg.load.estimation == "excite":  # the excitation finds the sensor bias itself
             wrench_cfg = dataclasses.replace(wrench_cfg, tare_s=0.0)
         self.estimator = make_estimator(self.model, wrench_cfg, DT)
-        self.law = make_law(cfg, mass, DT)
+        self.law = make_law(cfg, mass, DT, self.joints)
         self.belief = make_belief(cfg.load, self.model, self._believe, self.estimator, DT)
-        self.limiter = TorqueLimiter()
+        self.limiter = TorqueLimiter(self.arm.torque_limits, self.arm.spec.rate_nm_per_tick)
         self.base = BaseDrive(cfg.base, DT) if cfg.mobile else None
         self.base_cmd = np.zeros(3) if self.base is not None else None
         self.started = False
@@ -68,7 +71,7 @@ class Agent:
         self.last_fault = ""
         self.ticks = 0
         self.wrench: np.ndarray | None = None  # the latest guiding-wrench estimate
-        self.tau = np.zeros(7)
+        self.tau = np.zeros(self.joints)
         self.grasped: bool | None = None  # its own grasp, as it last read it
         self.membership = Membership(
             cfg=cfg.membership, gains=cfg.baselines, k_posture=cfg.law_gains.k_posture, dt=DT

@@ -47,7 +47,7 @@ class SelfMotion:
 
     def __init__(self, k: float, d: float):
         self.k, self.d = float(k), float(d)  # the kernel takes floats
-        self.q0 = np.zeros(7)
+        self.q0 = np.zeros(7)  # set at `start`, the arm's own length
 
     def start(self, model: RobotModel, q: np.ndarray) -> None:
         b = NullBasis.for_task(model.base_J_tcp)

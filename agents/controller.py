@@ -47,6 +47,7 @@ from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_blend import ContextBlend
 from agents.context_switch import ContextSwitch, Switch
+from agents.damping_bound import DampingScale, damping_scale
 from agents.filters import SlewLimit
 from agents.law_kernel import decoupled_law
 from agents.model import RobotModel
@@ -61,9 +62,9 @@ class Observation(NamedTuple):
     """What a law reads each tick, besides the model."""
 
     t: float  # s
-    q: np.ndarray  # (7,) rad
-    dq: np.ndarray  # (7,) rad/s
-    ddq: np.ndarray  # (7,) rad/s², from the wrench estimator's filtered q̇
+    q: np.ndarray  # (n,) rad
+    dq: np.ndarray  # (n,) rad/s
+    ddq: np.ndarray  # (n,) rad/s², from the wrench estimator's filtered q̇
     wrench: np.ndarray  # (6,) estimated external wrench at the TCP, base frame [N, N·m]
     heading: float  # rad: the base's yaw in the shared frame
 
@@ -86,12 +87,16 @@ class ControlLaw(Protocol):
 
 
 class DecoupledController:
-    def __init__(self, gains: DecoupledGains, switch: SwitchConfig, share_mass: float, dt: float):
+    def __init__(
+        self, gains: DecoupledGains, switch: SwitchConfig, share_mass: float, dt: float, joints: int = 7
+    ):
         """Args:
         gains: the law's gains (the preset already applied).
         switch: the contexts and the switch's thresholds.
         share_mass: the believed load share (kg), for eq. 9's bound.
         dt: the control period (s).
+        joints: the arm's joint count n (6: no self-motion; the joint stiffness K_v takes the
+            first n of `gains.kv`).
         """
         g = gains
         self.dt, self.alpha, self.gamma = (
@@ -101,17 +106,20 @@ class DecoupledController:
         )  # floats: the kernel's types
         # the kernel's constants: rows of gains6 and gains7, entries of scalars (law_kernel's names)
         self.gains6 = np.zeros((7, 6))
-        self.gains7 = np.zeros((3, 7))
-        self.scalars = np.zeros(6)
+        self.gains7 = np.zeros((3, joints))
+        self.scalars = np.zeros(8)
         self.Dx = self.gains6[lk.DX]
         self.Dx[:] = [g.dx_pos] * 3 + [g.dx_rot] * 3
         self.Ke = np.array([g.ke_pos] * 3 + [g.ke_rot] * 3)
         self.Kn, self.Dn = self.gains6[lk.KN], self.gains6[lk.DN]
         self.Kn[:] = [g.kn_pos] * 3 + [g.kn_rot] * 3
         self.Dn[:] = [g.dn_pos] * 3 + [g.dn_rot] * 3
+        # the damping as configured; what the law applies may be less (`start`, agents/damping_bound.py)
+        self._Dx, self._Dn = self.Dx.copy(), self.Dn.copy()
+        self.damping = DampingScale(1.0, 1.0, 0.0, 0.0)
         self.joint_null = g.null_stiffness == "joint"
         self.Kv = self.gains7[lk.KV]
-        self.Kv[:] = np.broadcast_to(np.asarray(g.kv, dtype=float), (7,))
+        self.Kv[:] = np.asarray(g.kv, dtype=float)[:joints]
         self.bv, self.d_self = float(g.bv), float(g.d_self)
         self.m_max = g.m_max
         self.dm_lin = self.gains6[lk.DM_LIN]
@@ -126,8 +134,9 @@ class DecoupledController:
         sc = self.scalars
         sc[lk.ALPHA], sc[lk.DT], sc[lk.BV], sc[lk.D_SELF] = self.alpha, self.dt, self.bv, self.d_self
         sc[lk.K_POSTURE], sc[lk.D_POSTURE] = self.self_motion.k, self.self_motion.d
+        sc[lk.DAMP_BELOW], sc[lk.DAMP_MAX] = g.singular_below, g.singular_damping
         self.q0 = self.gains7[lk.Q0]  # the null origin's configuration
-        self._zero7 = np.zeros(7)
+        self._zero7 = np.zeros(joints)
         self.switch = ContextSwitch(switch, dt)
         self.switches = self.switch.log
         self.guide = SlewLimit(np.array([g.slew_force] * 3 + [g.slew_torque] * 3), dt)
@@ -148,11 +157,22 @@ class DecoupledController:
     # --- context ------------------------------------------------------------------------------
     def start(self, model: RobotModel, obs: Observation) -> None:
         self.heading = obs.heading
+        self._bound_damping(model)
         self._watch(self.heading)
         self.guide.reset()
         self.self_motion.start(model, obs.q)
         self.gains7[lk.POSTURE_Q0] = self.self_motion.q0
         self._set_context(model, obs.q)
+
+    def _bound_damping(self, model: RobotModel) -> None:
+        """Scale D_x and D_η down to what the arm's own inertia admits at the control period,
+        over every context it may take (agents/damping_bound.py; nothing changes for a Panda)."""
+        sel = [selection(d, self.heading) for d in self.switch.contexts]
+        scale = self.damping = damping_scale(model, self._Dx, self._Dn, sel, self.dt)
+        factor = np.array([scale.pos] * 3 + [scale.rot] * 3)
+        self.Dx[:] = self._Dx * factor
+        self.Dn[:] = self._Dn * factor
+        self.follow_gain[:] = (1 + self.alpha) / self.Dx
 
     def _watch(self, heading: float) -> None:
         """The rotation into heading axes in which the switch watches the wrench."""
@@ -220,7 +240,7 @@ class DecoupledController:
         rot_err = _ZERO3 if self.joint_null else pin.log3(self.R0.dot(R.T))
         b = self.basis
         Zpinv_prev, b.Zpinv = b.Zpinv, self.Zpinv_prev  # the kernel writes this tick's Z# there
-        tau = np.empty(7)
+        tau = np.empty(len(q))
         decoupled_law(
             model.base_J_tcp, model.M_c, model.base_dJ_tcp, nle, w, model.base_twist, q, dq, ddq,
             model.base_p_tcp, self.p0, rot_err, self.S, self.P_null, self.task_dt, b.perm,
@@ -235,11 +255,12 @@ class DecoupledController:
         return self.switch.d
 
 
-def make_law(cfg: AgentConfig, share_mass: float, dt: float) -> ControlLaw:
-    """The agent's law, by `cfg.controller`; `share_mass` (kg) is its first belief."""
+def make_law(cfg: AgentConfig, share_mass: float, dt: float, joints: int = 7) -> ControlLaw:
+    """The agent's law, by `cfg.controller`; `share_mass` (kg) is its first belief; `joints`
+    its arm's joint count."""
     gains = cfg.law_gains
     if cfg.controller == "decoupled":
-        return DecoupledController(gains, cfg.switch, share_mass, dt)
+        return DecoupledController(gains, cfg.switch, share_mass, dt, joints)
     if cfg.controller == "hold":
         return HoldController(cfg.baselines, gains.k_posture)
     if cfg.controller == "free":

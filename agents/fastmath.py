@@ -21,8 +21,8 @@ try:  # numpy's gufuncs behind numpy.linalg.inv / solve
         if b.ndim == 1:
             out: np.ndarray = _ul.solve1(a, b, signature="dd->d")
             return out
-        out = _ul.solve(a, b, signature="dd->d")
-        return out
+        many: np.ndarray = _ul.solve(a, b, signature="dd->d")
+        return many
 except (ImportError, AttributeError):  # pragma: no cover
     inv = np.linalg.inv
     solve = np.linalg.solve

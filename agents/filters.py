@@ -66,7 +66,7 @@ class SlewLimit:
         dt: the call period (s).
         """
         self.max_step = np.asarray(rate, dtype=float) * dt
-        self.y = np.zeros_like(self.max_step)
+        self.y: np.ndarray = np.zeros_like(self.max_step)
         self.started = False
         self.clamps = 0  # calls at which some component was held back
 

@@ -82,8 +82,9 @@ class WristWrench:
     def __init__(self, model: RobotModel, cutoff_hz: float, dt: float, tare_s: float = 0.0):
         self.model, self.dt = model, float(dt)
         self.tare = Tare(6, tare_s, dt)
-        self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)] filtered together
-        self.ddq = np.zeros(7)
+        n = model.model.nv
+        self.lp = LowPass(6 + n, cutoff_hz, dt)  # [ft (6), dq (n)] filtered together
+        self.ddq = np.zeros(n)
         self.wrench = np.zeros(6)
         self._tcp_X_hand_force = np.ascontiguousarray(model.hand_T_tcp.toActionMatrix().T)  # hand → TCP
         self._tcp_R_hand = np.ascontiguousarray(model.hand_T_tcp.rotation.T)
@@ -119,20 +120,21 @@ class WristWrench:
 class MomentumObserver:
     def __init__(self, model: RobotModel, gain: float, cutoff_hz: float, dt: float, tare_s: float = 0.0):
         self.model, self.K, self.dt = model, gain, dt
-        self.tare = Tare(7, tare_s, dt)
-        self.integral = np.zeros(7)
+        n = self.n = model.model.nv
+        self.tare = Tare(n, tare_s, dt)
+        self.integral = np.zeros(n)
         self.p0: np.ndarray | None = None
-        self.r = np.zeros(7)
+        self.r = np.zeros(n)
         self.out = LowPass(6, cutoff_hz, dt)
-        self.dq = LowPass(7, cutoff_hz, dt)
-        self.ddq = np.zeros(7)
+        self.dq = LowPass(n, cutoff_hz, dt)
+        self.ddq = np.zeros(n)
 
     def set_share(self) -> None:
         """Nothing to do: M, C and g come from the model, which carries the share."""
 
     def set_bias(self, bias: np.ndarray) -> None:
         """The F/T bias does not concern the joint sensors: re-tare them, the model now right."""
-        self.tare = Tare(7, 0.2, self.dt, settle=0.0)
+        self.tare = Tare(self.n, 0.2, self.dt, settle=0.0)
 
     def update(self, s: SensorReading, gravity: np.ndarray) -> np.ndarray:
         """The wrench estimate for this tick (gravity enters through the model's g)."""

@@ -28,7 +28,7 @@ from swarm.protocol import SensorReading
 class InertialEstimator:
     def __init__(self, model: RobotModel, dt: float, cutoff_hz: float = 10.0, every: int = 2):
         self.model, self.dt, self.every = model, dt, every
-        self.lp = LowPass(13, cutoff_hz, dt)  # [ft (6), dq (7)]
+        self.lp = LowPass(6 + model.model.nv, cutoff_hz, dt)  # [ft (6), dq (n)]
         self.hand = model.hand_inertia  # what the sensor carries besides the load
         self.mass_rls = RLS(7)  # [m, m c (3), force bias (3)]
         self.com_rls = RLS(12)  # [m c (3), I (6), torque bias (3)]

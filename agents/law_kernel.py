@@ -177,21 +177,24 @@ def self_motion(
     d: float,
 ) -> np.ndarray:  # pragma: no cover
     """τ_self: the posture impedance on the 1-D self-motion of a 6×7 J (agents/baselines.py,
-    `SelfMotion`): n = P [J_m⁻¹ J_r; −1], ν = nᵀMq̇ / nᵀMn, τ = M n (k nᵀ(q0 − q) − D ν) / nᵀMn."""
-    rows = J.shape[0]  # 6 (a variable: a literal 6 would compile a second ott_basis)
+    `SelfMotion`): n = P [J_m⁻¹ J_r; −1], ν = nᵀMq̇ / nᵀMn, τ = M n (k nᵀ(q0 − q) − D ν) / nᵀMn.
+    A 6×6 J (a non-redundant arm) has no self-motion: τ_self = 0."""
+    rows, joints = J.shape  # 6 (a variable: a literal 6 would compile a second ott_basis)
+    out = np.zeros(joints)
+    if joints <= rows:
+        return out
     n = ott_basis(J, perm, rows)[:, 0]
     Mn = _mv(M, n)
     nMn = 0.0
     pos = 0.0
     vel = 0.0
-    for i in range(7):
+    for i in range(joints):
         nMn += n[i] * Mn[i]
         pos += n[i] * (q0[i] - q[i])
         vel += Mn[i] * dq[i]
     f = k * pos - d * vel / nMn
     g = f / nMn
-    out = np.empty(7)
-    for i in range(7):
+    for i in range(joints):
         out[i] = Mn[i] * g
     return out
 
@@ -199,7 +202,59 @@ def self_motion(
 # the law's constant vectors, rows of `gains6` (6,) and `gains7` (7,), and its scalars
 DEADBAND, DX, KN, DN, FOLLOW, GAMMA_KE, DM_LIN = range(7)  # rows of gains6 (6 each)
 KV, Q0, POSTURE_Q0 = range(3)  # rows of gains7: K_v, the null origin's q, the posture's q0
-ALPHA, DT, BV, D_SELF, K_POSTURE, D_POSTURE = range(6)  # entries of scalars
+ALPHA, DT, BV, D_SELF, K_POSTURE, D_POSTURE, DAMP_BELOW, DAMP_MAX = range(8)  # entries of scalars
+
+
+@njit(cache=True, nogil=True)
+def min_eigenvalue(A: np.ndarray) -> float:  # pragma: no cover
+    """The smallest eigenvalue of a small symmetric A (k×k), by cyclic Jacobi rotations (k ≤ 6:
+    a few sweeps of at most 15 rotations each)."""
+    k = A.shape[0]
+    if k == 0:
+        return np.inf
+    B = A.copy()
+    for _ in range(12):
+        off = 0.0
+        for p in range(k):
+            for q in range(p + 1, k):
+                off += B[p, q] * B[p, q]
+        if off < 1e-24:
+            break
+        for p in range(k):
+            for q in range(p + 1, k):
+                if B[p, q] == 0.0:
+                    continue
+                theta = (B[q, q] - B[p, p]) / (2.0 * B[p, q])
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                sn = t * c
+                for r in range(k):  # B ← Bᵀ-rotation: columns p, q then rows p, q
+                    bp, bq = B[r, p], B[r, q]
+                    B[r, p] = c * bp - sn * bq
+                    B[r, q] = sn * bp + c * bq
+                for r in range(k):
+                    bp, bq = B[p, r], B[q, r]
+                    B[p, r] = c * bp - sn * bq
+                    B[q, r] = sn * bp + c * bq
+    out: float = B[0, 0]
+    for i in range(1, k):
+        out = min(out, B[i, i])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def task_damping(A: np.ndarray, below: float, most: float) -> float:  # pragma: no cover
+    """λ² of the damped task inverse (A + λ²I)⁻¹ of Λ_x⁻¹ = A (docs/control-law.md, "Near a
+    singularity"): 0 while A's smallest eigenvalue μ is at least `below`, rising to `most` as μ
+    falls to 0, λ² = most (1 − (μ/below)²) (the variable damping of damped least squares).
+    `below` ≤ 0 turns it off."""
+    if below <= 0.0:
+        return 0.0
+    mu = min_eigenvalue(A)
+    if mu >= below:
+        return 0.0
+    r: float = max(mu, 0.0) / below
+    return most * (1.0 - r * r)
 
 
 @njit(cache=True, nogil=True)
@@ -317,6 +372,10 @@ def decoupled_law(
     for i in range(k):
         rhs[i, 0] = sd[i] + leak[i]
     if k:
+        damp = task_damping(A, scalars[DAMP_BELOW], scalars[DAMP_MAX])
+        if damp > 0.0:  # near a singularity: a bounded Λ_x
+            for i in range(k):
+                A[i, i] += damp
         lam_rhs = chol_solve(A, rhs)
         for i in range(k):
             F_x[i] -= lam_rhs[i, 0]
@@ -325,19 +384,20 @@ def decoupled_law(
     _copy(Z_, Z)
     _copy(Lam_, Lam)
     _copy(Zpinv_, Zpinv)
-    r = 7 - k
+    joints = J.shape[1]
+    r = joints - k
     nu_bias = np.empty(r)  # Ż# q̇, backward difference
     for i in range(r):
         t = 0.0
-        for j in range(7):
+        for j in range(joints):
             t += (Zpinv[i, j] - Zpinv_prev[i, j]) * dq[j]
         nu_bias[i] = t / dt
     Lam_nu_bias = _mv(Lam, nu_bias)
     F_nu = np.empty(r)
     if joint_null:
         Kv, q0, bv, d_self = gains7[KV], gains7[Q0], scalars[BV], scalars[D_SELF]
-        stiff = np.empty(7)
-        for j in range(7):
+        stiff = np.empty(joints)
+        for j in range(joints):
             stiff[j] = Kv[j] * (q0[j] - q[j])
         Zt_stiff, Zpinv_dq = _mv(Z.T, stiff), _mv(Zpinv, dq)
         for i in range(r):
@@ -355,7 +415,7 @@ def decoupled_law(
         J, M, posture_perm, gains7[POSTURE_Q0], q, dq, scalars[K_POSTURE], scalars[D_POSTURE]
     )
     a, b = _mv(Jt.T, F_x), _mv(Zpinv.T, F_nu)
-    for i in range(7):
+    for i in range(joints):
         tau[i] = nle[i] + ((a[i] + b[i]) + tau_self[i])
 
 
@@ -363,23 +423,26 @@ def exercise() -> None:
     """Call every kernel once with the types the agent uses (compiles or loads each): every
     array C-contiguous, float64 or int64, writable (the decoder's arrays are)."""
     rng = np.random.default_rng(0)
-    A = rng.normal(size=(7, 7))
-    M = A.dot(A.T) + 7.0 * np.eye(7)
-    J = rng.normal(size=(6, 7))
-    z7, z6, z3 = np.zeros(7), np.zeros(6), np.zeros(3)
-    perm = np.arange(7)
-    symmetrize(M.copy())
-    for k in (0, 3, 6):
-        S = np.eye(6)[:k].copy()
-        for joint_null in (False, True):
-            decoupled_law(
-                J, M, J, z7, z6, z3, z7, z7, z7, z3, z3, z3, S, np.eye(6), np.eye(6), perm, perm,
-                np.zeros((7 - k, 7)), np.ones((7, 6)), np.ones((3, 7)), np.full(6, 1e-3), joint_null,
-                np.zeros((5, 6)), np.zeros((2, 6)), 0 if joint_null else -1, np.zeros(7),
-                np.zeros((7, 7 - k)), np.zeros((7 - k, 7 - k)), np.zeros((7 - k, 7)),
-            )  # fmt: skip
-        null_basis(J[:k].copy(), M, perm, k)
-    self_motion(J, M, perm, z7, z7, z7, 1.0, 1.0)
+    z6, z3 = np.zeros(6), np.zeros(3)
+    for n in (6, 7):  # the same types: one compilation serves every arm
+        A = rng.normal(size=(n, n))
+        M = A.dot(A.T) + n * np.eye(n)
+        J = rng.normal(size=(6, n))
+        zn = np.zeros(n)
+        perm = np.arange(n)
+        symmetrize(M.copy())
+        for k in (0, 3, 6):
+            S = np.eye(6)[:k].copy()
+            for joint_null in (False, True):
+                decoupled_law(
+                    J, M, J, zn, z6, z3, zn, zn, zn, z3, z3, z3, S, np.eye(6), np.eye(6), perm, perm,
+                    np.zeros((n - k, n)), np.ones((7, 6)), np.ones((3, n)), np.full(8, 1e-3), joint_null,
+                    np.zeros((5, 6)), np.zeros((2, 6)), 0 if joint_null else -1, np.zeros(n),
+                    np.zeros((n, n - k)), np.zeros((n - k, n - k)), np.zeros((n - k, n)),
+                )  # fmt: skip
+            null_basis(J[:k].copy(), M, perm, k)
+        self_motion(J, M, perm, zn, zn, zn, 1.0, 1.0)
+    min_eigenvalue(np.eye(3))
 
 
-KERNELS = (symmetrize, null_basis, self_motion, decoupled_law)  # those called from Python
+KERNELS = (symmetrize, null_basis, self_motion, decoupled_law, min_eigenvalue)  # those called from Python

@@ -35,6 +35,7 @@ from agents.guiding_wrench import WrenchEstimator
 from agents.inertial_estimator import InertialEstimator
 from agents.model import RobotModel
 from agents.share_estimator import ShareEstimator
+from swarm import arms
 from swarm.config import LoadBelief, ShareEstimatorConfig
 from swarm.protocol import SensorReading
 
@@ -123,7 +124,8 @@ class ExcitedEstimate(ConfiguredShare):
         super().__init__(cfg)
         self.initial_mass, self.initial_com = 0.0, np.zeros(3)
         self.cfg, self.model, self.believe, self.estimator = cfg, model, believe, estimator
-        self.excitation = Excitation(cfg.excite_s)
+        arm = arms.arm(model.arm)
+        self.excitation = Excitation(cfg.excite_s, lower=arm.lower, upper=arm.upper)
         self.inertial = InertialEstimator(model, dt)
         self.drives_arm = True
         self.believed: tuple[float, np.ndarray] | None = None  # (kg, TCP-frame CoM) once adopted

@@ -57,6 +57,12 @@ class RobotModel:
         # of the same memory (what the compiled kernels take, without a copy per tick)
         self.M_c = self.M.T
         self._gravity = self.model.gravity.linear  # a view of the model's gravity (m/s²)
+        # the joints' own viscous friction B, from the URDF (<dynamics damping>), compensated in
+        # nle. Its dry friction (<dynamics friction>) is not: a compensation F·sign(q̇) fed back
+        # from the measured speed is a negative damping of slope F/ε about rest, which set the
+        # xArm's wrist into a limit cycle (docs/arms.md)
+        self.joint_damping = np.asarray(self.model.damping, dtype=float).copy()
+        self._viscous = bool(self.joint_damping.any())
         self._tcp_R_hand = self.hand_T_tcp.rotation.T.copy()
 
     def _beyond_sensor_inertia(self) -> pin.Inertia:
@@ -106,6 +112,8 @@ class RobotModel:
         tcp = pin.updateFramePlacement(m, d, self.tcp)
         self.base_p_tcp, self.base_R_tcp = tcp.translation, tcp.rotation
         symmetrize(self.M_c)
+        if self._viscous:  # the URDF's viscous joint friction, compensated: C q̇ + g + B q̇
+            self.nle += self.joint_damping * dq
         self.base_J_tcp = pin.getFrameJacobian(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.base_dJ_tcp = pin.getFrameJacobianTimeVariation(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.dq = dq

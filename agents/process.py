@@ -71,7 +71,7 @@ class Responder:
     def handle(self, payload: bytes) -> None:
         """Answer one sensor message."""
         try:
-            s = protocol.decode_sensors(payload)
+            s = protocol.decode_sensors(payload, self.agent.joints)  # its own arm's joint count
         except protocol.ProtocolError as exc:
             self.rejected += 1
             if self.rejected == 1:

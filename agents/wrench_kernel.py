@@ -71,16 +71,16 @@ def wrist_wrench(
     ddq: np.ndarray,
 ) -> None:  # pragma: no cover (compiled)
     """One tick of `WristWrench` (agents/guiding_wrench.py), writing `wrench` (6, N and N·m at
-    the TCP, base axes) and `ddq` (7, rad/s²).
+    the TCP, base axes) and `ddq` (n, rad/s²), for an arm of n joints.
 
     Args:
         ft: (6,) the wrist reading, flange on hand, hand frame.
-        dq: (7,) rad/s.
-        lp: (2, 13) the low-pass of [ft, q̇]: its output, then its last change.
+        dq: (n,) rad/s.
+        lp: (2, 6 + n) the low-pass of [ft, q̇]: its output, then its last change.
         lp_a: the low-pass's coefficient.
         lp_started: False on the first sample (it sets the output).
         dt: the control period (s).
-        J, dJ: (6, 7) the TCP's Jacobian and its time variation, base frame (LOCAL_WORLD_ALIGNED).
+        J, dJ: (6, n) the TCP's Jacobian and its time variation, base frame (LOCAL_WORLD_ALIGNED).
         hand_X_tcp: (6, 6) a motion in the TCP frame to the hand frame (fixed).
         base_R_tcp: (3, 3) the TCP's orientation in the base frame.
         tcp_R_hand: (3, 3) the hand's orientation in the TCP frame (fixed).
@@ -90,14 +90,15 @@ def wrist_wrench(
         tare_k: (3,) int: samples seen, samples to settle, samples to average.
         tcp_X_hand_force: (6, 6) a force in the hand frame to the TCP frame.
     """
-    x = np.empty(13)
+    n = dq.shape[0]
+    x = np.empty(6 + n)
     for i in range(6):
         x[i] = ft[i]
-    for i in range(7):
+    for i in range(n):
         x[6 + i] = dq[i]
     y, step = lp[0], lp[1]
     low_pass(x, y, step, lp_a, lp_started)
-    for i in range(7):
+    for i in range(n):
         ddq[i] = step[6 + i] / dt  # the derivative of the filtered q̇
     # the hand's spatial velocity and its acceleration less gravity, hand frame (module doc)
     tv = _mv(J, dq)
@@ -163,14 +164,15 @@ def wrist_wrench(
 
 def exercise() -> None:
     """Call every kernel once with the agent's types (compiles or loads each)."""
-    z6, z7 = np.zeros(6), np.zeros(7)
+    z6 = np.zeros(6)
     base_R_tcp = np.asfortranarray(np.eye(3))  # a rotation as Pinocchio's SE3 gives it: column-major
-    wrist_wrench(
-        z6, z7, np.zeros((2, 13)), 0.5, False, 1e-3, np.eye(6, 7), np.eye(6, 7), np.eye(6), base_R_tcp,
-        np.eye(3),
-        np.array([0.0, 0.0, -1.0]), np.eye(6), np.zeros((2, 6)), np.zeros(3, dtype=np.int64), np.eye(6),
-        np.zeros(6), np.zeros(7),
-    )  # fmt: skip
+    for n in (6, 7):  # the same types: one compilation serves every arm
+        wrist_wrench(
+            z6, np.zeros(n), np.zeros((2, 6 + n)), 0.5, False, 1e-3, np.eye(6, n), np.eye(6, n), np.eye(6),
+            base_R_tcp, np.eye(3),
+            np.array([0.0, 0.0, -1.0]), np.eye(6), np.zeros((2, 6)), np.zeros(3, dtype=np.int64), np.eye(6),
+            np.zeros(6), np.zeros(n),
+        )  # fmt: skip
     tare_step(z6, np.zeros((2, 6)), np.zeros(3, dtype=np.int64))
 
 

@@ -106,7 +106,7 @@ def spine_cost(scenario: str, robots: int, seconds: float, seed: int = 0) -> Spi
             t1 = clock()
             replies = []
             for i, agent in enumerate(agents):  # not timed: the agents' own work
-                s = protocol.decode_sensors(payloads[i])
+                s = protocol.decode_sensors(payloads[i], agent.joints)
                 a = agent.step(s)
                 replies.append(protocol.encode_command(s.seq, a.tau, a.status, a.base, a.grip))
             t2 = clock()

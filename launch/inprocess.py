@@ -52,7 +52,7 @@ def run_inprocess(
             for i, (agent, payload) in enumerate(zip(agents, sim.sensor_messages())):
                 if on_sensors is not None:
                     on_sensors(i, payload)
-                s = protocol.decode_sensors(payload)
+                s = protocol.decode_sensors(payload, agent.joints)
                 action = agent.step(s)
                 telemetry[i].record(s.t, action, 0.0)
                 if telemetry[i].report_due():

@@ -25,7 +25,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from launch.experiments import evaluate
 from launch.experiments.checks import Check
@@ -79,7 +79,12 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
             one, seed, record=folder / fmt.RECORD_FILE, delay=CommandDelay(*delay, seed=seed)
         )
         wall = time.perf_counter() - t0
-        stats = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall, "robots": sim.n, "failure": None}
+        stats: dict[str, Any] = sim.stats() | {
+            "wall_time_s": wall,
+            "rtf": sim.time / wall,
+            "robots": sim.n,
+            "failure": None,
+        }
         (folder / "server.json").write_text(json.dumps(stats))
         (folder / "agents").mkdir(exist_ok=True)
         for i, t in enumerate(telemetry):
@@ -87,8 +92,8 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
         run = load_run(folder, one, v.name, wall=wall)
         run.report_only = v.report_only
         runs.append(run)
-        missed += stats["missed_commands"]
-        ticks += stats["ticks"] * sim.n
+        missed += int(stats["missed_commands"])
+        ticks += int(stats["ticks"]) * sim.n
     _, checks = evaluate(scn.kind, runs)
     label = f"{delay[0]}" if delay[0] == delay[1] else f"{delay[0]}-{delay[1]}"
     passed = all(c.passed for c in checks if c.name not in TRANSPORT_CHECKS)

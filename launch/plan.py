@@ -36,12 +36,12 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
     out = []
     R = np.empty(9)
     for i in range(n):
-        a = team
+        a = dataclasses.replace(team, model=world.models[i])  # its own arm, and nothing of the others'
         if load.share_mass < 0:
             mujoco.mju_quat2Mat(R, hands[i, 3:])
             com = tuple(float(x) for x in R.reshape(3, 3).T @ (com_world - centroid))
             a = dataclasses.replace(
-                team, load=dataclasses.replace(load, share_mass=cfg.load_mass / n, share_com=com)
+                a, load=dataclasses.replace(load, share_mass=cfg.load_mass / n, share_com=com)
             )
         out.append((i, a))
     return out

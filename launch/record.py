@@ -101,7 +101,8 @@ def trajectory(rec: Record) -> dict[str, np.ndarray]:
     if world is None:
         raise RecordError(f"{rec.path} has no world metadata")
     n = int(world["robots"])
-    return fmt.trajectory(rec.messages, n, float(world["hand_mass"]), json.loads(world["load_half_size"]))
+    hand = json.loads(world["hand_mass"])  # a number (one for all, an older record) or one per robot
+    return fmt.trajectory(rec.messages, n, hand, json.loads(world["load_half_size"]))
 
 
 def export_npz(run_dir: Path, path: Path) -> int:

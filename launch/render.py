@@ -287,15 +287,24 @@ def check_camera(name: str | None, model: Any) -> str:
 
 
 def hand_geoms(model: Any, n: int) -> list[np.ndarray]:
-    """Robot i's hand geom ids (HAND_BODIES under `r{i}/`, whichever the model has), i < n."""
+    """Robot i's hand geom ids, i < n: those of its flange body (under `r{i}/`, whichever arm
+    of swarm/arms.py it is) and every body hanging from it (the Panda's: HAND_BODIES)."""
     import mujoco
 
+    from swarm.arms import ARMS
+
     out = []
+    parents = np.asarray(model.body_parentid)
     for i in range(n):
-        bodies = [
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, fmt.frame_prefix(i) + b) for b in HAND_BODIES
+        flanges = [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, fmt.frame_prefix(i) + a.flange)
+            for a in ARMS.values()
         ]
-        out.append(np.flatnonzero(np.isin(model.geom_bodyid, [b for b in bodies if b >= 0])))
+        hand = {b for b in flanges if b >= 0}
+        for b in range(model.nbody):  # bodies come after their parents
+            if parents[b] in hand:
+                hand.add(b)
+        out.append(np.flatnonzero(np.isin(model.geom_bodyid, sorted(hand))))
     return out
 
 

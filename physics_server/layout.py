@@ -24,11 +24,13 @@ BEAM_THICKNESS = 0.06  # m
 
 @dataclass(frozen=True)
 class Placement:
-    """One robot's base in the world (planar pose) and its joint configuration at the grasp."""
+    """One robot's base in the world (planar pose), its arm and its joint configuration at the
+    grasp."""
 
     base_pos: np.ndarray  # (3,) world
     base_yaw: float  # rad, about world z
-    q_grasp: np.ndarray  # (7,)
+    q_grasp: np.ndarray  # (n,) its arm's joints
+    model: str = "panda"  # its arm (swarm/arms.py)
 
 
 @dataclass(frozen=True)

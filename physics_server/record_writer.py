@@ -43,7 +43,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from physics_server.world import World
+from physics_server.world import World, world_urdf
 from swarm import record_format as fmt
 from swarm.config import SwarmConfig
 from swarm.errors import UsageError
@@ -269,7 +269,8 @@ class RecordWriter:
             "world",
             {
                 "timestep": repr(float(model.opt.timestep)),
-                "hand_mass": repr(float(world.hand_mass)),
+                "hand_mass": json.dumps([float(v) for v in world.hand_mass]),
+                "models": json.dumps(list(world.models)),
                 "load_half_size": json.dumps([float(v) for v in world.layout.load_half_size]),
                 "nq": str(model.nq),
                 "nmocap": str(model.nmocap),
@@ -282,7 +283,10 @@ class RecordWriter:
         # what is logged once, at t=0, as (channel, encoded message): a live view sends it again
         self.static: list[tuple[Any, bytes]] = [(scene_channel, scene_msg.encode())]
         for i in range(self.n):
-            topic, description = fmt.robot_description(i), {"data": prefixed_urdf(i)}
+            topic, description = (
+                fmt.robot_description(i),
+                {"data": prefixed_urdf(i, world_urdf(world.models[i]))},
+            )
             self._log(topic, "swarm.RobotDescription", description, 0.0)
             self.static.append((self._channels[topic], json.dumps(description).encode()))
 

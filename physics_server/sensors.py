@@ -71,8 +71,8 @@ class SensorModel:
         self.offset[:, _BIASED] = self.bias
         g = world.model.opt.gravity
         self._g_world = g / np.linalg.norm(g)
-        self.qpos = np.array([r.qpos for r in robots])  # (n, 7) addresses
-        self.dof = np.array([r.dof for r in robots])
+        self.qpos = world.qpos_pad  # (n, 7) addresses (a 6-joint arm's last repeats its 6th)
+        self.dof = world.dof_pad
         self.ft = np.array(  # (n, 6): wrist force then torque
             [np.r_[r.force_adr : r.force_adr + 3, r.torque_adr : r.torque_adr + 3] for r in robots]
         )

@@ -423,7 +423,8 @@ def _serve(
         (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
     if writer is not None:
         writer.close(stats, sim.time)
-    n_stopped = len(stats["stopped_robots"])
+    stopped_robots: list[int] = stats["stopped_robots"]  # type: ignore[assignment]
+    n_stopped = len(stopped_robots)
     log.info(
         f"swarm-server: stopped at t={sim.time:.3f} s, rtf {stats['rtf']:.2f}, "
         f"missed {sim.missed}, clamped {stats['clamped_commands']}"

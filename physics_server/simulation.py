@@ -8,6 +8,8 @@ each answer (checked and held), `step()` (every held command limited and applied
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections import Counter
 from collections.abc import Sequence
@@ -16,13 +18,15 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
+from physics_server.grasp_pose import grasp_pose
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
 from physics_server.layout import LAYOUTS
 from physics_server.leader import LeaderWrench
 from physics_server.safe_stop import Guards
 from physics_server.sensors import SensorModel
 from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
-from swarm import protocol
+from swarm import arms, protocol
+from swarm.arms import MAX_JOINTS
 from swarm.config import LeaderLimits, SwarmConfig
 from swarm.internal_wrench import characteristic_length
 from swarm.protocol import SENSOR_ROW
@@ -41,22 +45,56 @@ class RecordSink(Protocol):
     def event(self, e: Event) -> None: ...
 
 
-def tcp_offset(q: np.ndarray) -> np.ndarray:
-    """TCP position in the base frame at configuration q, from MuJoCo's own kinematics."""
+def tcp_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Panda's TCP position (3,) and orientation (3, 3) in its base frame at configuration q,
+    from MuJoCo's own kinematics."""
     m = panda_spec().compile()
     d = mujoco.MjData(m)
     d.qpos[:7] = q
     mujoco.mj_kinematics(m, d)
-    return d.xpos[m.body("panda_hand_tcp").id].copy()
+    b = m.body("panda_hand_tcp").id
+    return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
+
+
+def tcp_offset(q: np.ndarray) -> np.ndarray:
+    """TCP position in the base frame at configuration q, from MuJoCo's own kinematics."""
+    return tcp_pose(q)[0]
+
+
+@functools.cache
+def _grasp_q(name: str, target: tuple[float, ...], approach: tuple[float, ...]) -> np.ndarray:
+    return grasp_pose(name, np.array(target), np.array(approach)).q
 
 
 def build_world(cfg: SwarmConfig) -> World:
+    """The run's world. The layout's geometry comes from the Panda's grasp configuration
+    (`robots.grasp_q`): every robot's TCP at the same point of its base frame, its tool axis the
+    same way. A Panda stands at `robots.grasp_q` itself; every other arm at its own
+    configuration there, found by inverse kinematics (physics_server/grasp_pose.py)."""
     q = np.array(cfg.robots.grasp_q)
-    tcp = tcp_offset(q)
+    tcp, R = tcp_pose(q)
     team = cfg.robots
     layout = LAYOUTS[team.layout](team.count, q, float(tcp[0]), float(tcp[2]), spacing=team.spacing)
+    target, approach = tuple(float(v) for v in tcp), tuple(float(v) for v in R[:, 2])
+    placements = tuple(
+        dataclasses.replace(p, model=name, q_grasp=q if name == "panda" else _grasp_q(name, target, approach))
+        for p, name in zip(layout.placements, cfg.models)
+    )
+    layout = dataclasses.replace(layout, placements=placements)
     load = LoadSpec(cfg.load_mass, np.array(cfg.load.com), layout.load_half_size)
     return World(layout, load, cfg.world, cfg.robot)
+
+
+def team_limiter(world: World) -> TeamTorqueLimiter:
+    """The torque limiter of a team of the world's arms: each robot's joints limited to its own
+    URDF's effort limits, and its rate to its model's (swarm/arms.py)."""
+    limits = np.zeros((world.layout.n, MAX_JOINTS))
+    rates = np.zeros(world.layout.n)
+    for i, name in enumerate(world.models):
+        a = arms.arm(name)
+        limits[i, : a.n] = a.torque_limits
+        rates[i] = a.spec.rate_nm_per_tick
+    return TeamTorqueLimiter(world.layout.n, limits, rates)
 
 
 class Simulation:
@@ -72,9 +110,11 @@ class Simulation:
         self.sensors = SensorModel(self.world, cfg.sensors, seed)
         self.leader = LeaderWrench(self.world, cfg.leader)
         self.n = self.world.layout.n
-        self.limiter = TeamTorqueLimiter(self.n)
-        self.tau = np.zeros((self.n, 7))  # torque applied at the last step
-        self.raw = np.zeros((self.n, 7))  # this tick's accepted commands, as sent (rows: received)
+        self._joints = self.world.joint_counts.tolist()  # each robot's arm's
+        self.limiter = team_limiter(self.world)
+        # (n, MAX_JOINTS) arrays over the team's joints: a shorter arm's row ends in zeros
+        self.tau = np.zeros((self.n, MAX_JOINTS))  # torque applied at the last step
+        self.raw = np.zeros((self.n, MAX_JOINTS))  # this tick's accepted commands, as sent (rows: received)
         self.raw_base = np.zeros((self.n, 3))  # and their base setpoints (rows: has_base)
         self.has_base = np.zeros(self.n, bool)
         self.base_cmd = np.zeros((self.n, 3))  # base velocity setpoints (own frames)
@@ -86,7 +126,7 @@ class Simulation:
         self.last_answer = np.full(self.n, -1)  # tick of each robot's latest accepted command
         self.answered = np.zeros(self.n, bool)  # has had a command applied
         self._all_answered = False
-        self.raw_prev = np.zeros((self.n, 7))  # the last command as sent, before limiting
+        self.raw_prev = np.zeros((self.n, MAX_JOINTS))  # the last command as sent, before limiting
         self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
         self.missed = 0
@@ -140,9 +180,10 @@ class Simulation:
             handles = list(handles)
             for k in np.flatnonzero(self.joining & ~np.asarray(grasped)).tolist():
                 handles[k] = protocol.pack_array(w.handle_pose(k))
+        joints = self._joints
         return [
             protocol.encode_sensor_row(
-                tick, t, raw[i * width : (i + 1) * width], grasped[i], headings[i], handles[i]
+                tick, t, raw[i * width : (i + 1) * width], grasped[i], headings[i], handles[i], joints[i]
             )
             for i in range(self.n)
         ]
@@ -164,7 +205,7 @@ class Simulation:
             self.rejected["foreign_source"] += 1
             return False
         try:
-            msg = protocol.decode_command(payload)
+            msg = protocol.decode_command(payload, self._joints[i])  # its own arm's joint count
         except protocol.ProtocolError as exc:
             self.rejected[exc.reason] += 1
             if exc.reason == "nonfinite":
@@ -188,7 +229,7 @@ class Simulation:
             self.stop(i, "the agent reported a fault")
             return False
         guards.accepted(i, source)
-        self.raw[i] = msg.tau  # limited and applied with the team's at the step
+        self.raw[i, : self._joints[i]] = msg.tau  # limited and applied with the team's at the step
         if msg.base is not None and self.world.mobile:
             self.raw_base[i] = msg.base
             self.has_base[i] = True
@@ -365,7 +406,7 @@ class Simulation:
         else:
             self.guards.tick_answered()
         self._apply_commands()
-        w.data.ctrl[w.act_ids] = self.tau.ravel()
+        w.data.ctrl[w.act_ids] = self.tau.ravel() if w.uniform else self.tau[w.joint_mask]
         if w.mobile:
             w.drive_bases(self.base_cmd)
         self.leader.update(self.time)
@@ -477,7 +518,6 @@ class Simulation:
         points = grasp_points(w)
         wrenches = grasp_wrenches(w, points)
         com = w.load_com()
-        n = self.n
         return Sample(
             t=self.time,
             load_pose=w.load_pose() if pose is None else pose,
@@ -486,8 +526,8 @@ class Simulation:
             contact_force=w.contact_force(),
             leader_wrench=self.leader.applied.copy(),
             leader_point=self.leader.point(),
-            q=d.qpos[w.arm_qpos].reshape(n, -1),
-            dq=d.qvel[w.arm_dof].reshape(n, -1),
+            q=w.joint_values(d.qpos, w.qpos_pad),
+            dq=w.joint_values(d.qvel, w.dof_pad),
             tau=self.tau.copy(),
             cmd_step=self.cmd_step.copy(),
             ft_world=w.wrist_wrenches(),
@@ -502,6 +542,7 @@ class Simulation:
             qpos=d.qpos.copy(),
             mocap_pos=d.mocap_pos.copy(),
             mocap_quat=d.mocap_quat.copy(),
+            joints=() if w.uniform else tuple(self._joints),
         )
 
     def world_state_message(self, contexts: Sequence[int] = ()) -> bytes:

@@ -1,8 +1,11 @@
-"""The shared MuJoCo world, built in code with MjSpec from example-robot-data's Panda URDF.
+"""The shared MuJoCo world, built in code with MjSpec from example-robot-data's URDFs.
 
-N Pandas stand around one free box load; each hand's TCP is welded to the load at its grasp pose.
-The wrist force/torque site sits on the hand at the flange, so it reads the hand plus its share of
-the load (docs/sensor-model.md).
+N arms (each robot its own model, swarm/arms.py: Pandas by default) stand around one free box
+load; each TCP is welded to the load at its grasp pose. The wrist force/torque site sits on the
+body beyond the flange, so it reads the hand plus its share of the load (docs/sensor-model.md).
+
+Arrays over a team's joints are (n, MAX_JOINTS): row i is robot i's joints, base to tip, and an
+arm with fewer joints leaves the rest of its row unused (`joint_mask` false there, zero).
 """
 
 from __future__ import annotations
@@ -15,12 +18,8 @@ import numpy as np
 
 from physics_server.layout import Layout
 from swarm import arms
+from swarm.arms import MAX_JOINTS
 from swarm.config import CONTROL_PERIOD_S, RobotConfig, WorldConfig
-from swarm.robot_description import (
-    FLANGE_LINK,
-    PANDA_JOINTS,
-    TCP_LINK,
-)
 
 TIMESTEP = CONTROL_PERIOD_S  # s: the physics step is one control tick
 # the brakes' constraint time constant (s) and damping ratio: as stiff as the grasp welds; at rest
@@ -33,6 +32,7 @@ _UNDECODABLE = (
     r'filename="([^"]+\.(?:dae|DAE))"'
     r"(?:(?!</collision>).)*?</collision>"
 )
+RENAMED = {"base": "arm_base"}  # an arm's link names that the world's own bodies take
 _MJ_COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/></mujoco>'
 
 
@@ -59,11 +59,12 @@ class BaseParams:
 
 @dataclass(frozen=True)
 class RobotIndex:
-    """Addresses of one robot's pieces in the compiled model."""
+    """Addresses of one robot's pieces in the compiled model (n: its arm's joint count)."""
 
-    qpos: np.ndarray  # (7,) qpos addresses
-    dof: np.ndarray  # (7,) dof addresses
-    actuators: np.ndarray  # (7,) actuator ids
+    model: str  # its arm (swarm/arms.py)
+    qpos: np.ndarray  # (n,) qpos addresses
+    dof: np.ndarray  # (n,) dof addresses
+    actuators: np.ndarray  # (n,) actuator ids
     force_adr: int  # sensordata address of the wrist force (3)
     torque_adr: int  # sensordata address of the wrist torque (3)
     ft_site: int
@@ -72,6 +73,12 @@ class RobotIndex:
     base_qpos: np.ndarray  # (3,) x, y, yaw qpos addresses of a mobile base (empty if fixed)
     base_dof: np.ndarray  # (3,)
     base_act: np.ndarray  # (3,) velocity servo ids
+    sensor_body: int  # the body the wrist sensor's site is on (the hand; what it carries hangs here)
+
+    @property
+    def n(self) -> int:
+        """Its arm's joint count."""
+        return len(self.qpos)
 
 
 def panda_spec() -> mujoco.MjSpec:
@@ -92,21 +99,35 @@ def _decodable(text: str) -> tuple[str, list[str]]:
     return re.sub(_UNDECODABLE, drop, text, flags=re.S), dropped
 
 
-def arm_spec(name: str) -> mujoco.MjSpec:
+def world_urdf(name: str) -> str:
+    """Arm `name`'s URDF as the world builds it (and the record describes it): the collision
+    geoms MuJoCo cannot read dropped (`_decodable`), and a link whose name the world gives its
+    own bodies (`base`: the UR5's and the Kinova's ROS base frames) renamed `RENAMED[name]`."""
+    text, _ = _decodable(arms.urdf_text(name, arms.spec_of(name)))
+    for old, new in RENAMED.items():
+        text = re.sub(rf'(<(?:link|parent|child)\s+(?:name|link)=")({old})(")', rf"\g<1>{new}\3", text)
+    return text
+
+
+def arm_spec(name: str, dry_friction: bool = False) -> mujoco.MjSpec:
     """A fresh spec of arm `name` (swarm/arms.py) from its own URDF: every joint that is not the
     arm's removed (a rigid hand), a torque motor per joint limited to its URDF effort, and the
-    wrist F/T site on the body beyond the flange (`ArmSpec.sensor`)."""
+    wrist F/T site on the body beyond the flange (`ArmSpec.sensor`). The URDF's viscous joint
+    damping is simulated; its dry friction only with `dry_friction` (`robot.dry_friction`)."""
     arm = arms.arm(name)
-    text, _ = _decodable(arms.urdf_text(name, arm.spec))
-    text = re.sub(r"(<robot[^>]*>)", r"\1" + _MJ_COMPILER, text, count=1)
+    text = re.sub(r"(<robot[^>]*>)", r"\1" + _MJ_COMPILER, world_urdf(name), count=1)
     spec = mujoco.MjSpec.from_string(text)
     for eq in list(spec.equalities):  # e.g. the Panda's finger mimic
         spec.delete(eq)
     for joint in [j for j in spec.joints if j.name not in arm.spec.joints]:
         spec.delete(joint)
+    _stand_in_links(spec, arm.spec.joints)
     for geom in spec.geoms:  # robots touch nothing: no self, robot-robot or robot-load contacts
         geom.contype = 0
         geom.conaffinity = 0
+    if not dry_friction:
+        for joint in spec.joints:
+            joint.frictionloss = 0.0
     for name, limit in zip(arm.spec.joints, arm.torque_limits):
         spec.add_actuator(
             name=name,
@@ -125,6 +146,30 @@ def arm_spec(name: str) -> mujoco.MjSpec:
         name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft"
     )
     return spec
+
+
+STAND_IN_RADIUS = 0.035  # m: a link drawn as a capsule (its mesh unreadable)
+
+
+def _stand_in_links(spec: mujoco.MjSpec, joints: tuple[str, ...]) -> None:
+    """Draw each moving link that has no geom (its meshes dropped by `_decodable`) as a massless
+    capsule from its origin to its child link's: the Kinova's links, whose meshes are COLLADA.
+    The inertias stay the URDF's (each body's is explicit)."""
+    moving = {j.parent.name for j in spec.joints if j.name in joints}
+    for body in spec.bodies:
+        if body.name not in moving or body.first_geom() is not None:
+            continue
+        child = body.first_body()
+        tip = np.asarray(child.pos, float) if child is not None else np.array([0.0, 0.0, 0.05])
+        if np.linalg.norm(tip) < 1e-3:  # a child at the same origin: a short stub along z
+            tip = np.array([0.0, 0.0, 0.05])
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[0, 0, 0, *tip],
+            size=[STAND_IN_RADIUS, 0, 0],
+            mass=0,
+            rgba=[0.55, 0.6, 0.7, 1],
+        )
 
 
 def box_inertia(mass: float, half: np.ndarray) -> np.ndarray:
@@ -148,7 +193,8 @@ class World:
         cfg: the grasp welds' solver parameters; `support`, a kinematic (mocap) block under
             the load that the server can lower; `grasp_close_s >= 0`, the welds start
             inactive and close at run time (`close_grasps`).
-        robot: `mobile`, each Panda stands on an omnidirectional base (`BaseParams`).
+        robot: `mobile`, each arm stands on an omnidirectional base (`BaseParams`). Each
+            robot's arm is its placement's `model`.
         """
         mobile, support, grasps_open = robot.mobile, cfg.support, cfg.grasp_close_s >= 0
         base_params = BaseParams(mass=robot.base_mass)
@@ -195,20 +241,20 @@ class World:
                 base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos, quat=yaw_quat)
             base.add_site(name=f"r{i}/base", size=[0.02, 0, 0])
             frame = base.add_frame()
-            spec.attach(panda_spec(), prefix=f"r{i}/", frame=frame)
-        for i in range(layout.n):
+            spec.attach(arm_spec(p.model, robot.dry_friction), prefix=f"r{i}/", frame=frame)
+        for i, p in enumerate(layout.placements):
             spec.add_equality(
                 name=f"r{i}/grasp",
                 type=mujoco.mjtEq.mjEQ_WELD,
                 objtype=mujoco.mjtObj.mjOBJ_BODY,
-                name1=f"r{i}/{TCP_LINK}",
+                name1=f"r{i}/{arms.spec_of(p.model).tcp}",
                 name2="load",
                 solref=list(cfg.weld_solref),
                 solimp=list(cfg.weld_solimp),
                 active=not grasps_open,
             )
-        for i in range(layout.n):  # each joint's brake: q held at a value set when it engages
-            for j in PANDA_JOINTS:
+        for i, p in enumerate(layout.placements):  # each joint's brake: q held at a value set when it engages
+            for j in arms.spec_of(p.model).joints:
                 spec.add_equality(
                     name=f"r{i}/brake/{j}",
                     type=mujoco.mjtEq.mjEQ_JOINT,
@@ -225,40 +271,53 @@ class World:
     def _index(self) -> None:
         m = self.model
         self.robots: list[RobotIndex] = []
-        for i in range(self.layout.n):
-            jids = [m.joint(f"r{i}/{j}").id for j in PANDA_JOINTS]
+        for i, p in enumerate(self.layout.placements):
+            arm = arms.spec_of(p.model)
+            jids = [m.joint(f"r{i}/{j}").id for j in arm.joints]
+            site = m.site(f"r{i}/ft").id
             self.robots.append(
                 RobotIndex(
+                    model=p.model,
                     qpos=m.jnt_qposadr[jids].copy(),
                     dof=m.jnt_dofadr[jids].copy(),
-                    actuators=np.array([m.actuator(f"r{i}/{j}").id for j in PANDA_JOINTS]),
+                    actuators=np.array([m.actuator(f"r{i}/{j}").id for j in arm.joints]),
                     force_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_force").id]),
                     torque_adr=int(m.sensor_adr[m.sensor(f"r{i}/ft_torque").id]),
-                    ft_site=m.site(f"r{i}/ft").id,
-                    tcp_body=m.body(f"r{i}/{TCP_LINK}").id,
+                    ft_site=site,
+                    tcp_body=m.body(f"r{i}/{arm.tcp}").id,
                     base_body=m.body(f"r{i}/base").id,
                     **self._base_index(i),
+                    sensor_body=int(m.site_bodyid[site]),
                 )
             )
         self.load_body = m.body("load").id
         self.load_qpos = int(m.jnt_qposadr[m.joint("load").id])
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
-        self.flange_bodies = [m.body(f"r{i}/{FLANGE_LINK}").id for i in range(self.layout.n)]
-        self.act_ids = np.concatenate([r.actuators for r in self.robots])
+        self.flange_bodies = [
+            m.body(f"r{i}/{arms.spec_of(r.model).flange}").id for i, r in enumerate(self.robots)
+        ]
+        self.models = tuple(r.model for r in self.robots)
+        self.joint_counts = np.array([r.n for r in self.robots])
+        # (n, MAX_JOINTS): which entries of a team's joint arrays are joints, and their addresses
+        # (an unused entry repeats its robot's last joint's, so that a gather reads a valid value)
+        self.joint_mask = np.arange(MAX_JOINTS)[None, :] < self.joint_counts[:, None]
+        self.uniform = bool(self.joint_mask.all())  # every arm has MAX_JOINTS joints
+        self.qpos_pad = np.array([_pad(r.qpos) for r in self.robots])
+        self.dof_pad = np.array([_pad(r.dof) for r in self.robots])
+        self.act_ids = np.concatenate([r.actuators for r in self.robots])  # robot by robot
         self.arm_qpos = np.concatenate([r.qpos for r in self.robots])  # every arm joint, robot by robot
         self.arm_dof = np.concatenate([r.dof for r in self.robots])
         if self.mobile:  # every base's yaw address and actuators, for `drive_bases`
             self._base_yaw_qpos = np.array([r.base_qpos[2] for r in self.robots])
             self._base_acts = np.array([r.base_act for r in self.robots])  # (n, 3)
-        beyond = [
-            _body_id(m, f"r0/{b}")
-            for b in ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
-        ]
-        self.hand_mass = float(sum(m.body_mass[b] for b in beyond if b >= 0))
+        # (n,) kg: what each wrist sensor carries besides the load, the body its site is on and
+        # everything hanging from it (the Panda's hand and fingers; nothing for the others)
+        self.hand_mass = np.array([m.body_subtreemass[r.sensor_body] for r in self.robots])
         self.grasp_eqs = np.array([m.equality(f"r{i}/grasp").id for i in range(self.layout.n)])
-        self.brake_eqs = np.array(
-            [[m.equality(f"r{i}/brake/{j}").id for j in PANDA_JOINTS] for i in range(self.layout.n)]
-        )
+        self.brake_eqs = [
+            np.array([m.equality(f"r{i}/brake/{j}").id for j in arms.spec_of(r.model).joints])
+            for i, r in enumerate(self.robots)
+        ]
         support = _body_id(m, "support")
         self.support_mocap = int(m.body_mocapid[support]) if support >= 0 else -1
         self.load_geom = int(m.geom("load").id)
@@ -431,6 +490,14 @@ class World:
         w_world = d.xmat[self.load_body].reshape(3, 3) @ v[3:]
         return np.concatenate([v[:3], w_world])
 
+    def joint_values(self, values: np.ndarray, addresses: np.ndarray) -> np.ndarray:
+        """(n, MAX_JOINTS) of `values` (qpos, qvel, ...) at a team's padded `addresses`, zero
+        where an arm has no joint."""
+        out = values[addresses]
+        if not self.uniform:
+            out[~self.joint_mask] = 0.0
+        return out
+
     def hand_poses(self) -> np.ndarray:
         """N×7: each TCP's [position, quaternion wxyz] in the world."""
         d = self.data
@@ -449,6 +516,11 @@ class World:
 
     def load_com(self) -> np.ndarray:
         return self.data.xipos[self.load_body].copy()
+
+
+def _pad(addresses: np.ndarray) -> np.ndarray:
+    """A robot's joint addresses padded to MAX_JOINTS with its last one."""
+    return np.concatenate([addresses, np.full(MAX_JOINTS - len(addresses), addresses[-1])])
 
 
 def _body_id(m: mujoco.MjModel, name: str) -> int:

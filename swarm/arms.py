@@ -27,8 +27,10 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from swarm.config import ConfigError
+from swarm.config import ROBOT_MODELS, ConfigError
 from swarm.robot_description import share_dir
+
+MAX_JOINTS = 7  # the most joints an arm here has: a team's joint arrays are this wide
 
 
 class ArmError(ConfigError):
@@ -97,6 +99,9 @@ ARMS: dict[str, ArmSpec] = {
         rate_nm_per_tick=1.0,
     ),
 }
+
+
+assert tuple(sorted(ARMS)) == ROBOT_MODELS, "swarm.config.ROBOT_MODELS must name the arms described here"
 
 
 class Arm(NamedTuple):
@@ -211,6 +216,8 @@ def describe(name: str, spec: ArmSpec, text: str) -> Arm:
     """The arm from URDF `text`, refusing in one line a description that lacks a part: a joint,
     the flange or TCP link, an effort limit, a joint range, or a moving link's inertia."""
     m = _reduced(name, spec, text)
+    if not 6 <= len(spec.joints) <= MAX_JOINTS:
+        raise ArmError(f"robot model {name}: {len(spec.joints)} joints (an arm here has 6 to {MAX_JOINTS})")
     for link in (spec.flange, spec.sensor, spec.tcp):
         if not m.existFrame(link):
             raise ArmError(f"robot model {name}: its URDF has no link {link!r}")

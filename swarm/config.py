@@ -45,6 +45,7 @@ WRENCH_SOURCES = ("ft", "joint")
 NULL_STIFFNESS = ("cartesian", "joint")
 ESTIMATIONS = ("none", "excite", "share")
 SHARES = ("auto", "known", "estimate")
+ROBOT_MODELS = ("kinova", "panda", "ur5", "xarm7")  # the arms swarm/arms.py describes
 
 
 class ConfigError(ValueError):
@@ -71,6 +72,11 @@ def _positive(section: str, obj: object, *names: str) -> None:
 
 def _length(key: str, values: tuple[float, ...], n: int) -> None:
     _require(len(values) == n, f"{key}: expected {n} numbers, got {len(values)}")
+
+
+def _known_model(key: str, name: str) -> None:
+    """A robot model that swarm/arms.py describes (ROBOT_MODELS: its names, which it checks)."""
+    _require(name in ROBOT_MODELS, f"{key}: unknown robot model {name!r} (known: {', '.join(ROBOT_MODELS)})")
 
 
 def _floats(*values: float) -> tuple[float, ...]:
@@ -108,11 +114,22 @@ class DecoupledGains:
     bv: float = 0.2  # B_v of eq. 3 (joint null stiffness only)
     k_posture: float = 10.0  # N·m/rad: posture stiffness on the self-motion
     d_self: float = 4.0  # N·m·s/rad: self-motion damping D_ν
+    # near a singularity Λ_x = (J_t M⁻¹ J_tᵀ)⁻¹ is damped: (Λ_x⁻¹ + λ²I)⁻¹, λ² rising from 0 as
+    # Λ_x⁻¹'s smallest eigenvalue falls below singular_below, to singular_damping at 0
+    singular_below: float = 0.0  # Λ_x⁻¹'s smallest eigenvalue (1/kg) where damping starts (0: never)
+    singular_damping: float = 0.0  # the largest λ² (1/kg)
 
     def __post_init__(self) -> None:
         _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s", "slew_force", "slew_torque")
         one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
-        _length("agent.kv", self.kv, 7)
+        _length("agent.kv", self.kv, 7)  # an arm of 6 joints takes the first 6
+        _require(
+            self.singular_below >= 0, f"agent.singular_below must not be negative, got {self.singular_below}"
+        )
+        _require(
+            self.singular_damping >= 0,
+            f"agent.singular_damping must not be negative, got {self.singular_damping}",
+        )
         if self.gamma <= 2.0 and self.gamma not in _WARNED_GAMMAS:  # once per process and value
             _WARNED_GAMMAS.add(self.gamma)
             log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)", self.gamma)
@@ -283,6 +300,7 @@ class AgentConfig:
     """One agent's whole configuration: the `[agent]` table."""
 
     controller: str = "decoupled"  # the law: decoupled, free, amplify or hold
+    model: str = "panda"  # its own arm (swarm/arms.py), set by the launcher from robot.model or robots.models
     preset: str = "default"  # "paper": the paper's gains (docs/gains.md)
     mobile: bool = False  # on a mobile base (set by the launcher from robot.mobile)
     sensor_timeout_s: float = 2.0  # s: no sensor message this long after the first, and the agent exits
@@ -297,6 +315,7 @@ class AgentConfig:
 
     def __post_init__(self) -> None:
         one_of("agent.controller", self.controller, CONTROLLERS)
+        _known_model("agent.model", self.model)
         one_of("agent.preset", self.preset, PRESETS)
         _positive("agent", self, "sensor_timeout_s", "start_timeout_s")
 
@@ -332,8 +351,11 @@ class TeamConfig:
 
     count: int = 4  # robots (1 … MAX_ROBOTS)
     layout: str = "ring"  # "ring" (around a square plate) or "rows" (along a beam)
-    grasp_q: tuple[float, ...] = tuple(float(x) for x in NEUTRAL_Q)  # rad: grasp configuration
+    grasp_q: tuple[float, ...] = tuple(float(x) for x in NEUTRAL_Q)  # rad: the Panda's grasp configuration
     spacing: float = 0.7  # m between neighbouring bases
+    # each robot's arm, robot by robot (empty: every one is robot.model); a list shorter than the
+    # team is repeated around it, so panda,ur5 makes a team of four alternate
+    models: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         _require(
@@ -341,6 +363,8 @@ class TeamConfig:
         )
         one_of("robots.layout", self.layout, LAYOUTS)
         _length("robots.grasp_q", self.grasp_q, 7)
+        for name in self.models:
+            _known_model("robots.models", name)
         _require(
             self.spacing >= 0.5, f"robots.spacing must be at least 0.5 m (bases collide), got {self.spacing}"
         )
@@ -350,12 +374,17 @@ class TeamConfig:
 class RobotConfig:
     """The `[robot]` table: each robot's base."""
 
-    mobile: bool = False  # each Panda on an omnidirectional base (planar x, y, yaw)
+    model: str = "panda"  # every robot's arm (swarm/arms.py: panda, xarm7, ur5, kinova), unless robots.models
+    mobile: bool = False  # each arm on an omnidirectional base (planar x, y, yaw)
+    # simulate each URDF's dry joint friction (<dynamics friction>, the xArm7's 1 N·m); off, as a
+    # torque interface that compensates it below the command presents the arm (docs/arms.md)
+    dry_friction: bool = False
     base_mass: float = 40.0  # kg: the base alone
     base_max_speed: float = 0.5  # m/s: the base driver's speed limit
     base_max_yaw_rate: float = 0.8  # rad/s
 
     def __post_init__(self) -> None:
+        _known_model("robot.model", self.model)
         if not (self.base_mass > 0 and self.base_max_speed > 0 and self.base_max_yaw_rate > 0):
             raise ConfigError("robot.base_mass, base_max_speed and base_max_yaw_rate must be positive")
 
@@ -520,6 +549,13 @@ class SwarmConfig:
     def load_mass(self) -> float:
         """The load's mass (kg)."""
         return self.load.total(self.robots.count)
+
+    @property
+    def models(self) -> tuple[str, ...]:
+        """Each robot's arm, robot by robot: `robots.models` repeated around the team, or
+        `robot.model` for every one."""
+        names, n = self.robots.models, self.robots.count
+        return tuple(names[i % len(names)] for i in range(n)) if names else (self.robot.model,) * n
 
     def to_tables(self) -> dict[str, dict[str, Any]]:
         return {s: to_table(getattr(self, s)) for s in SECTIONS}

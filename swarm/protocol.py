@@ -139,9 +139,9 @@ class SensorReading(NamedTuple):
     t: float  # s of sim time
     grasp: bool  # the robot's own gripper is closed on the load
     heading: float  # rad: the base's yaw in the shared reference frame (compass)
-    q: np.ndarray  # (7,) rad
-    dq: np.ndarray  # (7,) rad/s
-    tau: np.ndarray  # (7,) N·m: joint torque sensors
+    q: np.ndarray  # (n,) rad, its own arm's n joints
+    dq: np.ndarray  # (n,) rad/s
+    tau: np.ndarray  # (n,) N·m: joint torque sensors
     ft: np.ndarray  # (6,) wrist [force N, torque N·m], sensor frame
     gravity: np.ndarray  # (3,) unit gravity direction, base frame
     base: np.ndarray  # (6,) odometry [x, y, yaw] since the start, [vx, vy, ω] own frame
@@ -158,7 +158,7 @@ class Command(NamedTuple):
     """Robot i's answer to tick `seq` (agent i → server)."""
 
     seq: int
-    tau: np.ndarray  # (7,) N·m
+    tau: np.ndarray  # (n,) N·m, its own arm's n joints
     status: str  # one of AGENT_STATUSES
     base: np.ndarray | None  # (3,) [vx, vy, ω] base velocity setpoint (m/s, rad/s), own frame
     grip: str | None = None  # its own gripper: "close" on its handle, "open"; None: as it is
@@ -257,26 +257,45 @@ def encode_sensors(
     return _packb(msg)
 
 
-_SENSOR_ARRAYS = (("q", 7), ("dq", 7), ("tau", 7), ("ft", 6), ("gravity", 3), ("base", 6))
-# One robot's six sensor arrays back to back, in `_SENSOR_ARRAYS` order: a sender that keeps
-# them in one row of this many float64 encodes its message from the row's bytes
-# (`encode_sensor_row`).
+JOINTS = 7  # the joint arrays' length by default (a Panda's); an arm's own is n (swarm/arms.py)
+_SENSOR_ARRAYS = (("q", JOINTS), ("dq", JOINTS), ("tau", JOINTS), ("ft", 6), ("gravity", 3), ("base", 6))
+# One robot's six sensor arrays back to back, in `_SENSOR_ARRAYS` order, the joint arrays JOINTS
+# wide: a sender that keeps them in one row of this many float64 encodes its message from the
+# row's bytes (`encode_sensor_row`), taking the first n of each joint array for an arm of n.
 SENSOR_ROW = sum(n for _, n in _SENSOR_ARRAYS)
-_ROW_SLICES = tuple(
-    (name, slice(8 * start, 8 * (start + n)))
-    for (name, n), start in zip(_SENSOR_ARRAYS, [sum(m for _, m in _SENSOR_ARRAYS[:j]) for j in range(6)])
-)
+_NAMES = tuple(name for name, _ in _SENSOR_ARRAYS)
+
+
+def _sizes(joints: int) -> tuple[int, ...]:
+    """The six arrays' lengths for an arm of `joints` joints."""
+    return (joints, joints, joints, 6, 3, 6)
+
+
+def _row_slices(joints: int) -> tuple[tuple[str, slice], ...]:
+    """Each array's bytes in a `SENSOR_ROW` row, for an arm of `joints` joints."""
+    starts = [sum(n for _, n in _SENSOR_ARRAYS[:j]) for j in range(6)]
+    return tuple((name, slice(8 * a, 8 * (a + n))) for name, a, n in zip(_NAMES, starts, _sizes(joints)))
+
+
+_ROW_SLICES = {j: _row_slices(j) for j in range(1, JOINTS + 1)}
 
 
 def encode_sensor_row(
-    seq: int, t: float, row: bytes, grasp: bool, heading: float, handle: bytes | None = None
+    seq: int,
+    t: float,
+    row: bytes,
+    grasp: bool,
+    heading: float,
+    handle: bytes | None = None,
+    joints: int = JOINTS,
 ) -> bytes:
     """The message `encode_sensors` makes, byte for byte, from one robot's arrays as raw
     little-endian float64 bytes (`SENSOR_ROW` values, in the order q, dq, tau, ft, gravity,
-    base). The server reads every robot into one array per tick and encodes each message from its
-    row's bytes, without a per-array conversion."""
+    base, the joint arrays `JOINTS` wide), for an arm of `joints` joints. The server reads every
+    robot into one array per tick and encodes each message from its row's bytes, without a
+    per-array conversion."""
     msg: dict[str, Any] = {"v": VERSION, "kind": "sensors", "seq": seq, "t": t, "grasp": grasp}
-    for name, sl in _ROW_SLICES:
+    for name, sl in _ROW_SLICES[joints]:
         msg[name] = row[sl]
     msg["heading"] = heading
     if handle is not None:
@@ -284,51 +303,63 @@ def encode_sensor_row(
     return _packb(msg)
 
 
-_SENSOR_FIELDS = operator.itemgetter("seq", "t", "heading", "grasp", *(name for name, _ in _SENSOR_ARRAYS))
-_SENSOR_BYTES = tuple(8 * n for _, n in _SENSOR_ARRAYS)
+_SENSOR_FIELDS = operator.itemgetter("seq", "t", "heading", "grasp", *_NAMES)
+_SENSOR_BYTES = {j: tuple(8 * n for n in _sizes(j)) for j in range(1, JOINTS + 1)}
 
 
-def decode_sensors(payload: bytes) -> SensorReading:
-    """Decoded sensor message. This runs every tick in every agent: a well-formed message takes
-    one path of a few C-level calls (one lookup of all ten fields, one join of the six arrays,
-    one length check, one finiteness test of all the values at once); anything else takes the
-    field-by-field path, which raises the precise error."""
+def decode_sensors(payload: bytes, joints: int = JOINTS) -> SensorReading:
+    """Decoded sensor message of an arm of `joints` joints (the receiver's own model: a message
+    whose joint arrays have another length is refused, "length"). This runs every tick in every
+    agent: a well-formed message takes one path of a few C-level calls (one lookup of all ten
+    fields, one join of the six arrays, one length check, one finiteness test of all the values
+    at once); anything else takes the field-by-field path, which raises the precise error."""
     m = _loads(payload, "sensors")
     try:
         seq, t, heading, grasp, *raws = _SENSOR_FIELDS(m)
         joined = bytearray().join(raws)  # TypeError unless all six are bytes
+        sizes = _SENSOR_BYTES[joints]
     except (KeyError, TypeError):
-        return _decode_sensors_checked(m)
+        return _decode_sensors_checked(m, joints)
     if (
         type(seq) is not int
         or seq < 0
         or type(t) is not float
         or type(heading) is not float
         or type(grasp) is not bool
-        or tuple(map(len, raws)) != _SENSOR_BYTES
+        or tuple(map(len, raws)) != sizes
         or not (math.isfinite(t) and math.isfinite(heading))
     ):
-        return _decode_sensors_checked(m)
+        return _decode_sensors_checked(m, joints)
     values = np.frombuffer(joined, dtype=_F64)  # writable, as the agent's kernels take it
     try:  # v·v is non-finite if any value is (or, harmlessly, if one is beyond 1e154)
         finite = math.isfinite(values.dot(values))
     except RuntimeWarning:  # with warnings as errors: an overflow, or a signalling NaN
         finite = False
     if not finite:
-        return _decode_sensors_checked(m)
+        return _decode_sensors_checked(m, joints)
     handle = m.get("handle")
     if handle is not None:
-        return _decode_sensors_checked(m)  # rare (a joining robot): the checked path
+        return _decode_sensors_checked(m, joints)  # rare (a joining robot): the checked path
+    return _reading(seq, t, grasp, heading, values, joints, None)
+
+
+def _reading(
+    seq: int, t: float, grasp: bool, heading: float, values: np.ndarray, n: int, handle: np.ndarray | None
+) -> SensorReading:
+    """The reading whose six arrays are `values` back to back (an arm of n joints)."""
+    f = 3 * n
     return SensorReading(
-        seq, t, grasp, heading, values[0:7], values[7:14], values[14:21], values[21:27], values[27:30],
-        values[30:36],
+        seq, t, grasp, heading, values[0:n], values[n : 2 * n], values[2 * n : f], values[f : f + 6],
+        values[f + 6 : f + 9], values[f + 9 : f + 15], handle,
     )  # fmt: skip
 
 
-def _decode_sensors_checked(m: dict[str, Any]) -> SensorReading:
+def _decode_sensors_checked(m: dict[str, Any], joints: int = JOINTS) -> SensorReading:
     """`decode_sensors` field by field: the precise error for a malformed message (a value beyond
     1e154 is accepted here, where the fast path's v·v overflowed)."""
     k = "sensors"
+    if joints not in _SENSOR_BYTES:
+        raise ValueError(f"an arm has 1 to {JOINTS} joints, not {joints}")
     seq, t = m.get("seq"), m.get("t")
     if type(seq) is not int or seq < 0:
         _int(m, k, "seq")  # raises the precise error
@@ -344,7 +375,8 @@ def _decode_sensors_checked(m: dict[str, Any]) -> SensorReading:
         raise ProtocolError("type", f"{k}.grasp: expected true or false, got {type(grasp).__name__}")
     raws: list[bytes] = []
     get = m.get
-    for name, n in _SENSOR_ARRAYS:
+    sizes = _sizes(joints)
+    for name, n in zip(_NAMES, sizes):
         raw = get(name)
         if type(raw) is not bytes or len(raw) != 8 * n:
             _array(m, k, name, n)  # raises the precise missing, type or length error
@@ -357,23 +389,11 @@ def _decode_sensors_checked(m: dict[str, Any]) -> SensorReading:
     except RuntimeWarning:  # with warnings as errors: an overflow, or a signalling NaN
         finite = False
     if not finite:
-        for name, n in _SENSOR_ARRAYS:
+        for name, n in zip(_NAMES, sizes):
             _array(m, k, name, n)  # raises for the first non-finite field
     assert isinstance(seq, int)
     handle = _array(m, k, "handle", 7).copy() if "handle" in m else None
-    return SensorReading(
-        seq,
-        t,
-        grasp,
-        heading,
-        values[0:7],
-        values[7:14],
-        values[14:21],
-        values[21:27],
-        values[27:30],
-        values[30:36],
-        handle,
-    )
+    return _reading(seq, t, grasp, heading, values, joints, handle)
 
 
 # --- command: agent i -> server ------------------------------------------------------------------
@@ -392,8 +412,9 @@ def encode_command(
     return _packb(msg)
 
 
-def decode_command(payload: bytes) -> Command:
-    """A command, strictly checked. The server decodes every robot's every tick, so a
+def decode_command(payload: bytes, joints: int = JOINTS) -> Command:
+    """A command of an arm of `joints` joints (the robot's own model: torques of another count
+    are refused, "length"), strictly checked. The server decodes every robot's every tick, so a
     well-formed message takes one fast path (exact types, one finiteness test over the torques);
     anything else goes through the field-by-field checks, which raise the precise error."""
     k = "cmd"
@@ -403,7 +424,7 @@ def decode_command(payload: bytes) -> Command:
         type(seq) is int
         and seq >= 0
         and type(tau) is bytes
-        and len(tau) == 56
+        and len(tau) == 8 * joints
         and type(status) is str
         and status in AGENT_STATUSES
         and "base" not in m
@@ -416,7 +437,7 @@ def decode_command(payload: bytes) -> Command:
             return Command(seq, a, status, None)
     return Command(
         _int(m, k, "seq"),
-        _array(m, k, "tau", 7),
+        _array(m, k, "tau", joints),
         _choice(m, k, "status", AGENT_STATUSES),
         _array(m, k, "base", 3) if "base" in m else None,
         _choice(m, k, "grip", GRIPS) if "grip" in m else None,

@@ -144,7 +144,7 @@ class Sample(NamedTuple):
     contact_force: np.ndarray  # (3,) N: what the world's obstacles (the post) apply to the load
     leader_wrench: np.ndarray  # (6,) about the load's CoM
     leader_point: np.ndarray  # (3,) m: where the current push acts (the CoM when none)
-    q: np.ndarray  # (N, 7) rad
+    q: np.ndarray  # (N, 7) rad (an arm of n joints: its first n, zeros after)
     dq: np.ndarray  # (N, 7) rad/s
     tau: np.ndarray  # (N, 7) N·m, the torque applied at the last step
     cmd_step: np.ndarray  # (N,) N·m: largest per-tick change of a commanded torque since the last sample
@@ -160,6 +160,7 @@ class Sample(NamedTuple):
     qpos: np.ndarray  # (nq,) MuJoCo's generalized positions
     mocap_pos: np.ndarray  # (nmocap, 3)
     mocap_quat: np.ndarray  # (nmocap, 4)
+    joints: tuple[int, ...] = ()  # (N,) each arm's joint count (empty: 7 each)
 
 
 def _list(a: np.ndarray) -> list[Any]:
@@ -211,6 +212,8 @@ def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
         a.tolist() for a in (s.q, s.dq, s.tau, s.ft_world, s.hand_poses, s.base_poses)
     )
     step, grasped, stopped = s.cmd_step.tolist(), s.grasped.tolist(), s.stopped.tolist()
+    if s.joints:  # each arm's own joints only
+        q, dq, tau = ([row[:j] for row, j in zip(a, s.joints)] for a in (q, dq, tau))
     for i in range(len(q)):
         out.append(
             (
@@ -255,7 +258,7 @@ def switches(events: list[dict[str, Any]], robot: int) -> list[dict[str, Any]]:
 
 
 def trajectory(
-    messages: dict[str, list[dict[str, Any]]], n: int, hand_mass: float, load_half_size: Any
+    messages: dict[str, list[dict[str, Any]]], n: int, hand_mass: Any, load_half_size: Any
 ) -> dict[str, np.ndarray]:
     """The run's ground truth as arrays (what the experiments measure), from decoded messages.
 
@@ -264,8 +267,10 @@ def trajectory(
     leader_point (T, 3), q, dq, tau (T, N, 7), cmd_step (T, N), ft_world (T, N, 6), hand_poses
     (T, N, 7), base_poses (T, N, 3), grasped, stopped (T, N), grasp_wrenches (T, N, 6),
     grasp_points (T, N, 3), internal_force, internal_moment (T, N, 3), qpos (T, nq), and the
-    constants hand_mass (T,) and load_half_size (T, 3) (the `world` metadata). Samples are cut to the
-    length every topic has (a record cut short may end mid-sample)."""
+    constants hand_mass (T, N) (what each wrist sensor carries besides the load: `hand_mass` one
+    for all, or one per robot) and load_half_size (T, 3) (the `world` metadata). An arm of fewer
+    than 7 joints has zeros after its own in q, dq and tau. Samples are cut to the length every
+    topic has (a record cut short may end mid-sample)."""
     load, leader = messages.get(LOAD, []), messages.get(LEADER, [])
     internal, mj = messages.get(INTERNAL, []), messages.get(MUJOCO, [])
     robots = [messages.get(robot_state(i), []) for i in range(n)]
@@ -278,6 +283,14 @@ def trajectory(
         a = np.array([[r[k][key] for r in robots] for k in range(T)], dtype=float)
         return a.reshape(T, n, *a.shape[2:]) if T else np.zeros((0, n))
 
+    def joints(key: str) -> np.ndarray:  # (T, N, 7), an arm with fewer joints padded with zeros
+        out = np.zeros((T, n, 7))
+        for i, r in enumerate(robots):
+            rows = [m[key] for m in r[:T]]
+            if rows:
+                out[:, i, : len(rows[0])] = rows
+        return out
+
     def per_grasp(key: str, width: int) -> np.ndarray:
         return np.array([m[key] for m in internal[:T]], dtype=float).reshape(T, n, width)
 
@@ -289,9 +302,9 @@ def trajectory(
         "contact_force": np.array([m.get("contact", (0.0,) * 3) for m in load[:T]], float).reshape(T, 3),
         "leader_wrench": field(leader, "wrench"),
         "leader_point": field(leader, "point"),
-        "q": per_robot("q"),
-        "dq": per_robot("dq"),
-        "tau": per_robot("tau"),
+        "q": joints("q"),
+        "dq": joints("dq"),
+        "tau": joints("tau"),
         "cmd_step": per_robot("cmd_step"),
         "ft_world": per_robot("ft"),
         "hand_poses": per_robot("hand_pose"),
@@ -304,7 +317,7 @@ def trajectory(
         "internal_moment": per_grasp("internal_moment", 3),
         "qpos": field(mj, "qpos"),
     }
-    out["hand_mass"] = np.full(T, float(hand_mass))
+    out["hand_mass"] = np.tile(np.broadcast_to(np.asarray(hand_mass, dtype=float), (n,)), (T, 1))
     out["load_half_size"] = np.tile(np.asarray(load_half_size, dtype=float), (T, 1))
     return out
 

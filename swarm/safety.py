@@ -60,17 +60,22 @@ class TeamTorqueLimiter:
     rate bound (last + rate, which the float subtraction can put an ulp beyond it) although the
     clip leaves it as it is."""
 
-    def __init__(self, n: int, limits: np.ndarray = TORQUE_LIMITS, rate: float = TORQUE_RATE_LIMIT):
+    def __init__(
+        self, n: int, limits: np.ndarray = TORQUE_LIMITS, rate: float | np.ndarray = TORQUE_RATE_LIMIT
+    ):
         """Args:
         n: robots.
-        limits: (7,) N·m, |τ| ≤ limits per joint.
-        rate: N·m per tick, |τ − τ_prev| ≤ rate per joint once a robot has started.
+        limits: N·m, |τ| ≤ limits per joint: (J,) for every robot alike, or (n, J) row by row
+            (a mixed team; a shorter arm's row padded with zeros, where its commands are zero).
+        rate: N·m per tick, |τ − τ_prev| ≤ rate per joint once a robot has started: one for
+            every robot, or (n,) robot by robot.
         """
         if n < 1:
             raise ValueError(f"a team has at least one robot, got {n}")
         self.limits = np.asarray(limits, dtype=float)
-        self.rate = float(rate)
-        self.last = np.zeros((n, len(self.limits)))  # the torque each robot was last given
+        r = np.asarray(rate, dtype=float)
+        self.rate = float(r) if r.ndim == 0 else r.reshape(n, 1)
+        self.last = np.zeros((n, self.limits.shape[-1]))  # the torque each robot was last given
         self.started = np.zeros(n, bool)
         self._all_started = False
         self.limit_clamps = np.zeros(n, int)

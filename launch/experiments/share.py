@@ -20,7 +20,7 @@ BOUND = 0.05
 
 def shares(run) -> dict:
     t = run.traj["t"]
-    supported = run.traj["ft_world"][:, :, 2] / 9.81 - run.traj["hand_mass"][:, None]
+    supported = run.traj["ft_world"][:, :, 2] / 9.81 - run.traj["hand_mass"]
     return {"t": t, "supported": supported, "estimated": estimated_shares(run)}
 
 

@@ -118,7 +118,8 @@ def test_mujoco_and_pinocchio_dynamics_agree():
         mujoco.mj_forward(m, d)
         model.update(q, dq)
         np.testing.assert_allclose(model.M, full_inertia(m, d), rtol=0, atol=1e-9)
-        np.testing.assert_allclose(model.nle, d.qfrc_bias, rtol=0, atol=1e-9)
+        # the model's nle also compensates the joints' viscous damping, MuJoCo's passive force
+        np.testing.assert_allclose(model.nle, d.qfrc_bias - d.qfrc_passive, rtol=0, atol=1e-9)
         assert np.abs(d.qfrc_bias).max() > 1.0  # gravity is in there: not a trivial match
 
 
@@ -247,7 +248,8 @@ def test_the_agents_model_of_each_arm_is_the_worlds(name):
     mujoco.mj_forward(m, d)
     model.update(q, d.qvel.copy())
     np.testing.assert_allclose(model.M, full_inertia(m, d), rtol=0, atol=1e-9)
-    np.testing.assert_allclose(model.nle, d.qfrc_bias, rtol=0, atol=1e-9)
+    # C q̇ + g, and the compensation of the URDF's viscous joint damping (MuJoCo's passive force)
+    np.testing.assert_allclose(model.nle, d.qfrc_bias - d.qfrc_passive, rtol=0, atol=1e-9)
     sensor = m.site_bodyid[m.site("ft").id]
     assert model.hand_inertia.mass == pytest.approx(m.body_subtreemass[sensor], abs=1e-12)
     if m.body_subtreemass[sensor] > 0:  # its CoM, seen from the sensor's body, in that body's frame
