@@ -116,8 +116,9 @@ class DecoupledGains:
     d_self: float = 4.0  # N·m·s/rad: self-motion damping D_ν
     # near a singularity Λ_x = (J_t M⁻¹ J_tᵀ)⁻¹ is damped: (Λ_x⁻¹ + λ²I)⁻¹, λ² rising from 0 as
     # Λ_x⁻¹'s smallest eigenvalue falls below singular_below, to singular_damping at 0
-    singular_below: float = 0.0  # Λ_x⁻¹'s smallest eigenvalue (1/kg) where damping starts (0: never)
-    singular_damping: float = 0.0  # the largest λ² (1/kg)
+    # (in every run of every arm measured, the smallest was 0.039 1/kg: docs/arms.md)
+    singular_below: float = 0.01  # Λ_x⁻¹'s smallest eigenvalue (1/kg) where damping starts (0: never)
+    singular_damping: float = 0.01  # the largest λ² (1/kg): Λ_x stays under 100 kg
 
     def __post_init__(self) -> None:
         _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s", "slew_force", "slew_torque")
