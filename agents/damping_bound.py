@@ -82,5 +82,5 @@ def damping_scale(
             block[rows] = 1.0
             D = P_t.dot(np.diag(task * block)).dot(P_t) + P_n.dot(np.diag(null * block)).dot(P_n)
             rates[b] = max(rates[b], decay_rate(model, D, dt))
-    pos, rot = (min(1.0, limit / r) if r > 0 else 1.0 for r in rates)
+    pos, rot = (min(1.0, float(limit / r)) if r > 0 else 1.0 for r in rates)
     return DampingScale(pos, rot, float(rates[0]), float(rates[1]))

@@ -146,7 +146,9 @@ class MomentumObserver:
         if self.p0 is None:
             self.p0 = p.copy()
         C = pin.computeCoriolisMatrix(m, d, q, dq)
-        self.integral += (tau + C.T.dot(dq) - self.model.gravity + self.r) * self.dt
+        # ṗ = τ + Cᵀq̇ − g − B q̇ + τ_ext, with the joints' own viscous friction B (the URDF's)
+        friction = self.model.joint_damping * dq
+        self.integral += (tau + C.T.dot(dq) - self.model.gravity - friction + self.r) * self.dt
         self.r = self.K * (p - self.p0 - self.integral)
         r = self.tare(self.r.copy())  # joint torque sensor biases are constant per joint
         J = self.model.base_J_tcp

@@ -293,7 +293,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from launch.run import run_scenario
     from launch.run_folder import RunFolder, clear_outputs
     from launch.scenario import load_scenario
-    from launch.text import counted, metric_lines
+    from launch.text import counted, metric_lines, team_lines
 
     scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
@@ -323,6 +323,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         mark = "INCOMPLETE" if c.get("incomplete") else "PASS" if c["passed"] else "FAIL"
         print(f"  {mark} {c['name']}: {describe(c['value'], c['limit'], c.get('bound', '≤'))}")
     for line in metric_lines(summary["metrics"]):
+        print(line)
+    for line in team_lines(summary.get("team", [])):
         print(line)
     for run, stops in summary["stopped_robots"].items():
         for s in stops:

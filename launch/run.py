@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from launch.experiments import Run, evaluate, plot
+from launch.experiments import Run, evaluate, plot, team_report
 from launch.experiments.checks import Check, exactly
 from launch.launcher import Placement, Swarm
 from launch.progress import Progress
@@ -233,6 +233,7 @@ def run_scenario(
             for c in checks
         ],
         "passed": complete and all(c.passed for c in checks),
+        "team": _team(runs),
         "switches": {
             r.name or "run": [s | {"robot": a["id"]} for a in r.agents for s in a["switches"]] for r in runs
         },
@@ -253,6 +254,15 @@ def run_scenario(
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
     return summary
+
+
+def _team(runs: list[Run]) -> list[dict]:
+    """Each robot's own figures (`experiments.team_report`); none for a run cut short."""
+    try:
+        return team_report(runs)
+    except Exception as exc:  # a run cut short may lack what the report needs
+        log.warning(f"swarm: no per-robot report: {type(exc).__name__}: {exc}")
+        return []
 
 
 def _json_default(v: Any) -> Any:

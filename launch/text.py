@@ -21,3 +21,20 @@ def metric_lines(metrics: dict[str, float], width: int = 100) -> list[str]:
     if line:
         lines.append("  " + line)
     return lines
+
+
+def team_lines(team: list[dict]) -> list[str]:
+    """A line per robot of a team of different arms (`experiments.team_report`): its arm, the
+    load it carried and believed, its internal force and how far its first switch lay from the
+    team's median (nothing for a team of one arm model)."""
+    if len({r["model"] for r in team}) < 2:
+        return []
+    out = ["  robot  arm     carried  believed  internal force  first switch (from the median)"]
+    for r in team:
+        first = r["first_switch_s"]
+        sw = "—" if first is None else f"{first:.3f} s ({r['switch_offset_s']:+.3f} s)"
+        out.append(
+            f"  {r['robot']:>5}  {r['model']:<7} {r['carried_kg']:5.2f} kg  {r['believed_kg']:5.2f} kg"
+            f"  {r['internal_force_rms_n']:6.2f} N rms   {sw}"
+        )
+    return out

@@ -354,9 +354,8 @@ class TeamConfig:
     layout: str = "ring"  # "ring" (around a square plate) or "rows" (along a beam)
     grasp_q: tuple[float, ...] = tuple(float(x) for x in NEUTRAL_Q)  # rad: the Panda's grasp configuration
     spacing: float = 0.7  # m between neighbouring bases
-    # each robot's arm, robot by robot (empty: every one is robot.model); a list shorter than the
-    # team is repeated around it, so panda,ur5 makes a team of four alternate
-    models: tuple[str, ...] = ()
+    # a list shorter than the team is repeated around it: panda,ur5 makes a team of four alternate
+    models: tuple[str, ...] = ()  # each robot's arm, robot by robot (empty: every one is robot.model)
 
     def __post_init__(self) -> None:
         _require(
@@ -377,9 +376,8 @@ class RobotConfig:
 
     model: str = "panda"  # every robot's arm (swarm/arms.py: panda, xarm7, ur5, kinova), unless robots.models
     mobile: bool = False  # each arm on an omnidirectional base (planar x, y, yaw)
-    # simulate each URDF's dry joint friction (<dynamics friction>, the xArm7's 1 N·m); off, as a
-    # torque interface that compensates it below the command presents the arm (docs/arms.md)
-    dry_friction: bool = False
+    # off, as a torque interface that compensates it below the command presents the arm (docs/arms.md)
+    dry_friction: bool = False  # simulate each URDF's dry joint friction (the xArm7's 1 N·m per joint)
     base_mass: float = 40.0  # kg: the base alone
     base_max_speed: float = 0.5  # m/s: the base driver's speed limit
     base_max_yaw_rate: float = 0.8  # rad/s

@@ -46,6 +46,58 @@ def common_checks(runs: list[Run], metrics: dict) -> list[Check]:
     ]
 
 
+def team_report(runs: list[Run]) -> list[dict]:
+    """Each robot of the checked run (the first that is checked) on its own, for a team of
+    different arms above all (issue 16): its arm and joints; the load it carried (its wrist's
+    vertical force over g, less its hand) and the share it believed, both at the end of the
+    first leader push, or at the end of the run without one; its internal force (the part of
+    its grasp's wrench that cancels across the team) as an RMS over the run from the first push;
+    its first context switch and how far that lies from the team's median switch (s)."""
+    from launch.experiments.collective import estimated_shares
+    from swarm.internal_wrench import characteristic_length, decompose
+
+    run = next((r for r in runs if not r.report_only), runs[0])
+    traj, t = run.traj, run.traj["t"]
+    if not len(t):
+        return []
+    events = sorted(ev["t"] for ev in run.cfg.script)
+    start = events[0] if events else 0.0
+    first = sorted(run.cfg.script, key=lambda e: e["t"])[0] if events else None
+    end = float(t[-1])
+    if first is not None and np.isfinite(first.get("duration", np.inf)):
+        end = min(end, first["t"] + first["duration"])
+    k_end = min(int(np.searchsorted(t, end)), len(t) - 1)
+    carried = traj["ft_world"][:, :, 2] / 9.81 - traj["hand_mass"]
+    believed = estimated_shares(run)
+    k = t >= start
+    d = decompose(
+        traj["grasp_wrenches"][k],
+        traj["grasp_points"][k],
+        traj["load_com"][k],
+        characteristic_length(traj["load_half_size"][0]),
+    )
+    force = np.linalg.norm(d["internal"][..., :3], axis=-1)  # (T, N)
+    rms = np.sqrt((force**2).mean(axis=0)) if len(force) else np.zeros(len(run.agents))
+    switched = [next((s["t"] for s in a["switches"]), None) for a in run.agents]
+    times = [s for s in switched if s is not None]
+    median = float(np.median(times)) if times else None
+    models = run.cfg.config.models
+    out = []
+    for i, s in enumerate(switched):
+        out.append(
+            {
+                "robot": i,
+                "model": models[i] if i < len(models) else "",
+                "carried_kg": float(carried[k_end, i]),
+                "believed_kg": float(believed[k_end, i]),
+                "internal_force_rms_n": float(rms[i]),
+                "first_switch_s": s,
+                "switch_offset_s": None if s is None or median is None else float(s - median),
+            }
+        )
+    return out
+
+
 def _module(kind: str):
     return importlib.import_module(f"launch.experiments.{kind}")
 

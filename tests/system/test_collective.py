@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from conftest import swarm
 
 from launch.experiments import Run, evaluate
@@ -52,3 +53,37 @@ def test_fig5_on_a_ring_of_three_uses_rotated_task_rows_and_passes():
     metrics, checks = evaluate("fig5", [run])
     assert all(c.passed for c in checks), checks
     assert metrics["robots_switched"] == 3 and metrics["stage2_rotation_deg"] >= 20
+
+
+# --- a team of different arms (issue 16) ------------------------------------------------------
+
+MIXED = "panda,xarm7,ur5,kinova"
+
+
+@pytest.mark.slow  # one 17 s run of four robots
+def test_fig5_with_four_different_arms_each_knowing_only_itself(tmp_path):
+    out = tmp_path / "fig5"
+    r = swarm("run", "fig5", "--set", f"robots.models={MIXED}", "--out", str(out), timeout=900)
+    s = json.loads((out / "summary.json").read_text())
+    failed = [c for c in s["checks"] if not c["passed"]]
+    assert r.returncode == 0 and not failed, (failed, r.stderr[-2000:])
+    assert [t["model"] for t in s["team"]] == MIXED.split(",")
+    for t in s["team"]:  # each carries about its share, believes what it carries, switches with the rest
+        assert 1.0 < t["carried_kg"] < 3.0 and abs(t["believed_kg"] - t["carried_kg"]) < 0.3
+        assert abs(t["switch_offset_s"]) < 0.5
+    assert "robot  arm" in r.stdout and "ur5" in r.stdout  # the per-robot table of a mixed team
+    for i, model in enumerate(MIXED.split(",")):  # each agent was told its own arm, and only that
+        cfg = json.loads((out / "agents" / f"agent{i}.json").read_text())
+        assert cfg["agent"]["model"] == model
+
+
+@pytest.mark.slow  # three 8-robot runs (the carry's variants)
+def test_carry_with_eight_robots_of_four_arms(tmp_path):
+    out = tmp_path / "carry"
+    r = swarm(
+        "run", "carry", "--robots", "8", "--set", f"robots.models={MIXED}", "--out", str(out), timeout=1800
+    )
+    s = json.loads((out / "summary.json").read_text())
+    failed = [c for c in s["checks"] if not c["passed"]]
+    assert r.returncode == 0 and not failed, (failed, r.stderr[-2000:])
+    assert [t["model"] for t in s["team"]] == MIXED.split(",") * 2

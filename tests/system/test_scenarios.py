@@ -120,3 +120,14 @@ def test_bump_the_team_rides_out_a_hit_on_a_post(tmp_path, scenario):
     assert m["drift_after_release_m"] <= 0.01 and 0.15 <= m["speed_at_contact_mps"] <= 0.25
     assert m["contact_force_peak_n_free"] > m["contact_force_peak_n"]  # the free team hits harder
     assert [r["name"] for r in s["runs"]] == ["decoupled", "free", "amplify"]
+
+
+@pytest.mark.slow  # a 14 s and a 7 s run per arm
+@pytest.mark.parametrize("model", ["xarm7", "ur5", "kinova"])
+def test_fig2_and_estimate_pass_on_each_arm(tmp_path, model):
+    s = run(tmp_path, "fig2", "--set", f"robot.model={model}")
+    assert s["team"][0]["model"] == model
+    m = s["metrics"]
+    assert m["yaw_remaining_frac"] >= 0.8 and m["pitch_remaining_frac"] <= 0.1
+    e = run(tmp_path, "estimate", "--set", f"robot.model={model}")["metrics"]
+    assert e["mass_error_frac"] <= 0.05 and e["com_error_frac"] <= 0.1

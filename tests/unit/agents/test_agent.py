@@ -113,3 +113,23 @@ def test_the_agent_holds_the_belief_its_estimation_mode_asks_for(table, cls):
     if cls is ExcitedEstimate:
         assert agent.belief.inertial.mass == 0.0  # the old agent.inertial
         assert agent.estimator.tare.n == 0  # the excitation finds the sensor bias itself
+
+
+@pytest.mark.parametrize("name", ["panda", "xarm7", "ur5", "kinova"])
+def test_an_agent_on_each_arm_builds_its_own_model_and_holds_its_load(name):
+    scn = load_scenario("fig2", sets=["sensors.noise=false", f"robot.model={name}"])
+    sim = Simulation(scn.config, 0)
+    ((_, cfg),) = agent_configs(scn.config, sim.world)
+    agent = Agent(0, cfg)
+    n = len(sim.world.robots[0].qpos)
+    assert cfg.model == name and agent.joints == n == agent.model.model.nv
+    np.testing.assert_array_equal(agent.limiter.limits, sim.limiter.limits[0, :n])
+    start = sim.world.load_pose()[:3].copy()
+    for _ in range(300):
+        s = protocol.decode_sensors(sim.sensor_messages()[0], n)
+        a = agent.step(s)
+        assert a.tau.shape == (n,)
+        assert sim.command(0, protocol.encode_command(s.seq, a.tau, a.status, a.base, a.grip))
+        sim.step()
+    assert agent.faults == 0
+    assert np.linalg.norm(sim.world.load_pose()[:3] - start) < 1e-3

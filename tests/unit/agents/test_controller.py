@@ -80,7 +80,7 @@ def test_leak_cancellation_leaves_no_task_acceleration(context_text):
         Jt = J[task]
         perm = NullBasis.for_task(Jt).perm
         _, _, Zpinv = null_basis(Jt.copy(), M, perm, len(task))
-        scalars = np.zeros(6)
+        scalars = np.zeros(8)  # every entry the kernel reads (agents/law_kernel.py)
         scalars[lk.DT] = DT  # every gain zero: no assist, damping, null stiffness or posture
         r = 7 - len(task)
         tau = np.zeros(7)
@@ -234,3 +234,81 @@ def test_null_basis_is_smooth_between_switches_and_rechosen_at_one():
     assert len(switched_at) == 1 and len(agent.law.switches) == 1
     assert max(steps) < 0.01  # per 1 ms tick
     assert np.percentile(steps, 99) < 1e-3
+
+
+# --- a non-redundant arm, and near a singularity (issue 16) -----------------------------------
+
+
+def ur5_at_grasp(wrist2: float | None = None) -> tuple[RobotModel, np.ndarray]:
+    from physics_server.simulation import build_world
+    from swarm.config import RobotConfig, SwarmConfig, TeamConfig
+
+    w = build_world(SwarmConfig(robot=RobotConfig(model="ur5"), robots=TeamConfig(count=1)))
+    q = w.layout.placements[0].q_grasp.copy()
+    if wrist2 is not None:
+        q[4] = wrist2  # wrist 2 at 0: wrist 1 and 3 aligned, J loses a rank
+    return RobotModel(0.0, arm="ur5"), q
+
+
+def test_a_six_joint_arm_has_no_self_motion_and_a_null_space_of_six_minus_k():
+    model, q = ur5_at_grasp()
+    model.update(q, np.full(6, 0.1))
+    J, M = model.base_J_tcp, np.ascontiguousarray(model.M)
+    assert not lk.self_motion(J, M, np.arange(6), np.zeros(6), q, np.full(6, 0.1), 10.0, 4.0).any()
+    for text in CONTEXTS:
+        task = np.flatnonzero(context(text))
+        Jt = J[task]
+        b = NullBasis.for_task(Jt)
+        b.update(Jt, M)
+        assert b.Z.shape == (6, 6 - len(task))
+        np.testing.assert_allclose(Jt @ b.Z, 0, atol=1e-10)
+
+
+def test_a_six_joint_arm_at_rest_with_no_wrench_is_only_compensated():
+    model, q = ur5_at_grasp()
+    model.update(q, np.zeros(6))
+    law = DecoupledController(DecoupledGains(), SwitchConfig(contexts=("110001",)), 0.0, DT, 6)
+    obs = Observation(0.0, q, np.zeros(6), np.zeros(6), np.zeros(6), 0.0)
+    law.start(model, obs)
+    np.testing.assert_allclose(law.torque(model, obs), model.nle, atol=1e-9)
+
+
+def test_min_eigenvalue_is_numpys():
+    rng = np.random.default_rng(3)
+    for k in range(1, 7):
+        A = rng.normal(size=(k, k))
+        A = A @ A.T + 1e-3 * np.eye(k)
+        assert lk.min_eigenvalue(A) == pytest.approx(np.linalg.eigvalsh(A)[0], rel=1e-9, abs=1e-12)
+
+
+def test_the_task_damping_starts_below_its_threshold_and_reaches_its_most_at_a_singularity():
+    assert lk.task_damping(np.eye(3) * 0.02, 0.01, 0.01) == 0.0
+    assert lk.task_damping(np.eye(3) * 0.0, 0.01, 0.01) == pytest.approx(0.01)
+    mid = lk.task_damping(np.diag([1.0, 1.0, 0.005]), 0.01, 0.01)
+    assert mid == pytest.approx(0.01 * (1 - 0.25))
+    assert lk.task_damping(np.eye(3) * 1e-6, 0.0, 0.01) == 0.0  # off
+
+
+@pytest.mark.parametrize("damped", [False, True])
+def test_near_a_wrist_singularity_the_damped_task_inverse_keeps_the_torque_bounded(damped):
+    """The UR5 with its wrist 2 at 3·10⁻⁴ rad (Λ_x⁻¹'s smallest eigenvalue ≈ 3·10⁻⁹ 1/kg), a full
+    six-dimensional task: undamped, Λ_x J̇q̇ asks for over a kilonewton-metre; damped, what it
+    asks away from the singularity."""
+    below = DecoupledGains().singular_below if damped else 0.0
+    gains = DecoupledGains(singular_below=below)
+    rng = np.random.default_rng(0)
+    worst = {}
+    for wrist in (0.3, 3e-4):
+        model, q = ur5_at_grasp(wrist)
+        peak = 0.0
+        for dq in rng.normal(size=(20, 6)) * 0.3:
+            model.update(q, dq)
+            law = DecoupledController(gains, SwitchConfig(contexts=("111111",)), 0.0, DT, 6)
+            obs = Observation(0.0, q, dq, np.zeros(6), np.array([2.0, 1.0, 0, 0, 0, 0.1]), 0.0)
+            law.start(model, obs)
+            peak = max(peak, float(np.abs(law.torque(model, obs) - model.nle).max()))
+        worst[wrist] = peak
+    if damped:
+        assert worst[3e-4] < 1.5 * worst[0.3]
+    else:
+        assert worst[3e-4] > 10 * worst[0.3]

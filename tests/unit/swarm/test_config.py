@@ -179,3 +179,41 @@ def test_paper_preset_replaces_the_papers_fields_only():
     assert with_preset(DecoupledGains(), "default") == DecoupledGains()
     with pytest.raises(ConfigError):
         with_preset(DecoupledGains(), "fast")
+
+
+# --- each robot's arm (issue 16) --------------------------------------------------------------
+
+
+def test_robot_model_sets_every_robot_and_robots_models_sets_them_one_by_one():
+    assert SwarmConfig().models == ("panda",) * 4
+    one = SwarmConfig.from_tables({"robot": {"model": "ur5"}, "robots": {"count": 3}})
+    assert one.models == ("ur5",) * 3
+    mixed = SwarmConfig.from_tables({"robots": {"count": 4, "models": "panda,xarm7,ur5,kinova"}})
+    assert mixed.models == ("panda", "xarm7", "ur5", "kinova")
+    # a list shorter than the team goes round it; robots.models wins over robot.model
+    cycled = SwarmConfig.from_tables(
+        {"robot": {"model": "ur5"}, "robots": {"count": 5, "models": "panda,kinova"}}
+    )
+    assert cycled.models == ("panda", "kinova", "panda", "kinova", "panda")
+
+
+@pytest.mark.parametrize(
+    "tables,key",
+    [
+        ({"robot": {"model": "ur10"}}, "robot.model"),
+        ({"robots": {"models": "panda,franka"}}, "robots.models"),
+        ({"agent": {"model": "z1"}}, "agent.model"),
+    ],
+)
+def test_an_unknown_robot_model_is_refused_in_one_line_naming_the_known_ones(tables, key):
+    with pytest.raises(ConfigError) as err:
+        SwarmConfig.from_tables(tables)
+    message = str(err.value)
+    assert "\n" not in message and key in message
+    assert "known: kinova, panda, ur5, xarm7" in message
+
+
+def test_the_model_names_here_are_the_arms_described():
+    from swarm import arms
+
+    assert tuple(arms.arm_names()) == config.ROBOT_MODELS

@@ -337,3 +337,43 @@ def test_a_joining_robot_sees_its_handle_and_commands_its_gripper():
         bad = {"v": 1, "kind": "cmd", "seq": 1, "tau": bytes(56), "status": "ok", "grip": "squeeze"}
         protocol.decode_command(msgpack.packb(bad))
     assert e.value.reason == "range"
+
+
+# --- joint arrays of each arm's own length (issue 16) -----------------------------------------
+
+
+def _sensors(n: int) -> bytes:
+    return protocol.encode_sensors(
+        3, 0.003, np.arange(n) * 0.1, np.zeros(n), np.ones(n), np.zeros(6), [0.0, 0.0, -1.0]
+    )
+
+
+@pytest.mark.parametrize("n", [6, 7])
+def test_a_sensor_message_decodes_with_its_arms_own_joint_count(n):
+    s = protocol.decode_sensors(_sensors(n), n)
+    assert s.q.shape == s.dq.shape == s.tau.shape == (n,)
+    np.testing.assert_array_equal(s.q, np.arange(n) * 0.1)
+    np.testing.assert_array_equal(s.gravity, [0.0, 0.0, -1.0])
+    assert s.ft.shape == (6,) and s.base.shape == (6,)
+
+
+@pytest.mark.parametrize("sent,own", [(7, 6), (6, 7)])
+def test_joint_arrays_of_another_length_than_the_receivers_arm_are_refused(sent, own):
+    with pytest.raises(protocol.ProtocolError) as err:
+        protocol.decode_sensors(_sensors(sent), own)
+    assert err.value.reason == "length" and f"expected {own} float64" in str(err.value)
+    with pytest.raises(protocol.ProtocolError) as err:
+        protocol.decode_command(protocol.encode_command(1, np.zeros(sent)), own)
+    assert err.value.reason == "length" and "cmd.tau" in str(err.value)
+
+
+def test_a_six_joint_row_encodes_as_encode_sensors_does():
+    row = np.arange(protocol.SENSOR_ROW, dtype=float)  # q, dq, tau 7 wide each, then ft, gravity, base
+    out = protocol.encode_sensor_row(5, 0.005, row.tobytes(), True, 0.25, None, joints=6)
+    want = protocol.encode_sensors(
+        5, 0.005, row[0:6], row[7:13], row[14:20], row[21:27], row[27:30], True, row[30:36], 0.25
+    )
+    assert out == want
+    s = protocol.decode_sensors(out, 6)
+    np.testing.assert_array_equal(s.tau, row[14:20])
+    np.testing.assert_array_equal(s.base, row[30:36])
