@@ -116,6 +116,8 @@ class Agent:
                 self._grasp_changed(s.grasp, obs)
                 m = model.share_mass  # what it believes now, for its log
                 sample = BeliefSample(s.t, m, model.share_com.copy() if m > 0 else np.zeros(3))
+        if s.grasp != self.grasped:
+            self.law.set_grasp(s.grasp)  # an empty hand is damped only as much as its own inertia admits
         self.grasped = s.grasp
         self.grip = None
         if self.membership.phase != HOLDING:  # away from the load (its grasp opened): its own hand's law

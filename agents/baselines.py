@@ -31,6 +31,9 @@ class _Share:
     def set_share_mass(self, m: float) -> None:
         pass
 
+    def set_grasp(self, closed: bool) -> None:
+        pass
+
     def base_follows(self) -> tuple[np.ndarray, bool]:
         """Horizontal directions (2×2 projector, base frame) and yaw a mobile base follows:
         every direction, for laws that are compliant in all of them."""

@@ -85,6 +85,9 @@ class ControlLaw(Protocol):
     def set_share_mass(self, m: float) -> None:
         """A new belief about the load share (kg)."""
 
+    def set_grasp(self, closed: bool) -> None:
+        """The robot's own grasp, as its sensors show it: closed on the load, or open."""
+
 
 class DecoupledController:
     def __init__(
@@ -114,9 +117,11 @@ class DecoupledController:
         self.Kn, self.Dn = self.gains6[lk.KN], self.gains6[lk.DN]
         self.Kn[:] = [g.kn_pos] * 3 + [g.kn_rot] * 3
         self.Dn[:] = [g.dn_pos] * 3 + [g.dn_rot] * 3
-        # the damping as configured; what the law applies may be less (`start`, agents/damping_bound.py)
+        # the damping as configured; what the law applies may be less while the hand is empty
+        # (`start`, `set_grasp`, agents/damping_bound.py)
         self._Dx, self._Dn = self.Dx.copy(), self.Dn.copy()
-        self.damping = DampingScale(1.0, 1.0, 0.0, 0.0)
+        self.bound = self.damping = DampingScale(1.0, 1.0, 0.0, 0.0)
+        self.holding = True
         self.joint_null = g.null_stiffness == "joint"
         self.Kv = self.gains7[lk.KV]
         self.Kv[:] = np.asarray(g.kv, dtype=float)[:joints]
@@ -164,11 +169,24 @@ class DecoupledController:
         self.gains7[lk.POSTURE_Q0] = self.self_motion.q0
         self._set_context(model, obs.q)
 
+    def set_grasp(self, closed: bool) -> None:
+        """The hand holds the load (the configured damping: the load's own inertia, which the
+        share's point mass does not carry, is part of the arm) or nothing (the damping the arm's
+        own inertia admits, `_bound_damping`)."""
+        if closed != self.holding:
+            self.holding = closed
+            self._apply_damping()
+
     def _bound_damping(self, model: RobotModel) -> None:
-        """Scale D_x and D_η down to what the arm's own inertia admits at the control period,
-        over every context it may take (agents/damping_bound.py; nothing changes for a Panda)."""
+        """Find how far D_x and D_η must come down for what the arm's own inertia admits at the
+        control period, over every context it may take (agents/damping_bound.py; nothing for a
+        Panda), and apply it while the hand is empty."""
         sel = [selection(d, self.heading) for d in self.switch.contexts]
-        scale = self.damping = damping_scale(model, self._Dx, self._Dn, sel, self.dt)
+        self.bound = damping_scale(model, self._Dx, self._Dn, sel, self.dt)
+        self._apply_damping()
+
+    def _apply_damping(self) -> None:
+        scale = self.damping = DampingScale(1.0, 1.0, *self.bound[2:]) if self.holding else self.bound
         factor = np.array([scale.pos] * 3 + [scale.rot] * 3)
         self.Dx[:] = self._Dx * factor
         self.Dn[:] = self._Dn * factor

@@ -17,6 +17,12 @@ So each agent checks its own arm once, when its law starts: for the translationa
 rotational part of its damping separately, the largest ρ over the contexts it may take, and it
 scales that part down to `RATE_LIMIT` if it is beyond. Nothing changes for an arm whose inertia
 admits the gains (the Panda, the UR5); a light wrist is damped as much as it can be at 1 kHz.
+
+The bound holds while the hand is empty (its own grasp open, as its sensors show it). Holding,
+the load's own inertia is part of the arm, and the agent's model of its share, a point mass at
+the TCP, carries none of it: fig2's 1 kg box adds 4.3 g·m² about the Kinova's tool axis to its
+0.8, and with the configured gains the Kinova holds it and follows as the Panda does, where
+the bounded damping let it turn 2.7 rad under fig2's 1 N·m yaw push and the run diverged.
 """
 
 from __future__ import annotations

@@ -31,10 +31,11 @@ def team_lines(team: list[dict]) -> list[str]:
         return []
     out = ["  robot  arm     carried  believed  internal force  first switch (from the median)"]
     for r in team:
-        first = r["first_switch_s"]
+        first, believed = r["first_switch_s"], r["believed_kg"]
         sw = "—" if first is None else f"{first:.3f} s ({r['switch_offset_s']:+.3f} s)"
+        belief = "  given " if believed is None else f"{believed:5.2f} kg"
         out.append(
-            f"  {r['robot']:>5}  {r['model']:<7} {r['carried_kg']:5.2f} kg  {r['believed_kg']:5.2f} kg"
+            f"  {r['robot']:>5}  {r['model']:<7} {r['carried_kg']:5.2f} kg  {belief}"
             f"  {r['internal_force_rms_n']:6.2f} N rms   {sw}"
         )
     return out

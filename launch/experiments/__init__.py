@@ -49,7 +49,8 @@ def common_checks(runs: list[Run], metrics: dict) -> list[Check]:
 def team_report(runs: list[Run]) -> list[dict]:
     """Each robot of the checked run (the first that is checked) on its own, for a team of
     different arms above all (issue 16): its arm and joints; the load it carried (its wrist's
-    vertical force over g, less its hand) and the share it believed, both at the end of the
+    vertical force over g, less its hand) and the share it believed (None if it estimated none:
+    a share it was given), both at the end of the
     first leader push, or at the end of the run without one; its internal force (the part of
     its grasp's wrench that cancels across the team) as an RMS over the run from the first push;
     its first context switch and how far that lies from the team's median switch (s)."""
@@ -89,7 +90,8 @@ def team_report(runs: list[Run]) -> list[dict]:
                 "robot": i,
                 "model": models[i] if i < len(models) else "",
                 "carried_kg": float(carried[k_end, i]),
-                "believed_kg": float(believed[k_end, i]),
+                # none logged: its share was given, not estimated (agent.share = known)
+                "believed_kg": float(believed[k_end, i]) if len(run.agents[i]["logs"]["inertial"]) else None,
                 "internal_force_rms_n": float(rms[i]),
                 "first_switch_s": s,
                 "switch_offset_s": None if s is None or median is None else float(s - median),

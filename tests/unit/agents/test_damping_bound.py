@@ -82,3 +82,12 @@ def test_the_law_starts_with_the_bounded_damping_and_a_kinova_holds_still():
     np.testing.assert_allclose(law.Dx[3:], G.dx_rot * law.damping.rot)
     np.testing.assert_allclose(law.follow_gain, (1 + law.alpha) / law.Dx)
     assert np.linalg.norm(sim.world.hand_poses()[0, :3] - start) < 1e-3  # unbounded, it spins off by 0.2 m
+    for _ in range(300):  # the grasp closes at 0.5 s: the load's own inertia joins the wrist's
+        s = protocol.decode_sensors(sim.sensor_messages()[0], agent.joints)
+        a = agent.step(s)
+        sim.command(0, protocol.encode_command(s.seq, a.tau, a.status, a.base, a.grip))
+        sim.step()
+    assert sim.world.grasped(0) and law.holding
+    assert law.damping.rot == 1.0 and law.damping.rate_rot == law.bound.rate_rot
+    np.testing.assert_allclose(law.Dx[3:], G.dx_rot)
+    assert np.linalg.norm(sim.world.hand_poses()[0, :3] - start) < 2e-3  # and it holds the box
