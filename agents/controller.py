@@ -120,7 +120,7 @@ class DecoupledController:
         # the damping as configured; what the law applies may be less while the hand is empty
         # (`start`, `set_grasp`, agents/damping_bound.py)
         self._Dx, self._Dn = self.Dx.copy(), self.Dn.copy()
-        self.bound = self.damping = DampingScale(1.0, 1.0, 0.0, 0.0)
+        self.bound = DampingScale(1.0, 1.0, 0.0, 0.0)  # what the arm admits (`_bound_damping`)
         self.holding = True
         self.joint_null = g.null_stiffness == "joint"
         self.Kv = self.gains7[lk.KV]
@@ -185,8 +185,13 @@ class DecoupledController:
         self.bound = damping_scale(model, self._Dx, self._Dn, sel, self.dt)
         self._apply_damping()
 
+    @property
+    def damping(self) -> DampingScale:
+        """The damping applied now: all of it while holding, else what the arm admits."""
+        return self.bound._replace(pos=1.0, rot=1.0) if self.holding else self.bound
+
     def _apply_damping(self) -> None:
-        scale = self.damping = DampingScale(1.0, 1.0, *self.bound[2:]) if self.holding else self.bound
+        scale = self.damping
         factor = np.array([scale.pos] * 3 + [scale.rot] * 3)
         self.Dx[:] = self._Dx * factor
         self.Dn[:] = self._Dn * factor

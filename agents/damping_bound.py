@@ -56,7 +56,7 @@ def decay_rate(model: RobotModel, D: np.ndarray, dt: float) -> float:
     configuration; `D` is a (6, 6) damping on the TCP's twist (base frame), B the arm's own joint
     damping from its URDF."""
     J = model.base_J_tcp
-    M = model.M_c + dt * np.diag(np.asarray(model.model.damping))
+    M = model.M_c + dt * np.diag(model.joint_damping)
     C = dt * J.T.dot(D).dot(J)
     rates = np.linalg.eigvals(np.linalg.solve(M, C))
     return float(np.max(np.abs(rates))) if len(rates) else 0.0

@@ -19,7 +19,7 @@ PERIODS = np.array([3.68, 2.04, 2.98, 1.75, 4.43, 2.749, 1.4])  # s
 RANGE_USE = 0.8  # the most of the room to a joint limit the excitation may take
 
 
-def amplitudes(q0: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+def amplitudes(q0: np.ndarray, lower: np.ndarray | float, upper: np.ndarray | float) -> np.ndarray:
     """The amplitudes (rad/s) for an arm of n = len(q0) joints starting at q0 within [lower,
     upper]: the Panda's first n, each scaled so that its excursion 2|a|/w stays within
     RANGE_USE of the room towards the limit it moves to."""
@@ -45,10 +45,12 @@ class Excitation:
         duration: s of excitation.
         ramp: s of the amplitude ramp.
         kp, kd: the velocity tracker's gains (1/s², 1/s).
-        lower, upper: (n,) rad, the arm's joint ranges (None: unbounded, the Panda's amplitudes).
+        lower, upper: (n,) rad, the arm's joint ranges (None: unbounded, the Panda's amplitudes
+            for its first n joints).
         """
         self.duration, self.ramp, self.kp, self.kd = duration, ramp, kp, kd
-        self.lower, self.upper = lower, upper
+        self.lower = -np.inf if lower is None else lower
+        self.upper = np.inf if upper is None else upper
         self.t0: float | None = None
         self.q0 = np.zeros(7)
         self.a, self.w = AMPLITUDES, 2 * np.pi / PERIODS
@@ -72,12 +74,8 @@ class Excitation:
 
     def start(self, t: float, q: np.ndarray) -> None:
         self.t0, self.q0 = t, np.array(q, dtype=float)
-        n = len(q)
-        self.w = 2 * np.pi / PERIODS[:n]
-        if self.lower is None or self.upper is None:
-            self.a = AMPLITUDES[:n]
-        else:
-            self.a = amplitudes(self.q0, self.lower, self.upper)
+        self.w = 2 * np.pi / PERIODS[: len(q)]
+        self.a = amplitudes(self.q0, self.lower, self.upper)
 
     def done(self, t: float) -> bool:
         return self.t0 is not None and t - self.t0 >= self.duration

@@ -63,6 +63,7 @@ class RobotModel:
         # xArm's wrist into a limit cycle (docs/arms.md)
         self.joint_damping = np.asarray(self.model.damping, dtype=float).copy()
         self._viscous = bool(self.joint_damping.any())
+        self._friction = np.zeros(self.model.nv)  # B q̇ of the tick (a buffer: no array per tick)
         self._tcp_R_hand = self.hand_T_tcp.rotation.T.copy()
 
     def _beyond_sensor_inertia(self) -> pin.Inertia:
@@ -113,7 +114,8 @@ class RobotModel:
         self.base_p_tcp, self.base_R_tcp = tcp.translation, tcp.rotation
         symmetrize(self.M_c)
         if self._viscous:  # the URDF's viscous joint friction, compensated: C q̇ + g + B q̇
-            self.nle += self.joint_damping * dq
+            np.multiply(self.joint_damping, dq, out=self._friction)
+            self.nle += self._friction
         self.base_J_tcp = pin.getFrameJacobian(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.base_dJ_tcp = pin.getFrameJacobianTimeVariation(m, d, self.tcp, pin.LOCAL_WORLD_ALIGNED)
         self.dq = dq

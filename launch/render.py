@@ -62,8 +62,6 @@ CONTEXT_RGBA = (
     (1.0, 0.6, 0.1, 1.0),  # orange
 )
 STOPPED_RGBA = (0.9, 0.08, 0.08, 1.0)  # red
-# a robot's bodies (after its `r{i}/` prefix) whose geoms show its context: the hand and beyond
-HAND_BODIES = ("panda_link8", "panda_hand", "panda_hand_tcp", "panda_leftfinger", "panda_rightfinger")
 
 
 class CameraPreset(NamedTuple):
@@ -288,7 +286,8 @@ def check_camera(name: str | None, model: Any) -> str:
 
 def hand_geoms(model: Any, n: int) -> list[np.ndarray]:
     """Robot i's hand geom ids, i < n: those of its flange body (under `r{i}/`, whichever arm
-    of swarm/arms.py it is) and every body hanging from it (the Panda's: HAND_BODIES)."""
+    of swarm/arms.py it is) and every body hanging from it (the Panda's: link 8, its hand, TCP
+    and fingers): the geoms that show its context."""
     import mujoco
 
     from swarm.arms import ARMS

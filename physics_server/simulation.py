@@ -127,6 +127,7 @@ class Simulation:
         self.answered = np.zeros(self.n, bool)  # has had a command applied
         self._all_answered = False
         self.raw_prev = np.zeros((self.n, MAX_JOINTS))  # the last command as sent, before limiting
+        self._ctrl = np.zeros(len(self.world.act_ids))  # a mixed team's torques, actuator by actuator
         self.cmd_step = np.zeros(self.n)  # its largest per-tick change since the last record
         self.tick = 0
         self.missed = 0
@@ -406,7 +407,10 @@ class Simulation:
         else:
             self.guards.tick_answered()
         self._apply_commands()
-        w.data.ctrl[w.act_ids] = self.tau.ravel() if w.uniform else self.tau[w.joint_mask]
+        if w.uniform:
+            w.data.ctrl[w.act_ids] = self.tau.ravel()
+        else:  # each arm's own joints, gathered into a buffer (no array per tick)
+            w.data.ctrl[w.act_ids] = np.take(self.tau, w.joint_flat, out=self._ctrl)
         if w.mobile:
             w.drive_bases(self.base_cmd)
         self.leader.update(self.time)

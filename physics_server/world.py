@@ -305,8 +305,7 @@ class World:
         self.qpos_pad = np.array([_pad(r.qpos) for r in self.robots])
         self.dof_pad = np.array([_pad(r.dof) for r in self.robots])
         self.act_ids = np.concatenate([r.actuators for r in self.robots])  # robot by robot
-        self.arm_qpos = np.concatenate([r.qpos for r in self.robots])  # every arm joint, robot by robot
-        self.arm_dof = np.concatenate([r.dof for r in self.robots])
+        self.joint_flat = np.flatnonzero(self.joint_mask)  # act_ids' entries in a flattened (n, 7) array
         if self.mobile:  # every base's yaw address and actuators, for `drive_bases`
             self._base_yaw_qpos = np.array([r.base_qpos[2] for r in self.robots])
             self._base_acts = np.array([r.base_act for r in self.robots])  # (n, 3)

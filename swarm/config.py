@@ -70,6 +70,12 @@ def _positive(section: str, obj: object, *names: str) -> None:
         _require(v > 0, f"{section}.{name} must be positive, got {v}")
 
 
+def _non_negative(section: str, obj: object, *names: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        _require(v >= 0, f"{section}.{name} must not be negative, got {v}")
+
+
 def _length(key: str, values: tuple[float, ...], n: int) -> None:
     _require(len(values) == n, f"{key}: expected {n} numbers, got {len(values)}")
 
@@ -124,13 +130,7 @@ class DecoupledGains:
         _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s", "slew_force", "slew_torque")
         one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
         _length("agent.kv", self.kv, 7)  # an arm of 6 joints takes the first 6
-        _require(
-            self.singular_below >= 0, f"agent.singular_below must not be negative, got {self.singular_below}"
-        )
-        _require(
-            self.singular_damping >= 0,
-            f"agent.singular_damping must not be negative, got {self.singular_damping}",
-        )
+        _non_negative("agent", self, "singular_below", "singular_damping")
         if self.gamma <= 2.0 and self.gamma not in _WARNED_GAMMAS:  # once per process and value
             _WARNED_GAMMAS.add(self.gamma)
             log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)", self.gamma)

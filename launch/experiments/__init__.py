@@ -55,18 +55,16 @@ def team_report(runs: list[Run]) -> list[dict]:
     its grasp's wrench that cancels across the team) as an RMS over the run from the first push;
     its first context switch and how far that lies from the team's median switch (s)."""
     from launch.experiments.collective import estimated_shares
+    from launch.scenario import event_duration
     from swarm.internal_wrench import characteristic_length, decompose
 
     run = next((r for r in runs if not r.report_only), runs[0])
     traj, t = run.traj, run.traj["t"]
     if not len(t):
         return []
-    events = sorted(ev["t"] for ev in run.cfg.script)
-    start = events[0] if events else 0.0
-    first = sorted(run.cfg.script, key=lambda e: e["t"])[0] if events else None
-    end = float(t[-1])
-    if first is not None and np.isfinite(first.get("duration", np.inf)):
-        end = min(end, first["t"] + first["duration"])
+    first = min(run.cfg.script, key=lambda e: e["t"], default=None)  # the first leader push
+    start = first["t"] if first is not None else 0.0
+    end = float(t[-1]) if first is None else min(float(t[-1]), start + event_duration(first))
     k_end = min(int(np.searchsorted(t, end)), len(t) - 1)
     carried = traj["ft_world"][:, :, 2] / 9.81 - traj["hand_mass"]
     believed = estimated_shares(run)
@@ -88,7 +86,7 @@ def team_report(runs: list[Run]) -> list[dict]:
         out.append(
             {
                 "robot": i,
-                "model": models[i] if i < len(models) else "",
+                "model": models[i],
                 "carried_kg": float(carried[k_end, i]),
                 # none logged: its share was given, not estimated (agent.share = known)
                 "believed_kg": float(believed[k_end, i]) if len(run.agents[i]["logs"]["inertial"]) else None,
