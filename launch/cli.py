@@ -21,7 +21,7 @@ from swarm.config import DEFAULT_ENDPOINT, DEFAULT_PORT, DEFAULT_RAMP_S, MAX_ROB
 from swarm.errors import LaunchError, UsageError, one_line_errors, setup_logging
 
 if TYPE_CHECKING:
-    from launch.worlds import Target
+    from launch.run.worlds import Target
 
 __all__ = ["Parser", "UsageError", "interruptible", "main", "parser"]
 
@@ -45,7 +45,7 @@ def _version() -> str:
 
 def _scenario_list() -> str:
     """The scenarios, one line each, for `swarm run --help`."""
-    from launch.scenario import scenario_summaries
+    from launch.scenarios.scenario import scenario_summaries
 
     rows = scenario_summaries()
     width = max(len(n) for n in rows)
@@ -266,10 +266,10 @@ def parser() -> argparse.ArgumentParser:
     bsc.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
     bsc.add_argument("--json", type=Path, help="also write the table here")
 
-    from launch import render
+    from launch.viz import render
 
     render.add_arguments(sub.add_parser("render", help="an MP4 of a run, replayed from its record"))
-    from launch import view
+    from launch.viz import view
 
     view.add_arguments(
         sub.add_parser("view", help="a live window on a running world; the mouse is the leader")
@@ -288,12 +288,12 @@ def _existing(path: Path | None, what: str) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from launch import progress
     from launch.experiments.checks import describe
-    from launch.run import run_scenario
-    from launch.run_folder import RunFolder, clear_outputs
-    from launch.scenario import load_scenario
-    from launch.text import counted, metric_lines, team_lines
+    from launch.run import progress
+    from launch.run.run_folder import RunFolder, clear_outputs
+    from launch.run.runner import run_scenario
+    from launch.run.text import counted, metric_lines, team_lines
+    from launch.scenarios.scenario import load_scenario
 
     scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
     if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
@@ -311,7 +311,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=progress.wanted(args.quiet),
         )
         if args.video and summary["record"]:
-            from launch.render import render
+            from launch.viz.render import render
 
             for rec in summary["record"]:
                 folder = Path(rec).parent
@@ -346,9 +346,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from launch.live import FOXGLOVE_PORT, launch_live
-    from launch.run_folder import RunFolder, clear_outputs
-    from launch.scenario import load_scenario
+    from launch.run.live import FOXGLOVE_PORT, launch_live
+    from launch.run.run_folder import RunFolder, clear_outputs
+    from launch.scenarios.scenario import load_scenario
     from swarm import transport
 
     # --foxglove, before anything starts: a port named must be free; without one, the default
@@ -367,7 +367,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         if not transport.port_is_free(fox, fox_host):
             raise UsageError(f"--foxglove: port {fox} is in use; name another, or give --foxglove alone")
     if args.view:
-        from launch.view import check_display
+        from launch.viz.view import check_display
 
         check_display()
     scn = load_scenario(args.scenario, args.robots, None, args.sets).without_script()
@@ -397,8 +397,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    from launch.config_listing import lines
-    from launch.scenario import load_scenario
+    from launch.scenarios.config_listing import lines
+    from launch.scenarios.scenario import load_scenario
 
     scn = load_scenario(args.scenario, args.robots, None, args.sets)
     print(f"# {scn.name}: every key, as --set KEY=VALUE takes it; * where it differs from the default")
@@ -408,7 +408,7 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from launch.record import export_npz
+    from launch.run.record import export_npz
 
     if args.npz is None:
         raise UsageError("say what to export, e.g. --npz")
@@ -419,8 +419,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def _target(args: argparse.Namespace, role: str) -> Target:
-    """Where a client goes: (connect, zenoh config, world), as told or found (launch/worlds.py)."""
-    from launch.worlds import find_target
+    """Where a client goes: (connect, zenoh config, world), as told or found (launch/run/worlds.py)."""
+    from launch.run.worlds import find_target
 
     return find_target(args.connect, args.zenoh_config, args.world, role)
 
@@ -443,7 +443,7 @@ def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str, role: str)
 
 
 def cmd_leader(args: argparse.Namespace) -> int:
-    from launch.leader_client import push_message, release_message, send
+    from launch.clients.leader import push_message, release_message, send
 
     if args.action == "push":
         limits = LeaderLimits(
@@ -458,14 +458,14 @@ def cmd_leader(args: argparse.Namespace) -> int:
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
-    from launch.operator_client import operator_message, send
+    from launch.clients.operator import operator_message, send
 
     msg = operator_message(args.action, args.robot)
     return _send(send, msg, args, f"robot {args.robot} {args.action}", "operator")
 
 
 def cmd_server(args: argparse.Namespace) -> int:
-    from launch.scenario import load_scenario
+    from launch.scenarios.scenario import load_scenario
     from physics_server import server
 
     if args.config:
@@ -499,11 +499,11 @@ def _team_sizes(text: str) -> list[int]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from launch.bench import SCENARIOS, bench_controller
-    from launch.scenario import scenario_path
+    from launch.bench.controller import SCENARIOS, bench_controller
+    from launch.scenarios.scenario import scenario_path
 
     if args.what == "spine":
-        from launch.bench_spine import bench_spine
+        from launch.bench.spine import bench_spine
 
         sizes = _team_sizes(args.robots)
         scenario_path(args.scenario)
@@ -513,7 +513,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return 0
 
     if args.what == "transport":
-        from launch.bench_transport import bench_transport, parse_variants
+        from launch.bench.transport import bench_transport, parse_variants
 
         sizes = _team_sizes(args.robots)
         variants = parse_variants(args.variants, args.settings)
@@ -523,7 +523,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return 0
 
     if args.what == "scale":
-        from launch.bench_scale import bench_scale
+        from launch.bench.scale import bench_scale
 
         sizes = _team_sizes(args.robots)
         scenario_path(args.scenario)
@@ -555,13 +555,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from launch.render import main as render_main
+    from launch.viz.render import main as render_main
 
     return render_main(args)
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from launch.view import main as view_main
+    from launch.viz.view import main as view_main
 
     return view_main(args)
 
@@ -594,7 +594,7 @@ def interruptible() -> None:
 
 
 def main(argv: list[str] | None = None, where: Any = None) -> int:
-    """`where` (a launch.launcher.Placement) places a run's processes on other hosts
+    """`where` (a launch.run.launcher.Placement) places a run's processes on other hosts
     (`python -m launch.hosts place`); by default everything is on loopback."""
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["agent"]:  # the agent's own parser reads its options (and its --help)
@@ -628,7 +628,7 @@ def _checked(args: argparse.Namespace) -> argparse.Namespace:
 def _placed(args: argparse.Namespace) -> argparse.Namespace:
     """`args` with `--router` folded into its placement (a separate router process)."""
     if getattr(args, "router", False):
-        from launch.launcher import Placement
+        from launch.run.launcher import Placement
 
         if args.no_acl:
             raise UsageError("--router puts access control in a router process: it cannot go with --no-acl")

@@ -2,7 +2,7 @@
 session is the access-controlled router).
 
 - `place`: a `swarm run` or `swarm launch` whose clients connect to a given address, with the
-  server listening apart and the agents started by a prefix (a `launch.launcher.Placement`,
+  server listening apart and the agents started by a prefix (a `launch.run.launcher.Placement`,
   handed to `swarm.cli.main`).
 - `prepare`: a run's files for starting it by hand on several hosts (README, "More than one
   machine").
@@ -30,9 +30,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from launch.launcher import Placement, endpoint
-from launch.processes import Child
-from launch.scenario import Scenario, load_scenario
+from launch.run.launcher import Placement, endpoint
+from launch.run.processes import Child
+from launch.scenarios.scenario import Scenario, load_scenario
 from swarm.config import DEFAULT_PORT, ConfigError
 from swarm.errors import one_line_errors
 
@@ -78,7 +78,7 @@ def prepare(scn: Scenario, out: Path, host: str, port: int, listen_host: str = "
     """The files of a run started by hand: DIR/config.json (the server's, no leader script: the
     leader pushes by hand), DIR/agents/agent<i>.json and DIR/zenoh/*.json5 (clients connect to
     HOST:PORT, the server listens on LISTEN_HOST:PORT)."""
-    from launch.plan import write_agent_configs
+    from launch.run.plan import write_agent_configs
     from swarm.acl import write_configs
 
     cfg = scn.config

@@ -233,7 +233,7 @@ def _serve(
         subs.append(
             session.declare_subscriber(keys.operator(world), direct(lambda s: enqueue(operator_q, s)))
         )
-        # what a viewer rebuilds the world from (launch/view.py): the resolved config, on query
+        # what a viewer rebuilds the world from (launch/viz/view.py): the resolved config, on query
         description = protocol.encode_description(world, cfg.to_tables())
         describer = session.declare_queryable(
             keys.world_description(world), lambda q: q.reply(q.key_expr, description)

@@ -50,7 +50,7 @@ def world_state(world: str) -> str:
 
 def world_description(world: str) -> str:
     """The server's queryable: the world's resolved configuration, for a viewer to rebuild the
-    MuJoCo world it mirrors (launch/view.py); monitors only."""
+    MuJoCo world it mirrors (launch/viz/view.py); monitors only."""
     return f"{world_prefix(world)}/world/description"
 
 

@@ -202,7 +202,7 @@ class WorldState(NamedTuple):
     answering: int  # robots that answered recently
     stopped: tuple[int, ...] = ()  # the robots in a safe stop
     contexts: tuple[int, ...] = ()  # each robot's context as it last reported it (−1: not yet)
-    # the whole MuJoCo world, for a viewer that mirrors it (launch/view.py): (nq,) joint
+    # the whole MuJoCo world, for a viewer that mirrors it (launch/viz/view.py): (nq,) joint
     # positions, (nmocap, 3) and (nmocap, 4) mocap poses, and where the leader pushes (3,), world
     qpos: np.ndarray = np.zeros(0)
     mocap_pos: np.ndarray = np.zeros((0, 3))

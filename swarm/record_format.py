@@ -1,7 +1,7 @@
 """The layout of a run's record, `DIR/record.mcap`: its topics, their fields and their metadata.
 
 The physics server writes it while the run goes on (physics_server/record_writer.py); the
-launcher, `swarm export` and `swarm render` read it back (launch/record.py). This module is the
+launcher, `swarm export` and `swarm render` read it back (launch/run/record.py). This module is the
 one place both sides agree on. See docs/record.md for what each topic is for.
 
 Numeric topics are JSON messages (schema encoding `jsonschema`), one per sample, each with its

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from launch.experiments.checks import Check, at_most, exactly
-from launch.scenario import Scenario
+from launch.scenarios.scenario import Scenario
 
 
 @dataclass
@@ -55,7 +55,7 @@ def team_report(runs: list[Run]) -> list[dict]:
     its grasp's wrench that cancels across the team) as an RMS over the run from the first push;
     its first context switch and how far that lies from the team's median switch (s)."""
     from launch.experiments.collective import estimated_shares
-    from launch.scenario import event_duration
+    from launch.scenarios.scenario import event_duration
     from swarm.internal_wrench import characteristic_length, decompose
 
     run = next((r for r in runs if not r.report_only), runs[0])

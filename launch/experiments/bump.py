@@ -33,7 +33,7 @@ import numpy as np
 from launch.experiments.checks import Check, at_least, at_most, exactly, within
 from launch.experiments.collective import internal
 from launch.experiments.plotting import ORANGE, pyplot, twin
-from launch.scenario import event_duration, event_ramp
+from launch.scenarios.scenario import event_duration, event_ramp
 
 CONTACT_N = 1.0  # N: a post force above this is a contact
 BEFORE_S = 0.1  # s: the speed at contact is the mean over this long before it

@@ -13,7 +13,7 @@ import numpy as np
 from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.geometry import displacement, index_at
 from launch.experiments.plotting import NULL, TASK, pyplot, shade, twin
-from launch.scenario import Scenario, event_ramp
+from launch.scenarios.scenario import Scenario, event_ramp
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 UNITS = ("m", "m", "m", "rad", "rad", "rad")

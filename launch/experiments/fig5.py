@@ -19,7 +19,7 @@ from launch.experiments.checks import Check, at_least, at_most, exactly
 from launch.experiments.collective import internal, local_pose
 from launch.experiments.geometry import index_at, rotation_from
 from launch.experiments.plotting import BLUE, ORANGE, pyplot
-from launch.scenario import Scenario
+from launch.scenarios.scenario import Scenario
 
 LIMITS = {
     "stage1_travel_m": (0.5, at_least),

@@ -34,7 +34,7 @@ from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.collective import estimated_shares, internal
 from launch.experiments.geometry import rotation_from
 from launch.experiments.plotting import BLUE, ORANGE, pyplot, twin
-from launch.scenario import event_duration
+from launch.scenarios.scenario import event_duration
 
 BOUND = 0.05  # the shares' tolerance
 GRAVITY = 9.81

@@ -1,5 +1,6 @@
 """The architecture's boundary: agents and the physics server share only `swarm`, and only
-`launch` (the top layer) may reach every side."""
+`launch` (the top layer) may reach every side. Inside `launch`, its rooms are layered: each
+imports only the rooms below it, and the commands on top (`cli.py`, `hosts.py`) import any."""
 
 from __future__ import annotations
 
@@ -18,6 +19,19 @@ FORBIDDEN = {
     "swarm": ("agents", "physics_server", "launch"),
 }
 SIDES = ("agents", "physics_server", "launch", "swarm")
+
+# launch's rooms → the rooms each may import (its own always): scenarios, then the experiments
+# that judge them, then the run machinery; drawing (viz) and measuring (bench) sit on the run
+# machinery and never the reverse; clients talk to a running world and need none of them
+ROOMS = {
+    "scenarios": (),
+    "experiments": ("scenarios",),
+    "clients": (),
+    "run": ("scenarios", "experiments"),
+    "viz": ("scenarios", "run", "clients"),
+    "bench": ("scenarios", "experiments", "run", "viz"),
+}
+COMMANDS = ("cli", "hosts")  # launch/*.py: the top, free to import every room
 
 
 def imported_modules(path):
@@ -65,6 +79,44 @@ def test_no_import_across_the_boundary(package):
     assert offenders == []
 
 
+def launch_room(module: str) -> str | None:
+    """The room (or top-level command) of a `launch.…` module, None outside launch."""
+    parts = module.split(".")
+    return parts[1] if parts[0] == "launch" and len(parts) > 1 else None
+
+
+def test_launch_is_rooms_and_commands_only():
+    rooms = {p.name for p in (ROOT / "launch").iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
+    top = {p.stem for p in (ROOT / "launch").glob("*.py")} - {"__init__"}
+    assert rooms == set(ROOMS)
+    assert top == set(COMMANDS)
+
+
+@pytest.mark.parametrize("room", sorted(ROOMS))
+def test_a_room_imports_only_the_rooms_below_it(room):
+    offenders = []
+    for path in sorted((ROOT / "launch" / room).rglob("*.py")):
+        for line, mod in imported_modules(path):
+            other = launch_room(mod)
+            if other is not None and other != room and other not in ROOMS[room]:
+                offenders.append(f"{path.relative_to(ROOT)}:{line} imports {mod}")
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):  # `from launch import X`: X is the room
+            if isinstance(node, ast.ImportFrom) and node.module == "launch" and node.level == 0:
+                for a in node.names:
+                    if a.name != room and a.name not in ROOMS[room]:
+                        offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} imports launch.{a.name}")
+    assert offenders == []
+
+
+def test_the_room_check_sees_an_upward_import(tmp_path):
+    """The check itself: run importing viz is caught, viz importing run is not."""
+    p = tmp_path / "m.py"
+    p.write_text("def f():\n    from launch.viz.render import render\nimport launch.run.plan\n")
+    assert sorted(launch_room(m) for _, m in imported_modules(p)) == ["run", "viz"]
+    assert "viz" not in ROOMS["run"] and "run" in ROOMS["viz"]
+
+
 @pytest.mark.parametrize("package", SIDES)
 def test_no_relative_imports_hide_the_boundary(package):
     offenders = [
@@ -83,13 +135,13 @@ def test_the_walk_sees_lazy_imports(tmp_path):
         "if TYPE_CHECKING:\n    import launch.cli\n"
         "def f():\n    from agents.agent import Agent\n"
         "class C:\n    def g(self):\n        import physics_server.world as w\n"
-        "def h():\n    import importlib\n    importlib.import_module('launch.plan')\n"
+        "def h():\n    import importlib\n    importlib.import_module('launch.run.plan')\n"
     )
     assert sorted(m for _, m in imported_modules(p)) == [
         "agents.agent",
         "importlib",
         "launch.cli",
-        "launch.plan",
+        "launch.run.plan",
         "physics_server.world",
         "typing",
     ]

@@ -9,8 +9,8 @@ import pytest
 from conftest import swarm
 
 from launch.experiments import Run, evaluate
-from launch.inprocess import run_inprocess, trajectory
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess, trajectory
+from launch.scenarios.scenario import load_scenario
 
 # --- fig5 over real processes, through the access-controlled router -----------------------------
 

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from conftest import ROOT, free_port, read_pids, swarm, wait_dead, wait_for
 
-from launch.record import read_record, trajectory
-from launch.scenario import SCENARIO_DIR
+from launch.run.record import read_record, trajectory
+from launch.scenarios.scenario import SCENARIO_DIR
 from swarm import keys, protocol, transport
 
 

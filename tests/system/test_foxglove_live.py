@@ -18,7 +18,7 @@ from conftest import free_port, read_pids, run_module, swarm, wait_dead, wait_fo
 from mcap.reader import make_reader
 from websockets.sync.client import connect
 
-from launch.record import read_record
+from launch.run.record import read_record
 from physics_server.record_writer import LIVE_COPY
 from swarm import record_format as fmt
 
@@ -258,7 +258,7 @@ def server(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_the_servers_foxglove_option_is_refused_in_one_line_without_a_record_or_a_free_port(tmp_path):
-    from launch.scenario import load_scenario
+    from launch.scenarios.scenario import load_scenario
 
     config = tmp_path / "config.json"
     config.write_text(json.dumps(load_scenario("hold", 1).config.to_tables()))

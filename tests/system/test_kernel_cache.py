@@ -49,7 +49,7 @@ def test_without_the_jit_the_kernels_give_the_same_answers():
     """NUMBA_DISABLE_JIT=1 (plain Python, for debugging) replays fig4's first 0.5 s of the
     replay fixture to the same torques (1e-9), and leaves no ready marker behind."""
     code = (
-        "import numpy as np; from launch.replay_fixture import read, answer; r = read()['fig4']; "
+        "import numpy as np; from launch.bench.replay_fixture import read, answer; r = read()['fig4']; "
         "tau, _, _ = answer(r.config, r.messages[:500]); print(float(np.abs(tau - r.tau[:500]).max()))"
     )
     root = Path(__file__).resolve().parents[2]

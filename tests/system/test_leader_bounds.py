@@ -14,7 +14,7 @@ import numpy as np
 import zenoh
 from conftest import free_port, read_pids, wait_dead, wait_for
 
-from launch.record import read_record, trajectory
+from launch.run.record import read_record, trajectory
 from swarm import keys, protocol, transport
 
 W = "default"

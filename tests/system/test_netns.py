@@ -14,8 +14,8 @@ import pytest
 from conftest import ROOT, run_module, wait_dead
 
 from launch.hosts import NetnsUnavailable, TwoHosts, run_two_hosts
-from launch.processes import Child
-from launch.record import read_record, trajectory
+from launch.run.processes import Child
+from launch.run.record import read_record, trajectory
 
 SCENARIO = "fig5"  # the issue asks for fig5 across hosts: 17 s of sim time, ~45 s on 2 cores
 ROBOTS = 4
@@ -184,7 +184,7 @@ def netem_run(net, tmp_path, scenario: str, robots: int, run_args: list[str]) ->
 
 
 def _compare(a: dict, b: dict) -> float:
-    from launch.compare import compare_summaries
+    from launch.bench.compare import compare_summaries
 
     d = compare_summaries("netem", a, b, {"rtf", "*_us"})
     assert not d.missing, d.missing

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from conftest import free_port, read_pids, swarm, wait_dead, wait_for
 
-from launch.inprocess import run_inprocess
-from launch.record import read_record, trajectory
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess
+from launch.run.record import read_record, trajectory
+from launch.scenarios.scenario import load_scenario
 from swarm import keys, protocol, transport
 from swarm import record_format as fmt
 

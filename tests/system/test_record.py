@@ -11,7 +11,7 @@ import time
 import numpy as np
 from conftest import read_pids, swarm, wait_dead, wait_for
 
-from launch.record import read_record, trajectory
+from launch.run.record import read_record, trajectory
 from swarm import keys, protocol, record_format, transport
 
 

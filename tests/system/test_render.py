@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from conftest import swarm
 
-from launch import gl_backend, video
-from launch import render as rd
-from launch.inprocess import run_inprocess
-from launch.record import read_record
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess
+from launch.run.record import read_record
+from launch.scenarios.scenario import load_scenario
+from launch.viz import gl_backend, video
+from launch.viz import render as rd
 from swarm import record_format as fmt
 
 
@@ -54,7 +54,7 @@ def test_a_process_that_imported_mujoco_first_still_renders_headless(gl):
     code = (
         "import mujoco\n"
         "from launch import render as rd\n"
-        "from launch.scenario import load_scenario\n"
+        "from launch.scenarios.scenario import load_scenario\n"
         "from physics_server.simulation import build_world\n"
         "w = build_world(load_scenario('hold', robots=1).config)\n"
         "with rd.Renderer(w, (64, 48)) as r:\n"

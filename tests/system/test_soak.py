@@ -13,7 +13,7 @@ counts from the launcher's "N robots running on" line (every agent has answered,
   wall time either a push (70 %: a uniformly random direction, |F| ≤ 20 N, and independently
   |T| ≤ 2 N·m, duration 0.3–1.5 s, ramp 0.05–0.2 s and never below `leader.min_ramp`, at the load's
   centre, in the world or the load frame) or a release (30 %, same ramp range), each built with
-  `launch.leader_client.push_message` / `release_message` against the scenario's own limits and
+  `launch.clients.leader.push_message` / `release_message` against the scenario's own limits and
   put with the run's `leader.json5` credentials. That is at most one message a second, far
   inside every server limit (200 N, 50 N·m, 100 messages/s, 16 pending), so every one must be
   accepted: each appears as a `leader` event in the record and the server counts no leader error.
@@ -65,9 +65,9 @@ import pytest
 import zenoh
 from conftest import alive, free_port, read_pids, wait_dead, wait_for
 
-from launch.leader_client import push_message, release_message
-from launch.record import read_record, trajectory
-from launch.scenario import load_scenario
+from launch.clients.leader import push_message, release_message
+from launch.run.record import read_record, trajectory
+from launch.scenarios.scenario import load_scenario
 from swarm import keys, transport
 from swarm import record_format as fmt
 from swarm.config import LeaderLimits

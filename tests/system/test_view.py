@@ -1,7 +1,7 @@
 """`swarm view` and `swarm launch --view` on a real world, in a real X server (Xvfb): the window
 draws the robots and follows the load, and a drag, sent through the same code path as the
 mouse's (the viewer's MjvPerturb), pushes the load the way it was dragged, within the leader's
-limits (launch/view.py, docs/view.md)."""
+limits (launch/viz/view.py, docs/view.md)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from conftest import alive, free_port, read_pids, wait_dead, wait_for
 
-from launch import view
-from launch.record import read_record
+from launch.run.record import read_record
+from launch.viz import view
 from swarm import record_format as fmt
 from swarm.config import LeaderLimits
 
@@ -72,7 +72,7 @@ def display(tmp_path):
 
 
 def hand_pixels(rgb: np.ndarray) -> int:
-    """Pixels in the colour of context 0's hands (blue, launch/render.py CONTEXT_RGBA[0])."""
+    """Pixels in the colour of context 0's hands (blue, launch/viz/render.py CONTEXT_RGBA[0])."""
     r, g, b = (rgb[..., k].astype(int) for k in range(3))
     return int(((b > 150) & (b > r + 60) & (b > g + 20)).sum())
 

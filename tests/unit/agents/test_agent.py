@@ -11,8 +11,8 @@ import pytest
 from agents.agent import Action, Agent
 from agents.load_belief import ConfiguredShare, ExcitedEstimate, KnownShare, TeamShareEstimate
 from agents.telemetry import Telemetry
-from launch.plan import agent_configs
-from launch.scenario import load_scenario
+from launch.run.plan import agent_configs
+from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation
 from swarm import protocol
 from swarm.config import agent_config

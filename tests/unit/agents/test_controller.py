@@ -15,7 +15,7 @@ from agents.controller import DecoupledController, Observation, make_law
 from agents.law_kernel import decoupled_law, null_basis
 from agents.model import RobotModel
 from agents.nullspace import NullBasis, choose_split
-from launch.scenario import load_scenario
+from launch.scenarios.scenario import load_scenario
 from swarm.config import AgentConfig, DecoupledGains, SwitchConfig, agent_config, parse_context
 from swarm.robot_description import NEUTRAL_Q
 
@@ -216,7 +216,7 @@ def test_null_basis_is_smooth_between_switches_and_rechosen_at_one():
     """Along a real fig4 run (replayed), Z changes by a small amount per tick except at the
     context switch, where it is re-chosen for the new task."""
     from agents.agent import Agent
-    from launch.bench import record_messages
+    from launch.bench.controller import record_messages
     from swarm import protocol
 
     config, messages = record_messages("fig4")

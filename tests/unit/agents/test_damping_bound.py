@@ -60,8 +60,8 @@ def test_a_light_wrist_is_damped_as_much_as_it_can_be():
 
 def test_the_law_starts_with_the_bounded_damping_and_a_kinova_holds_still():
     from agents.agent import Agent
-    from launch.plan import agent_configs
-    from launch.scenario import load_scenario
+    from launch.run.plan import agent_configs
+    from launch.scenarios.scenario import load_scenario
     from physics_server.simulation import Simulation
     from swarm import protocol
 

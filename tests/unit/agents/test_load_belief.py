@@ -18,8 +18,8 @@ from agents.load_belief import (
     make_belief,
 )
 from agents.model import RobotModel
-from launch.inprocess import run_inprocess
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess
+from launch.scenarios.scenario import load_scenario
 from swarm.config import LoadBelief, WrenchEstimatorConfig
 from swarm.protocol import SensorReading
 from swarm.robot_description import NEUTRAL_Q

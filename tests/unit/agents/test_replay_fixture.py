@@ -1,12 +1,12 @@
 """The agent's answers on recorded inputs stay what they were when they were recorded
-(launch/replay_fixture.py): the reference a compiled numeric core is held to, to 1e-9."""
+(launch/bench/replay_fixture.py): the reference a compiled numeric core is held to, to 1e-9."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from launch.replay_fixture import FIXTURE, SPANS_S, answer, read
+from launch.bench.replay_fixture import FIXTURE, SPANS_S, answer, read
 
 REPLAYS = read(FIXTURE)
 

@@ -1,5 +1,5 @@
 """The command line's options: checked before anything starts (one line, exit 2), the version, the
-scenario list, and its wording (launch/cli.py, launch/text.py)."""
+scenario list, and its wording (launch/cli.py, launch/run/text.py)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import re
 import pytest
 
 from launch.cli import main
-from launch.scenario import scenario_names
-from launch.text import counted, metric_lines
+from launch.run.text import counted, metric_lines
+from launch.scenarios.scenario import scenario_names
 
 
 def run_main(capsys, *argv: str) -> tuple[int, str, str]:
@@ -70,7 +70,7 @@ def test_wording():
 
 def test_launch_defaults_to_a_team_that_follows_its_leader():
     from launch.cli import parser
-    from launch.scenario import load_scenario
+    from launch.scenarios.scenario import load_scenario
 
     assert parser().parse_args(["launch"]).scenario == "team"
     scn = load_scenario("team").without_script()

@@ -10,8 +10,8 @@ import struct
 import pytest
 from websockets.sync.client import connect
 
-from launch.record import read_record
-from launch.scenario import load_scenario
+from launch.run.record import read_record
+from launch.scenarios.scenario import load_scenario
 from physics_server.foxglove_live import LiveServer, parse_address, ws_url
 from physics_server.record_writer import LIVE_COPY, RecordWriter, prefixed_urdf, scene
 from physics_server.simulation import Simulation

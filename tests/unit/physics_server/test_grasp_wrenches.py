@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from launch.scenario import load_scenario
+from launch.scenarios.scenario import load_scenario
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches, qfrc_to_wrench, weld_load_qfrc
 from physics_server.simulation import build_world
 from swarm.internal_wrench import characteristic_length, decompose, summary

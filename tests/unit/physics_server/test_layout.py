@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from launch.scenario import load_scenario
+from launch.scenarios.scenario import load_scenario
 from physics_server.layout import LAYOUTS, ring, rows
 from physics_server.simulation import Simulation, tcp_offset
 from swarm.config import TeamConfig

@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from launch.plan import script_messages
-from launch.scenario import load_scenario, scenario_names
+from launch.run.plan import script_messages
+from launch.scenarios.scenario import load_scenario, scenario_names
 from physics_server.leader import ERROR_LINES, LeaderWrench, TokenBucket, clamp_wrench
 from physics_server.simulation import Simulation, check_leader_limits
 from swarm import protocol

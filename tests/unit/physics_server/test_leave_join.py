@@ -1,7 +1,7 @@
 """Helpers leave and join at run time (issue 15): the world opens one robot's grasp and closes it
 again if its hand is back at its grasp, by the operator's command or on a schedule; the agent,
 told nothing, sees its own grasp open, holds nothing and holds still, and takes its share up
-again when it closes. In-process runs (launch/inprocess.py): the same messages as the real path."""
+again when it closes. In-process runs (launch/run/inprocess.py): the same messages as the real path."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from agents.agent import Agent
-from launch.inprocess import run_inprocess
-from launch.plan import agent_configs
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess
+from launch.run.plan import agent_configs
+from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation
 from swarm import protocol
 from swarm import record_format as fmt

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from launch.plan import agent_configs
-from launch.scenario import load_scenario
+from launch.run.plan import agent_configs
+from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation
 from swarm import arms, protocol
 from swarm import record_format as fmt

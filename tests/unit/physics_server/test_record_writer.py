@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from launch.inprocess import run_inprocess, trajectory
-from launch.record import read_record
-from launch.record import trajectory as record_trajectory
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess, trajectory
+from launch.run.record import read_record
+from launch.run.record import trajectory as record_trajectory
+from launch.scenarios.scenario import load_scenario
 from physics_server.record_writer import FrameTree, RecordWriter, prefixed_urdf
 from physics_server.simulation import Simulation
 from swarm import record_format as fmt

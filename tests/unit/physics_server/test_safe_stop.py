@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from launch.scenario import load_scenario
+from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation
 from swarm import protocol
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from launch.scenario import load_scenario
+from launch.scenarios.scenario import load_scenario
 from physics_server.sensors import Readings, SensorModel
 from physics_server.simulation import Simulation, build_world
 from swarm import protocol

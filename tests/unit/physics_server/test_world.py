@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from agents.model import RobotModel
-from launch.inprocess import run_inprocess, trajectory
-from launch.scenario import load_scenario
+from launch.run.inprocess import run_inprocess, trajectory
+from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import build_world
 from physics_server.world import BaseParams, World, panda_spec
 from swarm.config import RobotConfig, WorldConfig
