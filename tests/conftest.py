@@ -133,3 +133,21 @@ def wait_for(cond, timeout: float, what: str):
             return v
         time.sleep(0.05)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+def play(tmp_path: Path, scenario: str, *sets: str, robots: int | None = None, seed: int = 0) -> dict:
+    """`swarm run SCENARIO` in one process: every variant through the same wire messages
+    (launch.run.inprocess.play_inprocess), judged as `swarm run` judges it; its summary. With no
+    processes and no transport, a scenario's checks cost a third of their run over processes."""
+    from launch.run.inprocess import play_inprocess
+    from launch.run.runner import run_scenario
+    from launch.scenarios.scenario import load_scenario
+
+    return run_scenario(load_scenario(scenario, robots, None, list(sets)), tmp_path / scenario, seed, play=play_inprocess)
+
+
+def passed(summary: dict) -> dict:
+    """The summary, once every check of it has passed (else the failed ones are the error)."""
+    failed = [c for c in summary["checks"] if not c["passed"]]
+    assert summary["passed"] and not failed, failed
+    return summary

@@ -19,20 +19,16 @@ printed as `late`).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from launch.experiments import evaluate
 from launch.experiments.checks import Check
-from launch.run.inprocess import CommandDelay, run_inprocess
-from launch.run.runner import load_run
+from launch.run.inprocess import CommandDelay, play_inprocess
 from launch.scenarios.scenario import Variant, load_scenario
-from swarm import record_format as fmt
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
 log = logging.getLogger("swarm.latency")
@@ -69,34 +65,18 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
     """Every variant of `scenario` in-process with `delay` (ticks) on every command, into `out`."""
     scn = load_scenario(scenario)
     runs = []
-    missed = ticks = 0
     for v in scn.variants or (Variant(""),):
-        folder = out / v.name if v.name else out
-        folder.mkdir(parents=True, exist_ok=True)
         one = scn.variant(v)
-        t0 = time.perf_counter()
-        sim, _, telemetry = run_inprocess(
-            one, seed, record=folder / fmt.RECORD_FILE, delay=CommandDelay(*delay, seed=seed)
+        run = play_inprocess(
+            one, out / v.name if v.name else out, seed, v.name, CommandDelay(*delay, seed=seed)
         )
-        wall = time.perf_counter() - t0
-        stats: dict[str, Any] = sim.stats() | {
-            "wall_time_s": wall,
-            "rtf": sim.time / wall,
-            "robots": sim.n,
-            "failure": None,
-        }
-        (folder / "server.json").write_text(json.dumps(stats))
-        (folder / "agents").mkdir(exist_ok=True)
-        for i, t in enumerate(telemetry):
-            (folder / "agents" / f"agent{i}.stats.json").write_text(json.dumps(t.stats()))
-        run = load_run(folder, one, v.name, wall=wall)
         run.report_only = v.report_only
         runs.append(run)
-        missed += int(stats["missed_commands"])
-        ticks += int(stats["ticks"]) * sim.n
     _, checks = evaluate(scn.kind, runs)
     label = f"{delay[0]}" if delay[0] == delay[1] else f"{delay[0]}-{delay[1]}"
     passed = all(c.passed for c in checks if c.name not in TRANSPORT_CHECKS)
+    missed = sum(int(r.server["missed_commands"]) for r in runs)
+    ticks = sum(int(r.server["ticks"]) * r.cfg.robots for r in runs)
     return LatencyResult(label, checks, passed, missed / max(ticks, 1))
 
 

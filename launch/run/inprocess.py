@@ -7,6 +7,8 @@ The ground truth and the agents' telemetry go where a distributed run's go: into
 
 from __future__ import annotations
 
+import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -15,7 +17,9 @@ import numpy as np
 
 from agents.agent import Agent
 from agents.telemetry import Telemetry
+from launch.experiments import Run
 from launch.run.plan import agent_configs, script_messages
+from launch.run.runner import load_run
 from launch.scenarios.scenario import Scenario
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
@@ -77,6 +81,25 @@ def run_inprocess(
         if isinstance(sink, RecordWriter):
             sink.close(sim.stats(), sim.time)
     return sim, agents, telemetry
+
+
+def play_inprocess(
+    scn: Scenario, folder: Path, seed: int = 0, name: str = "", delay: CommandDelay | None = None
+) -> Run:
+    """One run of `scn` in-process into `folder`, leaving what a run over processes leaves there
+    (the record, `server.json`, each agent's `agents/agent<i>.stats.json`), read back as that
+    run is: `launch.run.runner.run_scenario(..., play=play_inprocess)` judges a scenario on the
+    same messages without processes."""
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    sim, _, telemetry = run_inprocess(scn, seed, record=folder / fmt.RECORD_FILE, delay=delay)
+    wall = time.perf_counter() - t0
+    stats: dict[str, Any] = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall, "robots": sim.n}
+    (folder / "server.json").write_text(json.dumps(stats | {"failure": None}))
+    (folder / "agents").mkdir(exist_ok=True)
+    for i, t in enumerate(telemetry):
+        (folder / "agents" / f"agent{i}.stats.json").write_text(json.dumps(t.stats()))
+    return load_run(folder, scn, name, wall=wall)
 
 
 class CommandDelay:

@@ -13,7 +13,7 @@ import json
 import logging
 import math
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -181,15 +181,20 @@ def run_scenario(
     where: Placement | None = None,
     timeout: float | None = None,
     progress: bool = False,
+    play: Callable[[Scenario, Path, int, str], Run] | None = None,
 ) -> dict:
+    """Every variant of `scn` into `out`, judged together; writes and returns the summary. Each
+    variant runs over real processes (`run_once`), or through `play(scenario, folder, seed, name)`
+    when given (`launch.run.inprocess.play_inprocess`: the same messages in one process), which
+    leaves the same files in the folder."""
     variants = scn.variants or (Variant(""),)
     runs: list[Run] = []
     for v in variants:
-        runs.append(
-            run_once(
-                scn.variant(v), out / v.name if v.name else out, seed, v.name, acl, where, timeout, progress
-            )
-        )
+        folder = out / v.name if v.name else out
+        if play is None:
+            runs.append(run_once(scn.variant(v), folder, seed, v.name, acl, where, timeout, progress))
+        else:
+            runs.append(play(scn.variant(v), folder, seed, v.name))
         if runs[-1].failure is not None and runs[-1].failure["who"] == "user":
             break  # interrupted: the variants not yet run are not started
     for r, v in zip(runs, variants):

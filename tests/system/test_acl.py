@@ -74,6 +74,13 @@ def settle():
     time.sleep(0.4)
 
 
+def put(session, key, payload):
+    """A put that is never dropped. A session's own `put` drops a message under congestion (Zenoh's
+    default for puts); on a loaded machine that lost one in five back-to-back puts, behind a
+    separate router. These tests count what access control lets through, so every put must arrive."""
+    session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
 N = 5  # puts of each message in a test
 SPOOF = b"spoof"
 ALL_KEYS = [
@@ -97,9 +104,9 @@ def test_a_robot_receives_only_its_own_sensors(router):
     settle()
     server = session("server")
     for _ in range(N):
-        server.put(keys.sensors(W, 0), b"s0")
-        server.put(keys.sensors(W, 1), b"s1")
-        server.put(keys.world_state(W), b"w")
+        put(server, keys.sensors(W, 0), b"s0")
+        put(server, keys.sensors(W, 1), b"s1")
+        put(server, keys.world_state(W), b"w")
     wait_for(lambda: own.keys() and control.keys(), 10, "the allowed deliveries")
     settle()
     assert own.keys() == [keys.sensors(W, 0)]
@@ -128,12 +135,12 @@ def test_a_robot_writes_only_its_own_command(router):
     settle()
     robot0 = session("robot0")
     for _ in range(N):
-        robot0.put(keys.cmd(W, 0), b"mine")
-        robot0.put(keys.cmd(W, 1), SPOOF)
-        robot0.put(keys.sensors(W, 0), SPOOF)
-        robot0.put(keys.leader_wrench(W), SPOOF)
-        robot0.put(keys.operator(W), SPOOF)
-        robot0.put(keys.world_state(W), SPOOF)
+        put(robot0, keys.cmd(W, 0), b"mine")
+        put(robot0, keys.cmd(W, 1), SPOOF)
+        put(robot0, keys.sensors(W, 0), SPOOF)
+        put(robot0, keys.leader_wrench(W), SPOOF)
+        put(robot0, keys.operator(W), SPOOF)
+        put(robot0, keys.world_state(W), SPOOF)
     wait_for(lambda: inbox[keys.cmd(W, 0)].keys(), 10, "robot0's own command")
     settle()
     assert {k for k, box in inbox.items() if box.keys()} == {keys.cmd(W, 0)}
@@ -154,12 +161,12 @@ def test_the_leader_may_only_push(router):
     settle()
     leader = session("leader")
     for _ in range(N):
-        leader.put(keys.leader_wrench(W), b"push")
-        leader.put(keys.cmd(W, 0), SPOOF)
-        leader.put(keys.sensors(W, 0), SPOOF)
-        leader.put(keys.operator(W), SPOOF)
-        leader.put(keys.world_state(W), SPOOF)
-        server.put(keys.sensors(W, 0), b"s0")
+        put(leader, keys.leader_wrench(W), b"push")
+        put(leader, keys.cmd(W, 0), SPOOF)
+        put(leader, keys.sensors(W, 0), SPOOF)
+        put(leader, keys.operator(W), SPOOF)
+        put(leader, keys.world_state(W), SPOOF)
+        put(server, keys.sensors(W, 0), b"s0")
     wait_for(lambda: leader_box.keys(), 10, "the leader's push")
     wait_for(lambda: robot0.count() >= N, 10, "robot0's sensors")
     settle()
@@ -181,11 +188,11 @@ def test_the_operator_may_only_put_operator_commands(router):
     operator = session("operator")
     reset = protocol.encode_operator("reset", 1)
     for _ in range(N):
-        operator.put(keys.operator(W), reset)
+        put(operator, keys.operator(W), reset)
         for k in ALL_KEYS:
             if k != keys.operator(W):
-                operator.put(k, SPOOF)
-        server.put(keys.sensors(W, 0), b"s0")
+                put(operator, k, SPOOF)
+        put(server, keys.sensors(W, 0), b"s0")
     wait_for(lambda: boxes[keys.operator(W)].count() >= N, 10, "the operator's commands")
     wait_for(lambda: robot0.count() >= N, 10, "robot0's sensors")
     settle()
@@ -209,10 +216,10 @@ def test_the_monitor_only_reads(router):
     monitor = session("monitor")
     for _ in range(N):
         for k in ALL_KEYS:
-            monitor.put(k, SPOOF)
-        server.put(keys.world_state(W), b"w")
-        server.put(keys.sensors(W, 0), b"s0")
-        session("robot0").put(keys.cmd(W, 0), b"c0")  # the server's inbox is live
+            put(monitor, k, SPOOF)
+        put(server, keys.world_state(W), b"w")
+        put(server, keys.sensors(W, 0), b"s0")
+        put(session("robot0"), keys.cmd(W, 0), b"c0")  # the server's inbox is live
     wait_for(lambda: state.count() >= N and boxes[keys.cmd(W, 0)].count() >= N, 10, "the allowed traffic")
     settle()
     # the monitor reads the world state, and observes the rest of the world's traffic
@@ -232,8 +239,8 @@ def test_a_monitors_wildcard_hears_the_servers_publishers(router):
     _, session = router
     watch = Inbox(session("monitor"), keys.everything(W))  # the only subscriber
     server = session("server")
-    pubs = [
-        server.declare_publisher(keys.world_state(W)),
+    pubs = [  # the server's world-state publisher drops under congestion; here none may (see `put`)
+        server.declare_publisher(keys.world_state(W), congestion_control=zenoh.CongestionControl.BLOCK),
         transport.fast_publisher(server, keys.sensors(W, 1)),
     ]
     wait_for(lambda: all(transport.matched(p) for p in pubs), 10, "the monitor's wildcard")
@@ -260,7 +267,7 @@ def test_the_server_puts_only_sensors_and_the_world_state(router):
     settle()
     for _ in range(N):
         for k in ALL_KEYS:
-            server.put(k, b"x")
+            put(server, k, b"x")
     wait_for(lambda: watch.count() >= 3 * N, 10, "the server's sensors and world state")
     settle()
     allowed = {keys.sensors(W, 0), keys.sensors(W, 1), keys.world_state(W)}
@@ -290,7 +297,7 @@ def test_the_server_receives_every_allowed_message(router):
     }
     for _ in range(N):
         for k, sender in senders.items():
-            sender.put(k, b"ok")
+            put(sender, k, b"ok")
     wait_for(lambda: all(b.count() >= N for b in boxes.values()), 10, "every allowed message")
     settle()
     assert {k: b.count(k, b"ok") for k, b in boxes.items()} == {k: N for k in boxes}
@@ -380,8 +387,8 @@ def test_an_agents_telemetry_reaches_the_server_and_no_other_agent(router):
     settle()
     robot0 = session("robot0")
     for _ in range(N):
-        robot0.put(keys.telemetry(W, 0), b"t0")
-        robot0.put(keys.telemetry(W, 1), SPOOF)  # robot0 may not report for robot1
+        put(robot0, keys.telemetry(W, 0), b"t0")
+        put(robot0, keys.telemetry(W, 1), SPOOF)  # robot0 may not report for robot1
     wait_for(lambda: server.count() == N, 10, "the server's telemetry")
     settle()
     assert server.count(payload=b"t0") == N and server_other.count() == 0
