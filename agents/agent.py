@@ -17,7 +17,7 @@ from agents.membership import HOLDING, Membership
 from agents.model import RobotModel
 from swarm import arms
 from swarm.config import CONTROL_PERIOD_S, AgentConfig
-from swarm.protocol import SensorReading
+from swarm.messages import SensorReading
 from swarm.safety import TorqueLimiter
 
 DT = CONTROL_PERIOD_S  # the control period (s)

@@ -26,7 +26,7 @@ from agents.filters import LowPass
 from agents.model import RobotModel
 from agents.wrench_kernel import tare_step, wrist_wrench
 from swarm.config import WrenchEstimatorConfig
-from swarm.protocol import SensorReading
+from swarm.messages import SensorReading
 
 
 class Tare:

@@ -22,7 +22,7 @@ import pinocchio as pin
 from agents.filters import LowPass
 from agents.model import RobotModel
 from agents.rls import RLS
-from swarm.protocol import SensorReading
+from swarm.messages import SensorReading
 
 
 class InertialEstimator:

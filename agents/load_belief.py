@@ -37,7 +37,7 @@ from agents.model import RobotModel
 from agents.share_estimator import ShareEstimator
 from swarm import arms
 from swarm.config import LoadBelief, ShareEstimatorConfig
-from swarm.protocol import SensorReading
+from swarm.messages import SensorReading
 
 log = logging.getLogger(__name__)
 

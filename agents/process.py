@@ -28,7 +28,7 @@ import zenoh
 from agents.agent import Agent
 from agents.kernel_cache import warm
 from agents.telemetry import Telemetry
-from swarm import keys, protocol, transport
+from swarm import keys, protocol, transport, wire
 from swarm.config import MAX_ROBOTS, AgentConfig, agent_config
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
@@ -72,7 +72,7 @@ class Responder:
         """Answer one sensor message."""
         try:
             s = protocol.decode_sensors(payload, self.agent.joints)  # its own arm's joint count
-        except protocol.ProtocolError as exc:
+        except wire.ProtocolError as exc:
             self.rejected += 1
             if self.rejected == 1:
                 log.warning("swarm-agent %d: rejected sensor message: %s", self.agent.id, exc)

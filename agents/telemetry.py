@@ -10,7 +10,7 @@ import numpy as np
 
 from agents.agent import Action, Agent
 from agents.controller import DecoupledController
-from swarm import protocol
+from swarm import messages, telemetry_codec
 
 log = logging.getLogger("swarm.agent")
 
@@ -83,16 +83,16 @@ class Telemetry:
         return (self.n - 1) % 10 == 0
 
     def report(self, seq: int, t: float) -> bytes:
-        """The telemetry message (swarm/protocol.py) since the last one: the wrench estimate now,
+        """The telemetry message (swarm/telemetry_codec.py) since the last one: the wrench estimate now,
         the belief revisions and the context switches since (at most
-        `protocol.TELEMETRY_MAX_ROWS` of each; the rest wait for the next report)."""
+        `messages.TELEMETRY_MAX_ROWS` of each; the rest wait for the next report)."""
         a = self.agent
-        limit = protocol.TELEMETRY_MAX_ROWS
+        limit = messages.TELEMETRY_MAX_ROWS
         new = a.law.switches[self._reported_switches : self._reported_switches + limit]
         self._reported_switches += len(new)
-        switches = [protocol.Switch(e.t, e.source, e.target, e.dimension, e.wrench) for e in new]
+        switches = [messages.Switch(e.t, e.source, e.target, e.dimension, e.wrench) for e in new]
         beliefs, self._reported_beliefs = self.belief_log.since(self._reported_beliefs, limit)
-        return protocol.encode_telemetry(seq, t, a.wrench, beliefs, switches)
+        return telemetry_codec.encode_telemetry(seq, t, a.wrench, beliefs, switches)
 
     def _log_switches(self) -> None:
         a = self.agent

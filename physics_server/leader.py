@@ -24,7 +24,7 @@ import numpy as np
 
 from physics_server.world import World
 from swarm.config import LeaderLimits
-from swarm.protocol import LeaderPush
+from swarm.messages import LeaderPush
 
 WOBBLE_PHASES = np.array([0.0, np.pi / 2, np.pi])
 ERROR_LINES = 10  # rejected leader messages whose one-line error is kept; the rest are counted

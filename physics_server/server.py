@@ -31,7 +31,7 @@ from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
-from swarm import keys, protocol, transport
+from swarm import keys, protocol, telemetry_codec, transport, wire
 from swarm import record_format as fmt
 from swarm.config import ServerConfig, SwarmConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
@@ -267,8 +267,8 @@ def _serve(
             deferred.write()
             for i, payload in drained(telemetry_q):
                 try:
-                    rep = protocol.decode_telemetry(payload)
-                except protocol.ProtocolError as exc:
+                    rep = telemetry_codec.decode_telemetry(payload)
+                except wire.ProtocolError as exc:
                     with inbox.lock:
                         sim.rejected[exc.reason] += 1
                     continue
@@ -298,7 +298,7 @@ def _serve(
             for payload in drained(operator_q):
                 try:
                     cmd = protocol.decode_operator(payload)
-                except protocol.ProtocolError as exc:
+                except wire.ProtocolError as exc:
                     with inbox.lock:
                         sim.rejected[exc.reason] += 1
                     continue

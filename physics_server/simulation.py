@@ -25,7 +25,7 @@ from physics_server.leader import LeaderWrench
 from physics_server.safe_stop import Guards
 from physics_server.sensors import SensorModel
 from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
-from swarm import arms, protocol
+from swarm import arms, messages, protocol, wire
 from swarm.arms import MAX_JOINTS
 from swarm.config import LeaderLimits, SwarmConfig
 from swarm.internal_wrench import characteristic_length
@@ -180,7 +180,7 @@ class Simulation:
         if self.joining.any():
             handles = list(handles)
             for k in np.flatnonzero(self.joining & ~np.asarray(grasped)).tolist():
-                handles[k] = protocol.pack_array(w.handle_pose(k))
+                handles[k] = wire.pack_array(w.handle_pose(k))
         joints = self._joints
         return [
             protocol.encode_sensor_row(
@@ -207,7 +207,7 @@ class Simulation:
             return False
         try:
             msg = protocol.decode_command(payload, self._joints[i])  # its own arm's joint count
-        except protocol.ProtocolError as exc:
+        except wire.ProtocolError as exc:
             self.rejected[exc.reason] += 1
             if exc.reason == "nonfinite":
                 self.stop(i, "non-finite command")
@@ -270,7 +270,7 @@ class Simulation:
         try:
             msg = protocol.decode_leader(payload)
             check_leader_limits(msg, lim, self.world, now)
-        except protocol.ProtocolError as exc:
+        except wire.ProtocolError as exc:
             self.rejected[exc.reason] += 1
             return leader.reject(str(exc))
         if len(leader.pending) >= lim.max_pending and not (msg.action == "release" and msg.start <= now):
@@ -380,7 +380,7 @@ class Simulation:
         self.emit(GRASP, i, f"robot {i} takes hold of the load ({why})", {"why": why, "reach_m": dist})
         return None
 
-    def operator(self, cmd: protocol.OperatorCommand) -> str | None:
+    def operator(self, cmd: messages.OperatorCommand) -> str | None:
         """An operator's command (reset, release, grasp); a one-line error if refused."""
         if cmd.action == "release":
             return self.release_robot(cmd.robot)
@@ -619,7 +619,7 @@ def _load_geometry(world: World) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_leader_limits(
-    msg: protocol.LeaderPush, limits: LeaderLimits, world: World | None = None, now: float = 0.0
+    msg: messages.LeaderPush, limits: LeaderLimits, world: World | None = None, now: float = 0.0
 ) -> None:
     """Raise ProtocolError("range") if a leader push could exceed the configured limits at any tick.
 
@@ -634,17 +634,15 @@ def check_leader_limits(
     force = f + wobble
     if force > limits.max_force:
         what = f"up to {force:.1f} N (force {f:.1f} N + wobble {wobble:.1f} N)" if wobble else f"{f:.1f} N"
-        raise protocol.ProtocolError(
-            "range", f"leader force {what} exceeds the limit of {limits.max_force} N"
-        )
+        raise wire.ProtocolError("range", f"leader force {what} exceeds the limit of {limits.max_force} N")
     if np.linalg.norm(msg.point) > 10.0:
-        raise protocol.ProtocolError("range", "leader point is more than 10 m from the load")
+        raise wire.ProtocolError("range", "leader point is more than 10 m from the load")
     com = np.zeros(3)
     if world is not None:
         half, com = _load_geometry(world)
         if (np.abs(msg.point) > half + limits.point_margin_m).any():
             p, h = (", ".join(f"{v:.3f}" for v in a) for a in (msg.point, half))
-            raise protocol.ProtocolError(
+            raise wire.ProtocolError(
                 "range",
                 f"leader point ({p}) m is outside the load (half-sizes {h} m + {limits.point_margin_m} m)",
             )
@@ -654,19 +652,19 @@ def check_leader_limits(
         what = f"{t:.1f} N·m"
         if lever * force > 0:
             what = f"up to {moment:.1f} N·m about the CoM ({t:.1f} N·m + {lever:.3f} m × {force:.1f} N)"
-        raise protocol.ProtocolError(
+        raise wire.ProtocolError(
             "range", f"leader torque {what} exceeds the limit of {limits.max_torque} N·m"
         )
     if msg.duration != float("inf") and msg.duration > limits.max_duration:
-        raise protocol.ProtocolError(
+        raise wire.ProtocolError(
             "range", f"leader duration {msg.duration} s exceeds the limit of {limits.max_duration} s"
         )
     if msg.ramp < limits.min_ramp:
-        raise protocol.ProtocolError(
+        raise wire.ProtocolError(
             "range", f"leader ramp {msg.ramp} s is below the minimum of {limits.min_ramp} s"
         )
     if msg.start - now > limits.max_lead_s:
-        raise protocol.ProtocolError(
+        raise wire.ProtocolError(
             "range",
             f"leader start {msg.start} s is more than {limits.max_lead_s} s after the sim time {now:.3f} s",
         )

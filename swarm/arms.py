@@ -28,10 +28,10 @@ import numpy as np
 import pinocchio as pin
 
 from swarm.config import ROBOT_MODELS, ConfigError
-from swarm.protocol import JOINTS
+from swarm.messages import JOINTS
 from swarm.robot_description import share_dir
 
-MAX_JOINTS = JOINTS  # the wire's joint arrays (swarm/protocol.py): the most joints an arm here has
+MAX_JOINTS = JOINTS  # the wire's joint arrays (swarm/messages.py): the most joints an arm here has
 
 
 class ArmError(ConfigError):

@@ -1,7 +1,9 @@
-"""Wire messages: msgpack maps with a schema version; arrays travel as raw little-endian float64.
+"""Wire messages' codecs: msgpack maps with a schema version; arrays travel as raw little-endian
+float64. The records they decode into are in swarm/messages.py; the telemetry's codec is in
+swarm/telemetry_codec.py.
 
-Decoding is strict. Any problem raises `ProtocolError`, whose `reason` is one of `REASONS`, so a
-receiver can count rejections by reason and carry on.
+Decoding is strict. Any problem raises `ProtocolError` (swarm/wire.py), whose `reason` is one of
+`REASONS`, so a receiver can count rejections by reason and carry on.
 """
 
 from __future__ import annotations
@@ -9,210 +11,43 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
-import msgpack
 import numpy as np
 from numpy.typing import ArrayLike
 
 from swarm.config import DEFAULT_RAMP_S, DEFAULT_WOBBLE_PERIOD_S
-
-VERSION = 1
-REASONS = ("malformed", "version", "kind", "missing", "type", "length", "nonfinite", "range")
-AGENT_STATUSES = ("ok", "starting", "fault", "stopping")
-LEADER_FRAMES = ("world", "load")
-LEADER_KINDS = ("push", "release")
-OPERATOR_ACTIONS = ("reset", "release", "grasp")
-_F64 = np.dtype("<f8")
-
-
-class ProtocolError(ValueError):
-    """A message that cannot be accepted; `reason` names the kind of defect."""
-
-    def __init__(self, reason: str, message: str):
-        assert reason in REASONS, reason
-        super().__init__(message)
-        self.reason = reason
-
-
-def _packb(msg: dict[str, Any]) -> bytes:
-    out: bytes = msgpack.packb(msg)
-    return out
-
-
-def pack_array(a: ArrayLike) -> bytes:
-    return np.ascontiguousarray(a, dtype=_F64).tobytes()
-
-
-def _brief(value: Any) -> str:
-    """A received value for a rejection message: at most 40 characters, one line. (The builtin
-    repr is unbounded, and raises RecursionError on a list nested 1000 deep, a 1 kB message.)"""
-    import reprlib  # only ever needed for a rejection
-
-    shown = reprlib.repr(value)  # depth-limited, long strings and containers abridged
-    return shown if len(shown) <= 40 else shown[:37] + "..."
-
-
-def _unpack(msg: Any, kind: str) -> dict[str, Any]:
-    if not isinstance(msg, dict):
-        raise ProtocolError("malformed", f"{kind}: not a msgpack map")
-    if msg.get("v") != VERSION:
-        raise ProtocolError("version", f"{kind}: unsupported schema version {_brief(msg.get('v'))}")
-    if msg.get("kind") != kind:
-        raise ProtocolError("kind", f"expected a {kind} message, got {_brief(msg.get('kind'))}")
-    return msg
-
-
-def _loads(payload: bytes, kind: str) -> dict[str, Any]:
-    try:
-        msg = msgpack.unpackb(payload, raw=False, strict_map_key=True)
-    except Exception as exc:  # msgpack raises several unrelated types
-        raise ProtocolError("malformed", f"{kind}: undecodable msgpack ({type(exc).__name__})") from None
-    return _unpack(msg, kind)
-
-
-def _field(msg: dict[str, Any], kind: str, name: str) -> Any:
-    try:
-        return msg[name]
-    except KeyError:
-        raise ProtocolError("missing", f"{kind}: missing field {name!r}") from None
-
-
-def _array(msg: dict[str, Any], kind: str, name: str, n: int) -> np.ndarray:
-    raw = _field(msg, kind, name)
-    if not isinstance(raw, bytes):
-        raise ProtocolError("type", f"{kind}.{name}: expected float64 bytes, got {type(raw).__name__}")
-    if len(raw) != 8 * n:
-        raise ProtocolError("length", f"{kind}.{name}: expected {n} float64, got {len(raw)} bytes")
-    a = np.frombuffer(raw, dtype=_F64)
-    if not np.isfinite(a).all():
-        raise ProtocolError("nonfinite", f"{kind}.{name}: non-finite value")
-    return a
-
-
-def _bool(msg: dict[str, Any], kind: str, name: str, default: bool) -> bool:
-    """An optional true/false field."""
-    v = msg.get(name, default)
-    if type(v) is not bool:
-        raise ProtocolError("type", f"{kind}.{name}: expected true or false, got {type(v).__name__}")
-    return v
-
-
-def _int(msg: dict[str, Any], kind: str, name: str) -> int:
-    v = _field(msg, kind, name)
-    if not isinstance(v, int) or isinstance(v, bool):
-        raise ProtocolError("type", f"{kind}.{name}: expected an integer, got {type(v).__name__}")
-    if v < 0:
-        raise ProtocolError("range", f"{kind}.{name}: negative ({v})")
-    return v
-
-
-def _float(msg: dict[str, Any], kind: str, name: str, default: float | None = None) -> float:
-    if default is not None and name not in msg:
-        return default
-    v = _field(msg, kind, name)
-    if not isinstance(v, (int, float)) or isinstance(v, bool):
-        raise ProtocolError("type", f"{kind}.{name}: expected a number, got {type(v).__name__}")
-    if not math.isfinite(v):
-        raise ProtocolError("nonfinite", f"{kind}.{name}: non-finite value")
-    return float(v)
-
-
-def _choice(
-    msg: dict[str, Any], kind: str, name: str, choices: tuple[str, ...], default: str | None = None
-) -> str:
-    v = msg.get(name, default) if default is not None else _field(msg, kind, name)
-    if not isinstance(v, str):
-        raise ProtocolError("type", f"{kind}.{name}: expected a string, got {type(v).__name__}")
-    if v not in choices:
-        raise ProtocolError("range", f"{kind}.{name}: {_brief(v)} is not one of {', '.join(choices)}")
-    return v
-
-
-# --- records -------------------------------------------------------------------------------------
-
-
-class SensorReading(NamedTuple):
-    """One robot's local readings at tick `seq` (server → agent i)."""
-
-    seq: int  # tick
-    t: float  # s of sim time
-    grasp: bool  # the robot's own gripper is closed on the load
-    heading: float  # rad: the base's yaw in the shared reference frame (compass)
-    q: np.ndarray  # (n,) rad, its own arm's n joints
-    dq: np.ndarray  # (n,) rad/s
-    tau: np.ndarray  # (n,) N·m: joint torque sensors
-    ft: np.ndarray  # (6,) wrist [force N, torque N·m], sensor frame
-    gravity: np.ndarray  # (3,) unit gravity direction, base frame
-    base: np.ndarray  # (6,) odometry [x, y, yaw] since the start, [vx, vy, ω] own frame
-    # while the robot is asked to join the team and its grasp is open: where it sees its own
-    # handle on the load, the pose its TCP takes to grasp (7: position m, quaternion wxyz, base
-    # frame), as a hand camera would; None otherwise
-    handle: np.ndarray | None = None
-
-
-GRIPS = ("open", "close")  # what an agent may command its own gripper to do
-
-
-class Command(NamedTuple):
-    """Robot i's answer to tick `seq` (agent i → server)."""
-
-    seq: int
-    tau: np.ndarray  # (n,) N·m, its own arm's n joints
-    status: str  # one of AGENT_STATUSES
-    base: np.ndarray | None  # (3,) [vx, vy, ω] base velocity setpoint (m/s, rad/s), own frame
-    grip: str | None = None  # its own gripper: "close" on its handle, "open"; None: as it is
-
-
-class LeaderPush(NamedTuple):
-    """A leader's push or release (leader → server); see `encode_leader`."""
-
-    action: str  # "push" or "release"
-    force: np.ndarray  # (3,) N
-    torque: np.ndarray  # (3,) N·m
-    point: np.ndarray  # (3,) m: application point on the load, load frame
-    frame: str  # "world" or "load": the frame of force and torque
-    duration: float  # s from onset to the release ramp (inf: until released)
-    ramp: float  # s
-    start: float  # s of sim time (negative: as soon as received)
-    wobble: np.ndarray  # (3,) N: slowly varying force amplitudes
-    wobble_period: float  # s
-    until_angle: float  # rad: end once the load turned this far (0: never)
-    queued: bool = False  # begin when what is scheduled ends, instead of replacing it now
-
-
-class OperatorCommand(NamedTuple):
-    """An operator's command to the server (operator → server)."""
-
-    action: str  # one of OPERATOR_ACTIONS: "reset" unlatches a stopped robot; "release" opens
-    # its grasp (it leaves the team); "grasp" closes it again (it joins), if its hand is there
-    robot: int  # the robot it concerns
-
-
-class WorldState(NamedTuple):
-    """Ground truth for monitors (server → monitors)."""
-
-    seq: int
-    t: float
-    n: int
-    load_pose: np.ndarray  # (7,) [position m, quaternion wxyz], world
-    load_twist: np.ndarray  # (6,) [linear m/s, angular rad/s], world
-    leader_wrench: np.ndarray  # (6,) applied [force, torque about the CoM], world
-    hand_poses: np.ndarray  # (n, 7)
-    answering: int  # robots that answered recently
-    stopped: tuple[int, ...] = ()  # the robots in a safe stop
-    contexts: tuple[int, ...] = ()  # each robot's context as it last reported it (−1: not yet)
-    # the whole MuJoCo world, for a viewer that mirrors it (launch/viz/view.py): (nq,) joint
-    # positions, (nmocap, 3) and (nmocap, 4) mocap poses, and where the leader pushes (3,), world
-    qpos: np.ndarray = np.zeros(0)
-    mocap_pos: np.ndarray = np.zeros((0, 3))
-    mocap_quat: np.ndarray = np.zeros((0, 4))
-    leader_point: np.ndarray = np.zeros(3)
-
-
-WORLD_MAX_QPOS = 4096  # joint positions a world state may carry (16 robots on bases: about 200)
-WORLD_MAX_MOCAP = 256  # mocap bodies
-
+from swarm.messages import (
+    AGENT_STATUSES,
+    GRIPS,
+    JOINTS,
+    LEADER_FRAMES,
+    LEADER_KINDS,
+    OPERATOR_ACTIONS,
+    WORLD_MAX_MOCAP,
+    WORLD_MAX_QPOS,
+    Command,
+    LeaderPush,
+    OperatorCommand,
+    SensorReading,
+    WorldState,
+)
+from swarm.wire import (
+    _F64,
+    VERSION,
+    ProtocolError,
+    _array,
+    _bool,
+    _choice,
+    _field,
+    _float,
+    _int,
+    _ints,
+    _loads,
+    _optional_array,
+    _packb,
+    pack_array,
+)
 
 # --- sensors: server -> agent i ------------------------------------------------------------------
 
@@ -257,7 +92,6 @@ def encode_sensors(
     return _packb(msg)
 
 
-JOINTS = 7  # the joint arrays' length by default (a Panda's); an arm's own is n (swarm/arms.py)
 _SENSOR_ARRAYS = (("q", JOINTS), ("dq", JOINTS), ("tau", JOINTS), ("ft", 6), ("gravity", 3), ("base", 6))
 # One robot's six sensor arrays back to back, in `_SENSOR_ARRAYS` order, the joint arrays JOINTS
 # wide: a sender that keeps them in one row of this many float64 encodes its message from the
@@ -598,33 +432,6 @@ def decode_world_state(payload: bytes) -> WorldState:
     )
 
 
-def _optional_array(msg: dict[str, Any], kind: str, name: str, most: int, step: int) -> np.ndarray:
-    """An optional float64 array of at most `most` values, a multiple of `step` of them
-    (absent: empty), all finite."""
-    raw = msg.get(name, b"")
-    if not isinstance(raw, bytes):
-        raise ProtocolError("type", f"{kind}.{name}: expected float64 bytes, got {type(raw).__name__}")
-    if len(raw) % (8 * step) or len(raw) > 8 * most:
-        what = f"{len(raw)} bytes, not a multiple of {step} float64 up to {most}"
-        raise ProtocolError("length", f"{kind}.{name}: {what}")
-    a = np.frombuffer(raw, dtype=_F64)
-    if not np.isfinite(a).all():
-        raise ProtocolError("nonfinite", f"{kind}.{name}: non-finite value")
-    return a
-
-
-def _ints(msg: dict[str, Any], kind: str, name: str, most: int, lo: int, hi: int) -> tuple[int, ...]:
-    """An optional list of at most `most` integers in [lo, hi] (absent: empty)."""
-    v = msg.get(name, [])
-    if type(v) is not list or not all(type(x) is int for x in v):
-        raise ProtocolError("type", f"{kind}.{name}: expected a list of integers")
-    if len(v) > most:
-        raise ProtocolError("length", f"{kind}.{name}: {len(v)} values for {most} robots")
-    if not all(lo <= x <= hi for x in v):
-        raise ProtocolError("range", f"{kind}.{name}: expected integers in [{lo}, {hi}]")
-    return tuple(v)
-
-
 # --- the world's description: server -> monitors, on query -------------------------------------
 
 DESCRIPTION_MAX_BYTES = 1 << 20  # a resolved config is a few kB
@@ -649,93 +456,3 @@ def decode_description(payload: bytes) -> tuple[str, dict[str, Any]]:
     if not isinstance(tables, dict):
         raise ProtocolError("type", f"{k}.config: expected a map, got {type(tables).__name__}")
     return world, tables
-
-
-# --- telemetry: agent i -> server (into the record only; no agent may read it) -------------------
-
-TELEMETRY_MAX_ROWS = 16  # belief revisions or switches per message (10 ticks): more are refused
-_CAUSE_MAX = 16  # characters of a switch's cause (its dimension's name)
-
-
-class Switch(NamedTuple):
-    """A context switch as an agent reports it (agents/context_switch.py)."""
-
-    t: float  # s
-    source: int  # the context it left
-    target: int  # the context it entered
-    cause: str  # the dimension whose wrench was held past the threshold
-    wrench: float  # that wrench's value
-
-
-class Telemetry(NamedTuple):
-    """What an agent reports about itself at 100 Hz: its wrench estimate (None before it has
-    one), its load-belief revisions since the last report (K×5: t, mass, CoM in the TCP frame)
-    and its context switches since the last report."""
-
-    seq: int
-    t: float
-    wrench: np.ndarray | None  # (6,)
-    beliefs: np.ndarray  # (K, 5)
-    switches: tuple[Switch, ...]
-
-
-def encode_telemetry(
-    seq: int,
-    t: float,
-    wrench: ArrayLike | None,
-    beliefs: ArrayLike,
-    switches: tuple[Switch, ...] | list[Switch],
-) -> bytes:
-    b = np.asarray(beliefs, dtype=_F64).reshape(-1, 5)
-    msg: dict[str, Any] = {
-        "v": VERSION,
-        "kind": "telemetry",
-        "seq": seq,
-        "t": t,
-        "nb": int(b.shape[0]),
-        "beliefs": pack_array(b),
-        "switches": [
-            [float(s.t), int(s.source), int(s.target), str(s.cause), float(s.wrench)] for s in switches
-        ],
-    }
-    if wrench is not None:
-        msg["wrench"] = pack_array(wrench)
-    return _packb(msg)
-
-
-def _switch(raw: Any) -> Switch:
-    k = "telemetry"
-    if not isinstance(raw, list) or len(raw) != 5:
-        raise ProtocolError("type", f"{k}.switches: each is [t, from, to, cause, wrench], got {_brief(raw)}")
-    t, source, target, cause, wrench = raw
-    row = {"t": t, "from": source, "to": target, "wrench": wrench}
-    out = Switch(
-        _float(row, k, "t"), _int(row, k, "from"), _int(row, k, "to"), cause, _float(row, k, "wrench")
-    )
-    if not isinstance(cause, str) or not 0 < len(cause) <= _CAUSE_MAX:
-        raise ProtocolError(
-            "range", f"{k}.switches: a cause is 1 to {_CAUSE_MAX} characters, got {_brief(cause)}"
-        )
-    if max(out.source, out.target) > 64:
-        raise ProtocolError("range", f"{k}.switches: context index above 64")
-    return out
-
-
-def decode_telemetry(payload: bytes) -> Telemetry:
-    k = "telemetry"
-    m = _loads(payload, k)
-    nb = _int(m, k, "nb")
-    switches = _field(m, k, "switches")
-    if not isinstance(switches, list):
-        raise ProtocolError("type", f"{k}.switches: expected a list, got {type(switches).__name__}")
-    if nb > TELEMETRY_MAX_ROWS or len(switches) > TELEMETRY_MAX_ROWS:
-        raise ProtocolError(
-            "range", f"{k}: more than {TELEMETRY_MAX_ROWS} beliefs or switches in one message"
-        )
-    return Telemetry(
-        seq=_int(m, k, "seq"),
-        t=_float(m, k, "t"),
-        wrench=_array(m, k, "wrench", 6) if "wrench" in m else None,
-        beliefs=_array(m, k, "beliefs", 5 * nb).reshape(nb, 5),
-        switches=tuple(_switch(s) for s in switches),
-    )

@@ -26,7 +26,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from swarm.internal_wrench import decompose
-from swarm.protocol import Telemetry
+from swarm.messages import Telemetry
 
 RECORD_FILE = "record.mcap"
 PROFILE = "force-swarm"

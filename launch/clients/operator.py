@@ -7,19 +7,19 @@ from __future__ import annotations
 from pathlib import Path
 
 from launch.clients import server as server_client
-from swarm import keys, protocol
+from swarm import keys, messages, protocol
 from swarm.config import MAX_ROBOTS
 from swarm.errors import UsageError
 
 
 def operator_message(action: str, robot: int) -> bytes:
-    """An operator's `action` (protocol.OPERATOR_ACTIONS) for robot `robot`: "reset" its safe
+    """An operator's `action` (messages.OPERATOR_ACTIONS) for robot `robot`: "reset" its safe
     stop, "release" its grasp (it leaves the team), "grasp" the load again (it joins); the id
     must be 0 … MAX_ROBOTS − 1."""
     if not 0 <= robot < MAX_ROBOTS:
         raise UsageError(f"robot must be between 0 and {MAX_ROBOTS - 1}, got {robot}")
-    if action not in protocol.OPERATOR_ACTIONS:
-        raise UsageError(f"unknown operator action {action!r} ({', '.join(protocol.OPERATOR_ACTIONS)})")
+    if action not in messages.OPERATOR_ACTIONS:
+        raise UsageError(f"unknown operator action {action!r} ({', '.join(messages.OPERATOR_ACTIONS)})")
     return protocol.encode_operator(action, robot)
 
 

@@ -19,7 +19,7 @@ from launch.run.plan import agent_configs, script_messages
 from launch.scenarios.scenario import Scenario
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
-from swarm import protocol
+from swarm import protocol, telemetry_codec
 from swarm import record_format as fmt
 
 
@@ -57,7 +57,7 @@ def run_inprocess(
                 telemetry[i].record(s.t, action, 0.0)
                 if telemetry[i].report_due():
                     msg, events = fmt.agent_report(
-                        i, protocol.decode_telemetry(telemetry[i].report(s.seq, s.t))
+                        i, telemetry_codec.decode_telemetry(telemetry[i].report(s.seq, s.t))
                     )
                     sink.agent_log(i, s.t, msg)
                     for e in events:

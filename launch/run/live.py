@@ -14,7 +14,7 @@ from launch.run.launcher import Placement, Swarm
 from launch.run.processes import Child
 from launch.run.text import counted
 from launch.scenarios.scenario import Scenario
-from swarm import keys, protocol
+from swarm import keys, messages, protocol, wire
 
 FOXGLOVE_PORT = 8765  # `swarm launch --foxglove`'s default: the Foxglove app's own default
 
@@ -36,14 +36,14 @@ class Status:
     """Latest world state, from the monitoring topic, and the load's pose when it was first seen."""
 
     def __init__(self):
-        self.state: protocol.WorldState | None = None
+        self.state: messages.WorldState | None = None
         self.first_pose: np.ndarray | None = None
         self.prev: tuple[float, float] | None = None
 
     def __call__(self, sample: Any) -> None:
         try:
             state = protocol.decode_world_state(sample.payload.to_bytes())
-        except protocol.ProtocolError:
+        except wire.ProtocolError:
             return
         if self.first_pose is None:
             self.first_pose = state.load_pose.copy()

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from swarm import keys, protocol
+from swarm import keys, messages, protocol, wire
 from swarm.config import LeaderLimits
 from swarm.errors import SwarmError, UsageError
 
@@ -195,7 +195,7 @@ class Mirror:
     def __init__(self, nq: int, nmocap: int):
         self.nq, self.nmocap = nq, nmocap
         self.lock = threading.Lock()
-        self.state: protocol.WorldState | None = None
+        self.state: messages.WorldState | None = None
         self.arrived = -math.inf  # time.monotonic() of the latest
         self.received = 0
         self.rejected = 0
@@ -206,10 +206,10 @@ class Mirror:
             s = protocol.decode_world_state(sample.payload.to_bytes())
             if s.qpos.shape != (self.nq,) or s.mocap_pos.shape != (self.nmocap, 3):
                 shape = f"{s.qpos.shape[0]} joint positions and {s.mocap_pos.shape[0]} mocap bodies"
-                raise protocol.ProtocolError("length", f"world state of another world ({shape})")
+                raise wire.ProtocolError("length", f"world state of another world ({shape})")
             if s.mocap_quat.shape != (self.nmocap, 4) or len(s.contexts) not in (0, s.n):
-                raise protocol.ProtocolError("length", "world state with mismatched mocap or contexts")
-        except protocol.ProtocolError as exc:
+                raise wire.ProtocolError("length", "world state with mismatched mocap or contexts")
+        except wire.ProtocolError as exc:
             with self.lock:
                 self.rejected += 1
                 if self.why is None:
@@ -220,13 +220,13 @@ class Mirror:
             self.state, self.arrived = s, time.monotonic()
             self.received += 1
 
-    def latest(self) -> tuple[protocol.WorldState | None, float]:
+    def latest(self) -> tuple[messages.WorldState | None, float]:
         """(the latest state, seconds since it arrived)."""
         with self.lock:
             return self.state, time.monotonic() - self.arrived
 
 
-def pose(world: World, s: protocol.WorldState, hands: list[np.ndarray]) -> None:
+def pose(world: World, s: messages.WorldState, hands: list[np.ndarray]) -> None:
     """Set `world` to the state `s`: joints, mocap bodies, kinematics, and each robot's hand in
     the colour of its context (red once stopped)."""
     import mujoco
@@ -248,7 +248,7 @@ def pose(world: World, s: protocol.WorldState, hands: list[np.ndarray]) -> None:
         m.geom_rgba[geoms] = context_rgba(max(int(ctx), 0), i in stopped)
 
 
-def status_text(s: protocol.WorldState | None, n: int, rtf: float, drag: str) -> tuple[str, str]:
+def status_text(s: messages.WorldState | None, n: int, rtf: float, drag: str) -> tuple[str, str]:
     """The overlay's two columns: names and values."""
     if s is None:
         return "world", "waiting for the world state..."
@@ -316,7 +316,7 @@ def describe(session: Any, world: str, timeout: float = DESCRIPTION_S) -> dict[s
                 continue
             try:
                 name, tables = protocol.decode_description(reply.ok.payload.to_bytes())
-            except protocol.ProtocolError as exc:
+            except wire.ProtocolError as exc:
                 raise ViewError(f"the server's description of world {world!r} is unreadable: {exc}") from None
             if name == world:
                 return tables

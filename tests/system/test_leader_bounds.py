@@ -15,7 +15,7 @@ import zenoh
 from conftest import free_port, read_pids, wait_dead, wait_for
 
 from launch.run.record import read_record, trajectory
-from swarm import keys, protocol, transport
+from swarm import keys, messages, protocol, transport
 
 W = "default"
 MAX_FORCE, MAX_TORQUE = 40.0, 6.0  # lowered, so that a push at both limits is harmless to hold
@@ -28,7 +28,7 @@ class Watch:
 
     def __init__(self, out):
         self.session = transport.open_from_file(out / "zenoh" / "monitor.json5")
-        self.states: list[protocol.WorldState] = []
+        self.states: list[messages.WorldState] = []
         self.lock = threading.Lock()
         self.sub = self.session.declare_subscriber(keys.world_state(W), self._on)
 

@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from agents.guiding_wrench import WristWrench
 from agents.model import GRAVITY, RobotModel
-from swarm.protocol import SensorReading
+from swarm.messages import SensorReading
 
 DT = 0.001
 

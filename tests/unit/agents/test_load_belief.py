@@ -21,7 +21,7 @@ from agents.model import RobotModel
 from launch.run.inprocess import run_inprocess
 from launch.scenarios.scenario import load_scenario
 from swarm.config import LoadBelief, WrenchEstimatorConfig
-from swarm.protocol import SensorReading
+from swarm.messages import SensorReading
 from swarm.robot_description import NEUTRAL_Q
 
 DT = 0.001

@@ -11,7 +11,7 @@ import pytest
 from launch.scenarios.scenario import load_scenario
 from physics_server.leader import LeaderWrench
 from physics_server.simulation import build_world
-from swarm import protocol
+from swarm import messages, protocol
 
 DT = 0.001
 COM = (0.02, -0.01, 0.005)
@@ -22,7 +22,7 @@ def make_world(com=(0.0, 0.0, 0.0)):
     return build_world(load_scenario("hold", robots=1, sets=sets).config)
 
 
-def leader_msg(**kw) -> protocol.LeaderPush:
+def leader_msg(**kw) -> messages.LeaderPush:
     """A leader message as the server gets it: encoded and decoded through the protocol."""
     return protocol.decode_leader(protocol.encode_leader(**kw))
 
@@ -211,7 +211,7 @@ def test_submit_keeps_the_message_and_orders_by_start(world):
     lw.submit(late, now=0.0)
     lw.submit(early, now=0.0)
     assert [m.start for m in lw.pending] == [0.2, 0.3]
-    assert all(isinstance(m, protocol.LeaderPush) for m in lw.pending)
+    assert all(isinstance(m, messages.LeaderPush) for m in lw.pending)
     np.testing.assert_array_equal(lw.pending[0].force, [2.0, 0.0, 0.0])
     assert late.start == 0.3  # submitted records are not changed in place
 

@@ -13,7 +13,7 @@ from launch.run.plan import script_messages
 from launch.scenarios.scenario import load_scenario, scenario_names
 from physics_server.leader import ERROR_LINES, LeaderWrench, TokenBucket, clamp_wrench
 from physics_server.simulation import Simulation, check_leader_limits
-from swarm import protocol
+from swarm import protocol, wire
 from swarm.config import MAX_ROBOTS, ConfigError, LeaderLimits, SwarmConfig, from_table
 
 DT = 0.001
@@ -63,7 +63,7 @@ def test_wobble_bound_holds_at_any_phase():
     limits = LeaderLimits(max_force=10.0)
     ok = protocol.decode_leader(push(force=(3.0, 4.0, 0.0), wobble=(3.0, 0.0, 4.0)))
     check_leader_limits(ok, limits)  # 5 + 5 = 10 N
-    with pytest.raises(protocol.ProtocolError) as info:
+    with pytest.raises(wire.ProtocolError) as info:
         check_leader_limits(ok._replace(wobble=np.array([3.0, 0.0, 4.001])), limits)
     assert info.value.reason == "range" and "wobble" in str(info.value)
 
@@ -124,7 +124,7 @@ def test_a_far_future_start_is_refused():
     assert sim.leader_message(push(force=(1.0, 0, 0), start=60.11), lim) is not None
     m = protocol.decode_leader(push(start=5.0))
     check_leader_limits(m, LeaderLimits(max_lead_s=5.0))
-    with pytest.raises(protocol.ProtocolError):
+    with pytest.raises(wire.ProtocolError):
         check_leader_limits(m, LeaderLimits(max_lead_s=4.9))
     check_leader_limits(m, LeaderLimits(max_lead_s=4.9), now=1.0)
 

@@ -10,7 +10,7 @@ import pytest
 from launch.run.plan import agent_configs
 from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation
-from swarm import arms, protocol
+from swarm import arms, protocol, wire
 from swarm import record_format as fmt
 
 MODELS = ("panda", "xarm7", "ur5", "kinova")
@@ -48,7 +48,7 @@ def test_each_robots_sensors_go_out_with_its_own_joint_count(sim):
         n = int(w.joint_counts[i])
         s = protocol.decode_sensors(payload, n)
         np.testing.assert_allclose(s.q, w.data.qpos[w.robots[i].qpos], atol=1e-12)
-        with pytest.raises(protocol.ProtocolError) as err:
+        with pytest.raises(wire.ProtocolError) as err:
             protocol.decode_sensors(payload, 13 - n)  # the other arm's count
         assert err.value.reason == "length"
 

@@ -8,7 +8,7 @@ import pytest
 
 from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation, check_leader_limits
-from swarm import protocol
+from swarm import protocol, wire
 from swarm.config import LeaderLimits
 
 
@@ -82,10 +82,10 @@ def test_the_configs_own_limits_apply_by_default():
 def test_check_leader_limits_on_a_decoded_push():
     push = protocol.decode_leader(protocol.encode_leader(force=(3.0, 4.0, 0.0), ramp=0.01))
     check_leader_limits(push, LeaderLimits(max_force=5.0))  # at the limit: accepted
-    with pytest.raises(protocol.ProtocolError) as info:
+    with pytest.raises(wire.ProtocolError) as info:
         check_leader_limits(push, LeaderLimits(max_force=4.9))
     assert info.value.reason == "range" and "5.0 N" in str(info.value)
-    with pytest.raises(protocol.ProtocolError) as info:
+    with pytest.raises(wire.ProtocolError) as info:
         check_leader_limits(push, LeaderLimits(min_ramp=0.05))
     assert "ramp" in str(info.value)
 

@@ -8,8 +8,8 @@ import msgpack
 import numpy as np
 import pytest
 
-from swarm import protocol
-from swarm.protocol import ProtocolError
+from swarm import messages, protocol, wire
+from swarm.wire import ProtocolError
 
 RNG = np.random.default_rng(1234)
 Q, DQ, TAU = RNG.normal(size=7), RNG.normal(size=7), RNG.normal(size=7)
@@ -98,7 +98,7 @@ def assert_raw_arrays(payload: bytes, arrays: dict) -> None:
 def test_sensors_round_trip():
     payload = sensors_payload()
     s = protocol.decode_sensors(payload)
-    assert isinstance(s, protocol.SensorReading)
+    assert isinstance(s, messages.SensorReading)
     fields = {"seq", "t", "grasp", "q", "dq", "tau", "ft", "gravity", "base", "heading", "handle"}
     assert set(s._fields) == fields
     assert s.seq == 42 and s.t == 0.042 and s.grasp is True and s.handle is None
@@ -107,26 +107,26 @@ def test_sensors_round_trip():
     for name, value in (("q", Q), ("dq", DQ), ("tau", TAU), ("ft", FT), ("gravity", GRAVITY)):
         np.testing.assert_array_equal(getattr(s, name), value)
     assert_raw_arrays(payload, {"q": Q, "dq": DQ, "tau": TAU, "ft": FT, "gravity": GRAVITY})
-    assert raw(payload)["v"] == protocol.VERSION and raw(payload)["kind"] == "sensors"
+    assert raw(payload)["v"] == wire.VERSION and raw(payload)["kind"] == "sensors"
 
 
 def test_sensors_grasp_flag_is_strict():
     msg = raw(sensors_payload())
     msg["grasp"] = 1
-    with pytest.raises(protocol.ProtocolError) as e:
+    with pytest.raises(wire.ProtocolError) as e:
         protocol.decode_sensors(msgpack.packb(msg))
     assert e.value.reason == "type"
     del msg["grasp"]
-    with pytest.raises(protocol.ProtocolError) as e:
+    with pytest.raises(wire.ProtocolError) as e:
         protocol.decode_sensors(msgpack.packb(msg))
     assert e.value.reason == "missing"
 
 
-@pytest.mark.parametrize("status", protocol.AGENT_STATUSES)
+@pytest.mark.parametrize("status", messages.AGENT_STATUSES)
 def test_command_round_trip(status):
     payload = protocol.encode_command(9, TAU, status)
     c = protocol.decode_command(payload)
-    assert isinstance(c, protocol.Command)
+    assert isinstance(c, messages.Command)
     assert c.seq == 9 and c.status == status and c.base is None
     np.testing.assert_array_equal(c.tau, TAU)
     assert_raw_arrays(payload, {"tau": TAU})
@@ -135,7 +135,7 @@ def test_command_round_trip(status):
 def test_leader_push_round_trip():
     payload = leader_payload()
     m = protocol.decode_leader(payload)
-    assert isinstance(m, protocol.LeaderPush)
+    assert isinstance(m, messages.LeaderPush)
     assert m.action == "push" and m.frame == "load"
     assert (m.duration, m.ramp, m.start) == (0.75, 0.125, 1.5)
     np.testing.assert_array_equal(m.force, [10.0, -5.0, 2.5])
@@ -168,7 +168,7 @@ def test_world_state_round_trip():
     pose, twist, wrench = RNG.normal(size=7), RNG.normal(size=6), RNG.normal(size=6)
     payload = protocol.encode_world_state(11, 0.011, pose, twist, wrench, HANDS, 3)
     w = protocol.decode_world_state(payload)
-    assert isinstance(w, protocol.WorldState)
+    assert isinstance(w, messages.WorldState)
     assert (w.seq, w.t, w.n, w.answering) == (11, 0.011, 4, 3)
     np.testing.assert_array_equal(w.load_pose, pose)
     np.testing.assert_array_equal(w.load_twist, twist)
@@ -260,7 +260,7 @@ def test_every_rejection_message_is_one_line():
 
 
 def test_reasons_are_the_documented_set():
-    assert {b[3] for b in BAD} == set(protocol.REASONS)
+    assert {b[3] for b in BAD} == set(wire.REASONS)
 
 
 def test_world_state_carries_the_whole_world_for_a_viewer():
@@ -287,7 +287,7 @@ def test_world_state_carries_the_whole_world_for_a_viewer():
 @pytest.mark.parametrize(
     "field, raw, reason",
     [
-        ("qpos", b"\x00" * 8 * (protocol.WORLD_MAX_QPOS + 1), "length"),
+        ("qpos", b"\x00" * 8 * (messages.WORLD_MAX_QPOS + 1), "length"),
         ("mocap_pos", b"\x00" * 8 * 4, "length"),  # not rows of three
         ("mocap_quat", np.array([1.0, 0, 0, np.nan]).tobytes(), "nonfinite"),
         ("qpos", [0.0, 1.0], "type"),
@@ -299,7 +299,7 @@ def test_world_state_rejects_a_bad_world_pose(field, raw, reason):
         protocol.encode_world_state(1, 0.0, np.zeros(7), np.zeros(6), np.zeros(6), HANDS, 4)
     )
     msg[field] = raw
-    with pytest.raises(protocol.ProtocolError) as e:
+    with pytest.raises(wire.ProtocolError) as e:
         protocol.decode_world_state(msgpack.packb(msg))
     assert e.value.reason == reason and field in str(e.value)
 
@@ -316,7 +316,7 @@ def test_description_round_trip_and_bad_ones():
         b"\x00" * (protocol.DESCRIPTION_MAX_BYTES + 1),
     ]
     for payload in bad:
-        with pytest.raises(protocol.ProtocolError):
+        with pytest.raises(wire.ProtocolError):
             protocol.decode_description(payload)
 
 
@@ -359,10 +359,10 @@ def test_a_sensor_message_decodes_with_its_arms_own_joint_count(n):
 
 @pytest.mark.parametrize("sent,own", [(7, 6), (6, 7)])
 def test_joint_arrays_of_another_length_than_the_receivers_arm_are_refused(sent, own):
-    with pytest.raises(protocol.ProtocolError) as err:
+    with pytest.raises(wire.ProtocolError) as err:
         protocol.decode_sensors(_sensors(sent), own)
     assert err.value.reason == "length" and f"expected {own} float64" in str(err.value)
-    with pytest.raises(protocol.ProtocolError) as err:
+    with pytest.raises(wire.ProtocolError) as err:
         protocol.decode_command(protocol.encode_command(1, np.zeros(sent)), own)
     assert err.value.reason == "length" and "cmd.tau" in str(err.value)
 

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm import protocol
+from swarm import messages, telemetry_codec
 from swarm import record_format as fmt
 
 
 def test_an_agents_report_becomes_its_log_and_its_switch_events():
     sink = fmt.MemorySink()
     beliefs = np.array([[0.10, 2.0, 0.0, 0.0, 0.05], [0.11, 2.01, 0.0, 0.0, 0.05]])
-    switch = protocol.Switch(0.105, 0, 1, "tx", -3.25)
+    switch = messages.Switch(0.105, 0, 1, "tx", -3.25)
     for seq, t, b, sw in ((0, 0.0, np.zeros((0, 5)), ()), (10, 0.01, beliefs, (switch,))):
-        report = protocol.decode_telemetry(protocol.encode_telemetry(seq, t, np.full(6, t), b, sw))
+        report = telemetry_codec.decode_telemetry(
+            telemetry_codec.encode_telemetry(seq, t, np.full(6, t), b, sw)
+        )
         msg, events = fmt.agent_report(2, report)
         sink.agent_log(2, t, msg)
         for e in events:

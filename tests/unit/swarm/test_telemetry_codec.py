@@ -12,8 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from swarm import protocol
-from swarm.protocol import ProtocolError, Switch
+from swarm import messages, telemetry_codec, wire
+from swarm.messages import Switch
+from swarm.wire import ProtocolError
 
 FUZZ = settings(database=None, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -36,10 +37,14 @@ def valid(**over):
 def test_round_trip_is_exact():
     beliefs = np.array([[0.5, 2.0, 0.01, -0.02, 0.03], [0.51, 2.1, 0.0, 0.0, 0.0]])
     sw = (Switch(1.234, 0, 1, "tx", -7.5), Switch(2.0, 1, 0, "fz", 0.25))
-    r = protocol.decode_telemetry(protocol.encode_telemetry(7, 0.52, np.arange(6.0), beliefs, sw))
+    r = telemetry_codec.decode_telemetry(
+        telemetry_codec.encode_telemetry(7, 0.52, np.arange(6.0), beliefs, sw)
+    )
     assert r.seq == 7 and r.t == 0.52 and r.switches == sw
     assert np.array_equal(r.wrench, np.arange(6.0)) and np.array_equal(r.beliefs, beliefs)
-    none = protocol.decode_telemetry(protocol.encode_telemetry(0, 0.0, None, np.zeros((0, 5)), []))
+    none = telemetry_codec.decode_telemetry(
+        telemetry_codec.encode_telemetry(0, 0.0, None, np.zeros((0, 5)), [])
+    )
     assert none.wrench is None and none.beliefs.shape == (0, 5) and none.switches == ()
 
 
@@ -47,8 +52,8 @@ def test_round_trip_is_exact():
     "over, reason",
     [
         ({"nb": 2}, "length"),
-        ({"nb": protocol.TELEMETRY_MAX_ROWS + 1}, "range"),
-        ({"switches": [[0.0, 0, 1, "tx", 1.0]] * (protocol.TELEMETRY_MAX_ROWS + 1)}, "range"),
+        ({"nb": messages.TELEMETRY_MAX_ROWS + 1}, "range"),
+        ({"switches": [[0.0, 0, 1, "tx", 1.0]] * (messages.TELEMETRY_MAX_ROWS + 1)}, "range"),
         ({"switches": [[0.0, 0, 1, "x" * 17, 1.0]]}, "range"),
         ({"switches": [[0.0, 0, 1, "", 1.0]]}, "range"),
         ({"switches": [[0.0, 0, 1, 5, 1.0]]}, "range"),
@@ -65,7 +70,7 @@ def test_round_trip_is_exact():
 )
 def test_defects_are_refused_with_their_reason(over, reason):
     with pytest.raises(ProtocolError) as e:
-        protocol.decode_telemetry(valid(**over))
+        telemetry_codec.decode_telemetry(valid(**over))
     assert e.value.reason == reason, str(e.value)
     assert len(str(e.value)) < 200 and "\n" not in str(e.value)
 
@@ -74,15 +79,15 @@ def _check(payload: bytes) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            r = protocol.decode_telemetry(payload)
+            r = telemetry_codec.decode_telemetry(payload)
         except ProtocolError as exc:
-            assert exc.reason in protocol.REASONS
+            assert exc.reason in wire.REASONS
             assert len(str(exc)) < 200 and "\n" not in str(exc)
             return
     assert math.isfinite(r.t) and r.seq >= 0
-    assert r.beliefs.shape[1] == 5 and len(r.beliefs) <= protocol.TELEMETRY_MAX_ROWS
+    assert r.beliefs.shape[1] == 5 and len(r.beliefs) <= messages.TELEMETRY_MAX_ROWS
     assert np.isfinite(r.beliefs).all() and (r.wrench is None or np.isfinite(r.wrench).all())
-    assert len(r.switches) <= protocol.TELEMETRY_MAX_ROWS
+    assert len(r.switches) <= messages.TELEMETRY_MAX_ROWS
     for s in r.switches:
         assert math.isfinite(s.t) and math.isfinite(s.wrench) and 0 <= s.source <= 64 and 0 <= s.target <= 64
         assert isinstance(s.cause, str) and 0 < len(s.cause) <= 16
