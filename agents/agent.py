@@ -16,7 +16,8 @@ from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.membership import HOLDING, Membership
 from agents.model import RobotModel
 from swarm import arms
-from swarm.config import CONTROL_PERIOD_S, AgentConfig
+from swarm.config import CONTROL_PERIOD_S
+from swarm.config_agent import AgentConfig
 from swarm.messages import SensorReading
 from swarm.safety import TorqueLimiter
 

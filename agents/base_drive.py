@@ -14,7 +14,7 @@ import pinocchio as pin
 from numba import njit
 
 from agents.model import GRAVITY, RobotModel
-from swarm.config import BaseDriveConfig
+from swarm.config_agent import BaseDriveConfig
 
 
 @njit(cache=True, nogil=True)

@@ -18,7 +18,7 @@ import pinocchio as pin
 from agents.law_kernel import self_motion
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
-from swarm.config import BaselineGains, DecoupledGains
+from swarm.config_agent import BaselineGains, DecoupledGains
 
 if TYPE_CHECKING:
     from agents.context_switch import Switch

@@ -17,7 +17,8 @@ import numpy as np
 from numba import njit
 
 from agents.filters import LowPass, low_pass
-from swarm.config import CONTROL_PERIOD_S, SwitchConfig
+from swarm.config import CONTROL_PERIOD_S
+from swarm.config_agent import SwitchConfig
 
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
 

@@ -53,7 +53,7 @@ from agents.law_kernel import decoupled_law
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
 from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
-from swarm.config import AgentConfig, DecoupledGains, SwitchConfig
+from swarm.config_agent import AgentConfig, DecoupledGains, SwitchConfig
 
 _ZERO3 = np.zeros(3)
 

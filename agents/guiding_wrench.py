@@ -25,7 +25,7 @@ from agents.fastmath import solve
 from agents.filters import LowPass
 from agents.model import RobotModel
 from agents.wrench_kernel import tare_step, wrist_wrench
-from swarm.config import WrenchEstimatorConfig
+from swarm.config_agent import WrenchEstimatorConfig
 from swarm.messages import SensorReading
 
 

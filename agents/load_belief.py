@@ -36,7 +36,7 @@ from agents.inertial_estimator import InertialEstimator
 from agents.model import RobotModel
 from agents.share_estimator import ShareEstimator
 from swarm import arms
-from swarm.config import LoadBelief, ShareEstimatorConfig
+from swarm.config_agent import LoadBelief, ShareEstimatorConfig
 from swarm.messages import SensorReading
 
 log = logging.getLogger(__name__)

@@ -44,7 +44,7 @@ import pinocchio as pin
 
 from agents.baselines import HoldController
 from agents.model import RobotModel
-from swarm.config import BaselineGains, MembershipConfig
+from swarm.config_agent import BaselineGains, MembershipConfig
 
 HOLDING, AWAY, APPROACH, TARE, INSERT, CLOSE = ("holding", "away", "approach", "tare", "insert", "close")
 STILL_MPS = 0.01  # m/s: a hand this slow relative to its handle is still (for the tare)

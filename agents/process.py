@@ -29,7 +29,8 @@ from agents.agent import Agent
 from agents.kernel_cache import warm
 from agents.telemetry import Telemetry
 from swarm import keys, protocol, transport, wire
-from swarm.config import MAX_ROBOTS, AgentConfig, agent_config
+from swarm.config import MAX_ROBOTS, agent_config
+from swarm.config_agent import AgentConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
 log = logging.getLogger("swarm.agent")

@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from agents.model import GRAVITY
-from swarm.config import ShareEstimatorConfig
+from swarm.config_agent import ShareEstimatorConfig
 
 # entries of the estimator's state and of its constants (`integrate`)
 MASS, MISSING_LP, QUIET, SETTLED, HELD = range(5)  # HELD: ticks a force residual has persisted

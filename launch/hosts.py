@@ -33,7 +33,8 @@ from pathlib import Path
 from launch.run.launcher import Placement, endpoint
 from launch.run.processes import Child
 from launch.scenarios.scenario import Scenario, load_scenario
-from swarm.config import DEFAULT_PORT, ConfigError
+from swarm.config import DEFAULT_PORT
+from swarm.config_tables import ConfigError
 from swarm.errors import one_line_errors
 
 SCENARIO = "hold"

@@ -27,7 +27,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from swarm.config import ROBOT_MODELS, ConfigError
+from swarm.config_agent import ROBOT_MODELS
+from swarm.config_tables import ConfigError
 from swarm.messages import JOINTS
 from swarm.robot_description import share_dir
 
@@ -102,7 +103,7 @@ ARMS: dict[str, ArmSpec] = {
 }
 
 
-assert tuple(sorted(ARMS)) == ROBOT_MODELS, "swarm.config.ROBOT_MODELS must name the arms described here"
+assert tuple(sorted(ARMS)) == ROBOT_MODELS, "config_agent.ROBOT_MODELS must name the arms described here"
 
 
 class Arm(NamedTuple):

@@ -7,7 +7,7 @@ import os
 import sys
 from collections.abc import Callable
 
-from swarm.config import ConfigError
+from swarm.config_tables import ConfigError
 from swarm.robot_description import DescriptionNotFound
 
 

@@ -29,7 +29,7 @@ from launch.run.inprocess import run_inprocess
 from launch.run.plan import agent_configs
 from launch.scenarios.scenario import load_scenario
 from swarm import protocol
-from swarm.config import AgentConfig
+from swarm.config_agent import AgentConfig
 
 SCENARIOS = ("fig2", "fig4", "fig5")  # fig5: a team member on a mobile base, estimating its share
 

@@ -25,7 +25,9 @@ import numpy as np
 
 from agents.agent import Agent
 from swarm import protocol
-from swarm.config import AgentConfig, agent_config, to_table
+from swarm.config import agent_config
+from swarm.config_agent import AgentConfig
+from swarm.config_tables import to_table
 
 FIXTURE = Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "agent_replay.npz"
 SPANS_S = {"fig2": 2.0, "fig4": 2.5, "fig5": 3.0}  # s of each run kept (from its start)

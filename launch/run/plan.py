@@ -14,7 +14,9 @@ import numpy as np
 
 from launch.scenarios.scenario import Scenario, event_duration, event_ramp, event_wobble_period
 from swarm import protocol
-from swarm.config import AgentConfig, SwarmConfig, to_table
+from swarm.config import SwarmConfig
+from swarm.config_agent import AgentConfig
+from swarm.config_tables import to_table
 
 
 def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]:

@@ -1,6 +1,6 @@
 """`swarm config SCENARIO`: a scenario's resolved configuration, every `--set` key with its value,
-its default and what it means (the comment beside its field in swarm/config.py or
-launch/scenarios/scenario.py, which starts with its unit where it has one)."""
+its default and what it means (the comment beside its field in swarm/config.py,
+swarm/config_agent.py or launch/scenarios/scenario.py, which starts with its unit where it has one)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import typing
 from typing import Any, NamedTuple
 
 from launch.scenarios.scenario import TABLES, Scenario
-from swarm.config import defaults_table, table_fields, to_table
+from swarm.config_tables import defaults_table, table_fields, to_table
 
 _FIELD_LINE = re.compile(r"^\s+(\w+):[^#]*?(?:#\s*(.*))?$")
 

@@ -23,17 +23,13 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from swarm.config import (
-    DEFAULT_RAMP_S,
-    DEFAULT_WOBBLE_PERIOD_S,
-    SECTIONS,
+from swarm.config import DEFAULT_RAMP_S, DEFAULT_WOBBLE_PERIOD_S, SECTIONS, SwarmConfig, set_key
+from swarm.config_tables import (
     ConfigError,
-    SwarmConfig,
     coerce,
     defaults_table,
     from_table,
     one_of,
-    set_key,
     table_fields,
     to_table,
 )

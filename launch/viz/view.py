@@ -376,7 +376,8 @@ def run_view(
     from launch.viz.render import hand_geoms, lower_floor
     from physics_server.simulation import build_world
     from swarm import transport
-    from swarm.config import ConfigError, SwarmConfig
+    from swarm.config import SwarmConfig
+    from swarm.config_tables import ConfigError
 
     check_display()
     stop = stop or threading.Event()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.context_switch import ContextSwitch
-from swarm.config import SwitchConfig
+from swarm.config_agent import SwitchConfig
 
 DT = 0.001
 D0, D1 = "111001", "010110"  # the key task (eq. 14): roll is null in d0, task in d1

@@ -16,7 +16,8 @@ from agents.law_kernel import decoupled_law, null_basis
 from agents.model import RobotModel
 from agents.nullspace import NullBasis, choose_split
 from launch.scenarios.scenario import load_scenario
-from swarm.config import AgentConfig, DecoupledGains, SwitchConfig, agent_config, parse_context
+from swarm.config import agent_config
+from swarm.config_agent import AgentConfig, DecoupledGains, SwitchConfig, parse_context
 from swarm.robot_description import NEUTRAL_Q
 
 CONTEXTS = ["110001", "000110", "111001", "010110", "101010", "000000", "111110"]

@@ -20,7 +20,7 @@ from agents.load_belief import (
 from agents.model import RobotModel
 from launch.run.inprocess import run_inprocess
 from launch.scenarios.scenario import load_scenario
-from swarm.config import LoadBelief, WrenchEstimatorConfig
+from swarm.config_agent import LoadBelief, WrenchEstimatorConfig
 from swarm.messages import SensorReading
 from swarm.robot_description import NEUTRAL_Q
 

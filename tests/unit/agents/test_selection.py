@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from agents.selection import follows_yaw, heading_R_base, horizontal_projector, selection
-from swarm.config import parse_context
+from swarm.config_agent import parse_context
 
 
 def context(text: str) -> np.ndarray:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from agents.share_estimator import GRAVITY, ShareEstimator
-from swarm.config import ConfigError, ShareEstimatorConfig
+from swarm.config_agent import ShareEstimatorConfig
+from swarm.config_tables import ConfigError
 
 
 def test_share_estimator_takes_over_force_and_perpendicular_moment_rate_limited():

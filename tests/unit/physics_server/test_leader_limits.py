@@ -14,7 +14,8 @@ from launch.scenarios.scenario import load_scenario, scenario_names
 from physics_server.leader import ERROR_LINES, LeaderWrench, TokenBucket, clamp_wrench
 from physics_server.simulation import Simulation, check_leader_limits
 from swarm import protocol, wire
-from swarm.config import MAX_ROBOTS, ConfigError, LeaderLimits, SwarmConfig, from_table
+from swarm.config import MAX_ROBOTS, LeaderLimits, SwarmConfig
+from swarm.config_tables import ConfigError, from_table
 
 DT = 0.001
 NO_RATE = dict(max_rate_hz=1e9, rate_burst=1_000_000)  # rate limit out of the way

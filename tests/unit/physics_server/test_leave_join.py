@@ -15,7 +15,7 @@ from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import Simulation
 from swarm import protocol
 from swarm import record_format as fmt
-from swarm.config import ConfigError
+from swarm.config_tables import ConfigError
 
 LEAVE_JOIN = ["world.leave_robot=3", "world.leave_s=1.0", "world.join_s=2.0"]
 

@@ -7,23 +7,18 @@ import logging
 
 import pytest
 
-from swarm import config
-from swarm.config import (
+from swarm import config_agent
+from swarm.config import LoadConfig, SensorNoise, SwarmConfig, agent_config
+from swarm.config_agent import (
     PAPER_GAINS,
     AgentConfig,
     BaselineGains,
-    ConfigError,
     DecoupledGains,
-    LoadConfig,
-    SensorNoise,
-    SwarmConfig,
     SwitchConfig,
-    agent_config,
-    defaults_table,
     parse_context,
-    to_table,
     with_preset,
 )
+from swarm.config_tables import ConfigError, defaults_table, to_table
 
 
 def test_agent_config_defaults():
@@ -156,7 +151,7 @@ def test_switch_needs_a_context():
 
 def test_gamma_warning(caplog, monkeypatch):
     # the warning may be given once per process and value: start this test with none given yet
-    monkeypatch.setattr(config, "_WARNED_GAMMAS", set(), raising=False)
+    monkeypatch.setattr(config_agent, "_WARNED_GAMMAS", set(), raising=False)
     with caplog.at_level(logging.WARNING, logger="swarm.config"):
         DecoupledGains(gamma=2.0)
     assert "gamma = 2.0 <= 2" in caplog.text
@@ -216,4 +211,4 @@ def test_an_unknown_robot_model_is_refused_in_one_line_naming_the_known_ones(tab
 def test_the_model_names_here_are_the_arms_described():
     from swarm import arms
 
-    assert tuple(arms.arm_names()) == config.ROBOT_MODELS
+    assert tuple(arms.arm_names()) == config_agent.ROBOT_MODELS

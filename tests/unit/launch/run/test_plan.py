@@ -14,7 +14,8 @@ from launch.run.plan import agent_configs, script_messages, write_agent_configs
 from launch.scenarios.scenario import load_scenario
 from physics_server.simulation import build_world
 from swarm import protocol
-from swarm.config import AgentConfig, to_table
+from swarm.config_agent import AgentConfig
+from swarm.config_tables import to_table
 
 
 def configs(name: str, robots: int | None = None, sets=()):

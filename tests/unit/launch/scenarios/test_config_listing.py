@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from launch.scenarios.config_listing import lines, listing
 from launch.scenarios.scenario import TABLES, load_scenario
-from swarm.config import keys_of
+from swarm.config_tables import keys_of
 
 
 def test_every_key_is_listed_and_each_one_is_a_key_that_set_takes():

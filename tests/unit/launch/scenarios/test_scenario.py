@@ -7,7 +7,9 @@ import dataclasses
 import pytest
 
 from launch.scenarios.scenario import Checks, Scenario, Variant, load_scenario
-from swarm.config import AgentConfig, ConfigError, LoadConfig, SwarmConfig, TeamConfig, defaults_table
+from swarm.config import LoadConfig, SwarmConfig, TeamConfig
+from swarm.config_agent import AgentConfig
+from swarm.config_tables import ConfigError, defaults_table
 
 
 def config_error(*args, **kw) -> str:
