@@ -9,9 +9,10 @@ from typing import NamedTuple
 import numpy as np
 
 from agents.base_drive import BaseDrive
-from agents.controller import Observation, make_law
+from agents.controller import make_law
 from agents.guiding_wrench import make_estimator
 from agents.kernel_cache import warm
+from agents.law_interface import Observation
 from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.membership import HOLDING, Membership
 from agents.model import RobotModel

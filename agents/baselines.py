@@ -22,7 +22,7 @@ from swarm.config_agent import BaselineGains, DecoupledGains
 
 if TYPE_CHECKING:
     from agents.context_switch import Switch
-    from agents.controller import Observation
+    from agents.law_interface import Observation
 
 
 class _Share:

@@ -38,17 +38,16 @@ its dynamically consistent inverse,
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
-
 import numpy as np
 import pinocchio as pin
 
 from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_blend import ContextBlend
-from agents.context_switch import ContextSwitch, Switch
+from agents.context_switch import ContextSwitch
 from agents.damping_bound import DampingScale, damping_scale
 from agents.filters import SlewLimit
+from agents.law_interface import ControlLaw, Observation
 from agents.law_kernel import decoupled_law
 from agents.model import RobotModel
 from agents.nullspace import NullBasis
@@ -56,37 +55,6 @@ from agents.selection import follows_yaw, heading_R_base, horizontal_projector, 
 from swarm.config_agent import AgentConfig, DecoupledGains, SwitchConfig
 
 _ZERO3 = np.zeros(3)
-
-
-class Observation(NamedTuple):
-    """What a law reads each tick, besides the model."""
-
-    t: float  # s
-    q: np.ndarray  # (n,) rad
-    dq: np.ndarray  # (n,) rad/s
-    ddq: np.ndarray  # (n,) rad/s², from the wrench estimator's filtered q̇
-    wrench: np.ndarray  # (6,) estimated external wrench at the TCP, base frame [N, N·m]
-    heading: float  # rad: the base's yaw in the shared frame
-
-
-class ControlLaw(Protocol):
-    switches: list[Switch]
-
-    def start(self, model: RobotModel, obs: Observation) -> None:
-        """Called once, with the model updated at the first reading."""
-
-    def torque(self, model: RobotModel, obs: Observation) -> np.ndarray:
-        """Joint torque for this tick, compensation included."""
-
-    def base_follows(self) -> tuple[np.ndarray, bool]:
-        """The horizontal directions (2×2 projector, base frame) and whether yaw a mobile base
-        follows."""
-
-    def set_share_mass(self, m: float) -> None:
-        """A new belief about the load share (kg)."""
-
-    def set_grasp(self, closed: bool) -> None:
-        """The robot's own grasp, as its sensors show it: closed on the load, or open."""
 
 
 class DecoupledController:

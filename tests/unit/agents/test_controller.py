@@ -11,7 +11,8 @@ import pytest
 from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController
 from agents.context_blend import ContextBlend, Phase
-from agents.controller import DecoupledController, Observation, make_law
+from agents.controller import DecoupledController, make_law
+from agents.law_interface import Observation
 from agents.law_kernel import decoupled_law, null_basis
 from agents.model import RobotModel
 from agents.nullspace import NullBasis, choose_split
