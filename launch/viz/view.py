@@ -231,7 +231,7 @@ def pose(world: World, s: messages.WorldState, hands: list[np.ndarray]) -> None:
     the colour of its context (red once stopped)."""
     import mujoco
 
-    from launch.viz.render import context_rgba
+    from launch.viz.scene import context_rgba
 
     m, d = world.model, world.data
     d.qpos[:] = s.qpos
@@ -369,11 +369,11 @@ def run_view(
         world_name: the world's name (its keys' prefix).
         gains: the drag's spring (default DragGains()).
         fps: frames per second the mirror is updated at (the viewer draws at its own rate).
-        camera: the initial camera, a preset of launch/viz/render.py (iso, side, front, top).
+        camera: the initial camera, a preset of launch/viz/scene.py (iso, side, front, top).
         synthetic: a drag as if by the mouse (tests, demos).
         stop: set from another thread (a signal) to close the window.
     """
-    from launch.viz.render import hand_geoms, lower_floor
+    from launch.viz.scene import hand_geoms, lower_floor
     from physics_server.simulation import build_world
     from swarm import transport
     from swarm.config import SwarmConfig
@@ -455,7 +455,7 @@ def _loop(
 ) -> int:
     import mujoco
 
-    from launch.viz.render import add_leader_arrows, camera_of
+    from launch.viz.scene import add_leader_arrows, camera_of
 
     m, n = world.model, world.layout.n
     limits = link.limits if link is not None else LeaderLimits()
@@ -539,7 +539,7 @@ def _close(viewer: Any, timeout: float = 5.0) -> None:
 # --- the command ----------------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """`swarm view [--world W] [--zenoh-config FILE --leader-config FILE | --connect EP] ...`."""
-    from launch.viz.render import PRESETS
+    from launch.viz.scene import PRESETS
 
     p.add_argument("--world", default=keys.DEFAULT_WORLD, help="the world's name (default: the one running)")
     p.add_argument("--connect", help="tcp/HOST:PORT of a world without access control")

@@ -53,12 +53,13 @@ def test_a_process_that_imported_mujoco_first_still_renders_headless(gl):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     code = (
         "import mujoco\n"
-        "from launch import render as rd\n"
+        "from launch.viz import render as rd\n"
+        "from launch.viz import scene\n"
         "from launch.scenarios.scenario import load_scenario\n"
         "from physics_server.simulation import build_world\n"
         "w = build_world(load_scenario('hold', robots=1).config)\n"
         "with rd.Renderer(w, (64, 48)) as r:\n"
-        "    print(r.backend, r.render(rd.snapshot(w)).std() > 10)\n"
+        "    print(r.backend, r.render(scene.snapshot(w)).std() > 10)\n"
     )
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr

@@ -72,7 +72,7 @@ def display(tmp_path):
 
 
 def hand_pixels(rgb: np.ndarray) -> int:
-    """Pixels in the colour of context 0's hands (blue, launch/viz/render.py CONTEXT_RGBA[0])."""
+    """Pixels in the colour of context 0's hands (blue, launch/viz/scene.py CONTEXT_RGBA[0])."""
     r, g, b = (rgb[..., k].astype(int) for k in range(3))
     return int(((b > 150) & (b > r + 60) & (b > g + 20)).sum())
 

@@ -17,6 +17,7 @@ from launch.run.record import Record
 from launch.scenarios.scenario import load_scenario
 from launch.viz import gl_backend as gl
 from launch.viz import render as rd
+from launch.viz import scene
 from physics_server.simulation import build_world
 from swarm import record_format as fmt
 from swarm.errors import UsageError
@@ -56,66 +57,6 @@ def test_size_and_fps_are_validated_in_one_line():
     for bad in (0, -1, 241, math.nan, math.inf):
         with pytest.raises(UsageError, match="--fps"):
             rd.check_fps(bad)
-
-
-def test_font_scale_grows_with_the_frame():
-    assert rd.font_scale(540) == 150 and rd.font_scale(120) == 50 and rd.font_scale(1080) == 300
-    assert rd.font_scale(2160) == 300 and rd.font_scale(16) == 50
-
-
-def test_line_box_and_the_arrows_sit_on_the_load_surface():
-    box = (np.zeros(3), np.eye(3), np.array([0.7, 0.25, 0.03]))
-    assert rd.line_box(np.zeros(3), np.array([1.0, 0, 0]), *box) == pytest.approx((-0.7, 0.7))
-    assert rd.line_box(np.array([0, 1.0, 0]), np.array([1.0, 0, 0]), *box) is None
-    tail, head = rd.force_arrow(np.zeros(3), np.array([20.0, 0, 0]), box)
-    np.testing.assert_allclose(head, [-0.7, 0, 0])  # the force pushes in at the -x end
-    np.testing.assert_allclose(tail, [-0.9, 0, 0])  # 0.01 m/N
-    tail, head = rd.force_arrow(np.zeros(3), np.array([0, 0, -1000.0]), box)
-    assert np.linalg.norm(head - tail) == pytest.approx(rd.FORCE_ARROW_MAX)
-    tail, head = rd.torque_arrow(np.zeros(3), np.array([3.0, 0, 0]), box)
-    np.testing.assert_allclose(tail, [0.7, 0, 0])
-    np.testing.assert_allclose(head, [0.85, 0, 0])  # 0.05 m/N·m
-    assert rd.force_arrow(np.zeros(3), np.array([0.01, 0, 0]), box) is None
-    assert rd.torque_arrow(np.zeros(3), np.zeros(3), box) is None
-    R = np.array([[0, -1.0, 0], [1, 0, 0], [0, 0, 1]])  # turned 90° about z
-    _, head = rd.force_arrow(np.zeros(3), np.array([0, 5.0, 0]), (np.zeros(3), R, box[2]))
-    np.testing.assert_allclose(head, [0, -0.7, 0], atol=1e-12)
-
-
-def test_hand_colours_by_context_and_stop():
-    assert rd.context_rgba(0, False) != rd.context_rgba(1, False)
-    assert rd.context_rgba(len(rd.CONTEXT_RGBA), False) == rd.context_rgba(0, False)
-    assert rd.context_rgba(1, True) == rd.STOPPED_RGBA
-
-
-def _state(n: int = 2, t: float = 12.345, wrench=(0.0,) * 6, contexts=None, stopped=None) -> rd.FrameState:
-    return rd.FrameState(
-        t,
-        np.zeros(3),
-        np.zeros((0, 3)),
-        np.zeros((0, 4)),
-        np.array(wrench, float),
-        np.zeros(3),
-        np.array(contexts or [0] * n),
-        np.array(stopped or [False] * n),
-    )
-
-
-def test_overlay_and_legend_text():
-    assert rd.overlay_text(_state()) == "t = 12.35 s"
-    assert rd.overlay_text(_state(wrench=(3, 4, 0, 0, 0, 2))) == "t = 12.35 s\nleader 5.0 N, 2.00 Nm"
-    assert rd.overlay_text(_state(wrench=(3, 4, 0, 0, 0, 2)), leader=False) == "t = 12.35 s"
-    two = _state(contexts=[0, 1], stopped=[False, True])
-    assert rd.legend_text(two) == "r0 context 0\nr1 STOPPED"
-    assert rd.legend_text(two, per_line=2) == "r0 context 0   r1 STOPPED"
-
-
-def test_text_only_where_there_is_room():
-    assert rd.overlay_layout(120, 18, 4) == (False, 0)  # the time only
-    assert rd.overlay_layout(240, 18, 4) == (True, 0)
-    assert rd.overlay_layout(540, 28, 4) == (True, 1)
-    assert rd.overlay_layout(540, 28, 16) == (True, 4)  # room for 5 lines: 4 robots a line
-    assert rd.overlay_layout(540, 28, 0) == (True, 0)
 
 
 # --- the record's timeline ------------------------------------------------------------------------------
@@ -201,7 +142,7 @@ def changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def test_a_frame_shows_the_world(renderer, world):
-    img = renderer.render(rd.snapshot(world))
+    img = renderer.render(scene.snapshot(world))
     assert img.shape == (SIZE[1], SIZE[0], 3) and img.dtype == np.uint8
     assert img.std() > 20  # not blank
     orange = (img[..., 0] > 150) & (img[..., 1] > 70) & (img[..., 1] < 170) & (img[..., 2] < 90)
@@ -214,16 +155,16 @@ def test_frames_follow_a_simulated_run(renderer):
     sim, _, _ = run_inprocess(scn)
     world = sim.world
     with rd.Renderer(world, SIZE, backend=renderer.backend) as r:
-        start = r.render(rd.snapshot(world))
+        start = r.render(scene.snapshot(world))
         world.data.qpos[world.load_qpos : world.load_qpos + 3] += [0.15, 0.1, 0.05]
         for rob in world.robots:
             world.data.qpos[rob.qpos[:4]] += 0.3
-        moved = r.render(rd.snapshot(world))
+        moved = r.render(scene.snapshot(world))
     assert start.std() > 20 and changed(start, moved).sum() > 500
 
 
 def test_the_leader_force_and_torque_draw_arrows(renderer, world):
-    base = rd.snapshot(world)
+    base = scene.snapshot(world)
     point = world.data.xipos[world.load_body]
 
     def leader(*wrench: float) -> np.ndarray:
@@ -244,7 +185,7 @@ def test_the_leader_force_and_torque_draw_arrows(renderer, world):
 
 
 def test_a_hand_changes_colour_with_its_context_and_turns_red_when_stopped(renderer, world):
-    base = rd.snapshot(world)
+    base = scene.snapshot(world)
     ctx0 = renderer.render(base)
     ctx1 = renderer.render(base._replace(contexts=np.array([1, 0, 0, 0])))
     stop = renderer.render(base._replace(stopped=np.array([False, False, True, False])))
@@ -261,17 +202,17 @@ def test_a_hand_changes_colour_with_its_context_and_turns_red_when_stopped(rende
 
 
 def test_the_time_is_written_on_the_frame(renderer, world):
-    a = renderer.render(rd.snapshot(world)._replace(t=0.0))
-    b = renderer.render(rd.snapshot(world)._replace(t=12.34))
+    a = renderer.render(scene.snapshot(world)._replace(t=0.0))
+    b = renderer.render(scene.snapshot(world)._replace(t=12.34))
     rows = np.flatnonzero(changed(a, b).any(axis=1))
     assert len(rows) and rows.max() < SIZE[1] // 4  # only the top-left overlay changed
 
 
 def test_camera_presets_differ_and_unknown_names_are_refused(renderer, world):
     frames = {}
-    for name in rd.PRESETS:
+    for name in scene.PRESETS:
         with rd.Renderer(world, SIZE, camera=name, backend=renderer.backend) as r:
-            frames[name] = r.render(rd.snapshot(world))
+            frames[name] = r.render(scene.snapshot(world))
             assert frames[name].std() > 15
     names = list(frames)
     for i, a in enumerate(names):

@@ -168,7 +168,7 @@ def test_the_mirror_keeps_states_of_its_world_and_counts_the_rest():
 
 
 def test_posing_the_world_from_a_state_colours_the_hands(world):
-    from launch.viz.render import CONTEXT_RGBA, STOPPED_RGBA, hand_geoms
+    from launch.viz.scene import CONTEXT_RGBA, STOPPED_RGBA, hand_geoms
 
     m = world.model
     hands = hand_geoms(m, world.layout.n)
