@@ -17,7 +17,7 @@ import pytest
 from conftest import alive, free_port, read_pids, wait_dead, wait_for
 
 from launch.run.record import read_record
-from launch.viz import view
+from launch.viz import drag
 from swarm import record_format as fmt
 from swarm.config import LeaderLimits
 
@@ -155,5 +155,5 @@ def test_the_window_draws_the_team_and_a_drag_pushes_the_load_where_it_was_dragg
     assert abs(dx[1]) < 0.3 * dx[0] and abs(dx[2]) < 0.3 * dx[0], dx
     # renewed while the "mouse" held on, released when it let go: pushes for the drag's 4 s
     # (sim time), and no longer than the drag and one push's hold
-    assert 3.0 < t1 - t0 < 4.0 + view.HOLD_S + view.RELEASE_RAMP_S + 0.1, (t0, t1)
+    assert 3.0 < t1 - t0 < 4.0 + drag.HOLD_S + drag.RELEASE_RAMP_S + 0.1, (t0, t1)
     assert all(not alive(p) for p in (launch.pid, dragger.pid))
