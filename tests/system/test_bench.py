@@ -9,7 +9,7 @@ from pathlib import Path
 
 from conftest import alive, swarm
 
-from launch.bench.transport import VARIANTS
+from launch.bench.transport_variants import VARIANTS
 
 
 def test_bench_transport_measures_every_variant(tmp_path):
@@ -37,7 +37,7 @@ def _bench_children() -> list[int]:
             cmd = (proc / "cmdline").read_bytes().split(b"\0")
         except (OSError, ValueError):
             continue
-        if b"launch.bench.transport" in cmd and proc.name.isdigit() and alive(int(proc.name)):
+        if b"launch.bench.transport_variants" in cmd and proc.name.isdigit() and alive(int(proc.name)):
             out.append(int(proc.name))
     return out
 
