@@ -13,7 +13,7 @@ import numpy as np
 
 from swarm.config import MAX_ROBOTS
 
-# The TCP's reach and height at the grasp pose come from the URDF (`simulation.tcp_offset`); the
+# The TCP's reach and height at the grasp pose come from the URDF (`build.tcp_offset`); the
 # spacing between bases is `robots.spacing` (swarm.config.TeamConfig).
 MIN_BASE_RADIUS = 0.6  # m from the load centre to a base
 PLATE_THICKNESS = 0.04  # m

@@ -6,7 +6,7 @@ over its ramp, so the wrench never steps (a step makes controller torques jump p
 1 N·m/tick limit, docs/control-law.md).
 
 The server checks each push's worst case against `LeaderLimits` before it is scheduled
-(`physics_server/simulation.py::check_leader_limits`). As a last guard, `update` scales the
+(`physics_server/leader_limits.py::check_leader_limits`). As a last guard, `update` scales the
 applied wrench down whenever its force or its moment about the CoM would still exceed
 `max_force` or `max_torque`, and counts it (`clamps`). A blend of two wrenches within the limits
 is within them too, so the guard only acts on a push that was not checked, or on a load whose

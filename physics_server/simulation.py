@@ -8,9 +8,6 @@ each answer (checked and held), `step()` (every held command limited and applied
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import math
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any, Protocol
@@ -18,23 +15,20 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
-from physics_server.grasp_pose import grasp_pose
+from physics_server.build import build_world, team_limiter
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
-from physics_server.layout import LAYOUTS
 from physics_server.leader import LeaderWrench
+from physics_server.leader_limits import check_leader_limits
+from physics_server.leave_join import LeaveJoin
 from physics_server.safe_stop import Guards
 from physics_server.sensors import SensorModel
-from physics_server.world import TIMESTEP, LoadSpec, World, panda_spec
-from swarm import arms, messages, protocol, wire
+from physics_server.world import TIMESTEP
+from swarm import messages, protocol, wire
 from swarm.arms import MAX_JOINTS
 from swarm.config import LeaderLimits, SwarmConfig
 from swarm.internal_wrench import characteristic_length
 from swarm.protocol import SENSOR_ROW
-from swarm.record_format import GRASP, JOIN, LEADER_PUSH, RELEASE, RESET, STOP, Event, Sample
-from swarm.safety import TeamTorqueLimiter
-
-REGRASP_SOFT_S = 0.1  # s: the time constant a weld that closes again starts from
-REGRASP_RAMP_S = 0.3  # s: and how long it takes to stiffen to the configured one
+from swarm.record_format import GRASP, LEADER_PUSH, RELEASE, RESET, STOP, Event, Sample
 
 
 class RecordSink(Protocol):
@@ -45,59 +39,7 @@ class RecordSink(Protocol):
     def event(self, e: Event) -> None: ...
 
 
-def tcp_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The Panda's TCP position (3,) and orientation (3, 3) in its base frame at configuration q,
-    from MuJoCo's own kinematics."""
-    m = panda_spec().compile()
-    d = mujoco.MjData(m)
-    d.qpos[:7] = q
-    mujoco.mj_kinematics(m, d)
-    b = m.body("panda_hand_tcp").id
-    return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
-
-
-def tcp_offset(q: np.ndarray) -> np.ndarray:
-    """TCP position in the base frame at configuration q, from MuJoCo's own kinematics."""
-    return tcp_pose(q)[0]
-
-
-@functools.cache
-def _grasp_q(name: str, target: tuple[float, ...], approach: tuple[float, ...]) -> np.ndarray:
-    return grasp_pose(name, np.array(target), np.array(approach)).q
-
-
-def build_world(cfg: SwarmConfig) -> World:
-    """The run's world. The layout's geometry comes from the Panda's grasp configuration
-    (`robots.grasp_q`): every robot's TCP at the same point of its base frame, its tool axis the
-    same way. A Panda stands at `robots.grasp_q` itself; every other arm at its own
-    configuration there, found by inverse kinematics (physics_server/grasp_pose.py)."""
-    q = np.array(cfg.robots.grasp_q)
-    tcp, R = tcp_pose(q)
-    team = cfg.robots
-    layout = LAYOUTS[team.layout](team.count, q, float(tcp[0]), float(tcp[2]), spacing=team.spacing)
-    target, approach = tuple(float(v) for v in tcp), tuple(float(v) for v in R[:, 2])
-    placements = tuple(
-        dataclasses.replace(p, model=name, q_grasp=q if name == "panda" else _grasp_q(name, target, approach))
-        for p, name in zip(layout.placements, cfg.models)
-    )
-    layout = dataclasses.replace(layout, placements=placements)
-    load = LoadSpec(cfg.load_mass, np.array(cfg.load.com), layout.load_half_size)
-    return World(layout, load, cfg.world, cfg.robot)
-
-
-def team_limiter(world: World) -> TeamTorqueLimiter:
-    """The torque limiter of a team of the world's arms: each robot's joints limited to its own
-    URDF's effort limits, and its rate to its model's (swarm/arms.py)."""
-    limits = np.zeros((world.layout.n, MAX_JOINTS))
-    rates = np.zeros(world.layout.n)
-    for i, name in enumerate(world.models):
-        a = arms.arm(name)
-        limits[i, : a.n] = a.torque_limits
-        rates[i] = a.spec.rate_nm_per_tick
-    return TeamTorqueLimiter(world.layout.n, limits, rates)
-
-
-class Simulation:
+class Simulation(LeaveJoin):
     def __init__(self, cfg: SwarmConfig, seed: int = 0, sink: RecordSink | None = None):
         """Args:
         cfg: the run's configuration.
@@ -241,18 +183,6 @@ class Simulation:
             self._grip(i, msg.grip)
         return True
 
-    def _grip(self, i: int, grip: str) -> None:
-        """Robot i's own gripper command: "open" lets go; "close" takes hold if its hand is at
-        its handle (within `world.grasp_reach_m` and `grasp_reach_rad`), else nothing closes
-        and it is counted (`grips_refused`)."""
-        grasped = self.world.grasped(i)
-        if grip == "open" and grasped:
-            self.release_robot(i, "its own gripper")
-        elif grip == "close" and not grasped:
-            err = self._take_hold(i, "its own gripper")
-            if err is not None:
-                self.grips_refused[i] += 1
-
     def leader_message(self, payload: bytes, limits: LeaderLimits | None = None) -> str | None:
         """Schedule a leader push; returns a one-line error if rejected.
 
@@ -330,54 +260,6 @@ class Simulation:
         if not self.guards.unlatch(i, self.time, self.tick):
             return f"robot {i} is not stopped"
         self.emit(RESET, i, f"robot {i} reset by the operator")
-        return None
-
-    # --- the team: helpers leave and join ------------------------------------------------------
-    def release_robot(self, i: int, why: str = "by the operator") -> str | None:
-        """Open robot i's grasp: it lets go of the load and leaves the team (its agent sees its
-        own grasp open, nothing else). A one-line error if it cannot."""
-        if not 0 <= i < self.n:
-            return self._no_robot(i)
-        if not self.world.grasped(i):
-            return f"robot {i} holds nothing to let go of"
-        self.world.open_grasp(i)
-        self.released[i] += 1
-        self.emit(RELEASE, i, f"robot {i} lets go of the load ({why})", {"why": why})
-        return None
-
-    def grasp_robot(self, i: int, why: str = "by the operator") -> str | None:
-        """Ask robot i to join: if its hand is at its handle (within `world.grasp_reach_m` and
-        `grasp_reach_rad`), its grasp closes now; else its sensors show it its handle until its
-        own gripper closes there (the agent approaches, tares and closes, agents/membership.py).
-        A one-line error if it cannot be asked."""
-        if not 0 <= i < self.n:
-            return self._no_robot(i)
-        if self.world.grasped(i):
-            return f"robot {i} holds the load already"
-        if self.guards.stopped[i]:
-            return f"robot {i} is in a safe stop; reset it first"
-        if self._take_hold(i, why) is None:
-            return None
-        if not self.joining[i]:
-            self.joining[i] = True
-            dist, _ = self.world.grasp_error(i)
-            self.emit(JOIN, i, f"robot {i} is asked to join ({why}); its hand is {100 * dist:.1f} cm away")
-        return None
-
-    def _take_hold(self, i: int, why: str) -> str | None:
-        """Close robot i's grasp if its hand is at its handle; the one-line reason if not."""
-        wc = self.cfg.world
-        dist, angle = self.world.grasp_error(i)
-        if dist > wc.grasp_reach_m or angle > wc.grasp_reach_rad:
-            return (
-                f"robot {i}'s hand is {100 * dist:.1f} cm and {math.degrees(angle):.1f}° from its grasp "
-                f"(reach {100 * wc.grasp_reach_m:g} cm, {math.degrees(wc.grasp_reach_rad):.1f}°)"
-            )
-        self.world.close_grasp(i)
-        self._stiffening[i] = self.time  # the weld comes in soft and stiffens (`_stiffen`)
-        self.joining[i] = False
-        self.grasped_again[i] += 1
-        self.emit(GRASP, i, f"robot {i} takes hold of the load ({why})", {"why": why, "reach_m": dist})
         return None
 
     def operator(self, cmd: messages.OperatorCommand) -> str | None:
@@ -458,20 +340,6 @@ class Simulation:
             self.base_clamps += int(((v != self.raw_base).any(axis=1) & based).sum())
             np.copyto(self.base_cmd, v, where=based[:, None])
             self.has_base[:] = False
-
-    def _stiffen(self) -> None:
-        """A weld that closed again comes in soft: its time constant falls from
-        `REGRASP_SOFT_S` to the configured one over `REGRASP_RAMP_S`, geometrically, so what is
-        left of the hand's motion relative to its handle (under 1 cm/s, agents/membership.py)
-        is taken up over a tenth of a second instead of in one step."""
-        if not self._stiffening:
-            return
-        m, stiff = self.world.model, float(self.cfg.world.weld_solref[0])
-        for i, t0 in list(self._stiffening.items()):
-            a = min(1.0, (self.time - t0) / REGRASP_RAMP_S)
-            m.eq_solref[self.world.grasp_eqs[i], 0] = REGRASP_SOFT_S ** (1.0 - a) * stiff**a
-            if a >= 1.0:
-                del self._stiffening[i]
 
     def _schedule(self) -> None:
         """Scripted world events: the grasps close, the support is lowered away."""
@@ -611,60 +479,3 @@ class Simulation:
             "bad_qpos": mujoco.mjtWarning.mjWARN_BADQPOS,
         }
         return {k: int(w[v].number) for k, v in names.items() if w[v].number}
-
-
-def _load_geometry(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """The load's box half-sizes and its CoM, both in the load frame, as the model has them now."""
-    return np.asarray(world.layout.load_half_size, float), world.model.body_ipos[world.load_body].copy()
-
-
-def check_leader_limits(
-    msg: messages.LeaderPush, limits: LeaderLimits, world: World | None = None, now: float = 0.0
-) -> None:
-    """Raise ProtocolError("range") if a leader push could exceed the configured limits at any tick.
-
-    The worst case over the push: the force is at most |force| + |wobble| (each wobble component
-    is an amplitude times a sine), and its moment about the CoM at most |torque| + |point − CoM|
-    × that force; a rotation of the load changes neither length, as the point and the CoM are
-    both fixed in the load frame. With `world`, the point must lie within the load's box plus
-    `point_margin_m` and the lever is taken from the load's CoM (without it, from the load
-    frame's origin); `start` may be at most `max_lead_s` after `now` (s of sim time)."""
-    f, t = float(np.linalg.norm(msg.force)), float(np.linalg.norm(msg.torque))
-    wobble = float(np.linalg.norm(msg.wobble))
-    force = f + wobble
-    if force > limits.max_force:
-        what = f"up to {force:.1f} N (force {f:.1f} N + wobble {wobble:.1f} N)" if wobble else f"{f:.1f} N"
-        raise wire.ProtocolError("range", f"leader force {what} exceeds the limit of {limits.max_force} N")
-    if np.linalg.norm(msg.point) > 10.0:
-        raise wire.ProtocolError("range", "leader point is more than 10 m from the load")
-    com = np.zeros(3)
-    if world is not None:
-        half, com = _load_geometry(world)
-        if (np.abs(msg.point) > half + limits.point_margin_m).any():
-            p, h = (", ".join(f"{v:.3f}" for v in a) for a in (msg.point, half))
-            raise wire.ProtocolError(
-                "range",
-                f"leader point ({p}) m is outside the load (half-sizes {h} m + {limits.point_margin_m} m)",
-            )
-    lever = float(np.linalg.norm(msg.point - com))
-    moment = t + lever * force
-    if moment > limits.max_torque:
-        what = f"{t:.1f} N·m"
-        if lever * force > 0:
-            what = f"up to {moment:.1f} N·m about the CoM ({t:.1f} N·m + {lever:.3f} m × {force:.1f} N)"
-        raise wire.ProtocolError(
-            "range", f"leader torque {what} exceeds the limit of {limits.max_torque} N·m"
-        )
-    if msg.duration != float("inf") and msg.duration > limits.max_duration:
-        raise wire.ProtocolError(
-            "range", f"leader duration {msg.duration} s exceeds the limit of {limits.max_duration} s"
-        )
-    if msg.ramp < limits.min_ramp:
-        raise wire.ProtocolError(
-            "range", f"leader ramp {msg.ramp} s is below the minimum of {limits.min_ramp} s"
-        )
-    if msg.start - now > limits.max_lead_s:
-        raise wire.ProtocolError(
-            "range",
-            f"leader start {msg.start} s is more than {limits.max_lead_s} s after the sim time {now:.3f} s",
-        )

@@ -51,7 +51,7 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
 
 def write_agent_configs(cfg: SwarmConfig, folder: Path) -> dict[int, Path]:
     """Each agent's own file, `folder/agent<i>.json`, as `swarm agent --config` reads it."""
-    from physics_server.simulation import build_world
+    from physics_server.build import build_world
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = {}

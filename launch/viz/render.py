@@ -138,7 +138,7 @@ class Renderer:
         path: np.ndarray | None = None,
     ):
         """Args:
-        world: a world built for this renderer (physics_server.simulation.build_world).
+        world: a world built for this renderer (physics_server.build.build_world).
         size: (width, height) px, each even.
         camera: a preset (PRESETS) or a model camera's name; default DEFAULT_CAMERA.
         backend: "egl", "osmesa" or "glfw"; default `choose_backend()`.
@@ -343,7 +343,7 @@ def timeline(rec: Record, n: int, nq: int, nmocap: int) -> Timeline:
 
 def world_of(rec: Record) -> World:
     """The world the record was made in, rebuilt from its resolved config."""
-    from physics_server.simulation import build_world
+    from physics_server.build import build_world
     from swarm.config import SwarmConfig
 
     tables = rec.json_metadata("config")

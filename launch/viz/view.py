@@ -215,7 +215,7 @@ def run_view(
         stop: set from another thread (a signal) to close the window.
     """
     from launch.viz.scene import hand_geoms, lower_floor
-    from physics_server.simulation import build_world
+    from physics_server.build import build_world
     from swarm import transport
     from swarm.config import SwarmConfig
     from swarm.config_tables import ConfigError

@@ -242,7 +242,7 @@ def test_null_basis_is_smooth_between_switches_and_rechosen_at_one():
 
 
 def ur5_at_grasp(wrist2: float | None = None) -> tuple[RobotModel, np.ndarray]:
-    from physics_server.simulation import build_world
+    from physics_server.build import build_world
     from swarm.config import RobotConfig, SwarmConfig, TeamConfig
 
     w = build_world(SwarmConfig(robot=RobotConfig(model="ur5"), robots=TeamConfig(count=1)))

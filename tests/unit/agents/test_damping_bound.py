@@ -8,7 +8,7 @@ import pytest
 from agents.damping_bound import RATE_LIMIT, damping_scale, decay_rate
 from agents.model import RobotModel
 from agents.selection import selection
-from physics_server.simulation import build_world
+from physics_server.build import build_world
 from swarm.config import RobotConfig, SwarmConfig, TeamConfig
 from swarm.config_agent import DecoupledGains, parse_context
 

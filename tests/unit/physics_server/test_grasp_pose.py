@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from physics_server.build import tcp_offset
 from physics_server.grasp_pose import grasp_pose
-from physics_server.simulation import tcp_offset
 from swarm import arms
 from swarm.robot_description import NEUTRAL_Q
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from launch.scenarios.scenario import load_scenario
+from physics_server.build import build_world
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches, qfrc_to_wrench, weld_load_qfrc
-from physics_server.simulation import build_world
 from swarm.internal_wrench import characteristic_length, decompose, summary
 
 _WORLDS: dict[tuple, object] = {}

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from launch.scenarios.scenario import load_scenario
+from physics_server.build import tcp_offset
 from physics_server.layout import LAYOUTS, ring, rows
-from physics_server.simulation import Simulation, tcp_offset
+from physics_server.simulation import Simulation
 from swarm.config import TeamConfig
 from swarm.robot_description import NEUTRAL_Q
 

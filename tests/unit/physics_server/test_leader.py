@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from launch.scenarios.scenario import load_scenario
+from physics_server.build import build_world
 from physics_server.leader import LeaderWrench
-from physics_server.simulation import build_world
 from swarm import messages, protocol
 
 DT = 0.001

@@ -12,7 +12,8 @@ import pytest
 from launch.run.plan import script_messages
 from launch.scenarios.scenario import load_scenario, scenario_names
 from physics_server.leader import ERROR_LINES, LeaderWrench, TokenBucket, clamp_wrench
-from physics_server.simulation import Simulation, check_leader_limits
+from physics_server.leader_limits import check_leader_limits
+from physics_server.simulation import Simulation
 from swarm import protocol, wire
 from swarm.config import MAX_ROBOTS, LeaderLimits, SwarmConfig
 from swarm.config_tables import ConfigError, from_table

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from launch.scenarios.scenario import load_scenario
+from physics_server.build import build_world
 from physics_server.sensors import Readings, SensorModel
-from physics_server.simulation import Simulation, build_world
+from physics_server.simulation import Simulation
 from swarm import protocol
 from swarm.config import SensorNoise
 

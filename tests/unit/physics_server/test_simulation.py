@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from launch.scenarios.scenario import load_scenario
-from physics_server.simulation import Simulation, check_leader_limits
+from physics_server.leader_limits import check_leader_limits
+from physics_server.simulation import Simulation
 from swarm import protocol, wire
 from swarm.config import LeaderLimits
 

@@ -12,7 +12,7 @@ import pytest
 from agents.model import RobotModel
 from launch.run.inprocess import run_inprocess, trajectory
 from launch.scenarios.scenario import load_scenario
-from physics_server.simulation import build_world
+from physics_server.build import build_world
 from physics_server.world import BaseParams, World, panda_spec
 from swarm.config import RobotConfig, WorldConfig
 

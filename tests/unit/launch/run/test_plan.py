@@ -12,7 +12,7 @@ import pytest
 from agents.process import read_config
 from launch.run.plan import agent_configs, script_messages, write_agent_configs
 from launch.scenarios.scenario import load_scenario
-from physics_server.simulation import build_world
+from physics_server.build import build_world
 from swarm import protocol
 from swarm.config_agent import AgentConfig
 from swarm.config_tables import to_table

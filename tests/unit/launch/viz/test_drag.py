@@ -8,7 +8,7 @@ import pytest
 
 from launch.scenarios.scenario import load_scenario
 from launch.viz import drag
-from physics_server.simulation import build_world
+from physics_server.build import build_world
 from swarm import protocol
 from swarm.config import LeaderLimits
 

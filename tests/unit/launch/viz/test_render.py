@@ -18,7 +18,7 @@ from launch.scenarios.scenario import load_scenario
 from launch.viz import gl_backend as gl
 from launch.viz import render as rd
 from launch.viz import scene
-from physics_server.simulation import build_world
+from physics_server.build import build_world
 from swarm import record_format as fmt
 from swarm.errors import UsageError
 
