@@ -9,9 +9,10 @@ import functools
 import mujoco
 import numpy as np
 
+from physics_server.arm_spec import panda_spec
 from physics_server.grasp_pose import grasp_pose
 from physics_server.layout import LAYOUTS
-from physics_server.world import LoadSpec, World, panda_spec
+from physics_server.world import LoadSpec, World
 from swarm import arms
 from swarm.arms import MAX_JOINTS
 from swarm.config import SwarmConfig

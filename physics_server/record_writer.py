@@ -43,7 +43,8 @@ from foxglove.messages import (
     Vector3,
 )
 
-from physics_server.world import World, world_urdf
+from physics_server.arm_spec import world_urdf
+from physics_server.world import World
 from swarm import record_format as fmt
 from swarm.config import SwarmConfig
 from swarm.errors import UsageError

@@ -12,8 +12,9 @@ import pytest
 from agents.model import RobotModel
 from launch.run.inprocess import run_inprocess, trajectory
 from launch.scenarios.scenario import load_scenario
+from physics_server.arm_spec import panda_spec
 from physics_server.build import build_world
-from physics_server.world import BaseParams, World, panda_spec
+from physics_server.world import BaseParams, World
 from swarm.config import RobotConfig, WorldConfig
 
 PANDA_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
@@ -199,7 +200,7 @@ def test_each_arm_builds_in_mujoco_with_the_dynamics_of_its_own_pinocchio_model(
     the URDF's efforts and the wrist sensor sits on the body beyond the flange."""
     import pinocchio as pin
 
-    from physics_server.world import arm_spec
+    from physics_server.arm_spec import arm_spec
     from swarm import arms
 
     arm, pm = arms.arm(name), arms.model(name)
@@ -224,7 +225,7 @@ def test_each_arm_builds_in_mujoco_with_the_dynamics_of_its_own_pinocchio_model(
 
 
 def test_an_arm_whose_meshes_mujoco_cannot_read_loses_only_their_drawing():
-    from physics_server.world import _decodable
+    from physics_server.arm_spec import _decodable
     from swarm import arms
 
     text, dropped = _decodable(arms.urdf_text("kinova", arms.ARMS["kinova"]))
@@ -238,7 +239,7 @@ def test_the_agents_model_of_each_arm_is_the_worlds(name):
     """An agent's own model of its arm (`RobotModel(arm=...)`) has the MuJoCo arm's dynamics, and
     the inertia it believes its wrist sensor carries is what MuJoCo hangs beyond the sensor's
     site: the same mass and centre of mass."""
-    from physics_server.world import arm_spec
+    from physics_server.arm_spec import arm_spec
 
     m = arm_spec(name).compile()
     d = mujoco.MjData(m)
