@@ -3,7 +3,7 @@ session is the access-controlled router).
 
 - `place`: a `swarm run` or `swarm launch` whose clients connect to a given address, with the
   server listening apart and the agents started by a prefix (a `launch.run.launcher.Placement`,
-  handed to `swarm.cli.main`).
+  handed to `launch.cli.main`).
 - `prepare`: a run's files for starting it by hand on several hosts (README, "More than one
   machine").
 - `TwoHosts` and `run_two_hosts`: two Linux network namespaces joined by a veth pair stand in
@@ -289,7 +289,7 @@ def _stop_leftovers(pids_file: Path) -> None:
 
 # --- command line ----------------------------------------------------------------------------------
 def _parser() -> argparse.ArgumentParser:
-    from launch.cli import Parser  # one-line usage errors, exit 2
+    from launch.cli_parser import Parser  # one-line usage errors, exit 2
 
     p = Parser(prog="python -m launch.hosts", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)

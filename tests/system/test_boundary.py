@@ -1,6 +1,7 @@
 """The architecture's boundary: agents and the physics server share only `swarm`, and only
 `launch` (the top layer) may reach every side. Inside `launch`, its rooms are layered: each
-imports only the rooms below it, and the commands on top (`cli.py`, `hosts.py`) import any."""
+imports only the rooms below it, and the commands on top (`cli.py` and its options `cli_parser.py`,
+`hosts.py`) import any."""
 
 from __future__ import annotations
 
@@ -31,7 +32,9 @@ ROOMS = {
     "viz": ("scenarios", "run", "clients"),
     "bench": ("scenarios", "experiments", "run", "viz"),
 }
-COMMANDS = ("cli", "hosts")  # launch/*.py: the top, free to import every room
+# launch/*.py: the top, free to import every room (cli_parser: the `swarm` command's options, apart
+# from cli.py's commands so that each file holds one idea)
+COMMANDS = ("cli", "cli_parser", "hosts")
 
 
 def imported_modules(path):

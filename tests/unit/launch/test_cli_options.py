@@ -69,7 +69,7 @@ def test_wording():
 
 
 def test_launch_defaults_to_a_team_that_follows_its_leader():
-    from launch.cli import parser
+    from launch.cli_parser import parser
     from launch.scenarios.scenario import load_scenario
 
     assert parser().parse_args(["launch"]).scenario == "team"

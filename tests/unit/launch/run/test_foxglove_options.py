@@ -7,7 +7,8 @@ import socket
 
 import pytest
 
-from launch.cli import main, parser
+from launch.cli import main
+from launch.cli_parser import parser
 
 
 def run_main(capsys, *argv: str) -> tuple[int, str]:

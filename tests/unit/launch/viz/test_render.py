@@ -237,11 +237,11 @@ def test_close_is_idempotent(renderer, world):
 
 # --- the command line (no processes: every case fails before the encoder starts) -----------------------
 def test_cli_refuses_bad_options_and_missing_runs_in_one_line(tmp_path, capsys):
-    from launch import cli
+    from launch import cli, cli_parser
     from swarm.errors import one_line_errors
 
     def swarm(*argv: str) -> int:  # cli.main without its process-wide setup (logging, runtime)
-        args = cli.parser().parse_args(list(argv))
+        args = cli_parser.parser().parse_args(list(argv))
         return one_line_errors("swarm", lambda: cli.COMMANDS[args.command](args))
 
     (tmp_path / "junk").mkdir()
