@@ -9,15 +9,17 @@ from typing import NamedTuple
 import numpy as np
 
 from agents.base_drive import BaseDrive
-from agents.controller import Observation, make_law
+from agents.controller import make_law
 from agents.guiding_wrench import make_estimator
 from agents.kernel_cache import warm
+from agents.law_interface import Observation
 from agents.load_belief import BeliefSample, initial_belief, make_belief
 from agents.membership import HOLDING, Membership
 from agents.model import RobotModel
 from swarm import arms
-from swarm.config import CONTROL_PERIOD_S, AgentConfig
-from swarm.protocol import SensorReading
+from swarm.config import CONTROL_PERIOD_S
+from swarm.config_agent import AgentConfig
+from swarm.messages import SensorReading
 from swarm.safety import TorqueLimiter
 
 DT = CONTROL_PERIOD_S  # the control period (s)

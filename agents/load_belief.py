@@ -36,8 +36,8 @@ from agents.inertial_estimator import InertialEstimator
 from agents.model import RobotModel
 from agents.share_estimator import ShareEstimator
 from swarm import arms
-from swarm.config import LoadBelief, ShareEstimatorConfig
-from swarm.protocol import SensorReading
+from swarm.config_agent import LoadBelief, ShareEstimatorConfig
+from swarm.messages import SensorReading
 
 log = logging.getLogger(__name__)
 

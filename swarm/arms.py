@@ -27,11 +27,12 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from swarm.config import ROBOT_MODELS, ConfigError
-from swarm.protocol import JOINTS
+from swarm.config_agent import ROBOT_MODELS
+from swarm.config_tables import ConfigError
+from swarm.messages import JOINTS
 from swarm.robot_description import share_dir
 
-MAX_JOINTS = JOINTS  # the wire's joint arrays (swarm/protocol.py): the most joints an arm here has
+MAX_JOINTS = JOINTS  # the wire's joint arrays (swarm/messages.py): the most joints an arm here has
 
 
 class ArmError(ConfigError):
@@ -102,7 +103,7 @@ ARMS: dict[str, ArmSpec] = {
 }
 
 
-assert tuple(sorted(ARMS)) == ROBOT_MODELS, "swarm.config.ROBOT_MODELS must name the arms described here"
+assert tuple(sorted(ARMS)) == ROBOT_MODELS, "config_agent.ROBOT_MODELS must name the arms described here"
 
 
 class Arm(NamedTuple):

@@ -14,7 +14,9 @@ import numpy as np
 
 from launch.scenarios.scenario import Scenario, event_duration, event_ramp, event_wobble_period
 from swarm import protocol
-from swarm.config import AgentConfig, SwarmConfig, to_table
+from swarm.config import SwarmConfig
+from swarm.config_agent import AgentConfig
+from swarm.config_tables import to_table
 
 
 def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]:
@@ -49,7 +51,7 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
 
 def write_agent_configs(cfg: SwarmConfig, folder: Path) -> dict[int, Path]:
     """Each agent's own file, `folder/agent<i>.json`, as `swarm agent --config` reads it."""
-    from physics_server.simulation import build_world
+    from physics_server.build import build_world
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = {}

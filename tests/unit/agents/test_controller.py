@@ -11,12 +11,14 @@ import pytest
 from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController
 from agents.context_blend import ContextBlend, Phase
-from agents.controller import DecoupledController, Observation, make_law
+from agents.controller import DecoupledController, make_law
+from agents.law_interface import Observation
 from agents.law_kernel import decoupled_law, null_basis
 from agents.model import RobotModel
 from agents.nullspace import NullBasis, choose_split
 from launch.scenarios.scenario import load_scenario
-from swarm.config import AgentConfig, DecoupledGains, SwitchConfig, agent_config, parse_context
+from swarm.config import agent_config
+from swarm.config_agent import AgentConfig, DecoupledGains, SwitchConfig, parse_context
 from swarm.robot_description import NEUTRAL_Q
 
 CONTEXTS = ["110001", "000110", "111001", "010110", "101010", "000000", "111110"]
@@ -240,7 +242,7 @@ def test_null_basis_is_smooth_between_switches_and_rechosen_at_one():
 
 
 def ur5_at_grasp(wrist2: float | None = None) -> tuple[RobotModel, np.ndarray]:
-    from physics_server.simulation import build_world
+    from physics_server.build import build_world
     from swarm.config import RobotConfig, SwarmConfig, TeamConfig
 
     w = build_world(SwarmConfig(robot=RobotConfig(model="ur5"), robots=TeamConfig(count=1)))
