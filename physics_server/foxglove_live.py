@@ -14,6 +14,11 @@ once. A copy sends its message again whenever a client subscribes to it (every c
 subscribed to it gets it again; it is the same message). The fixed frames of /tf come with
 every flush of the record, at least once a second; the moving ones come with every sample.
 
+The end. The SDK's `stop` drops what it has not yet sent (measured: 248 of 2000 messages logged
+just before it), so the run's end event could be lost. At the end the server waits for its
+clients to leave, each one's last subscription going being the signal, and stops at once when
+they have; a client that stays (the Foxglove app does) is cut after `LINGER_S`.
+
 Cost. The SDK sends a channel's messages only to the clients subscribed to it. With nobody
 connected the server's tick does the work it does without `--foxglove`.
 """
@@ -21,6 +26,8 @@ connected the server's tick does the work it does without `--foxglove`.
 from __future__ import annotations
 
 import logging
+import threading
+import time
 
 import foxglove
 from foxglove.websocket import ChannelView, Client, ServerListener
@@ -31,6 +38,7 @@ from swarm.errors import UsageError
 log = logging.getLogger("swarm.server")
 
 DEFAULT_HOST = "127.0.0.1"
+LINGER_S = 2.0  # s: at the end, how long connected clients have to take the last messages and leave
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -96,6 +104,8 @@ class LiveServer(ServerListener):
             UsageError: the address cannot be listened on (the port taken, an unknown host).
         """
         self.writer = writer
+        self.subscribed: set[tuple[int, int]] = set()  # (client id, channel id), on the SDK's thread
+        self.left = threading.Condition()
         # the SDK's own lines (a server started, a client connected) stay out of the server's log
         logging.getLogger("foxglove").setLevel(logging.WARNING)
         context_log = logging.getLogger("foxglove.context")
@@ -134,10 +144,29 @@ class LiveServer(ServerListener):
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         """A client subscribed (on the SDK's thread, the subscription already in place): a live
         copy's message goes out again, stamped with the latest sample's time."""
+        with self.left:
+            self.subscribed.add((client.id, channel.id))
         entry = self.copies.get(channel.id)
         if entry is not None:
             copy, data = entry
             copy.log(data, log_time=int(round(self.writer.t * 1e9)))
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        """A client unsubscribed, or left (the SDK unsubscribes each of its channels then)."""
+        with self.left:
+            self.subscribed.discard((client.id, channel.id))
+            self.left.notify_all()
+
+    def drain(self, timeout: float = LINGER_S) -> bool:
+        """Wait until no client is subscribed, at most `timeout` s; whether none is."""
+        deadline = time.monotonic() + timeout
+        with self.left:
+            while self.subscribed:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self.left.wait(left)
+        return True
 
     def close_copies(self) -> None:
         """Unadvertise the live copies."""
@@ -145,6 +174,8 @@ class LiveServer(ServerListener):
             copy.close()
 
     def stop(self) -> None:
-        """Disconnect every client and stop listening (again: a no-op)."""
+        """Let the clients take the last messages and leave (`drain`), then disconnect whoever
+        stayed and stop listening (again: a no-op)."""
+        self.drain()
         self.server.stop()
         self.close_copies()

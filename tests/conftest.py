@@ -143,7 +143,9 @@ def play(tmp_path: Path, scenario: str, *sets: str, robots: int | None = None, s
     from launch.run.runner import run_scenario
     from launch.scenarios.scenario import load_scenario
 
-    return run_scenario(load_scenario(scenario, robots, None, list(sets)), tmp_path / scenario, seed, play=play_inprocess)
+    return run_scenario(
+        load_scenario(scenario, robots, None, list(sets)), tmp_path / scenario, seed, play=play_inprocess
+    )
 
 
 def passed(summary: dict) -> dict:

@@ -4,6 +4,7 @@ tests/system/test_scenarios.py runs fig4 over real processes end to end."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from conftest import passed, play
 
@@ -74,3 +75,27 @@ def test_fig2_and_estimate_pass_on_each_arm(tmp_path, model):
     assert m["yaw_remaining_frac"] >= 0.8 and m["pitch_remaining_frac"] <= 0.1
     e = passed(play(tmp_path / "e", "estimate", f"robot.model={model}"))["metrics"]
     assert e["mass_error_frac"] <= 0.05 and e["com_error_frac"] <= 0.1
+
+
+def test_fig4s_null_basis_is_smooth_between_switches_and_rechosen_at_one():
+    """Along a real fig4 run (replayed), Z changes by a small amount per tick except at the
+    context switch, where it is re-chosen for the new task."""
+    from agents.agent import Agent
+    from launch.bench.controller import record_messages
+    from swarm import protocol
+
+    config, messages = record_messages("fig4")
+    agent = Agent(0, config)
+    prev, steps, switched_at = None, [], []
+    for k, payload in enumerate(messages):
+        agent.step(protocol.decode_sensors(payload))
+        Z = agent.law.basis.Z.copy()
+        if prev is not None:
+            if Z.shape != prev.shape:
+                switched_at.append(k)
+            else:
+                steps.append(np.abs(Z - prev).max())
+        prev = Z
+    assert len(switched_at) == 1 and len(agent.law.switches) == 1
+    assert max(steps) < 0.01  # per 1 ms tick
+    assert np.percentile(steps, 99) < 1e-3

@@ -214,30 +214,6 @@ def test_a_switch_blends_the_law_out_and_the_new_context_in():
     np.testing.assert_allclose(rows[k_hold], model.nle, atol=1e-9)
 
 
-def test_null_basis_is_smooth_between_switches_and_rechosen_at_one():
-    """Along a real fig4 run (replayed), Z changes by a small amount per tick except at the
-    context switch, where it is re-chosen for the new task."""
-    from agents.agent import Agent
-    from launch.bench.controller import record_messages
-    from swarm import protocol
-
-    config, messages = record_messages("fig4")
-    agent = Agent(0, config)
-    prev, steps, switched_at = None, [], []
-    for k, payload in enumerate(messages):
-        agent.step(protocol.decode_sensors(payload))
-        Z = agent.law.basis.Z.copy()
-        if prev is not None:
-            if Z.shape != prev.shape:
-                switched_at.append(k)
-            else:
-                steps.append(np.abs(Z - prev).max())
-        prev = Z
-    assert len(switched_at) == 1 and len(agent.law.switches) == 1
-    assert max(steps) < 0.01  # per 1 ms tick
-    assert np.percentile(steps, 99) < 1e-3
-
-
 # --- a non-redundant arm, and near a singularity (issue 16) -----------------------------------
 
 

@@ -326,6 +326,7 @@ def scenario_runs():
             yield f"{name}@{MAX_ROBOTS}", load_scenario(name, robots=MAX_ROBOTS)
 
 
+@pytest.mark.slow  # a world and a whole run's leader per scenario and variant: 27 of them, 18 s
 @pytest.mark.parametrize("label,scn", [pytest.param(label, scn, id=label) for label, scn in scenario_runs()])
 def test_every_scenario_script_passes_the_new_checks(label, scn):
     sim = Simulation(scn.config)
