@@ -157,9 +157,9 @@ class LiveServer(ServerListener):
             self.subscribed.discard((client.id, channel.id))
             self.left.notify_all()
 
-    def drain(self, timeout: float = LINGER_S) -> bool:
-        """Wait until no client is subscribed, at most `timeout` s; whether none is."""
-        deadline = time.monotonic() + timeout
+    def drain(self, timeout: float | None = None) -> bool:
+        """Wait until no client is subscribed, at most `timeout` s (`LINGER_S`); whether none is."""
+        deadline = time.monotonic() + (LINGER_S if timeout is None else timeout)
         with self.left:
             while self.subscribed:
                 left = deadline - time.monotonic()

@@ -47,6 +47,7 @@ def test_a_bump_switches_nothing_stops_nobody_and_steps_no_torque_past_the_limit
     assert all(a.law.guide.clamps > 0 for a in agents)
 
 
+@pytest.mark.slow  # a second bump run, without the slew limit
 def test_without_the_slew_limit_the_law_would_step_its_torques_past_the_limit(bumped):
     """The same bump with the law following its wrench estimate at any rate: the agents' own
     limiters have to clamp the commands, beyond their first ticks' ramp from the brakes, which

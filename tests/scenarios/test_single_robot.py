@@ -1,6 +1,6 @@
 """The paper's single-robot experiments (§6.1–6.2: Figs. 2–4, the load estimate) and their
 variants as scenarios, in-process (the same messages as over processes), with their checks.
-tests/system/test_scenarios.py runs fig4 over real processes end to end."""
+tests/system/test_scenarios.py runs fig2 over real processes end to end."""
 
 from __future__ import annotations
 
@@ -9,19 +9,16 @@ import pytest
 from conftest import passed, play
 
 
-def test_fig2_rejects_null_pushes_and_follows_task_pushes(tmp_path):
-    s = passed(play(tmp_path, "fig2"))
+def test_fig4_switches_once_on_the_signal(tmp_path):
+    s = passed(play(tmp_path, "fig4"))
     m = s["metrics"]
-    assert m["pitch_remaining_frac"] <= 0.1 and m["z_remaining_frac"] <= 0.1
-    assert m["yaw_remaining_frac"] >= 0.8 and m["y_remaining_frac"] >= 0.8
-    assert m["follow_to_reject_ratio"] >= 10
-    assert m["cross_drift_max_m"] <= 0.005 and m["cross_drift_max_rad"] <= 0.02
-    assert 0.1 < m["yaw_peak_rad"] < 1.0 and 0.05 < m["y_peak_m"] < 0.5
-    assert s["switches"] == {"run": []}
-    # the wrist F/T estimate tracks the leader's true wrench during the pushes
-    assert m["estimate_rms_force_n"] < 1.0 and m["estimate_rms_torque_nm"] < 0.1
-    png = tmp_path / "fig2" / "fig2.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert m["false_switches"] == 0 and m["robots_switched"] == 1
+    assert 1.5 <= m["switch_delay_s"] <= 2.0
+    assert m["roll_rejected_max_deg"] <= 2 and m["max_torque_step_nm"] <= 1
+    assert m["key_turn_deg"] >= 80
+    (switch,) = s["switches"]["run"]
+    assert switch["cause"] == "roll" and (switch["from"], switch["to"]) == (0, 1)
+    assert switch["robot"] == 0 and switch["t"] > 14.0
 
 
 def test_fig3_decoupled_rolls_without_moving_off_axis(tmp_path):
@@ -77,6 +74,7 @@ def test_fig2_and_estimate_pass_on_each_arm(tmp_path, model):
     assert e["mass_error_frac"] <= 0.05 and e["com_error_frac"] <= 0.1
 
 
+@pytest.mark.slow  # a whole fig4 recorded, then replayed tick by tick
 def test_fig4s_null_basis_is_smooth_between_switches_and_rechosen_at_one():
     """Along a real fig4 run (replayed), Z changes by a small amount per tick except at the
     context switch, where it is re-chosen for the new task."""

@@ -21,7 +21,8 @@ from swarm.acl import write_configs
 W = "default"
 
 
-@pytest.fixture(params=["embedded", "router"])
+# behind a separate router (`swarm run --router`): slow; the default run has it in test_faults
+@pytest.fixture(params=["embedded", pytest.param("router", marks=pytest.mark.slow)])
 def router(request, started, tmp_path):
     """The access-controlled node of a two-robot world, both ways a run can have it: `embedded`,
     the server's own session is the router (what `swarm run` does); `router`, a separate
@@ -346,6 +347,7 @@ def test_swarm_robot_reset_reaches_the_server(router):
     assert box.count() == 1 and protocol.decode_operator(box.got[0][1]) == ("reset", 1)
 
 
+@pytest.mark.slow  # six CLI runs; test_cli has the usage errors
 def test_swarm_robot_reset_refuses_in_one_line(router):
     paths, session = router
     box = Inbox(session("server"), keys.operator(W))

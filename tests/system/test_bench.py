@@ -7,11 +7,13 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
 from conftest import alive, swarm
 
 from launch.bench.transport_variants import VARIANTS
 
 
+@pytest.mark.slow  # every transport variant, 16 s
 def test_bench_transport_measures_every_variant(tmp_path):
     out = tmp_path / "transport.json"
     r = swarm("bench", "transport", "--robots", "1,2", "--ticks", "200", "--json", str(out), timeout=120)
@@ -48,6 +50,7 @@ def test_bench_transport_refuses_a_bad_setting_in_one_line():
     assert r.stderr.startswith("swarm: error: --settings")
 
 
+@pytest.mark.slow  # whole runs at two team sizes
 def test_bench_scale_writes_its_csv_and_figure(tmp_path):
     from matplotlib.image import imread
 

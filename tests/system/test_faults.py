@@ -28,6 +28,7 @@ def carry_without_variants(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow  # 13 s; the real-time kill is in the default run
 def test_an_agent_killed_mid_carry_in_lockstep_is_stopped_and_the_load_does_not_fall(started, tmp_path):
     out = tmp_path / "lockstep"
     p = started.swarm(
@@ -143,7 +144,7 @@ def test_a_killed_router_ends_every_process_within_5_s(started, tmp_path):
     print(f"router killed: every process ended within {took:.2f} s")
 
 
-@pytest.mark.parametrize("router", [False, True])
+@pytest.mark.parametrize("router", [pytest.param(False, marks=pytest.mark.slow), True])
 def test_a_killed_server_ends_every_process_within_5_s(started, tmp_path, router):
     out, proc, server, agents = by_hand(started, tmp_path, router)
     server.kill()
@@ -176,6 +177,7 @@ def fuzz_messages(rng: np.random.Generator, n: int) -> list[tuple[str, bytes]]:
     return out
 
 
+@pytest.mark.slow  # 16 s of fuzzing a live server; test_processes counts bad messages by default
 def test_a_live_fuzz_changes_nothing_and_every_rejection_is_counted(started, tmp_path):
     """10,000 malformed and wrong-tick messages on the command and leader keys during a lockstep
     run without access control: the final load pose equals a clean run's to 1e-9."""

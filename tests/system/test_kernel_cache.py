@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from conftest import free_port, wait_for
 
 from swarm import transport
@@ -17,6 +18,7 @@ from swarm import transport
 N = 16
 
 
+@pytest.mark.slow  # 16 agents on a cold cache; the quick start's first run compiles too
 def test_16_agents_on_a_cold_cache_compile_once_and_all_come_up(started, tmp_path):
     cache = tmp_path / "numba-cache"  # cold: nothing compiled there yet
     port = free_port()
@@ -71,6 +73,7 @@ def _run(env: dict, *args: str) -> subprocess.CompletedProcess:
     )  # fmt: skip
 
 
+@pytest.mark.slow  # a compile from cold, 25 s; the quick start's first run shows it
 def test_the_launcher_compiles_on_a_first_run_and_the_agents_only_load(tmp_path):
     """`swarm run` on a cold cache compiles the kernels in one process of its own before it
     spawns the agents (says so, and how long it took); every agent then loads them."""

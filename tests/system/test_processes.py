@@ -52,6 +52,7 @@ def run_hold(tmp_path, n, seed=1, duration=1.5, name="run", *extra):
     return summary, traj, pids
 
 
+@pytest.mark.slow  # hold over processes at 1, 4 and 2 robots (fig2 runs end to end by default)
 @pytest.mark.parametrize("n, router", [(1, False), (4, False), (2, True)])
 def test_run_hold_over_zenoh(tmp_path, n, router):
     """Access control in the server's own session (the default: no router process), or in a
@@ -165,6 +166,7 @@ def test_launch_leader_push_then_ctrl_c_leaves_no_process(started, tmp_path):
     assert server["ticks"] > 0
 
 
+@pytest.mark.slow  # a launch and three leader commands
 def test_the_leader_finds_the_one_world_running_from_this_folder(started, tmp_path):
     """With one access-controlled world running from the folder, `swarm leader` takes its
     credential by itself; with none there it says how to give one; with two it asks which."""
@@ -220,6 +222,7 @@ def test_the_leader_finds_the_one_world_running_from_this_folder(started, tmp_pa
     assert p.wait(60) == 0, "".join(p.lines)
 
 
+@pytest.mark.slow  # the watchdog; test_faults has a killed agent by default
 def test_an_agent_killed_in_a_launch_is_stopped_by_the_watchdog_and_the_world_goes_on(started, tmp_path):
     p, out, ep, pids = start_launch(started, tmp_path)
     watch = WorldWatch(out)
@@ -279,7 +282,7 @@ def test_server_counts_bad_messages_and_carries_on(started, tmp_path):
     assert wait_dead(pids.values()) == []
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)])
 def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, sig):
     out = tmp_path / "interrupted"
     p = started.swarm("run", "fig2", "--out", str(out), out=out)
@@ -327,6 +330,7 @@ def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
     assert r.returncode == (0 if summary["passed"] else 1)
 
 
+@pytest.mark.slow  # the watchdog and a reset
 def test_a_stalled_agent_is_latched_by_the_watchdog_and_an_operator_reset_brings_it_back(started, tmp_path):
     """SIGSTOP of an agent for 3 s in lockstep: the world waits 2 s, then the watchdog latches
     the robot into a safe stop and the world goes on; after SIGCONT its commands are ignored
@@ -373,6 +377,7 @@ def test_a_stalled_agent_is_latched_by_the_watchdog_and_an_operator_reset_brings
     assert wait_dead(pids.values()) == []
 
 
+@pytest.mark.slow  # the peer setup
 def test_no_acl_runs_embedded_peers(tmp_path):
     out = tmp_path / "noacl"
     r = swarm("run", "hold", "--robots", "2", "--duration", "1.0", "--no-acl", "--out", str(out))
@@ -406,6 +411,7 @@ def test_an_agent_started_by_hand_exits_when_its_server_ends_even_before_a_first
     assert any(gone in ln for ln in agent.lines), agent.lines
 
 
+@pytest.mark.slow  # a launch, a release and a grasp; tests/scenarios has leave and join
 def test_the_operator_takes_a_helper_out_of_the_team_and_back(started, tmp_path):
     """`swarm robot release I` opens robot I's grasp in a running world: its agent backs off.
     `swarm robot grasp I` asks it back: it sees its handle, comes back, tares and closes its own

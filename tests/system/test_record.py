@@ -9,6 +9,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from conftest import read_pids, swarm, wait_dead, wait_for
 
 from launch.run.record import read_record, trajectory
@@ -57,6 +58,7 @@ def test_a_killed_server_leaves_a_record_readable_to_within_a_second_and_a_summa
     assert wait_dead(list(pids.values())) == []
 
 
+@pytest.mark.slow  # a whole run for the record's rates; tests/unit has the writer's
 def test_a_clean_record_has_every_channel_at_its_rate(tmp_path):
     out = tmp_path / "clean"
     r = swarm("run", "hold", "--robots", "2", "--duration", "2", "--out", str(out))
@@ -110,6 +112,7 @@ def test_a_second_run_into_a_folder_in_use_fails_at_once_naming_the_holder(tmp_p
     assert read_record(out).complete  # a SIGINT lets the server close its record
 
 
+@pytest.mark.slow  # a run cut by its timeout, 12 s
 def test_a_run_past_its_timeout_stops_with_a_summary(tmp_path):
     out = tmp_path / "slow"
     r = swarm("run", "hold", "--robots", "1", "--duration", "60", "--timeout", "8", "--out", str(out))
@@ -121,6 +124,7 @@ def test_a_run_past_its_timeout_stops_with_a_summary(tmp_path):
     assert read_record(out).complete  # the launcher stopped the server cleanly
 
 
+@pytest.mark.slow  # two launches side by side
 def test_two_worlds_in_two_folders_share_no_port_and_no_file(tmp_path, started):
     outs = [tmp_path / "a", tmp_path / "b"]
     procs = [started.swarm("launch", "--robots", "1", "--out", str(o), out=o) for o in outs]

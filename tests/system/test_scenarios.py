@@ -1,6 +1,6 @@
-"""The paper's experiments end to end over real processes, as `swarm run` runs them: fig4 (a
-switch, in the agent's own log), and, slow, fig5 and fig5 with four different arms through the
-access-controlled router. Every scenario's checks run in-process in tests/scenarios/."""
+"""The paper's experiments end to end over real processes, as `swarm run` runs them: fig2, and,
+slow, fig5 and fig5 with four different arms through the access-controlled router. Every
+scenario's checks run in-process in tests/scenarios/."""
 
 from __future__ import annotations
 
@@ -21,18 +21,18 @@ def run(tmp_path, scenario, *extra):
     return summary
 
 
-def test_fig4_switches_once_on_the_signal(tmp_path):
-    s = run(tmp_path, "fig4")
+def test_fig2_rejects_null_pushes_and_follows_task_pushes(tmp_path):
+    s = run(tmp_path, "fig2")
     m = s["metrics"]
-    assert m["false_switches"] == 0 and m["robots_switched"] == 1
-    assert 1.5 <= m["switch_delay_s"] <= 2.0
-    assert m["roll_rejected_max_deg"] <= 2 and m["max_torque_step_nm"] <= 1
-    assert m["key_turn_deg"] >= 80
-    (switch,) = s["switches"]["run"]
-    assert switch["cause"] == "roll" and (switch["from"], switch["to"]) == (0, 1)
-    assert switch["robot"] == 0 and switch["t"] > 14.0
-    log = (tmp_path / "fig4" / "logs" / "agent0.log").read_text()
-    assert f"agent 0: context 0 -> 1 at t={switch['t']:.3f} s (roll" in log, log[-2000:]
+    assert m["pitch_remaining_frac"] <= 0.1 and m["z_remaining_frac"] <= 0.1
+    assert m["yaw_remaining_frac"] >= 0.8 and m["y_remaining_frac"] >= 0.8
+    assert m["follow_to_reject_ratio"] >= 10
+    assert m["cross_drift_max_m"] <= 0.005 and m["cross_drift_max_rad"] <= 0.02
+    assert 0.1 < m["yaw_peak_rad"] < 1.0 and 0.05 < m["y_peak_m"] < 0.5
+    assert s["switches"] == {"run": []}
+    # the wrist F/T estimate tracks the leader's true wrench during the pushes
+    assert m["estimate_rms_force_n"] < 1.0 and m["estimate_rms_torque_nm"] < 0.1
+    assert s["access_control"] and s["missed_commands"] == 0 and s["failure"] is None
 
 
 @pytest.mark.slow  # 17 s of four robots; in-process in tests/scenarios, and the quick start's demo

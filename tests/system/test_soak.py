@@ -319,7 +319,7 @@ def soak(started, out: Path, duration_s: float, warmup_s: float) -> None:
 @pytest.mark.parametrize(
     "duration_s, warmup_s",
     [
-        pytest.param(30.0, 10.0, id="30s"),
+        pytest.param(30.0, 10.0, id="30s", marks=pytest.mark.slow),
         pytest.param(60.0, 15.0, id="60s", marks=pytest.mark.slow),
         pytest.param(600.0, 60.0, id="10min", marks=pytest.mark.slow),
     ],

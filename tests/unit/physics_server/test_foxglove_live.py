@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import socket
 import struct
+import time
 
 import pytest
 from websockets.sync.client import connect
@@ -98,6 +99,66 @@ def test_a_late_joiner_gets_what_was_logged_once_and_the_file_holds_it_once(tmp_
     rec = read_record(path)
     assert rec.counts[fmt.SCENE] == 1 and rec.counts[fmt.robot_description(0)] == 1
     assert rec.counts[fmt.LOAD] == 21
+
+
+def _subscribe(live, ws, topic: str) -> dict:
+    """Subscribe `ws` to `topic` as subscription 1; returns once the server has the subscription
+    (what is logged from then on goes to it)."""
+    got: dict = {}
+    advertised = lambda: {c["topic"]: c for a in got.get("advertise", []) for c in a["channels"]}  # noqa: E731
+    _read_until(ws, lambda: topic in advertised(), got)
+    sub = {"id": 1, "channelId": advertised()[topic]["id"]}
+    ws.send(json.dumps({"op": "subscribe", "subscriptions": [sub]}))
+    deadline = time.monotonic() + 10  # for the subscription to reach the server
+    while not live.subscribed:
+        assert time.monotonic() < deadline, "the server never had the subscription"
+        time.sleep(0.01)
+    return got
+
+
+def test_at_the_end_a_client_gets_every_message_before_the_server_stops(tmp_path, monkeypatch):
+    """The SDK's stop drops what it has not sent yet (here, without the drain, the last few
+    hundred of 2000 messages logged just before it); the live server first lets its clients take
+    the last messages and leave, and stops at once when they have. One that stays is cut after
+    the linger."""
+    import threading
+
+    import foxglove
+
+    from physics_server import foxglove_live
+
+    _, w = _writer(tmp_path / fmt.RECORD_FILE)
+    burst = foxglove.Channel("/burst", message_encoding="json", context=w.ctx)  # like the end's burst
+    live = LiveServer(w, "127.0.0.1", 0, name="test")
+    with connect(live.url, subprotocols=["foxglove.sdk.v1"]) as ws:
+        got = _subscribe(live, ws, "/burst")
+        for k in range(2000):
+            burst.log(json.dumps({"k": k, "pad": "x" * 500}).encode(), log_time=k)
+
+        def read_all_then_leave() -> None:
+            _read_until(ws, lambda: len(got.get(1, [])) >= 2000, got)
+            ws.close()
+
+        # the server ends before this slow client has read anything
+        reader = threading.Thread(target=read_all_then_leave)
+        t0 = time.monotonic()
+        later = threading.Timer(0.2, reader.start)
+        later.start()
+        live.stop()
+        waited = time.monotonic() - t0
+        later.join()
+        reader.join(10)
+    assert 0.2 <= waited < foxglove_live.LINGER_S  # it stopped once the client had left
+    assert [t for t, _ in got[1]] == list(range(2000))  # every one, in order
+    # a client that stays connected is cut after the linger
+    monkeypatch.setattr(foxglove_live, "LINGER_S", 0.3)
+    live = LiveServer(w, "127.0.0.1", 0, name="test")
+    with connect(live.url, subprotocols=["foxglove.sdk.v1"]) as ws:
+        _subscribe(live, ws, fmt.LOAD)
+        t0 = time.monotonic()
+        live.stop()
+        assert time.monotonic() - t0 >= 0.3
+    w.close()
 
 
 def test_a_port_in_use_is_a_usage_error_and_the_writer_goes_on(tmp_path):

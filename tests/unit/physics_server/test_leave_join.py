@@ -1,7 +1,7 @@
 """Helpers leave and join at run time (issue 15): the world opens one robot's grasp and closes it
 again if its hand is back at its grasp, by the operator's command or on a schedule; the agent,
 told nothing, sees its own grasp open, holds nothing and holds still, and takes its share up
-again when it closes. In-process runs (launch/run/inprocess.py): the same messages as the real path."""
+again when it closes. Whole runs of a helper leaving and joining: tests/scenarios/test_leave_join.py."""
 
 from __future__ import annotations
 
