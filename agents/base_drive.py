@@ -89,10 +89,6 @@ class BaseDrive:
         drive(P_xy, model.base_p_tcp, self.home_p, yaw_err, self._gains, self.dv_max, self._state)
         return self.cmd
 
-    def linear_acceleration(self) -> np.ndarray:
-        """The setpoint's acceleration as a 3-vector in the base frame (m/s²)."""
-        return self._lin_accel_g * GRAVITY
-
     def apparent_gravity(self, sensed: np.ndarray) -> np.ndarray:
         """The apparent gravity direction (base frame): the sensed one less the base's known
         acceleration over g."""

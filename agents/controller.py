@@ -185,7 +185,6 @@ class DecoupledController:
         self.Zpinv_prev = self.basis.Zpinv.copy()  # the kernel writes each tick's into basis.Zpinv
         self.window[:] = 0.0
         self.model_error = np.zeros((2, 6))  # eq. 9's window sum and γ K_e x̃
-        self.window_sum, self.gamma_Ke_x = self.model_error  # views
         self.k = 0
 
     # --- the law --------------------------------------------------------------------------------

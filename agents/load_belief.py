@@ -23,7 +23,6 @@ why; its grasp is its own reading.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -38,8 +37,6 @@ from agents.share_estimator import ShareEstimator
 from swarm import arms
 from swarm.config_agent import LoadBelief, ShareEstimatorConfig
 from swarm.messages import SensorReading
-
-log = logging.getLogger(__name__)
 
 Believe = Callable[[float, np.ndarray], None]
 

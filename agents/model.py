@@ -17,11 +17,6 @@ GRAVITY = 9.81  # m/s²; the sensors give only its direction
 _NO_TWIST = np.zeros(3)  # a fixed base's odometry [vx, vy, ω]
 
 
-def panda_model() -> pin.Model:
-    """The 7-DoF arm: fingers locked at zero, their mass merged into the hand."""
-    return arms.model("panda")
-
-
 class RobotModel:
     """Per-tick kinematics and dynamics of one arm, computed once and shared by every law.
 
@@ -154,12 +149,6 @@ class RobotModel:
     def base_v_tcp(self) -> np.ndarray:
         """The TCP's twist relative to the base, J q̇ (base frame, [linear; angular])."""
         out: np.ndarray = self.base_J_tcp.dot(self.dq)
-        return out
-
-    @property
-    def base_dJdq_tcp(self) -> np.ndarray:
-        """J̇ q̇ (base frame)."""
-        out: np.ndarray = self.base_dJ_tcp.dot(self.dq)
         return out
 
     @property

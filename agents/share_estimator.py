@@ -140,11 +140,6 @@ class ShareEstimator:
         return float(self._state[MASS])
 
     @property
-    def missing_lp(self) -> float:
-        """The low-passed mass residual (kg)."""
-        return float(self._state[MISSING_LP])
-
-    @property
     def quiet(self) -> int:
         """Ticks the residual has stayed small."""
         return int(self._state[QUIET])

@@ -35,8 +35,6 @@ from foxglove.websocket import ChannelView, Client, ServerListener
 from physics_server.record_writer import LIVE_COPY, RecordWriter
 from swarm.errors import UsageError
 
-log = logging.getLogger("swarm.server")
-
 DEFAULT_HOST = "127.0.0.1"
 LINGER_S = 2.0  # s: at the end, how long connected clients have to take the last messages and leave
 

@@ -195,9 +195,6 @@ class World:
         self.load_body = m.body("load").id
         self.load_qpos = int(m.jnt_qposadr[m.joint("load").id])
         self.load_dof = int(m.jnt_dofadr[m.joint("load").id])
-        self.flange_bodies = [
-            m.body(f"r{i}/{arms.spec_of(r.model).flange}").id for i, r in enumerate(self.robots)
-        ]
         self.models = tuple(r.model for r in self.robots)
         self.joint_counts = np.array([r.n for r in self.robots])
         # (n, MAX_JOINTS): which entries of a team's joint arrays are joints, and their addresses

@@ -43,10 +43,6 @@ def _length(key: str, values: tuple[float, ...], n: int) -> None:
     _require(len(values) == n, f"{key}: expected {n} numbers, got {len(values)}")
 
 
-def _floats(*values: float) -> tuple[float, ...]:
-    return tuple(float(v) for v in values)
-
-
 FieldSpec = tuple[Any, Any, tuple[str, ...]]  # (type, default, attribute path)
 _FIELD_CACHE: dict[type, dict[str, FieldSpec]] = {}
 

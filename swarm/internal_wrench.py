@@ -118,14 +118,3 @@ def summary(decomposition: dict[str, np.ndarray]) -> dict[str, float]:
         "internal_moment_rms_nm": float(np.sqrt(np.mean(mn**2))),
         "internal_moment_max_nm": float(mn.max()),
     }
-
-
-def from_trajectory(
-    traj: dict[str, np.ndarray],
-    length: float,
-    wrench_key: str = "grasp_wrenches",
-    point_key: str = "grasp_points",
-    com_key: str = "load_com",
-) -> dict[str, np.ndarray]:
-    """`decompose` on a recorded trajectory holding those three series (names as recorded)."""
-    return decompose(traj[wrench_key], traj[point_key], traj[com_key], length)

@@ -9,12 +9,6 @@ from pathlib import Path
 
 import numpy as np
 
-PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
-PANDA_FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
-FLANGE_LINK = "panda_link8"
-HAND_LINK = "panda_hand"
-TCP_LINK = "panda_hand_tcp"
-
 # Panda limits from the Franka Control Interface (docs/sensor-model.md); the URDF's effort limits agree.
 TORQUE_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 TORQUE_RATE_LIMIT = 1.0  # N·m per 1 ms tick (1000 N·m/s)
@@ -52,7 +46,3 @@ def panda_urdf_text() -> str:
     """The Panda URDF with `package://` URIs turned into absolute paths."""
     path = panda_dir() / "urdf" / "panda.urdf"
     return path.read_text().replace("package://", str(share_dir()) + "/")
-
-
-def panda_urdf_path() -> Path:
-    return panda_dir() / "urdf" / "panda.urdf"

@@ -34,23 +34,13 @@ from swarm.config_agent import AgentConfig
 SCENARIOS = ("fig2", "fig4", "fig5")  # fig5: a team member on a mobile base, estimating its share
 
 
-def record_messages(
-    scenario: str,
-    seconds: float | None = None,
-) -> tuple[AgentConfig, list[bytes]]:
+def record_messages(scenario: str, seconds: float | None = None) -> tuple[AgentConfig, list[bytes]]:
     """Robot 0's agent config and sensor messages over a closed-loop in-process run (of the whole
     team, for a collective scenario)."""
     cfg = load_scenario(scenario, duration=seconds)
     recorded: list[bytes] = []
     sim, _, _ = run_inprocess(cfg, 0, lambda i, payload: recorded.append(payload) if i == 0 else None)
     return agent_configs(cfg.config, sim.world)[0][1], recorded
-
-
-def time_steps(scenario: str, seconds: float | None = None) -> np.ndarray:
-    """Per-tick step times (µs) of a fresh agent replaying robot 0's recorded messages: the same
-    inputs, so the same torques, as in the closed loop, without the physics in between."""
-    config, messages = record_messages(scenario, seconds)
-    return replay_times(config, messages)
 
 
 def replay_times(config: AgentConfig, messages: list[bytes]) -> np.ndarray:

@@ -31,8 +31,6 @@ from launch.run.inprocess import CommandDelay, play_inprocess
 from launch.scenarios.scenario import Variant, load_scenario
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
-log = logging.getLogger("swarm.latency")
-
 # Checks on the transport, not on the control: a late command is, by construction, a tick without
 # a new command (`missed_commands`). They are reported, but the verdict is the rest.
 TRANSPORT_CHECKS = ("missed_commands",)

@@ -23,11 +23,6 @@ def operator_message(action: str, robot: int) -> bytes:
     return protocol.encode_operator(action, robot)
 
 
-def reset_message(robot: int) -> bytes:
-    """A reset of robot `robot`'s safe stop."""
-    return operator_message("reset", robot)
-
-
 def send(
     msg: bytes, world: str, connect: str | None = None, zenoh_config: Path | None = None, wait_s: float = 3.0
 ) -> str:
