@@ -54,6 +54,20 @@ def _scenario_args(p: argparse.ArgumentParser, default_scenario: str | None = No
     )
 
 
+def _access_args(p: argparse.ArgumentParser) -> None:
+    """How a run's access control is set up (`swarm run`, `swarm launch`)."""
+    p.add_argument(
+        "--no-acl",
+        action="store_true",
+        help="embedded peers instead of access control (the server's own router)",
+    )
+    p.add_argument(
+        "--router",
+        action="store_true",
+        help="access control in a separate router process, between the server and everyone else",
+    )
+
+
 def parser() -> argparse.ArgumentParser:
     p = Parser(prog="swarm", description="force-swarm: cooperative manipulation without communication")
     p.add_argument("--version", action="version", version=f"force-swarm {_version()}")
@@ -68,16 +82,7 @@ def parser() -> argparse.ArgumentParser:
     _scenario_args(r)
     r.add_argument("--duration", type=float, help="sim seconds (default: the scenario's)")
     r.add_argument("--out", type=Path, help="run folder (default: runs/SCENARIO)")
-    r.add_argument(
-        "--no-acl",
-        action="store_true",
-        help="embedded peers instead of access control (the server's own router)",
-    )
-    r.add_argument(
-        "--router",
-        action="store_true",
-        help="access control in a separate router process, between the server and everyone else",
-    )
+    _access_args(r)
     r.add_argument(
         "--timeout",
         type=float,
@@ -109,16 +114,7 @@ def parser() -> argparse.ArgumentParser:
         type=int,
         help=f"port on 127.0.0.1 (default {DEFAULT_PORT}, or a free one if another world holds it)",
     )
-    la.add_argument(
-        "--no-acl",
-        action="store_true",
-        help="embedded peers instead of access control (the server's own router)",
-    )
-    la.add_argument(
-        "--router",
-        action="store_true",
-        help="access control in a separate router process, between the server and everyone else",
-    )
+    _access_args(la)
     la.add_argument(
         "--view",
         action="store_true",
@@ -173,10 +169,7 @@ def parser() -> argparse.ArgumentParser:
         "--max-torque", type=float, default=LIMITS.max_torque, help=f"N·m (default {LIMITS.max_torque:g})"
     )
     push.add_argument(
-        "--max-duration",
-        type=float,
-        default=LIMITS.max_duration,
-        help=f"s (default {LIMITS.max_duration:g})",
+        "--max-duration", type=float, default=LIMITS.max_duration, help=f"s (default {LIMITS.max_duration:g})"
     )
 
     rb = sub.add_parser("robot", help="an operator's command to a running world's server")

@@ -27,6 +27,7 @@ from swarm.config_agent import AgentConfig, _known_model
 from swarm.config_tables import (
     ConfigError,
     _length,
+    _non_negative,
     _plain,
     _positive,
     _require,
@@ -153,10 +154,7 @@ class WorldConfig:
     def __post_init__(self) -> None:
         _length("world.weld_solref", self.weld_solref, 2)
         _length("world.weld_solimp", self.weld_solimp, 5)
-        _require(self.post_half_m > 0, f"world.post_half_m must be positive, got {self.post_half_m}")
-        for name in ("grasp_reach_m", "grasp_reach_rad"):
-            v = getattr(self, name)
-            _require(v > 0, f"world.{name} must be positive, got {v}")
+        _positive("world", self, "post_half_m", "grasp_reach_m", "grasp_reach_rad")
         if self.join_s >= 0:
             _require(
                 0 <= self.leave_s < self.join_s,
@@ -215,10 +213,7 @@ class ServerConfig:
         _require(
             0 < self.overrun_limit <= 1, f"server.overrun_limit must be in (0, 1], got {self.overrun_limit}"
         )
-        _require(
-            self.realtime_warmup_s >= 0,
-            f"server.realtime_warmup_s must not be negative, got {self.realtime_warmup_s}",
-        )
+        _non_negative("server", self, "realtime_warmup_s")
         _require(
             -1 <= self.inject_stop_robot < MAX_ROBOTS,
             f"server.inject_stop_robot must be -1 (none) or a robot id, got {self.inject_stop_robot}",
@@ -246,10 +241,7 @@ class LeaderLimits:
     def __post_init__(self) -> None:
         _positive("leader", self, "max_force", "max_torque", "max_duration", "max_lead_s", "max_rate_hz")
         _positive("leader", self, "max_pending", "rate_burst")
-        _require(self.min_ramp >= 0, f"leader.min_ramp must not be negative, got {self.min_ramp}")
-        _require(
-            self.point_margin_m >= 0, f"leader.point_margin_m must not be negative, got {self.point_margin_m}"
-        )
+        _non_negative("leader", self, "min_ramp", "point_margin_m")
 
 
 @dataclass(frozen=True)

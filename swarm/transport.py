@@ -29,6 +29,7 @@ ENDPOINT_RUNTIME = (
 )
 # The router forwards every tick's traffic: zenoh's own threaded runtime suits it better.
 ROUTER_RUNTIME = "(app:(worker_threads:2))"
+Endpoints = list[str] | tuple[str, ...]  # Zenoh endpoints, e.g. ["tcp/127.0.0.1:7447"]
 
 
 def use_endpoint_runtime() -> None:
@@ -51,10 +52,7 @@ def router_env(base: dict[str, str] | None = None) -> dict[str, str]:
 
 
 def config(
-    listen: list[str] | tuple[str, ...] = (),
-    connect: list[str] | tuple[str, ...] = (),
-    mode: str = "peer",
-    connect_timeout_s: float = 20.0,
+    listen: Endpoints = (), connect: Endpoints = (), mode: str = "peer", connect_timeout_s: float = 20.0
 ) -> zenoh.Config:
     """A peer (or client) configuration that only uses the given endpoints. A session that
     connects keeps retrying for `connect_timeout_s`, then fails to open."""
@@ -72,12 +70,9 @@ def config(
 
 
 def open_session(
-    listen: list[str] | tuple[str, ...] = (),
-    connect: list[str] | tuple[str, ...] = (),
-    mode: str = "peer",
-    connect_timeout_s: float = 20.0,
+    listen: Endpoints = (), connect: Endpoints = (), connect_timeout_s: float = 20.0
 ) -> zenoh.Session:
-    return zenoh.open(config(listen, connect, mode, connect_timeout_s))
+    return zenoh.open(config(listen, connect, connect_timeout_s=connect_timeout_s))
 
 
 def free_port(host: str = "127.0.0.1") -> int:

@@ -40,20 +40,6 @@ DEFAULT_SIZES = (1, 2, 4, 8, 16)
 DEFAULT_DURATION_S = 3.0  # s of sim time per team size
 PARTS = ("physics", "server overhead", "transport", "agent")
 PART_COLOURS = ("#4c72b0", "#dd8452", "#c44e52", "#55a868")
-COLUMNS = (
-    "robots",
-    "rtf",
-    "tick_p50_us",
-    "tick_p99_us",
-    "physics_us",
-    "server_overhead_us",
-    "transport_us",
-    "agent_step_p50_us",
-    "missed_commands",
-    "complete",
-    "passed",
-    "failed_checks",
-)
 METRICS_PER_ROW = 4  # panels per row of the figure's metrics
 
 
@@ -83,6 +69,9 @@ class ScaleRow(NamedTuple):
         d = self._asdict()
         d["failed_checks"] = list(self.failed_checks)
         return d
+
+
+COLUMNS = ScaleRow._fields[:-2]  # the CSV's own columns; the metrics follow them (`write_csv`)
 
 
 def read_run(folder: Path) -> ScaleRow:

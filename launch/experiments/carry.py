@@ -82,7 +82,7 @@ def plot(runs, path) -> None:
     travel in m, so that a straight path does not hide its drift, the leader's force as arrows),
     and against time: the leader's force and yaw torque (blue), the load's speed and yaw
     (orange). The other teams' speeds under the same straight push are dashed."""
-    from launch.experiments.plotting import BLUE, ORANGE, pyplot
+    from launch.experiments.plotting import BLUE, ORANGE, from_above, pyplot
 
     by = {r.name: r for r in runs}
     run = by.get("decoupled", runs[0])
@@ -93,14 +93,7 @@ def plot(runs, path) -> None:
     fig = plt.figure(figsize=(12, 6.5), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=[1, 1.3])
     top = fig.add_subplot(grid[:, 0])
-    top.plot(com[:, 0], 1000 * (com[:, 1] - com[0, 1]), color=ORANGE, lw=1.6)
-    every = max(1, len(t) // 25)
-    s = slice(None, None, every)
-    top.quiver(
-        com[s, 0], 1000 * (com[s, 1] - com[0, 1]), w[s, 0], w[s, 1], color=BLUE, width=0.004, angles="xy"
-    )
-    top.set_xlabel("x, travel (m)")
-    top.set_ylabel("y, sideways (mm)")
+    from_above(top, com, w)
     top.set_title("from above: the CoM's path (orange), the leader's force (blue)")
     ax = fig.add_subplot(grid[0, 1])
     ax.plot(t, w[:, 0], color=BLUE, lw=1.2, label="Fx (N)")
@@ -108,13 +101,8 @@ def plot(runs, path) -> None:
     ax.set_ylabel("leader", color=BLUE)
     ax.legend(loc="upper left", fontsize=8)
     speed = fig.add_subplot(grid[1, 1], sharex=ax)
-    speed.plot(
-        t,
-        np.linalg.norm(traj["load_twist"][:, :2], axis=1),
-        color=ORANGE,
-        lw=1.4,
-        label=f"{run.name or 'team'} speed",
-    )
+    v = np.linalg.norm(traj["load_twist"][:, :2], axis=1)
+    speed.plot(t, v, color=ORANGE, lw=1.4, label=f"{run.name or 'team'} speed")
     for name, other in by.items():
         if other is not run:
             speed.plot(

@@ -33,7 +33,7 @@ import numpy as np
 from launch.experiments.checks import Check, at_least, at_most
 from launch.experiments.collective import estimated_shares, internal
 from launch.experiments.geometry import rotation_from
-from launch.experiments.plotting import BLUE, ORANGE, pyplot, twin
+from launch.experiments.plotting import from_above, pyplot, twin
 from launch.scenarios.scenario import event_duration
 
 BOUND = 0.05  # the shares' tolerance
@@ -178,17 +178,11 @@ def plot(runs, path) -> None:
     fig = plt.figure(figsize=(13, 8), constrained_layout=True)
     grid = fig.add_gridspec(3, 2, width_ratios=[1, 1.5])
     top = fig.add_subplot(grid[:, 0])
-    top.plot(com[:, 0], 1000 * (com[:, 1] - com[0, 1]), color=ORANGE, lw=1.6)
-    s = slice(None, None, max(1, len(t) // 25))
-    top.quiver(
-        com[s, 0], 1000 * (com[s, 1] - com[0, 1]), w[s, 0], w[s, 1], color=BLUE, width=0.004, angles="xy"
-    )
+    from_above(top, com, w)
     for x, mark in ((wc.leave_s, "v"), (wc.join_s, "^")):
         k = int(np.searchsorted(t, x))
         if k < len(t):
             top.plot(com[k, 0], 1000 * (com[k, 1] - com[0, 1]), mark, color="k", ms=8)
-    top.set_xlabel("x, travel (m)")
-    top.set_ylabel("y, sideways (mm)")
     top.set_title(
         "from above: the CoM (orange), the leader's force (blue);\n"
         f"robot {wc.leave_robot} leaves (▼), is asked back (▲)"

@@ -29,6 +29,18 @@ def twin(ax, t, wrench, response, wrench_label: str, response_label: str):
     return ax2
 
 
+def from_above(ax, com, force):
+    """The load's path seen from above: its CoM's sideways drift (mm) against its travel (m, so
+    that a straight path does not hide its drift), orange; the leader's force along it as arrows,
+    blue."""
+    sideways = 1000 * (com[:, 1] - com[0, 1])
+    ax.plot(com[:, 0], sideways, color=ORANGE, lw=1.6)
+    s = slice(None, None, max(1, len(com) // 25))
+    ax.quiver(com[s, 0], sideways[s], force[s, 0], force[s, 1], color=BLUE, width=0.004, angles="xy")
+    ax.set_xlabel("x, travel (m)")
+    ax.set_ylabel("y, sideways (mm)")
+
+
 def shade(ax, spans, color):
     for a, b in spans:
         ax.axvspan(a, b, color=color, zorder=0, lw=0)
