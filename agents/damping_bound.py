@@ -63,21 +63,15 @@ def decay_rate(model: RobotModel, D: np.ndarray, dt: float) -> float:
 
 
 def damping_scale(
-    model: RobotModel,
-    task: np.ndarray,
-    null: np.ndarray,
-    selections: Iterable[np.ndarray],
-    dt: float,
-    limit: float = RATE_LIMIT,
+    model: RobotModel, task: np.ndarray, null: np.ndarray, selections: Iterable[np.ndarray], dt: float
 ) -> DampingScale:
-    """The factors that bring each block of the damping within `limit`.
+    """The factors that bring each block of the damping within `RATE_LIMIT`.
 
     Args:
         model: the arm's own model, updated at the configuration the law starts at.
         task, null: (6,) the task damping D_x and the null damping D_η, [translation; rotation].
         selections: the selection S (k, 6) of every context the law may take (base frame).
         dt: the control period (s).
-        limit: the largest decay per tick allowed.
     """
     rates = np.zeros(2)
     for S in selections:
@@ -88,5 +82,5 @@ def damping_scale(
             block[rows] = 1.0
             D = P_t.dot(np.diag(task * block)).dot(P_t) + P_n.dot(np.diag(null * block)).dot(P_n)
             rates[b] = max(rates[b], decay_rate(model, D, dt))
-    pos, rot = (min(1.0, float(limit / r)) if r > 0 else 1.0 for r in rates)
+    pos, rot = (min(1.0, float(RATE_LIMIT / r)) if r > 0 else 1.0 for r in rates)
     return DampingScale(pos, rot, float(rates[0]), float(rates[1]))

@@ -32,23 +32,16 @@ def amplitudes(q0: np.ndarray, lower: np.ndarray | float, upper: np.ndarray | fl
 
 
 class Excitation:
-    def __init__(
-        self,
-        duration: float,
-        ramp: float = 0.5,
-        kp: float = 100.0,
-        kd: float = 20.0,
-        lower: np.ndarray | None = None,
-        upper: np.ndarray | None = None,
-    ):
+    ramp = 0.5  # s: the amplitude ramp
+    kp, kd = 100.0, 20.0  # the velocity tracker's gains (1/s², 1/s)
+
+    def __init__(self, duration: float, lower: np.ndarray | None = None, upper: np.ndarray | None = None):
         """Args:
         duration: s of excitation.
-        ramp: s of the amplitude ramp.
-        kp, kd: the velocity tracker's gains (1/s², 1/s).
         lower, upper: (n,) rad, the arm's joint ranges (None: unbounded, the Panda's amplitudes
             for its first n joints).
         """
-        self.duration, self.ramp, self.kp, self.kd = duration, ramp, kp, kd
+        self.duration = duration
         self.lower = -np.inf if lower is None else lower
         self.upper = np.inf if upper is None else upper
         self.t0: float | None = None

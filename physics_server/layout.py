@@ -66,33 +66,26 @@ def ring(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float, spaci
     return Layout(tuple(placements), np.array([0.0, 0.0, tcp_height]), half)
 
 
-def rows(
-    n: int,
-    q_grasp: np.ndarray,
-    tcp_reach: float,
-    tcp_height: float,
-    spacing: float,
-    half_width: float = BEAM_HALF_WIDTH,
-) -> Layout:
+def rows(n: int, q_grasp: np.ndarray, tcp_reach: float, tcp_height: float, spacing: float) -> Layout:
     """Two rows facing each other across a beam (or table) whose long axis is world x.
 
     ⌈n/2⌉ robots stand on the −y side facing +y (heading +90°), the rest on the +y side facing
     −y (heading −90°), `spacing` apart along x; the beam is as long as the longer row and
-    2·`half_width` wide, each hand gripping its long edge. One robot holds a small box.
+    2·`BEAM_HALF_WIDTH` wide, each hand gripping its long edge. One robot holds a small box.
     """
     if not 1 <= n <= MAX_ROBOTS:
         raise ValueError(f"robots must be between 1 and {MAX_ROBOTS}, got {n}")
     q = np.asarray(q_grasp, dtype=float)
     if n == 1:
         return ring(1, q, tcp_reach, tcp_height, spacing)
-    base_y = half_width + tcp_reach
+    base_y = BEAM_HALF_WIDTH + tcp_reach
     placements = []
     for side, count, yaw in ((-1.0, (n + 1) // 2, math.pi / 2), (1.0, n // 2, -math.pi / 2)):
         for k in range(count):
             x = (k - (count - 1) / 2) * spacing
             placements.append(Placement(np.array([x, side * base_y, 0.0]), yaw, q))
     length = spacing * ((n + 1) // 2)
-    half = np.array([length / 2, half_width, BEAM_THICKNESS / 2])
+    half = np.array([length / 2, BEAM_HALF_WIDTH, BEAM_THICKNESS / 2])
     return Layout(tuple(placements), np.array([0.0, 0.0, tcp_height]), half)
 
 

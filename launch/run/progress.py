@@ -13,21 +13,13 @@ from swarm import keys
 
 class Progress:
     """Subscribes to the world state (the launcher's read-only monitor session) and redraws its
-    line at most every `every_s` seconds when `update()` is called."""
+    line on stderr at most every `EVERY_S` seconds when `update()` is called."""
 
-    def __init__(
-        self,
-        session: Any,
-        world: str,
-        robots: int,
-        duration: float,
-        label: str,
-        stream: IO[str] | None = None,
-        every_s: float = 0.5,
-    ):
+    EVERY_S = 0.5
+
+    def __init__(self, session: Any, world: str, robots: int, duration: float, label: str):
         self.robots, self.duration, self.label = robots, duration, label
-        self.stream = sys.stderr if stream is None else stream
-        self.every_s = every_s
+        self.stream = sys.stderr
         self.status = Status()  # the latest world state, as `swarm launch`'s line keeps it
         self._sub = session.declare_subscriber(keys.world_state(world), self.status)
         self._last_draw = 0.0
@@ -50,7 +42,7 @@ class Progress:
 
     def update(self) -> None:
         now = time.monotonic()
-        if now - self._last_draw < self.every_s:
+        if now - self._last_draw < self.EVERY_S:
             return
         self._last_draw = now
         self.stream.write("\r" + self.line(now) + "\033[K")

@@ -228,25 +228,19 @@ def hand_geoms(model: Any, n: int) -> list[np.ndarray]:
     return out
 
 
-def snapshot(
-    world: World,
-    wrench: np.ndarray | None = None,
-    point: np.ndarray | None = None,
-    contexts: Sequence[int] | None = None,
-    stopped: Sequence[bool] | None = None,
-) -> FrameState:
-    """The FrameState of a live world now (copies): no leader wrench, every robot in context 0
-    and running unless given."""
+def snapshot(world: World) -> FrameState:
+    """The FrameState of a live world now (copies): no leader wrench (its point at the load's
+    CoM), every robot in context 0 and running."""
     d, n = world.data, world.layout.n
     return FrameState(
         t=float(d.time),
         qpos=d.qpos.copy(),
         mocap_pos=d.mocap_pos.copy(),
         mocap_quat=d.mocap_quat.copy(),
-        leader_wrench=np.zeros(6) if wrench is None else np.asarray(wrench, dtype=float).copy(),
-        leader_point=d.xipos[world.load_body].copy() if point is None else np.asarray(point, float).copy(),
-        contexts=np.zeros(n, int) if contexts is None else np.asarray(contexts, dtype=int),
-        stopped=np.zeros(n, bool) if stopped is None else np.asarray(stopped, dtype=bool),
+        leader_wrench=np.zeros(6),
+        leader_point=d.xipos[world.load_body].copy(),
+        contexts=np.zeros(n, int),
+        stopped=np.zeros(n, bool),
     )
 
 
