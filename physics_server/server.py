@@ -24,17 +24,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from physics_server import lockstep
 from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
-from physics_server.lockstep import (
-    CommandInbox,
-    Deferred,
-    Overruns,
-    TickTimer,
-    _pace,
-    _wait_lockstep,
-    drained,
-)
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
 from swarm import keys, protocol, telemetry_codec, transport, wire
@@ -108,11 +100,11 @@ def _serve(
     # bounded between drains: a flood beyond them is dropped and counted (`rate`)
     leader_q: queue.Queue[bytes] = queue.Queue(maxsize=INBOX_LIMIT)
     operator_q: queue.Queue[bytes] = queue.Queue(maxsize=INBOX_LIMIT)
-    inbox = CommandInbox(sim)
-    timer = TickTimer()
+    inbox = lockstep.CommandInbox(sim)
+    timer = lockstep.TickTimer()
     telemetry_q: queue.Queue[tuple[int, bytes]] = queue.Queue(maxsize=INBOX_LIMIT)
     contexts = [-1] * sim.n  # each robot's context as its telemetry last said (for monitors)
-    deferred = Deferred(writer) if writer is not None else None
+    deferred = lockstep.Deferred(writer) if writer is not None else None
     if deferred is not None:
         sim.attach(deferred)
     session = (
@@ -169,7 +161,7 @@ def _serve(
             if deferred is None:
                 return
             deferred.write()
-            for i, payload in drained(telemetry_q):
+            for i, payload in lockstep.drained(telemetry_q):
                 try:
                     rep = telemetry_codec.decode_telemetry(payload)
                 except wire.ProtocolError as exc:
@@ -187,7 +179,7 @@ def _serve(
 
         def drain_leader() -> int:
             got = 0
-            for payload in drained(leader_q):
+            for payload in lockstep.drained(leader_q):
                 with inbox.lock:
                     err = sim.leader_message(payload)
                     count = sim.leader.error_count
@@ -199,7 +191,7 @@ def _serve(
             return got
 
         def drain_operator() -> None:
-            for payload in drained(operator_q):
+            for payload in lockstep.drained(operator_q):
                 try:
                     cmd = protocol.decode_operator(payload)
                 except wire.ProtocolError as exc:
@@ -248,7 +240,7 @@ def _serve(
         realtime = False  # real time starts after a short lockstep warm-up (every path hot)
         warmup_ticks = round(scfg.realtime_warmup_s / dt) if scfg.mode == "realtime" else None
         sim.realtime = False
-        overruns = Overruns(round(1.0 / dt))
+        overruns = lockstep.Overruns(round(1.0 / dt))
         step_estimate = 0.0  # s: a running estimate of the time a step takes (real time)
         wall0 = time.perf_counter()
         start = wall0  # real time: when the current tick is scheduled to start
@@ -279,7 +271,7 @@ def _serve(
                     pass
                 elif realtime:  # wait at most until the tick's deadline, less the step's own time
                     inbox.all_in.wait(max(start + dt - step_estimate - t1, 0.0))
-                elif not _wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
+                elif not lockstep._wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
                     failure = "the router is gone"
                     log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
                     break
@@ -292,7 +284,7 @@ def _serve(
                 timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
                 if realtime:
                     step_estimate += 0.05 * (t3 - t2 - step_estimate)
-                    start, failure = _pace(start, dt, overruns, scfg.overrun_limit)
+                    start, failure = lockstep._pace(start, dt, overruns, scfg.overrun_limit)
                     if failure is not None:
                         log.error(f"swarm-server: {failure}")
                         break

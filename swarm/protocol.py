@@ -16,22 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from swarm import messages
 from swarm.config import DEFAULT_RAMP_S, DEFAULT_WOBBLE_PERIOD_S
-from swarm.messages import (
-    AGENT_STATUSES,
-    GRIPS,
-    JOINTS,
-    LEADER_FRAMES,
-    LEADER_KINDS,
-    OPERATOR_ACTIONS,
-    WORLD_MAX_MOCAP,
-    WORLD_MAX_QPOS,
-    Command,
-    LeaderPush,
-    OperatorCommand,
-    SensorReading,
-    WorldState,
-)
+from swarm.messages import JOINTS
 from swarm.wire import (
     _F64,
     VERSION,
@@ -141,7 +128,7 @@ _SENSOR_FIELDS = operator.itemgetter("seq", "t", "heading", "grasp", *_NAMES)
 _SENSOR_BYTES = {j: tuple(8 * n for n in _sizes(j)) for j in range(1, JOINTS + 1)}
 
 
-def decode_sensors(payload: bytes, joints: int = JOINTS) -> SensorReading:
+def decode_sensors(payload: bytes, joints: int = JOINTS) -> messages.SensorReading:
     """Decoded sensor message of an arm of `joints` joints (the receiver's own model: a message
     whose joint arrays have another length is refused, "length"). This runs every tick in every
     agent: a well-formed message takes one path of a few C-level calls (one lookup of all ten
@@ -179,16 +166,16 @@ def decode_sensors(payload: bytes, joints: int = JOINTS) -> SensorReading:
 
 def _reading(
     seq: int, t: float, grasp: bool, heading: float, values: np.ndarray, n: int, handle: np.ndarray | None
-) -> SensorReading:
+) -> messages.SensorReading:
     """The reading whose six arrays are `values` back to back (an arm of n joints)."""
     f = 3 * n
-    return SensorReading(
+    return messages.SensorReading(
         seq, t, grasp, heading, values[0:n], values[n : 2 * n], values[2 * n : f], values[f : f + 6],
         values[f + 6 : f + 9], values[f + 9 : f + 15], handle,
     )  # fmt: skip
 
 
-def _decode_sensors_checked(m: dict[str, Any], joints: int = JOINTS) -> SensorReading:
+def _decode_sensors_checked(m: dict[str, Any], joints: int = JOINTS) -> messages.SensorReading:
     """`decode_sensors` field by field: the precise error for a malformed message (a value beyond
     1e154 is accepted here, where the fast path's v·v overflowed)."""
     k = "sensors"
@@ -246,7 +233,7 @@ def encode_command(
     return _packb(msg)
 
 
-def decode_command(payload: bytes, joints: int = JOINTS) -> Command:
+def decode_command(payload: bytes, joints: int = JOINTS) -> messages.Command:
     """A command of an arm of `joints` joints (the robot's own model: torques of another count
     are refused, "length"), strictly checked. The server decodes every robot's every tick, so a
     well-formed message takes one fast path (exact types, one finiteness test over the torques);
@@ -260,7 +247,7 @@ def decode_command(payload: bytes, joints: int = JOINTS) -> Command:
         and type(tau) is bytes
         and len(tau) == 8 * joints
         and type(status) is str
-        and status in AGENT_STATUSES
+        and status in messages.AGENT_STATUSES
         and "base" not in m
         and "grip" not in m
     ):
@@ -268,13 +255,13 @@ def decode_command(payload: bytes, joints: int = JOINTS) -> Command:
         # a Python float sum is non-finite if any value is (or, harmlessly, if finite values
         # beyond 1e307 overflow it: the field check then accepts them), and never warns
         if math.isfinite(sum(a.tolist())):
-            return Command(seq, a, status, None)
-    return Command(
+            return messages.Command(seq, a, status, None)
+    return messages.Command(
         _int(m, k, "seq"),
         _array(m, k, "tau", joints),
-        _choice(m, k, "status", AGENT_STATUSES),
+        _choice(m, k, "status", messages.AGENT_STATUSES),
         _array(m, k, "base", 3) if "base" in m else None,
-        _choice(m, k, "grip", GRIPS) if "grip" in m else None,
+        _choice(m, k, "grip", messages.GRIPS) if "grip" in m else None,
     )
 
 
@@ -322,18 +309,18 @@ def encode_leader(
     )
 
 
-def decode_leader(payload: bytes) -> LeaderPush:
+def decode_leader(payload: bytes) -> messages.LeaderPush:
     k = "leader"
     m = _loads(payload, k)
     duration = _field(m, k, "duration")
     if duration != math.inf:  # inf is the one non-finite value allowed: "until released"
         duration = _float(m, k, "duration")
-    out = LeaderPush(
-        action=_choice(m, k, "action", LEADER_KINDS),
+    out = messages.LeaderPush(
+        action=_choice(m, k, "action", messages.LEADER_KINDS),
         force=_array(m, k, "force", 3),
         torque=_array(m, k, "torque", 3),
         point=_array(m, k, "point", 3),
-        frame=_choice(m, k, "frame", LEADER_FRAMES),
+        frame=_choice(m, k, "frame", messages.LEADER_FRAMES),
         duration=duration,
         ramp=_float(m, k, "ramp"),
         start=_float(m, k, "start", -1.0),
@@ -357,10 +344,10 @@ def encode_operator(action: str, robot: int) -> bytes:
     return _packb({"v": VERSION, "kind": "operator", "action": action, "robot": robot})
 
 
-def decode_operator(payload: bytes) -> OperatorCommand:
+def decode_operator(payload: bytes) -> messages.OperatorCommand:
     k = "operator"
     m = _loads(payload, k)
-    return OperatorCommand(_choice(m, k, "action", OPERATOR_ACTIONS), _int(m, k, "robot"))
+    return messages.OperatorCommand(_choice(m, k, "action", messages.OPERATOR_ACTIONS), _int(m, k, "robot"))
 
 
 # --- ground-truth world state: server -> monitors ------------------------------------------------
@@ -410,11 +397,11 @@ def encode_world_state(
     )
 
 
-def decode_world_state(payload: bytes) -> WorldState:
+def decode_world_state(payload: bytes) -> messages.WorldState:
     k = "world"
     m = _loads(payload, k)
     n = _int(m, k, "n")
-    return WorldState(
+    return messages.WorldState(
         seq=_int(m, k, "seq"),
         t=_float(m, k, "t"),
         n=n,
@@ -425,9 +412,9 @@ def decode_world_state(payload: bytes) -> WorldState:
         answering=_int(m, k, "answering"),
         stopped=_ints(m, k, "stopped", n, 0, n - 1),
         contexts=_ints(m, k, "contexts", n, -1, 2**31 - 1),
-        qpos=_optional_array(m, k, "qpos", WORLD_MAX_QPOS, 1),
-        mocap_pos=_optional_array(m, k, "mocap_pos", 3 * WORLD_MAX_MOCAP, 3).reshape(-1, 3),
-        mocap_quat=_optional_array(m, k, "mocap_quat", 4 * WORLD_MAX_MOCAP, 4).reshape(-1, 4),
+        qpos=_optional_array(m, k, "qpos", messages.WORLD_MAX_QPOS, 1),
+        mocap_pos=_optional_array(m, k, "mocap_pos", 3 * messages.WORLD_MAX_MOCAP, 3).reshape(-1, 3),
+        mocap_quat=_optional_array(m, k, "mocap_quat", 4 * messages.WORLD_MAX_MOCAP, 4).reshape(-1, 4),
         leader_point=_array(m, k, "leader_point", 3) if "leader_point" in m else np.zeros(3),
     )
 

@@ -46,6 +46,7 @@ hub and N echoes share its cores, as the server and N agents do.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -58,19 +59,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from launch.bench import transport_variants
-from launch.bench.transport_variants import (
-    ANSWER_BYTES,
-    READY_TIMEOUT_S,
-    TICK_BYTES,
-    TICKS,
-    VARIANTS,
-    WARMUP,
-    WORLD,
-    _items,
-)
 from swarm.errors import LaunchError, UsageError
 
-ZENOH_VARIANTS = VARIANTS[1:]
+ZENOH_VARIANTS = transport_variants.VARIANTS[1:]
 SETTINGS = ("lowlatency", "no-express", "default-runtime", "fifo", "ring")
 SETTINGS_BASE = "zenoh-acl"  # the variant a setting applies to when none is named
 START_TIMEOUT_S = 60.0  # s: a child prints its first line within this
@@ -87,7 +78,7 @@ class Variant(NamedTuple):
         return "+".join((self.base, *self.settings))
 
 
-DEFAULT_VARIANTS = tuple(Variant(v) for v in VARIANTS)
+DEFAULT_VARIANTS = tuple(Variant(v) for v in transport_variants.VARIANTS)
 
 
 class RoundTrips(NamedTuple):
@@ -127,11 +118,12 @@ def parse_variants(variants: str, settings: str | None = None) -> list[Variant]:
     then one per item of `settings` (comma-separated `[VARIANT:]SETTING[+SETTING...]`). Raises
     UsageError naming what is wrong."""
     out: list[Variant] = []
-    for name in _items(variants):
-        if name not in VARIANTS:
-            raise UsageError(f"--variants: unknown variant {name!r} (choose from {', '.join(VARIANTS)})")
+    for name in transport_variants._items(variants):
+        if name not in transport_variants.VARIANTS:
+            known = ", ".join(transport_variants.VARIANTS)
+            raise UsageError(f"--variants: unknown variant {name!r} (choose from {known})")
         out.append(Variant(name))
-    for item in _items(settings or ""):
+    for item in transport_variants._items(settings or ""):
         base, _, names = item.rpartition(":")
         base = base or SETTINGS_BASE
         if base not in ZENOH_VARIANTS:
@@ -223,8 +215,8 @@ def table(rows: Sequence[RoundTrips]) -> list[str]:
 def bench_transport(
     robots: Sequence[int] = (1, 4, 8, 16),
     variants: Sequence[Variant] = DEFAULT_VARIANTS,
-    ticks: int = TICKS,
-    warmup: int = WARMUP,
+    ticks: int = transport_variants.TICKS,
+    warmup: int = transport_variants.WARMUP,
     json_path: Path | None = None,
     log: Callable[[str], None] = print,
 ) -> list[RoundTrips]:
@@ -249,20 +241,16 @@ def bench_transport(
     for text in figure_lines(rows):
         log(text)
     if json_path is not None:
-        json_path.write_text(
-            json.dumps(
-                {
-                    "ticks": ticks,
-                    "warmup": warmup,
-                    "tick_bytes": TICK_BYTES,
-                    "answer_bytes": ANSWER_BYTES,
-                    "zenoh_runtime": runtime or None,
-                    "rows": with_ratios(rows),
-                    "figures": figures(rows),
-                },
-                indent=2,
-            )
-        )
+        summary = {
+            "ticks": ticks,
+            "warmup": warmup,
+            "tick_bytes": transport_variants.TICK_BYTES,
+            "answer_bytes": transport_variants.ANSWER_BYTES,
+            "zenoh_runtime": runtime or None,
+            "rows": with_ratios(rows),
+            "figures": figures(rows),
+        }
+        json_path.write_text(json.dumps(summary, indent=2))
     return rows
 
 
@@ -281,47 +269,32 @@ def measure(variant: Variant, n: int, ticks: int, warmup: int, folder: Path) -> 
         env.pop("ZENOH_RUNTIME", None)
     common = ["--variant", variant.base, "--endpoint", endpoint, "--settings", ",".join(variant.settings)]
     if variant.base in ("zenoh-acl", "project"):
-        acl.write_configs(folder / "zenoh", WORLD, n, endpoint)
+        acl.write_configs(folder / "zenoh", transport_variants.WORLD, n, endpoint)
         common += ["--zenoh-dir", str(folder / "zenoh")]
     what = f"{variant.label} with {n} echo{'es' if n > 1 else ''}"
     children: list[Child] = []
+    spawn = functools.partial(Child, module=transport_variants.__name__)  # python -m that module
     try:
         if variant.base == "zenoh-router":
             path = folder / "router.json5"
             path.write_text(json.dumps(_router_config(endpoint, variant.settings), indent=2))
-            router = Child(
-                "router",
-                ["router", "--endpoint", endpoint, "--variant", variant.base, "--config", str(path)],
-                folder / "router.log",
-                env=transport.router_env(),
-                module=transport_variants.__name__,
-            )
+            args = ["router", "--endpoint", endpoint, "--variant", variant.base, "--config", str(path)]
+            router = spawn("router", args, folder / "router.log", env=transport.router_env())
             children.append(router)
             _started(router, "bench-router: up", what)
         out = folder / "samples.npy"
         hub_args = ["hub", *common, "--robots", str(n), "--ticks", str(ticks), "--warmup", str(warmup)]
-        hub = Child(
-            "hub",
-            [*hub_args, "--out", str(out)],
-            folder / "hub.log",
-            env=env,
-            module=transport_variants.__name__,
-        )
+        hub = spawn("hub", [*hub_args, "--out", str(out)], folder / "hub.log", env=env)
         children.append(hub)
         _started(hub, "bench-hub: listening", what)
         echoes = [
-            Child(
-                f"echo{i}",
-                ["echo", *common, "--id", str(i)],
-                folder / f"echo{i}.log",
-                env=env,
-                module=transport_variants.__name__,
-            )
+            spawn(f"echo{i}", ["echo", *common, "--id", str(i)], folder / f"echo{i}.log", env=env)
             for i in range(n)
         ]
         children += echoes
         # generous: a round of 16 robots takes milliseconds; a stalled hub times itself out
-        deadline = time.monotonic() + START_TIMEOUT_S + READY_TIMEOUT_S + (ticks + warmup) * 0.05
+        deadline = time.monotonic() + START_TIMEOUT_S + transport_variants.READY_TIMEOUT_S
+        deadline += (ticks + warmup) * 0.05
         while hub.alive():
             for c in children:
                 if c is not hub and not c.alive():

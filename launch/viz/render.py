@@ -28,29 +28,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from launch.viz.gl_backend import (
-    INSTALL_HINT,
-    NoHeadlessGL,
-    choose_backend,
-    gl_context,
-    import_mujoco,
-    one_line,
-)
-from launch.viz.scene import (
-    DEFAULT_CAMERA,
-    PRESETS,
-    FrameState,
-    add_leader_arrows,
-    camera_of,
-    check_camera,
-    context_rgba,
-    font_scale,
-    hand_geoms,
-    legend_text,
-    lower_floor,
-    overlay_layout,
-    overlay_text,
-)
+from launch.viz import gl_backend as gl
+from launch.viz import scene
 from launch.viz.video import VideoWriter, check_size
 from swarm import record_format as fmt
 from swarm.errors import SwarmError, UsageError
@@ -65,6 +44,7 @@ DEFAULT_SIZE = (960, 540)  # px (width, height)
 MAX_FPS = 240.0
 PROGRESS_EVERY_S = 10.0  # wall s between progress lines of a long render
 TIME_EPS = 1e-9  # s: a sample at a frame's time (to rounding) belongs to that frame
+RENDERED = "swarm: rendered %d frames in %.1f s (%.1f frames/s; %.1f ms per frame p50, %.1f p99) to %s"
 
 
 class RenderError(SwarmError):
@@ -149,25 +129,27 @@ class Renderer:
 
         self.world, self.size = world, check_size(size)
         m = world.model
-        self.camera_name = check_camera(camera, m)
+        self.camera_name = scene.check_camera(camera, m)
         w, h = self.size
-        self.backend = backend or choose_backend()
+        self.backend = backend or gl.choose_backend()
         m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), w)
         m.vis.global_.offheight = max(int(m.vis.global_.offheight), h)
         m.vis.quality.shadowsize = 1024
         m.vis.headlight.ambient[:] = 0.2
         m.vis.headlight.diffuse[:] = 0.4
-        self._floor = lower_floor(world)
-        self.hands = hand_geoms(m, world.layout.n)
-        self._ctx = gl_context(self.backend, w, h)
+        self._floor = scene.lower_floor(world)
+        self.hands = scene.hand_geoms(m, world.layout.n)
+        self._ctx = gl.gl_context(self.backend, w, h)
         self._con: Any = None
         try:
-            self._con = mujoco.MjrContext(m, font_scale(h))
+            self._con = mujoco.MjrContext(m, scene.font_scale(h))
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         except Exception as exc:
             self.close()
-            why = one_line(str(exc) or type(exc).__name__)
-            raise NoHeadlessGL(f"no usable OpenGL through {self.backend} ({why}): {INSTALL_HINT}") from None
+            why = gl.one_line(str(exc) or type(exc).__name__)
+            raise gl.NoHeadlessGL(
+                f"no usable OpenGL through {self.backend} ({why}): {gl.INSTALL_HINT}"
+            ) from None
         self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + 64)
         self.option = mujoco.MjvOption()
         self.perturb = mujoco.MjvPerturb()
@@ -176,9 +158,9 @@ class Renderer:
         self._rgb = np.empty((h, w, 3), np.uint8)
 
     def _camera(self, path: np.ndarray | None) -> Any:
-        return camera_of(self.world, self.camera_name, path)
+        return scene.camera_of(self.world, self.camera_name, path)
 
-    def pose(self, s: FrameState) -> None:
+    def pose(self, s: scene.FrameState) -> None:
         """Set the world to `s`: joint and mocap positions, kinematics, hand colours."""
         import mujoco
 
@@ -191,9 +173,9 @@ class Renderer:
         mujoco.mj_kinematics(m, d)
         d.geom_xpos[self._floor] = m.geom_pos[self._floor]  # kinematics leaves the world's own geoms
         for geoms, c, stop in zip(self.hands, s.contexts, s.stopped):
-            m.geom_rgba[geoms] = context_rgba(int(c), bool(stop))
+            m.geom_rgba[geoms] = scene.context_rgba(int(c), bool(stop))
 
-    def render(self, s: FrameState) -> np.ndarray:
+    def render(self, s: scene.FrameState) -> np.ndarray:
         """One frame of `s`: (H, W, 3) uint8 RGB, row 0 at the top."""
         import mujoco
 
@@ -203,13 +185,13 @@ class Renderer:
         mujoco.mjv_updateScene(
             m, d, self.option, self.perturb, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene
         )
-        add_leader_arrows(self.scene, self.world, s.leader_wrench, s.leader_point)
+        scene.add_leader_arrows(self.scene, self.world, s.leader_wrench, s.leader_point)
         mujoco.mjr_render(self.rect, self.scene, self._con)
         font, grid = mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos
-        leader, per_line = overlay_layout(self.size[1], int(self._con.charHeight), len(s.contexts))
-        mujoco.mjr_overlay(font, grid.mjGRID_TOPLEFT, self.rect, overlay_text(s, leader), "", self._con)
+        leader, per_line = scene.overlay_layout(self.size[1], int(self._con.charHeight), len(s.contexts))
+        mujoco.mjr_overlay(font, grid.mjGRID_TOPLEFT, self.rect, scene.overlay_text(s, leader), "", self._con)
         if per_line:
-            text = legend_text(s, per_line)
+            text = scene.legend_text(s, per_line)
             mujoco.mjr_overlay(font, grid.mjGRID_BOTTOMLEFT, self.rect, text, "", self._con)
         mujoco.mjr_readPixels(self._rgb, None, self.rect, self._con)
         return np.ascontiguousarray(self._rgb[::-1])  # GL's rows run bottom-up
@@ -257,7 +239,7 @@ class Timeline(NamedTuple):
     switch_t: list[np.ndarray]
     switch_to: list[np.ndarray]
 
-    def at(self, t: float) -> FrameState:
+    def at(self, t: float) -> scene.FrameState:
         """The latest of everything at or before sim time `t` (before the first sample: the
         first; no leader sample yet: no wrench; no switch yet: context 0)."""
         k = max(0, latest(self.t, t))
@@ -270,7 +252,7 @@ class Timeline(NamedTuple):
             stopped[i] = s >= 0 and bool(self.stopped[i][s])
             w = latest(self.switch_t[i], t)
             contexts[i] = int(self.switch_to[i][w]) if w >= 0 else 0
-        return FrameState(
+        return scene.FrameState(
             t=float(t),
             qpos=self.qpos[k],
             mocap_pos=self.mocap_pos[k],
@@ -357,7 +339,7 @@ def scenario_name(rec: Record) -> str:
 
 
 # --- the command ----------------------------------------------------------------------------------
-def frames_of(tl: Timeline, fps: float) -> Iterator[FrameState]:
+def frames_of(tl: Timeline, fps: float) -> Iterator[scene.FrameState]:
     """The FrameState of every output frame (`frame_times` over the /mujoco samples' span)."""
     for t in frame_times(float(tl.t[0]), float(tl.t[-1]), fps):
         yield tl.at(float(t))
@@ -390,11 +372,11 @@ def render(
 
     fps, size = check_fps(fps), check_size(size)
     start = time.perf_counter()
-    import_mujoco()  # before the world: a MUJOCO_GL that breaks mujoco's import is one line
+    gl.import_mujoco()  # before the world: a MUJOCO_GL that breaks mujoco's import is one line
     rec = read_record(Path(run_dir))
     world = world_of(rec)
     m = world.model
-    check_camera(camera, m)  # before any GL work
+    scene.check_camera(camera, m)  # before any GL work
     tl = timeline(rec, world.layout.n, m.nq, m.nmocap)
     folder = rec.path.parent
     out = Path(out) if out is not None else folder / f"{scenario_name(rec)}.mp4"
@@ -419,13 +401,9 @@ def render(
             raise
     seconds = time.perf_counter() - start
     ms = np.array(per_frame) * 1e3
+    rate = video.frames / seconds if seconds > 0 else math.inf
     return RenderResult(
-        out,
-        video.frames,
-        seconds,
-        video.frames / seconds if seconds > 0 else math.inf,
-        float(np.percentile(ms, 50)),
-        float(np.percentile(ms, 99)),
+        out, video.frames, seconds, rate, float(np.percentile(ms, 50)), float(np.percentile(ms, 99))
     )
 
 
@@ -438,7 +416,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--camera",
-        help=f"a preset ({', '.join(PRESETS)}; default {DEFAULT_CAMERA}) or a camera of the model",
+        help=f"a preset ({', '.join(scene.PRESETS)}; default {scene.DEFAULT_CAMERA}) or a camera of "
+        "the model",
     )
     w, h = DEFAULT_SIZE
     p.add_argument("--size", default=f"{w}x{h}", metavar="WxH", help=f"pixels, even (default {w}x{h})")
@@ -460,13 +439,5 @@ def main(args: argparse.Namespace) -> int:
         res = render(run_dir, args.out, fps, args.camera, size)
     except (RecordError, RenderError) as exc:
         raise UsageError(str(exc)) from None
-    log.info(
-        "swarm: rendered %d frames in %.1f s (%.1f frames/s; %.1f ms per frame p50, %.1f p99) to %s",
-        res.frames,
-        res.seconds,
-        res.render_fps,
-        res.frame_ms_p50,
-        res.frame_ms_p99,
-        res.path,
-    )
+    log.info(RENDERED, res.frames, res.seconds, res.render_fps, res.frame_ms_p50, res.frame_ms_p99, res.path)
     return 0
