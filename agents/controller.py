@@ -70,11 +70,7 @@ class DecoupledController:
             first n of `gains.kv`).
         """
         g = gains
-        self.dt, self.alpha, self.gamma = (
-            float(dt),
-            float(g.alpha),
-            float(g.gamma),
-        )  # floats: the kernel's types
+        self.dt, self.alpha, self.gamma = float(dt), float(g.alpha), float(g.gamma)  # the kernel's types
         # the kernel's constants: rows of gains6 and gains7, entries of scalars (law_kernel's names)
         self.gains6 = np.zeros((7, 6))
         self.gains7 = np.zeros((3, joints))

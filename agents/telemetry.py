@@ -13,6 +13,7 @@ from agents.controller import DecoupledController
 from swarm import messages, telemetry_codec
 
 log = logging.getLogger("swarm.agent")
+SWITCH_LINE = "agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)"  # a switch's log line
 
 
 class Ring:
@@ -97,15 +98,7 @@ class Telemetry:
     def _log_switches(self) -> None:
         a = self.agent
         for e in a.law.switches[self._switches :]:
-            log.info(
-                "agent %d: context %d -> %d at t=%.3f s (%s %+.2f held past t_th)",
-                a.id,
-                e.source,
-                e.target,
-                e.t,
-                e.dimension,
-                e.wrench,
-            )
+            log.info(SWITCH_LINE, a.id, e.source, e.target, e.t, e.dimension, e.wrench)
         self._switches = len(a.law.switches)
 
     def logs(self) -> dict[str, np.ndarray]:

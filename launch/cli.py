@@ -46,14 +46,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / scn.name
     with RunFolder(out):
         clear_outputs(out, scn.name, tuple(v.name for v in scn.variants))
+        live = progress.wanted(args.quiet)
         summary = run_scenario(
-            scn,
-            out,
-            args.seed,
-            acl=not args.no_acl,
-            where=args.where,
-            timeout=args.timeout,
-            progress=progress.wanted(args.quiet),
+            scn, out, args.seed, acl=not args.no_acl, where=args.where, timeout=args.timeout, progress=live
         )
         if args.video and summary["record"]:
             from launch.viz.render import render

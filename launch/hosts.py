@@ -125,22 +125,8 @@ class TwoHosts:
             for ns in (self.a, self.b):
                 self._must(NetnsUnavailable, "netns", "add", ns)
                 self.created.append(ns)
-            self._must(
-                NetnsUnavailable,
-                "link",
-                "add",
-                "name",
-                self.a,
-                "netns",
-                self.a,
-                "type",
-                "veth",
-                "peer",
-                "name",
-                self.b,
-                "netns",
-                self.b,
-            )
+            self._must(NetnsUnavailable, "link", "add", "name", self.a, "netns", self.a,
+                       "type", "veth", "peer", "name", self.b, "netns", self.b)  # fmt: skip
             for ns, addr in ((self.a, self.a_addr), (self.b, self.b_addr)):
                 self._must(RuntimeError, "-n", ns, "addr", "add", f"{addr}/30", "dev", ns)
                 self._must(RuntimeError, "-n", ns, "link", "set", "lo", "up")
@@ -178,11 +164,8 @@ class TwoHosts:
 
     def peers(self, ns: str, of: str) -> list[tuple[int, str]]:
         """(local port, peer address) of every established TCP connection in `ns` from `of`."""
-        r = subprocess.run(
-            [*self.prefix(ns), "ss", "-Htn", "state", "established", "dst", of],
-            capture_output=True,
-            text=True,
-        )
+        ss = [*self.prefix(ns), "ss", "-Htn", "state", "established", "dst", of]
+        r = subprocess.run(ss, capture_output=True, text=True)
         out = []
         for line in r.stdout.splitlines():
             local, peer = line.split()[2:4]
@@ -222,23 +205,8 @@ def run_two_hosts(
     the server listens on 0.0.0.0, every client (agents, server, launcher) connects to a's veth
     address. Every process it started is stopped by PID before it returns."""
     out.mkdir(parents=True, exist_ok=True)
-    args = [
-        "place",
-        "--host",
-        net.a_addr,
-        "--listen-host",
-        "0.0.0.0",
-        "--agents-netns",
-        net.b,
-        "--",
-        "run",
-        scenario,
-        "--robots",
-        str(robots),
-        "--out",
-        str(out),
-        *run_args,
-    ]
+    args = ["place", "--host", net.a_addr, "--listen-host", "0.0.0.0", "--agents-netns", net.b,
+            "--", "run", scenario, "--robots", str(robots), "--out", str(out), *run_args]  # fmt: skip
     host_a = Child("host-a", args, out / "host-a.log", prefix=net.prefix(net.a), module="launch.hosts")
     peers: list[tuple[int, str]] = []
     shown = 0
@@ -261,13 +229,8 @@ def run_two_hosts(
         for ln in host_a.lines[shown:]:
             echo(ln)
     summary = out / "summary.json"
-    return TwoHostRun(
-        code if code is not None else -1,
-        host_a.lines,
-        json.loads(summary.read_text()) if summary.is_file() else None,
-        peers,
-        net.link_stats(net.b),
-    )
+    written = json.loads(summary.read_text()) if summary.is_file() else None
+    return TwoHostRun(code if code is not None else -1, host_a.lines, written, peers, net.link_stats(net.b))
 
 
 def _stop_leftovers(pids_file: Path) -> None:

@@ -164,19 +164,9 @@ def scene(model: mujoco.MjModel, names: list[str]) -> SceneUpdate:
         cubes, spheres, cylinders = [], [], []
         for g in range(model.body_geomadr[b], model.body_geomadr[b] + model.body_geomnum[b]):
             kind, size = model.geom_type[g], model.geom_size[g]
-            pose = Pose(
-                position=Vector3(
-                    x=float(model.geom_pos[g][0]),
-                    y=float(model.geom_pos[g][1]),
-                    z=float(model.geom_pos[g][2]),
-                ),
-                orientation=Quaternion(
-                    x=float(model.geom_quat[g][1]),
-                    y=float(model.geom_quat[g][2]),
-                    z=float(model.geom_quat[g][3]),
-                    w=float(model.geom_quat[g][0]),
-                ),
-            )
+            x, y, z = (float(v) for v in model.geom_pos[g])
+            qw, qx, qy, qz = (float(v) for v in model.geom_quat[g])
+            pose = Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
             r, gr, bl, a = (float(c) for c in model.geom_rgba[g])
             color = Color(r=r, g=gr, b=bl, a=a)
             if kind == mujoco.mjtGeom.mjGEOM_BOX:

@@ -79,13 +79,8 @@ ARMS: dict[str, ArmSpec] = {
     ),
     "ur5": ArmSpec(
         urdf="ur_description/urdf/ur5_robot.urdf",
-        joints=(
-            "shoulder_pan_joint",
-            "shoulder_lift_joint",
-            "elbow_joint",
-            "wrist_1_joint",
-            "wrist_2_joint",
-            "wrist_3_joint",
+        joints=tuple(
+            f"{j}_joint" for j in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
         ),
         flange="wrist_3_link",
         sensor="tool0",

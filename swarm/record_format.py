@@ -116,13 +116,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "data": {"type": "object"},
         },
     ),
-    "swarm.AgentLog": _object(
-        "swarm.AgentLog",
-        {
-            "wrench": _array(6),
-            "beliefs": _array(of=_array(5)),
-        },
-    ),
+    "swarm.AgentLog": _object("swarm.AgentLog", {"wrench": _array(6), "beliefs": _array(of=_array(5))}),
     "swarm.RobotDescription": {
         "title": "swarm.RobotDescription",
         "type": "object",
@@ -173,40 +167,22 @@ def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
     The internal wrenches are split off here (swarm/internal_wrench.py), off the spine's tick."""
     t = float(s.t)
     internal = decompose(s.grasp_wrenches, s.grasp_points, s.load_com, s.load_length)["internal"][0]
+
+    def msg(**arrays: np.ndarray) -> dict[str, Any]:
+        return {"t": t} | {key: _list(a) for key, a in arrays.items()}
+
+    load = msg(pose=s.load_pose, twist=s.load_twist, com=s.load_com, contact=s.contact_force)
+    grasps = msg(
+        grasp_wrenches=s.grasp_wrenches,
+        grasp_points=s.grasp_points,
+        internal_force=internal[:, :3],
+        internal_moment=internal[:, 3:],
+    )
     out: list[tuple[str, str, dict[str, Any]]] = [
-        (
-            LOAD,
-            "swarm.Load",
-            {
-                "t": t,
-                "pose": _list(s.load_pose),
-                "twist": _list(s.load_twist),
-                "com": _list(s.load_com),
-                "contact": _list(s.contact_force),
-            },
-        ),
-        (LEADER, "swarm.Leader", {"t": t, "wrench": _list(s.leader_wrench), "point": _list(s.leader_point)}),
-        (
-            INTERNAL,
-            "swarm.Internal",
-            {
-                "t": t,
-                "grasp_wrenches": _list(s.grasp_wrenches),
-                "grasp_points": _list(s.grasp_points),
-                "internal_force": _list(internal[:, :3]),
-                "internal_moment": _list(internal[:, 3:]),
-            },
-        ),
-        (
-            MUJOCO,
-            "swarm.MujocoState",
-            {
-                "t": t,
-                "qpos": _list(s.qpos),
-                "mocap_pos": _list(s.mocap_pos),
-                "mocap_quat": _list(s.mocap_quat),
-            },
-        ),
+        (LOAD, "swarm.Load", load),
+        (LEADER, "swarm.Leader", msg(wrench=s.leader_wrench, point=s.leader_point)),
+        (INTERNAL, "swarm.Internal", grasps),
+        (MUJOCO, "swarm.MujocoState", msg(qpos=s.qpos, mocap_pos=s.mocap_pos, mocap_quat=s.mocap_quat)),
     ]
     q, dq, tau, ft, hand, base = (
         a.tolist() for a in (s.q, s.dq, s.tau, s.ft_world, s.hand_poses, s.base_poses)
@@ -215,25 +191,20 @@ def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
     if s.joints:  # each arm's own joints only
         q, dq, tau = ([row[:j] for row, j in zip(a, s.joints)] for a in (q, dq, tau))
     for i in range(len(q)):
-        out.append(
-            (
-                robot_state(i),
-                "swarm.RobotState",
-                {
-                    "t": t,
-                    "q": q[i],
-                    "dq": dq[i],
-                    "tau": tau[i],
-                    "cmd_step": step[i],
-                    "ft": ft[i],
-                    "hand_pose": hand[i],
-                    "base_pose": base[i],
-                    "grasped": bool(grasped[i]),
-                    "stopped": bool(stopped[i]),
-                    "status": s.status[i],
-                },
-            )
-        )
+        state = {
+            "t": t,
+            "q": q[i],
+            "dq": dq[i],
+            "tau": tau[i],
+            "cmd_step": step[i],
+            "ft": ft[i],
+            "hand_pose": hand[i],
+            "base_pose": base[i],
+            "grasped": bool(grasped[i]),
+            "stopped": bool(stopped[i]),
+            "status": s.status[i],
+        }
+        out.append((robot_state(i), "swarm.RobotState", state))
     return out
 
 

@@ -116,11 +116,8 @@ def compare(old_dir: Path, new_dir: Path, ignore: set[str], atol: float = 0.0) -
             only = (f"run only in {'old' if name in old else 'new'}",)
             out.append(Difference(name, math.inf, "", only, math.inf, math.inf))
             continue
-        out.append(
-            compare_summaries(
-                name, json.loads(old[name].read_text()), json.loads(new[name].read_text()), ignore, atol
-            )
-        )
+        before, after = (json.loads(runs[name].read_text()) for runs in (old, new))
+        out.append(compare_summaries(name, before, after, ignore, atol))
     return out
 
 

@@ -64,10 +64,8 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
     scn = load_scenario(scenario)
     runs = []
     for v in scn.variants or (Variant(""),):
-        one = scn.variant(v)
-        run = play_inprocess(
-            one, out / v.name if v.name else out, seed, v.name, CommandDelay(*delay, seed=seed)
-        )
+        folder = out / v.name if v.name else out
+        run = play_inprocess(scn.variant(v), folder, seed, v.name, CommandDelay(*delay, seed=seed))
         run.report_only = v.report_only
         runs.append(run)
     _, checks = evaluate(scn.kind, runs)

@@ -67,12 +67,11 @@ def one(n: int, mode: str, out: Path, display: str) -> dict:
             env=env, stdout=log, stderr=subprocess.STDOUT,
         )  # fmt: skip
         text = lambda: (out / "dragger.log").read_text()  # noqa: E731
-        ok = _wait(
-            lambda: (
-                "synthetic drag ended" in text() or viewer.poll() is not None or launch.poll() is not None
-            ),
-            600,
-        )
+
+        def ended() -> bool:
+            return "synthetic drag ended" in text() or viewer.poll() is not None or launch.poll() is not None
+
+        ok = _wait(ended, 600)
         time.sleep(2.0)
         wall = time.monotonic() - t0
     finally:
@@ -83,14 +82,8 @@ def one(n: int, mode: str, out: Path, display: str) -> dict:
             launch.send_signal(signal.SIGINT)
             launch.wait(60)
     log_text = (out / "dragger.log").read_text()
-    frames = next(
-        (
-            int(ln.split("after ")[1].split(" frames")[0])
-            for ln in log_text.splitlines()
-            if "closed after" in ln
-        ),
-        0,
-    )
+    closed = [ln for ln in log_text.splitlines() if "closed after" in ln]  # the viewer's last line
+    frames = int(closed[0].split("after ")[1].split(" frames")[0]) if closed else 0
     rec = read_record(out)
     lead = rec.messages.get(fmt.LEADER, [])
     tl = np.array([m["t"] for m in lead])

@@ -81,21 +81,19 @@ def team_report(runs: list[Run]) -> list[dict]:
     times = [s for s in switched if s is not None]
     median = float(np.median(times)) if times else None
     models = run.cfg.config.models
-    out = []
-    for i, s in enumerate(switched):
-        out.append(
-            {
-                "robot": i,
-                "model": models[i],
-                "carried_kg": float(carried[k_end, i]),
-                # none logged: its share was given, not estimated (agent.share = known)
-                "believed_kg": float(believed[k_end, i]) if len(run.agents[i]["logs"]["inertial"]) else None,
-                "internal_force_rms_n": float(rms[i]),
-                "first_switch_s": s,
-                "switch_offset_s": None if s is None or median is None else float(s - median),
-            }
-        )
-    return out
+    return [
+        {
+            "robot": i,
+            "model": models[i],
+            "carried_kg": float(carried[k_end, i]),
+            # none logged: its share was given, not estimated (agent.share = known)
+            "believed_kg": float(believed[k_end, i]) if len(run.agents[i]["logs"]["inertial"]) else None,
+            "internal_force_rms_n": float(rms[i]),
+            "first_switch_s": s,
+            "switch_offset_s": None if s is None or median is None else float(s - median),
+        }
+        for i, s in enumerate(switched)
+    ]
 
 
 def _module(kind: str):

@@ -89,16 +89,9 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         if name in by:
             m = measure(by[name])
             keys = (
-                "speed_at_contact_mps",
-                "contact_force_peak_n",
-                "internal_force_max_n",
-                "torque_step_max_nm",
-                "limit_clamps",
-                "agent_limit_clamps",
-                "agent_rate_clamps",
-                "context_switches",
-                "drift_after_release_m",
-            )
+                "speed_at_contact_mps contact_force_peak_n internal_force_max_n torque_step_max_nm "
+                "limit_clamps agent_limit_clamps agent_rate_clamps context_switches drift_after_release_m"
+            ).split()
             metrics.update({f"{k}_{name}": m[k] for k in keys})
     c = run.cfg.checks
     checks = [
@@ -125,14 +118,8 @@ def plot(runs, path) -> None:
     tr = run.traj
     t = tr["t"]
     fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True, constrained_layout=True)
-    ax2 = twin(
-        axes[0],
-        t,
-        tr["leader_wrench"][:, 0],
-        np.linalg.norm(tr["contact_force"], axis=1),
-        "leader Fx (N)",
-        "post force on the load (N)",
-    )
+    post = np.linalg.norm(tr["contact_force"], axis=1)
+    ax2 = twin(axes[0], t, tr["leader_wrench"][:, 0], post, "leader Fx (N)", "post force on the load (N)")
     axes[1].plot(t, tr["load_com"][:, 0] - tr["load_com"][0, 0], color=ORANGE, lw=1.5, label=run.name)
     others = [r for r in by.values() if r is not run]
     for r, colour in zip(others, OTHER_COLOURS):

@@ -116,21 +116,15 @@ def plot(runs, path) -> None:
     for ax, p in zip(axes.T.ravel(), order):
         i0, i1 = index_at(t, p["start"] - 0.3), index_at(t, p["released"] + SETTLE)
         span = slice(i0, i1 + 1)
-        disp = displacement(pose[span], 0)[:, p["axis"]]
-        unit = "N·m" if p["axis"] >= 3 else "N"
-        followed = res[p["name"]]["followed"]
+        name, axis = p["name"], p["axis"]
+        disp = displacement(pose[span], 0)[:, axis]
+        unit = "N·m" if axis >= 3 else "N"
+        followed = res[name]["followed"]
         shade(ax, [(t[i0], t[i1])], TASK if followed else NULL)
-        twin(
-            ax,
-            t[span],
-            wrench[span, p["axis"]],
-            disp,
-            f"{p['name']} wrench ({unit})",
-            f"{p['name']} ({UNITS[p['axis']]})",
-        )
+        twin(ax, t[span], wrench[span, axis], disp, f"{name} wrench ({unit})", f"{name} ({UNITS[axis]})")
         ax.set_title(
-            f"{p['name']} push: {'followed (task)' if followed else 'rejected (null)'}"
-            f", {100 * res[p['name']]['remaining']:.0f} % remains after 2 s"
+            f"{name} push: {'followed (task)' if followed else 'rejected (null)'}"
+            f", {100 * res[name]['remaining']:.0f} % remains after 2 s"
         )
         ax.set_xlabel("time (s)")
     fig.suptitle("fig2: decoupled controller, d = " + run.cfg.config.agent.switch.contexts[0])

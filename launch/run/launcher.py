@@ -127,16 +127,8 @@ class Swarm:
             if not self.router.wait_line("swarm-router: up", 60):
                 raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}", "router")
         kernels = self._compile_kernels(out)
-        args = [
-            "--config",
-            str(out / "config.json"),
-            "--seed",
-            str(self.seed),
-            "--out",
-            str(out),
-            "--expect-script",
-            str(len(script)),
-        ]
+        args = ["--config", str(out / "config.json"), "--seed", str(self.seed), "--out", str(out)]
+        args += ["--expect-script", str(len(script))]
         if zenoh:  # the server's session is the router, or a client of the separate one
             args += ["--zenoh-config", str(zenoh["server" if self.where.router else "router"])]
         else:
@@ -155,22 +147,11 @@ class Swarm:
             self._wait_compiled(kernels)
         for i, path in write_agent_configs(self.cfg, out / "agents").items():
             link = ["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh else ["--connect", self.endpoint]
+            stats = out / "agents" / f"agent{i}.stats.json"
+            agent_args = ["--id", str(i), "--config", str(path), *link, "--stats", str(stats)]
+            log_path = out / "logs" / f"agent{i}.log"
             self.agents.append(
-                Child(
-                    f"agent{i}",
-                    [
-                        "--id",
-                        str(i),
-                        "--config",
-                        str(path),
-                        *link,
-                        "--stats",
-                        str(out / "agents" / f"agent{i}.stats.json"),
-                    ],
-                    out / "logs" / f"agent{i}.log",
-                    prefix=self.where.agent_prefix,
-                    module="agents",
-                )
+                Child(f"agent{i}", agent_args, log_path, prefix=self.where.agent_prefix, module="agents")
             )
         (out / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children()}))
         write_world(out, self.world, self.endpoint, zenoh is not None)  # what `swarm leader` finds

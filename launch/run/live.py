@@ -128,13 +128,8 @@ def _open_viewer(swarm: Swarm, out: Path, acl: bool) -> Child:
     """`swarm view` on the running world, with the monitor's and the leader's credentials."""
     link = ["--connect", swarm.endpoint]
     if acl:
-        zenoh = out / "zenoh"
-        link = [
-            "--zenoh-config",
-            str(zenoh / "monitor.json5"),
-            "--leader-config",
-            str(zenoh / "leader.json5"),
-        ]
+        monitor, leader = (str(out / "zenoh" / f"{who}.json5") for who in ("monitor", "leader"))
+        link = ["--zenoh-config", monitor, "--leader-config", leader]
     viewer = Child("viewer", ["view", "--world", swarm.world, *link], out / "logs" / "viewer.log")
     print(
         f"swarm: a viewer opens (log {out / 'logs' / 'viewer.log'}); close its window to stop watching",

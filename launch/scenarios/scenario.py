@@ -36,34 +36,10 @@ from swarm.config_tables import (
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 # each kind has its metrics and checks in launch/experiments/<kind>.py
-KINDS = (
-    "hold",
-    "fig2",
-    "fig3",
-    "fig4",
-    "estimate",
-    "mismatch",
-    "share",
-    "fig5",
-    "carry",
-    "leave_join",
-    "bump",
+KINDS = tuple("hold fig2 fig3 fig4 estimate mismatch share fig5 carry leave_join bump".split())
+SCRIPT_KEYS = {"t", "label", "per_robot"} | set(  # t: s of sim time; the rest, the push itself
+    "force torque at frame duration ramp action wobble wobble_period until_angle_deg".split()
 )
-SCRIPT_KEYS = {
-    "t",
-    "force",
-    "torque",
-    "at",
-    "frame",
-    "duration",
-    "ramp",
-    "action",
-    "wobble",
-    "wobble_period",
-    "until_angle_deg",
-    "label",
-    "per_robot",
-}
 
 
 @dataclass(frozen=True)
