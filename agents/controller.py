@@ -70,11 +70,7 @@ class DecoupledController:
             first n of `gains.kv`).
         """
         g = gains
-        self.dt, self.alpha, self.gamma = (
-            float(dt),
-            float(g.alpha),
-            float(g.gamma),
-        )  # floats: the kernel's types
+        self.dt, self.alpha, self.gamma = float(dt), float(g.alpha), float(g.gamma)  # the kernel's types
         # the kernel's constants: rows of gains6 and gains7, entries of scalars (law_kernel's names)
         self.gains6 = np.zeros((7, 6))
         self.gains7 = np.zeros((3, joints))
@@ -185,7 +181,6 @@ class DecoupledController:
         self.Zpinv_prev = self.basis.Zpinv.copy()  # the kernel writes each tick's into basis.Zpinv
         self.window[:] = 0.0
         self.model_error = np.zeros((2, 6))  # eq. 9's window sum and γ K_e x̃
-        self.window_sum, self.gamma_Ke_x = self.model_error  # views
         self.k = 0
 
     # --- the law --------------------------------------------------------------------------------

@@ -31,8 +31,6 @@ from launch.run.inprocess import CommandDelay, play_inprocess
 from launch.scenarios.scenario import Variant, load_scenario
 from swarm.errors import UsageError, one_line_errors, setup_logging
 
-log = logging.getLogger("swarm.latency")
-
 # Checks on the transport, not on the control: a late command is, by construction, a tick without
 # a new command (`missed_commands`). They are reported, but the verdict is the rest.
 TRANSPORT_CHECKS = ("missed_commands",)
@@ -66,10 +64,8 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
     scn = load_scenario(scenario)
     runs = []
     for v in scn.variants or (Variant(""),):
-        one = scn.variant(v)
-        run = play_inprocess(
-            one, out / v.name if v.name else out, seed, v.name, CommandDelay(*delay, seed=seed)
-        )
+        folder = out / v.name if v.name else out
+        run = play_inprocess(scn.variant(v), folder, seed, v.name, CommandDelay(*delay, seed=seed))
         run.report_only = v.report_only
         runs.append(run)
     _, checks = evaluate(scn.kind, runs)
