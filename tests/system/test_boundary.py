@@ -223,3 +223,58 @@ def test_importing_the_transport_leaves_the_zenoh_runtime_alone():
         "print(os.environ['ZENOH_RUNTIME'] == t.ENDPOINT_RUNTIME)"
     )
     assert fresh_interpreter(code, env).stdout.strip() == "True"
+
+
+def module_graph() -> dict[str, set[str]]:
+    """Every project module → the project modules it imports, at any depth (lazily too)."""
+    paths = {}
+    for side in SIDES:
+        for p in (ROOT / side).rglob("*.py"):
+            parts = p.relative_to(ROOT).with_suffix("").parts
+            paths[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = p
+    graph = {}
+    for mod, p in paths.items():
+        names = {m for _, m in imported_modules(p)}
+        tree = ast.parse(p.read_text())
+        names |= {  # `from pkg import module`
+            f"{n.module}.{a.name}"
+            for n in ast.walk(tree)
+            if isinstance(n, ast.ImportFrom) and n.module
+            for a in n.names
+        }
+        graph[mod] = {m for m in names if m in paths and m != mod}
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = [stack.pop()]
+            while comp[-1] != v:
+                comp.append(stack.pop())
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_module_imports_itself_back_through_others():
+    assert circles(module_graph()) == []
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]  # the check itself
