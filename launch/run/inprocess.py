@@ -91,10 +91,22 @@ def play_inprocess(
     run is: `launch.run.runner.run_scenario(..., play=play_inprocess)` judges a scenario on the
     same messages without processes."""
     folder.mkdir(parents=True, exist_ok=True)
+    starts: list[float] = []  # each tick's start: its first sensor message
+
+    def tick_started(i: int, _: bytes) -> None:
+        if i == 0:
+            starts.append(time.perf_counter())
+
     t0 = time.perf_counter()
-    sim, _, telemetry = run_inprocess(scn, seed, record=folder / fmt.RECORD_FILE, delay=delay)
+    sim, _, telemetry = run_inprocess(scn, seed, tick_started, record=folder / fmt.RECORD_FILE, delay=delay)
     wall = time.perf_counter() - t0
     stats: dict[str, Any] = sim.stats() | {"wall_time_s": wall, "rtf": sim.time / wall, "robots": sim.n}
+    tick_us = np.diff(starts) * 1e6  # a whole tick here: every agent's step and the world's
+    if len(tick_us):
+        stats["timing"] = {
+            "tick_p50_us": float(np.median(tick_us)),
+            "tick_p99_us": float(np.percentile(tick_us, 99)),
+        }
     (folder / "server.json").write_text(json.dumps(stats | {"failure": None}))
     (folder / "agents").mkdir(exist_ok=True)
     for i, t in enumerate(telemetry):
