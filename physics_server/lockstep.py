@@ -125,7 +125,7 @@ class TickTimer:
         }
 
 
-def _wait_lockstep(
+def wait_lockstep(
     sim: Simulation,
     inbox: CommandInbox,
     pubs: list[Any],
@@ -156,7 +156,7 @@ def _wait_lockstep(
     return True
 
 
-def _pace(start: float, dt: float, overruns: Overruns, limit: float) -> tuple[float, str | None]:
+def pace(start: float, dt: float, overruns: Overruns, limit: float) -> tuple[float, str | None]:
     """Real time: the next tick's start, and a failure once the machine cannot keep up. A tick
     that ran past its period is an overrun: the schedule slips (the next tick starts now), it
     never runs a burst of ticks to catch up."""

@@ -271,7 +271,7 @@ def _serve(
                     pass
                 elif realtime:  # wait at most until the tick's deadline, less the step's own time
                     inbox.all_in.wait(max(start + dt - step_estimate - t1, 0.0))
-                elif not lockstep._wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
+                elif not lockstep.wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
                     failure = "the router is gone"
                     log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
                     break
@@ -284,7 +284,7 @@ def _serve(
                 timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
                 if realtime:
                     step_estimate += 0.05 * (t3 - t2 - step_estimate)
-                    start, failure = lockstep._pace(start, dt, overruns, scfg.overrun_limit)
+                    start, failure = lockstep.pace(start, dt, overruns, scfg.overrun_limit)
                     if failure is not None:
                         log.error(f"swarm-server: {failure}")
                         break

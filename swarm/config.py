@@ -23,17 +23,17 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from swarm.config_agent import AgentConfig, _known_model
+from swarm.config_agent import AgentConfig, known_model
 from swarm.config_tables import (
     ConfigError,
-    _length,
-    _non_negative,
-    _plain,
-    _positive,
-    _require,
+    check_length,
     coerce,
     from_table,
+    non_negative,
     one_of,
+    plain,
+    positive,
+    require,
     table_fields,
     to_table,
 )
@@ -65,8 +65,8 @@ class RunInfo:
     world: str = DEFAULT_WORLD  # names the run's keys, so worlds can share a network
 
     def __post_init__(self) -> None:
-        _require(self.duration > 0, "scenario.duration must be positive")
-        _require(
+        require(self.duration > 0, "scenario.duration must be positive")
+        require(
             bool(self.world) and "/" not in self.world and "*" not in self.world,
             f"scenario.world must be a plain name, got {self.world!r}",
         )
@@ -84,14 +84,14 @@ class TeamConfig:
     models: tuple[str, ...] = ()  # each robot's arm, robot by robot (empty: every one is robot.model)
 
     def __post_init__(self) -> None:
-        _require(
+        require(
             1 <= self.count <= MAX_ROBOTS, f"robots: must be between 1 and {MAX_ROBOTS}, got {self.count}"
         )
         one_of("robots.layout", self.layout, LAYOUTS)
-        _length("robots.grasp_q", self.grasp_q, 7)
+        check_length("robots.grasp_q", self.grasp_q, 7)
         for name in self.models:
-            _known_model("robots.models", name)
-        _require(
+            known_model("robots.models", name)
+        require(
             self.spacing >= 0.5, f"robots.spacing must be at least 0.5 m (bases collide), got {self.spacing}"
         )
 
@@ -109,7 +109,7 @@ class RobotConfig:
     base_max_yaw_rate: float = 0.8  # rad/s
 
     def __post_init__(self) -> None:
-        _known_model("robot.model", self.model)
+        known_model("robot.model", self.model)
         if not (self.base_mass > 0 and self.base_max_speed > 0 and self.base_max_yaw_rate > 0):
             raise ConfigError("robot.base_mass, base_max_speed and base_max_yaw_rate must be positive")
 
@@ -123,8 +123,8 @@ class LoadConfig:
     com: tuple[float, ...] = (0.0, 0.0, 0.0)  # m: centre of mass in the load frame
 
     def __post_init__(self) -> None:
-        _length("load.com", self.com, 3)
-        _require(self.mass >= 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
+        check_length("load.com", self.com, 3)
+        require(self.mass >= 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
 
     def total(self, count: int) -> float:
         """The load's mass (kg) for a team of `count`."""
@@ -152,11 +152,11 @@ class WorldConfig:
     post_half_m: float = 0.03  # m: half the post's width (a square column from the floor up)
 
     def __post_init__(self) -> None:
-        _length("world.weld_solref", self.weld_solref, 2)
-        _length("world.weld_solimp", self.weld_solimp, 5)
-        _positive("world", self, "post_half_m", "grasp_reach_m", "grasp_reach_rad")
+        check_length("world.weld_solref", self.weld_solref, 2)
+        check_length("world.weld_solimp", self.weld_solimp, 5)
+        positive("world", self, "post_half_m", "grasp_reach_m", "grasp_reach_rad")
         if self.join_s >= 0:
-            _require(
+            require(
                 0 <= self.leave_s < self.join_s,
                 f"world.join_s ({self.join_s}) must come after world.leave_s ({self.leave_s})",
             )
@@ -181,7 +181,7 @@ class SensorNoise:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            _require(isinstance(v, bool) or v >= 0, f"sensors.{f.name} must not be negative, got {v}")
+            require(isinstance(v, bool) or v >= 0, f"sensors.{f.name} must not be negative, got {v}")
 
 
 @dataclass(frozen=True)
@@ -208,13 +208,13 @@ class ServerConfig:
     def __post_init__(self) -> None:
         one_of("server.mode", self.mode, MODES)
         one_of("server.stop_mode", self.stop_mode, STOP_MODES)
-        _require(self.command_timeout_s > 0, "server.command_timeout_s must be positive")
-        _positive("server", self, "state_rate_hz", "ready_timeout_s", "watchdog_s", "missed_ticks_limit")
-        _require(
+        require(self.command_timeout_s > 0, "server.command_timeout_s must be positive")
+        positive("server", self, "state_rate_hz", "ready_timeout_s", "watchdog_s", "missed_ticks_limit")
+        require(
             0 < self.overrun_limit <= 1, f"server.overrun_limit must be in (0, 1], got {self.overrun_limit}"
         )
-        _non_negative("server", self, "realtime_warmup_s")
-        _require(
+        non_negative("server", self, "realtime_warmup_s")
+        require(
             -1 <= self.inject_stop_robot < MAX_ROBOTS,
             f"server.inject_stop_robot must be -1 (none) or a robot id, got {self.inject_stop_robot}",
         )
@@ -239,9 +239,9 @@ class LeaderLimits:
     rate_burst: int = 20  # messages: the bucket's depth (a scenario's script arrives at once)
 
     def __post_init__(self) -> None:
-        _positive("leader", self, "max_force", "max_torque", "max_duration", "max_lead_s", "max_rate_hz")
-        _positive("leader", self, "max_pending", "rate_burst")
-        _non_negative("leader", self, "min_ramp", "point_margin_m")
+        positive("leader", self, "max_force", "max_torque", "max_duration", "max_lead_s", "max_rate_hz")
+        positive("leader", self, "max_pending", "rate_burst")
+        non_negative("leader", self, "min_ramp", "point_margin_m")
 
 
 @dataclass(frozen=True)
@@ -259,7 +259,7 @@ class SwarmConfig:
     agent: AgentConfig = AgentConfig()
 
     def __post_init__(self) -> None:
-        _require(self.load_mass > 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
+        require(self.load_mass > 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
 
     @property
     def load_mass(self) -> float:
@@ -282,7 +282,7 @@ class SwarmConfig:
         if not isinstance(tables, Mapping):
             raise ConfigError(f"{source}: expected a table of sections")
         unknown = set(tables) - set(SECTIONS)
-        _require(not unknown, f"{source}: unknown section [{sorted(unknown)[0] if unknown else ''}]")
+        require(not unknown, f"{source}: unknown section [{sorted(unknown)[0] if unknown else ''}]")
         return cls(**{s: from_table(SECTIONS[s], tables.get(s, {}), s, source) for s in SECTIONS})
 
 
@@ -311,7 +311,7 @@ def set_key(
         raise ConfigError(f"unknown key {dotted.strip()!r}")
     section, key = parts
     typ = table_fields(sections[section])[key][0]
-    tables.setdefault(section, {})[key] = _plain(coerce(dotted.strip(), typ, value))
+    tables.setdefault(section, {})[key] = plain(coerce(dotted.strip(), typ, value))
 
 
 def agent_config(table: Any, sets: tuple[str, ...] | list[str] = ()) -> AgentConfig:

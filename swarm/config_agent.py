@@ -7,7 +7,7 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
-from swarm.config_tables import ConfigError, _length, _non_negative, _positive, _require, one_of
+from swarm.config_tables import ConfigError, check_length, non_negative, one_of, positive, require
 
 log = logging.getLogger("swarm.config")  # the configuration's one logger
 
@@ -20,9 +20,9 @@ SHARES = ("auto", "known", "estimate")
 ROBOT_MODELS = ("kinova", "panda", "ur5", "xarm7")  # the arms swarm/arms.py describes
 
 
-def _known_model(key: str, name: str) -> None:
+def known_model(key: str, name: str) -> None:
     """A robot model that swarm/arms.py describes (ROBOT_MODELS: its names, which it checks)."""
-    _require(name in ROBOT_MODELS, f"{key}: unknown robot model {name!r} (known: {', '.join(ROBOT_MODELS)})")
+    require(name in ROBOT_MODELS, f"{key}: unknown robot model {name!r} (known: {', '.join(ROBOT_MODELS)})")
 
 
 _WARNED_GAMMAS: set[float] = set()
@@ -60,10 +60,10 @@ class DecoupledGains:
     singular_damping: float = 0.01  # the largest λ² (1/kg): Λ_x stays under 100 kg
 
     def __post_init__(self) -> None:
-        _positive("agent", self, "dx_pos", "dx_rot", "ke_window_s", "slew_force", "slew_torque")
+        positive("agent", self, "dx_pos", "dx_rot", "ke_window_s", "slew_force", "slew_torque")
         one_of("agent.null_stiffness", self.null_stiffness, NULL_STIFFNESS)
-        _length("agent.kv", self.kv, 7)  # an arm of 6 joints takes the first 6
-        _non_negative("agent", self, "singular_below", "singular_damping")
+        check_length("agent.kv", self.kv, 7)  # an arm of 6 joints takes the first 6
+        non_negative("agent", self, "singular_below", "singular_damping")
         if self.gamma <= 2.0 and self.gamma not in _WARNED_GAMMAS:  # once per process and value
             _WARNED_GAMMAS.add(self.gamma)
             log.warning("gamma = %s <= 2 violates the paper's stability condition (eq. 13)", self.gamma)
@@ -113,10 +113,10 @@ class SwitchConfig:
     switch_filter_hz: float = 1.5  # Hz: low-pass on the watched wrench (0: none)
 
     def __post_init__(self) -> None:
-        _require(len(self.contexts) > 0, "agent.contexts: give at least one context, e.g. 110001")
+        require(len(self.contexts) > 0, "agent.contexts: give at least one context, e.g. 110001")
         for c in self.contexts:
             parse_context(c)
-        _positive("agent", self, "t_th", "switch_blend_s")
+        positive("agent", self, "t_th", "switch_blend_s")
 
     @property
     def context_vectors(self) -> tuple[tuple[float, ...], ...]:
@@ -134,8 +134,8 @@ class WrenchEstimatorConfig:
 
     def __post_init__(self) -> None:
         one_of("agent.wrench_source", self.wrench_source, WRENCH_SOURCES)
-        _positive("agent", self, "wrench_filter_hz")
-        _require(self.tare_s >= 0, f"agent.tare_s must not be negative, got {self.tare_s}")
+        positive("agent", self, "wrench_filter_hz")
+        require(self.tare_s >= 0, f"agent.tare_s must not be negative, got {self.tare_s}")
 
 
 @dataclass(frozen=True)
@@ -158,7 +158,7 @@ class ShareEstimatorConfig:
     relearned_kg: float = 0.02  # kg: a lost helper's weight is taken over down to this residual
 
     def __post_init__(self) -> None:
-        _positive("share estimator", self, "gain", "rate_kg_s", "rate_kgm_s", "settle_s", "smooth_s")
+        positive("share estimator", self, "gain", "rate_kg_s", "rate_kgm_s", "settle_s", "smooth_s")
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,7 @@ class BaseDriveConfig:
     base_yaw_accel: float = 1.0  # rad/s²
 
     def __post_init__(self) -> None:
-        _positive("agent", self, "base_accel", "base_yaw_accel")
+        positive("agent", self, "base_accel", "base_yaw_accel")
 
 
 @dataclass(frozen=True)
@@ -207,8 +207,8 @@ class LoadBelief:
     def __post_init__(self) -> None:
         one_of("agent.estimation", self.estimation, ESTIMATIONS)
         one_of("agent.share", self.share, SHARES)
-        _length("agent.share_com", self.share_com, 3)
-        _require(self.relearn_s > 0, f"agent.relearn_s must be positive, got {self.relearn_s}")
+        check_length("agent.share_com", self.share_com, 3)
+        require(self.relearn_s > 0, f"agent.relearn_s must be positive, got {self.relearn_s}")
 
 
 @dataclass(frozen=True)
@@ -225,8 +225,8 @@ class MembershipConfig:
     close_timeout_s: float = 2.0  # s: a close that does not take hold is given up, and retried
 
     def __post_init__(self) -> None:
-        _positive("agent", self, "retreat_m", "reach_speed", "reach_turn", "standoff_m", "at_m", "at_rad")
-        _positive("agent", self, "rejoin_tare_s", "close_timeout_s")
+        positive("agent", self, "retreat_m", "reach_speed", "reach_turn", "standoff_m", "at_m", "at_rad")
+        positive("agent", self, "rejoin_tare_s", "close_timeout_s")
 
 
 @dataclass(frozen=True)
@@ -249,9 +249,9 @@ class AgentConfig:
 
     def __post_init__(self) -> None:
         one_of("agent.controller", self.controller, CONTROLLERS)
-        _known_model("agent.model", self.model)
+        known_model("agent.model", self.model)
         one_of("agent.preset", self.preset, PRESETS)
-        _positive("agent", self, "sensor_timeout_s", "start_timeout_s")
+        positive("agent", self, "sensor_timeout_s", "start_timeout_s")
 
     @property
     def law_gains(self) -> DecoupledGains:

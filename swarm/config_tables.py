@@ -18,29 +18,29 @@ class ConfigError(ValueError):
 T = TypeVar("T")
 
 
-def _require(ok: bool, message: str) -> None:
+def require(ok: bool, message: str) -> None:
     if not ok:
         raise ConfigError(message)
 
 
 def one_of(key: str, value: str, choices: tuple[str, ...]) -> None:
-    _require(value in choices, f"{key} must be one of {', '.join(choices)}, got {value!r}")
+    require(value in choices, f"{key} must be one of {', '.join(choices)}, got {value!r}")
 
 
-def _positive(section: str, obj: object, *names: str) -> None:
+def positive(section: str, obj: object, *names: str) -> None:
     for name in names:
         v = getattr(obj, name)
-        _require(v > 0, f"{section}.{name} must be positive, got {v}")
+        require(v > 0, f"{section}.{name} must be positive, got {v}")
 
 
-def _non_negative(section: str, obj: object, *names: str) -> None:
+def non_negative(section: str, obj: object, *names: str) -> None:
     for name in names:
         v = getattr(obj, name)
-        _require(v >= 0, f"{section}.{name} must not be negative, got {v}")
+        require(v >= 0, f"{section}.{name} must not be negative, got {v}")
 
 
-def _length(key: str, values: tuple[float, ...], n: int) -> None:
-    _require(len(values) == n, f"{key}: expected {n} numbers, got {len(values)}")
+def check_length(key: str, values: tuple[float, ...], n: int) -> None:
+    require(len(values) == n, f"{key}: expected {n} numbers, got {len(values)}")
 
 
 FieldSpec = tuple[Any, Any, tuple[str, ...]]  # (type, default, attribute path)
@@ -69,14 +69,14 @@ def table_fields(cls: type) -> dict[str, FieldSpec]:
 
 def defaults_table(cls: type) -> dict[str, Any]:
     """The flat table of `cls`'s defaults (lists for tuples, as in TOML and JSON)."""
-    return {k: _plain(d) for k, (_, d, _) in table_fields(cls).items()}
+    return {k: plain(d) for k, (_, d, _) in table_fields(cls).items()}
 
 
 def keys_of(cls: type) -> tuple[str, ...]:
     return tuple(table_fields(cls))
 
 
-def _plain(v: Any) -> Any:
+def plain(v: Any) -> Any:
     return list(v) if isinstance(v, tuple) else v
 
 
@@ -87,7 +87,7 @@ def to_table(obj: Any) -> dict[str, Any]:
         v = obj
         for name in path:
             v = getattr(v, name)
-        out[key] = _plain(v)
+        out[key] = plain(v)
     return out
 
 
@@ -149,7 +149,7 @@ def coerce(key: str, typ: Any, value: Any) -> Any:
             if isinstance(value, bool):
                 raise TypeError
             v = float(value)
-            _require(math.isfinite(v), f"{key}: must be finite, got {value!r}")
+            require(math.isfinite(v), f"{key}: must be finite, got {value!r}")
             return v
         if typ is str:
             if not isinstance(value, str):
@@ -161,7 +161,7 @@ def coerce(key: str, typ: Any, value: Any) -> Any:
             item = typing.get_args(typ)[0]
             if item is float:
                 out = tuple(float(v) for v in value)
-                _require(all(math.isfinite(v) for v in out), f"{key}: must be finite, got {value!r}")
+                require(all(math.isfinite(v) for v in out), f"{key}: must be finite, got {value!r}")
                 return out
             return tuple(v.strip() if isinstance(v, str) else v for v in value)
     except ConfigError:

@@ -59,6 +59,11 @@ def parse_delay(text: str) -> tuple[int, int]:
     return out
 
 
+def delay_label(delay: tuple[int, int]) -> str:
+    """(D, D) → "D"; (A, B) → "A-B"."""
+    return f"{delay[0]}" if delay[0] == delay[1] else f"{delay[0]}-{delay[1]}"
+
+
 def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int = 0) -> LatencyResult:
     """Every variant of `scenario` in-process with `delay` (ticks) on every command, into `out`."""
     scn = load_scenario(scenario)
@@ -69,7 +74,7 @@ def run_with_delay(scenario: str, delay: tuple[int, int], out: Path, seed: int =
         run.report_only = v.report_only
         runs.append(run)
     _, checks = evaluate(scn.kind, runs)
-    label = f"{delay[0]}" if delay[0] == delay[1] else f"{delay[0]}-{delay[1]}"
+    label = delay_label(delay)
     passed = all(c.passed for c in checks if c.name not in TRANSPORT_CHECKS)
     missed = sum(int(r.server["missed_commands"]) for r in runs)
     ticks = sum(int(r.server["ticks"]) * r.cfg.robots for r in runs)
@@ -81,7 +86,7 @@ def latency(
 ) -> list[LatencyResult]:
     results = []
     for d in delays:
-        label = f"{d[0]}" if d[0] == d[1] else f"{d[0]}-{d[1]}"
+        label = delay_label(d)
         r = run_with_delay(scenario, d, out / f"delay-{label}", seed)
         results.append(r)
         failed = [c.name for c in r.checks if not c.passed and c.name not in TRANSPORT_CHECKS]

@@ -118,12 +118,12 @@ def parse_variants(variants: str, settings: str | None = None) -> list[Variant]:
     then one per item of `settings` (comma-separated `[VARIANT:]SETTING[+SETTING...]`). Raises
     UsageError naming what is wrong."""
     out: list[Variant] = []
-    for name in transport_variants._items(variants):
+    for name in transport_variants.split_items(variants):
         if name not in transport_variants.VARIANTS:
             known = ", ".join(transport_variants.VARIANTS)
             raise UsageError(f"--variants: unknown variant {name!r} (choose from {known})")
         out.append(Variant(name))
-    for item in transport_variants._items(settings or ""):
+    for item in transport_variants.split_items(settings or ""):
         base, _, names = item.rpartition(":")
         base = base or SETTINGS_BASE
         if base not in ZENOH_VARIANTS:

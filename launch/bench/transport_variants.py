@@ -33,7 +33,7 @@ OFFER_PERIOD_S = 0.05  # s: the first tick is offered again this often until eve
 _SEQ = 8  # bytes: a raw payload starts with its round's number, little-endian int64
 
 
-def _items(text: str) -> list[str]:
+def split_items(text: str) -> list[str]:
     return [v.strip() for v in text.split(",") if v.strip()]
 
 
@@ -323,7 +323,7 @@ def _child_parser() -> argparse.ArgumentParser:
     p.add_argument("role", choices=("hub", "echo", "router"))
     p.add_argument("--variant", choices=VARIANTS, required=True)
     p.add_argument("--endpoint", required=True, help="tcp/HOST:PORT (udp: the hub's port)")
-    p.add_argument("--settings", type=lambda s: tuple(_items(s)), default=())
+    p.add_argument("--settings", type=lambda s: tuple(split_items(s)), default=())
     p.add_argument("--zenoh-dir", help="the write_configs folder (zenoh-acl, project)")
     p.add_argument("--robots", type=int, default=1)
     p.add_argument("--id", type=int, default=0)

@@ -159,7 +159,7 @@ class SyntheticDrag(NamedTuple):
     duration: float
 
 
-def _apply_synthetic(pert: Any, world: World, drag: SyntheticDrag, t: float, anchor: list[Any]) -> None:
+def apply_synthetic(pert: Any, world: World, drag: SyntheticDrag, t: float, anchor: list[Any]) -> None:
     """Write the synthetic drag into `pert` as the viewer's mouse handling would; `t` is sim
     time since the viewer's first world state (s)."""
     import mujoco

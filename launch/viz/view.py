@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from launch.viz.drag import DragGains, LeaderLink, SyntheticDrag, _apply_synthetic, drag_wrench
+from launch.viz.drag import DragGains, LeaderLink, SyntheticDrag, apply_synthetic, drag_wrench
 from swarm import keys, messages, protocol, wire
 from swarm.config import LeaderLimits
 from swarm.errors import SwarmError, UsageError
@@ -333,7 +333,7 @@ def _loop(
                 add_leader_arrows(scn, world, s.leader_wrench, s.leader_point)
                 if synthetic is not None:
                     t_first = s.t if t_first is None else t_first
-                    _apply_synthetic(viewer.perturb, world, synthetic, s.t - t_first, anchor)
+                    apply_synthetic(viewer.perturb, world, synthetic, s.t - t_first, anchor)
                 drag = drag_wrench(world, viewer.perturb, gains, limits) if link is not None else None
             if link is not None:
                 sent = link.update(drag, s.t)
