@@ -45,7 +45,7 @@ from agents import law_kernel as lk
 from agents.baselines import AmplifyController, FreeController, HoldController, SelfMotion
 from agents.context_blend import ContextBlend
 from agents.context_switch import ContextSwitch
-from agents.damping_bound import DampingScale, damping_scale
+from agents.damping_bound import LOAD_GYRATION_RADIUS, DampingScale, InertiaSnapshot, damping_scale
 from agents.filters import SlewLimit
 from agents.law_interface import ControlLaw, Observation
 from agents.law_kernel import decoupled_law
@@ -59,7 +59,13 @@ _ZERO3 = np.zeros(3)
 
 class DecoupledController:
     def __init__(
-        self, gains: DecoupledGains, switch: SwitchConfig, share_mass: float, dt: float, joints: int = 7
+        self,
+        gains: DecoupledGains,
+        switch: SwitchConfig,
+        share_mass: float,
+        dt: float,
+        joints: int = 7,
+        latency_ticks: int = 0,
     ):
         """Args:
         gains: the law's gains (the preset already applied).
@@ -68,9 +74,12 @@ class DecoupledController:
         dt: the control period (s).
         joints: the arm's joint count n (6: no self-motion; the joint stiffness K_v takes the
             first n of `gains.kv`).
+        latency_ticks: ticks between the reading a command answers and the tick it acts in
+            (0 or 1), for the damping the arm admits (agents/damping_bound.py).
         """
         g = gains
         self.dt, self.alpha, self.gamma = float(dt), float(g.alpha), float(g.gamma)  # the kernel's types
+        self.latency_ticks = latency_ticks  # of the robot's loop: what damping it admits
         # the kernel's constants: rows of gains6 and gains7, entries of scalars (law_kernel's names)
         self.gains6 = np.zeros((7, 6))
         self.gains7 = np.zeros((3, joints))
@@ -85,6 +94,10 @@ class DecoupledController:
         # (`start`, `set_grasp`, agents/damping_bound.py)
         self._Dx, self._Dn = self.Dx.copy(), self.Dn.copy()
         self.bound = DampingScale(1.0, 1.0, 0.0, 0.0)  # what the arm admits (`_bound_damping`)
+        self.hold_bound = DampingScale(1.0, 1.0, 0.0, 0.0)  # holding, under latency
+        self.share_mass = float(share_mass)
+        self._bound_at: tuple[InertiaSnapshot, list[np.ndarray]] | None = None  # the start's arm
+        self._bound_mass = -1.0  # the share mass `hold_bound` is for
         self.holding = True
         self.joint_null = g.null_stiffness == "joint"
         self.Kv = self.gains7[lk.KV]
@@ -120,8 +133,13 @@ class DecoupledController:
         return self._base_follows
 
     def set_share_mass(self, m: float) -> None:
-        """A new belief about the load share (from the inertial estimate), for eq. 9's bound."""
+        """A new belief about the load share (from the inertial estimate), for eq. 9's bound
+        and, under latency, the holding damping's."""
         self.dm_lin[:3] = max(0.0, self.m_max - m)
+        self.share_mass = float(m)
+        if self._bound_at is not None and abs(m - self._bound_mass) > 0.1 * self._bound_mass:
+            self._bound_holding()
+            self._apply_damping()
 
     # --- context ------------------------------------------------------------------------------
     def start(self, model: RobotModel, obs: Observation) -> None:
@@ -146,13 +164,29 @@ class DecoupledController:
         control period, over every context it may take (agents/damping_bound.py; nothing for a
         Panda), and apply it while the hand is empty."""
         sel = [selection(d, self.heading) for d in self.switch.contexts]
-        self.bound = damping_scale(model, self._Dx, self._Dn, sel, self.dt)
+        self.bound = damping_scale(model, self._Dx, self._Dn, sel, self.dt, self.latency_ticks)
+        if self.latency_ticks:
+            self._bound_at = (InertiaSnapshot.of(model), sel)
+            self._bound_holding()
+        else:  # without latency the load's inertia admits all of it (agents/damping_bound.py)
+            self.hold_bound = self.bound._replace(pos=1.0, rot=1.0)
         self._apply_damping()
+
+    def _bound_holding(self) -> None:
+        """Under latency, the damping the arm admits holding its share, taken as a body of
+        radius of gyration `LOAD_GYRATION_RADIUS` (agents/damping_bound.py), at the start's
+        configuration; again whenever the believed share changes by more than 10 %."""
+        assert self._bound_at is not None
+        arm, sel = self._bound_at
+        inertia = self.share_mass * LOAD_GYRATION_RADIUS**2
+        self.hold_bound = damping_scale(arm, self._Dx, self._Dn, sel, self.dt, 1, inertia)
+        self._bound_mass = self.share_mass
 
     @property
     def damping(self) -> DampingScale:
-        """The damping applied now: all of it while holding, else what the arm admits."""
-        return self.bound._replace(pos=1.0, rot=1.0) if self.holding else self.bound
+        """The damping applied now: what the arm admits empty-handed, or holding its share
+        (all of it without latency; agents/damping_bound.py)."""
+        return self.hold_bound if self.holding else self.bound
 
     def _apply_damping(self) -> None:
         scale = self.damping
@@ -246,7 +280,7 @@ def make_law(cfg: AgentConfig, share_mass: float, dt: float, joints: int = 7) ->
     its arm's joint count."""
     gains = cfg.law_gains
     if cfg.controller == "decoupled":
-        return DecoupledController(gains, cfg.switch, share_mass, dt, joints)
+        return DecoupledController(gains, cfg.switch, share_mass, dt, joints, cfg.latency_ticks)
     if cfg.controller == "hold":
         return HoldController(cfg.baselines, gains.k_posture)
     if cfg.controller == "free":

@@ -1,9 +1,10 @@
 """The agent process: subscribes to its own robot's sensors only and answers every tick.
 
-Zenoh keeps each sensor message in a one-slot ring channel; a worker thread takes the newest,
-steps the agent and replies. An agent that fell behind thus answers the current tick
-next rather than working through stale ones (docs/safety.md); the main thread only watches for a
-stop signal and for the server's silence.
+Zenoh keeps the sensor messages in a small ring channel (`agent.sensor_queue`: 2 in lockstep,
+where the server runs one tick ahead, 1 in real time); a worker thread takes them oldest first,
+steps the agent and replies. An agent that fell further behind answers the newest readings
+kept rather than working through stale ones (docs/safety.md); the main thread only watches for
+a stop signal and for the server's silence.
 
     python -m agents --id I [--config FILE] [--connect tcp/HOST:PORT] [--set agent.KEY=VALUE]
                      [--stats FILE] [--zenoh-config FILE]
@@ -40,9 +41,9 @@ WAKE = b"wake"  # put locally on the agent's own sensor key at exit, to end the 
 
 
 def serve(sub: Any, responder: Responder, stop: threading.Event) -> None:
-    """The agent's worker: answer the newest sensor message until `stop`. The subscriber's
-    handler is a one-slot ring channel: Zenoh keeps only the newest message, so an agent that
-    fell behind (its process was not scheduled for a while) answers the current tick next
+    """The agent's worker: answer the sensor messages until `stop`. The subscriber's handler is
+    a ring channel: Zenoh keeps only the newest `agent.sensor_queue` messages, so an agent that
+    fell behind (its process was not scheduled for a while) answers the recent ticks next
     instead of working through stale ones, and `recv()` waits without holding the GIL."""
     while True:
         payload = sub.recv().payload.to_bytes()
@@ -58,7 +59,9 @@ class Responder:
         """`reports`: the publisher of the agent's telemetry (its estimates, for the server's
         record), None for none."""
         self.agent, self.pub, self.telemetry, self.reports = agent, publisher, telemetry, reports
-        self.last_seq, self.last_reply = -1, b""
+        self.last_seq = -1
+        # the last two answers, (tick, bytes), newest last: a tick offered again repeats its own
+        self.replies: list[tuple[int, bytes]] = [(-1, b""), (-1, b"")]
         self.rejected = 0
         self.errors = 0
         self.skipped = 0  # ticks never seen: a newer message replaced them in the ring
@@ -80,21 +83,23 @@ class Responder:
             return
         self.last_rx = time.monotonic()
         try:
-            if s.seq != self.last_seq:
+            if s.seq > self.last_seq:
                 if 0 <= self.last_seq < s.seq - 1:
                     self.skipped += s.seq - self.last_seq - 1
                 t0 = self._clock()
                 action = self.agent.step(s)
                 self.telemetry.record(s.t, action, (self._clock() - t0) * 1e6)
                 self.last_seq = s.seq
-                self.last_reply = protocol.encode_command(
-                    s.seq, action.tau, action.status, action.base, action.grip
-                )
-                self.pub.put(self.last_reply, source_info=self.source)
+                reply = protocol.encode_command(s.seq, action.tau, action.status, action.base, action.grip)
+                self.replies = [self.replies[1], (s.seq, reply)]
+                self.pub.put(reply, source_info=self.source)
                 if self.reports is not None and self.telemetry.report_due():
                     self.reports.put(self.telemetry.report(s.seq, s.t))
             else:
-                self.pub.put(self.last_reply, source_info=self.source)
+                for seq, reply in self.replies:
+                    if seq == s.seq:  # a tick offered again: the same answer
+                        self.pub.put(reply, source_info=self.source)
+            # an older tick never answered: the controller does not go back in time
         except Exception as exc:  # never let a callback die silently
             self.errors += 1
             if self.errors == 1:
@@ -131,7 +136,7 @@ def run(
         key = keys.sensors(world, robot_id)
         gc.collect()
         gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
-        sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(cfg.sensor_queue))
         worker = threading.Thread(target=serve, args=(sub, responder, done), daemon=True)
         worker.start()
         kernel = warm()  # the Agent made it ready: this reads how

@@ -129,14 +129,16 @@ def wait_lockstep(
     sim: Simulation,
     inbox: CommandInbox,
     pubs: list[Any],
-    offer: list[bytes],
+    offers: list[list[bytes]],
     cfg: ServerConfig,
     router_gone: Callable[[], bool],
 ) -> bool:
-    """Lockstep: wait for every active robot's answer to this tick. Every `command_timeout_s`
-    the tick's sensors go out again to every active robot (the same bytes: a lost message is
-    re-offered, and the agents that answered hear from the server). After `watchdog_s` the robots
-    still silent are latched into a safe stop and the rest go on. False if the router is gone."""
+    """Lockstep: wait for every active robot's command due at this step. Every
+    `command_timeout_s` the sensors of the ticks not yet answered (`offers`, oldest first: with
+    one tick of latency, the previous tick's and this one's) go out again to every active robot,
+    the same bytes: a lost message is re-offered, and the agents that answered hear from the
+    server. After `watchdog_s` the robots still silent are latched into a safe stop and the rest
+    go on. False if the router is gone."""
     t_start = time.monotonic()
     while not inbox.all_in.wait(cfg.command_timeout_s):
         waited = time.monotonic() - t_start
@@ -149,8 +151,9 @@ def wait_lockstep(
                     sim.stop(int(i), f"no answer for {cfg.watchdog_s:g} s")
                 return True
             active = np.flatnonzero(~sim.guards.stopped)
-        for i in active:
-            pubs[i].put(offer[i])
+        for offer in offers:
+            for i in active:
+                pubs[i].put(offer[i])
         if router_gone():
             return False
     return True

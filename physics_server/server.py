@@ -1,8 +1,11 @@
 """The physics server process: the spine under Zenoh.
 
 Lockstep loop per 1 ms tick k: publish every robot's sensors for k, wait (up to the timeout) for
-every command answering k, apply them and step. In `realtime` mode the wait ends at the tick's
-wall-clock deadline instead. A late or missing command reuses the last torque and is counted.
+every command due at step k, apply them and step. With `server.latency_ticks = 1` (the default)
+the commands due at step k answer tick k−1: the agents computed them while the server stepped.
+In `realtime` mode the wait ends at the tick's wall-clock deadline instead, and each robot's
+newest command young enough is applied (physics_server/command_window.py). A robot with none
+keeps its last torque, and that is counted.
 
     python -m physics_server --config FILE [--seed K] [--listen tcp/HOST:PORT] [--out DIR]
                              [--duration S] [--zenoh-config FILE] [--foxglove [HOST:]PORT]
@@ -207,6 +210,7 @@ def _serve(
             return via_router and not session.info.routers_zid()
 
         # Ready: offer tick 0 until every agent has answered it (and the script has arrived).
+        sim.realtime = False  # in lockstep until the warm-up ends (below)
         t_ready = time.monotonic()
         scripted = 0
         with inbox.lock:  # read once: re-reading would draw new noise and break determinism
@@ -239,12 +243,13 @@ def _serve(
         dt = sim.world.model.opt.timestep
         realtime = False  # real time starts after a short lockstep warm-up (every path hot)
         warmup_ticks = round(scfg.realtime_warmup_s / dt) if scfg.mode == "realtime" else None
-        sim.realtime = False
         overruns = lockstep.Overruns(round(1.0 / dt))
         step_estimate = 0.0  # s: a running estimate of the time a step takes (real time)
         wall0 = time.perf_counter()
         start = wall0  # real time: when the current tick is scheduled to start
         first, failure = True, None
+        prev_offer = offer  # the sensors of the tick before (re-offered with this one's)
+        latent = scfg.latency_ticks > 0
         try:
             while not stop.is_set() and (ticks is None or sim.tick < ticks):
                 if warmup_ticks is not None and not realtime and sim.tick >= warmup_ticks:
@@ -256,7 +261,7 @@ def _serve(
                 if not first:  # tick 0's sensors went out and were answered in the ready phase
                     inbox.all_in.clear()
                     with inbox.lock:
-                        offer = sim.sensor_messages()
+                        prev_offer, offer = offer, sim.sensor_messages()
                         quiet = sim.tick % STOPPED_SENSOR_EVERY and sim.guards.stopped.any()
                         skip = sim.guards.stopped.tolist() if quiet else None
                     for i in range(n):  # a stopped robot's agent hears from the server at 10 Hz
@@ -271,7 +276,9 @@ def _serve(
                     pass
                 elif realtime:  # wait at most until the tick's deadline, less the step's own time
                     inbox.all_in.wait(max(start + dt - step_estimate - t1, 0.0))
-                elif not lockstep.wait_lockstep(sim, inbox, sensor_pubs, offer, scfg, router_gone):
+                elif not lockstep.wait_lockstep(
+                    sim, inbox, sensor_pubs, [prev_offer, offer] if latent else [offer], scfg, router_gone
+                ):
                     failure = "the router is gone"
                     log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
                     break

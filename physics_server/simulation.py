@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from physics_server.build import build_world, team_limiter
+from physics_server.command_window import Arrival, CommandWindow
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
 from physics_server.leader import LeaderWrench
 from physics_server.leader_limits import check_leader_limits
@@ -82,9 +83,13 @@ class Simulation(LeaveJoin):
         self.grasped_again = np.zeros(self.n, int)  # and closed again (helpers that joined)
         self.late = 0
         self.duplicates = 0
+        self.skipped = 0  # lockstep: robots whose agent never answered a tick due (`command`)
         self.ignored_while_stopped = 0
         self.rejected: Counter[str] = Counter()
         self.guards = Guards(self.n, cfg.server.missed_ticks_limit)
+        self.window = CommandWindow(
+            n=self.n, latency_ticks=cfg.server.latency_ticks, max_age=cfg.server.max_command_age
+        )
         self.stop_mode = cfg.server.stop_mode
         self._injected = False
         self._grasps_closed = cfg.world.grasp_close_s < 0  # the scripted close, done (or none)
@@ -132,13 +137,14 @@ class Simulation(LeaveJoin):
         ]
 
     def command(self, i: int, payload: bytes, source: Any = None) -> bool:
-        """Accept robot i's command if it answers the current tick; count and drop it otherwise.
-        An accepted command is held for the step, which limits and applies the team's at once.
+        """Take robot i's command if it may act at this step, hold it for the next if it is
+        early (`CommandWindow`), count and drop it otherwise; True if it was accepted. A command
+        due at a step is limited and applied there with the team's.
 
         `source` identifies the sender (its Zenoh entity): the first source whose command is
         accepted owns the robot, and commands from any other are refused (`foreign_source`). A
-        wrong tick is `stale` (older than the previous tick), `late` (the previous tick: a slow
-        answer) or `future`. A fault status or a non-finite command latches a safe stop.
+        wrong tick is `stale`, `late` or `future` (`Arrival`). A fault status or a non-finite
+        command latches a safe stop.
         """
         if not 0 <= i < self.n:
             self.rejected["range"] += 1
@@ -154,29 +160,42 @@ class Simulation(LeaveJoin):
             if exc.reason == "nonfinite":
                 self.stop(i, "non-finite command")
             return False
-        if msg.seq != self.tick:
-            if msg.seq > self.tick:
-                self.rejected["future"] += 1
-            elif msg.seq == self.tick - 1:
-                self.late += 1
-            else:
-                self.rejected["stale"] += 1
-            return False
-        if self.received[i]:  # a repeat answer (a re-offered tick)
+        arrival = self.window.arrival(i, msg.seq, self.tick, bool(self.received[i]), self.realtime)
+        if arrival is Arrival.EARLY and not self.realtime and not self.received[i]:
+            # an agent answers in order: an answer to this tick before the one due means the due
+            # tick's reading never reached it (replaced, or lost); its timing starts again here
+            self.window.restart(i, self.tick)
+            self.skipped += 1
+            arrival = Arrival.DUE
+        if arrival is Arrival.DUPLICATE:  # a repeat answer (a re-offered tick)
             self.duplicates += 1
+            return False
+        if arrival is Arrival.LATE:
+            self.late += 1
+            return False
+        if arrival is not Arrival.DUE and arrival is not Arrival.EARLY:
+            self.rejected[arrival.value] += 1
             return False
         if guards.stopped[i]:  # latched: nothing is applied until an operator resets it
             self.ignored_while_stopped += 1
             return False
+        if arrival is Arrival.EARLY:
+            self.window.hold_early(i, msg, source)
+            return True
+        return self._take(i, msg, source)
+
+    def _take(self, i: int, msg: messages.Command, source: Any) -> bool:
+        """Robot i's command, due at this step: held for it (False if it reports a fault)."""
         if msg.status == "fault":
             self.stop(i, "the agent reported a fault")
             return False
-        guards.accepted(i, source)
+        self.guards.accepted(i, source)
         self.raw[i, : self._joints[i]] = msg.tau  # limited and applied with the team's at the step
         if msg.base is not None and self.world.mobile:
             self.raw_base[i] = msg.base
             self.has_base[i] = True
         self.received[i] = True
+        self.window.seq[i] = msg.seq
         self.status[i] = msg.status
         self.last_answer[i] = self.tick
         if msg.grip is not None:
@@ -247,6 +266,7 @@ class Simulation(LeaveJoin):
         self.limiter.last[i] = 0.0  # a reset ramps the torque up from here
         self.base_cmd[i] = 0.0
         self.received[i] = False
+        self.window.drop(i)
         return True
 
     def _no_robot(self, i: int) -> str:
@@ -259,6 +279,7 @@ class Simulation(LeaveJoin):
             return self._no_robot(i)
         if not self.guards.unlatch(i, self.time, self.tick):
             return f"robot {i} is not stopped"
+        self.window.restart(i, self.tick)
         self.emit(RESET, i, f"robot {i} reset by the operator")
         return None
 
@@ -278,9 +299,11 @@ class Simulation(LeaveJoin):
     # --- stepping --------------------------------------------------------------------------------
     def step(self) -> None:
         """Apply the tick's commands and advance 1 ms. A missing command of an active robot
-        reuses its last torque (real time only: lockstep waits) and counts toward its watchdog."""
+        reuses its last torque (real time only: lockstep waits) and counts toward its watchdog.
+        Afterwards the early commands (`CommandWindow`) are due."""
         w = self.world
         missing = self.waiting_for
+        self.window.count(self.tick, self.received, ~self.guards.stopped)
         if missing.any():
             self.missed += int(missing.sum())
             over = self.guards.tick_missed(missing)
@@ -300,8 +323,15 @@ class Simulation(LeaveJoin):
         mujoco.mj_step(w.model, w.data)
         if w.post_geom >= 0:  # the bump's peak, at the tick rate (a sample may fall between)
             self.post_peak = max(self.post_peak, float(np.linalg.norm(w.contact_force())))
+        # lockstep: a robot's first step's answer is due again at its next
+        keep = [i for i in self.window.keep_after_step(self.tick) if self.received[i] and not self.realtime]
         self.received[:] = False
+        if keep:
+            self.received[keep] = True
         self.tick += 1
+        for r, msg, source in self.window.take_early():  # they answer the tick before this one
+            if not self.guards.stopped[r]:
+                self._take(r, msg, source)
         if self.tick % self.record_every == 0:
             self._record()
 
@@ -451,6 +481,8 @@ class Simulation(LeaveJoin):
                 "missed_commands": self.missed,
                 "late_commands": self.late,
                 "duplicate_commands": self.duplicates,
+                "command_ages": self.window.histogram(),
+                "skipped_ticks": self.skipped,
                 "ignored_while_stopped": self.ignored_while_stopped,
                 "releases": self.released.tolist(),
                 "grasps": self.grasped_again.tolist(),

@@ -189,6 +189,10 @@ class ServerConfig:
     """The `[server]` table: the physics server's loop."""
 
     mode: str = "lockstep"  # "lockstep" (time waits for every agent) or "realtime"
+    # a command answering tick k acts at step k + latency_ticks at the earliest: 1 is a robot's
+    # own timing (the server steps while the agents compute), 0 the strict chain (docs/latency.md)
+    latency_ticks: int = 1
+    max_command_age: int = 3  # ticks: real time applies no command older than this (a 1–3 ms link)
     command_timeout_s: float = 0.5  # s: lockstep wait for a tick's commands
     state_rate_hz: float = 100.0  # Hz: world state and recording rate
     ready_timeout_s: float = 60.0  # s: wait for every agent to answer at the start
@@ -214,6 +218,14 @@ class ServerConfig:
             0 < self.overrun_limit <= 1, f"server.overrun_limit must be in (0, 1], got {self.overrun_limit}"
         )
         non_negative("server", self, "realtime_warmup_s")
+        require(
+            self.latency_ticks in (0, 1), f"server.latency_ticks must be 0 or 1, got {self.latency_ticks}"
+        )
+        require(
+            max(self.latency_ticks, 1) <= self.max_command_age < self.missed_ticks_limit,
+            "server.max_command_age must be at least max(latency_ticks, 1) ticks and below "
+            f"missed_ticks_limit ({self.missed_ticks_limit}), got {self.max_command_age}",
+        )
         require(
             -1 <= self.inject_stop_robot < MAX_ROBOTS,
             f"server.inject_stop_robot must be -1 (none) or a robot id, got {self.inject_stop_robot}",

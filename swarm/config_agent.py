@@ -239,6 +239,14 @@ class AgentConfig:
     mobile: bool = False  # on a mobile base (set by the launcher from robot.mobile)
     sensor_timeout_s: float = 2.0  # s: no sensor message this long after the first, and the agent exits
     start_timeout_s: float = 60.0  # s: the longest wait for the first sensor message
+    # sensor messages the agent keeps unread, oldest first: 2 lets a lockstep server one tick
+    # ahead (server.latency_ticks = 1) never replace a tick not yet answered; 1 (the launcher's
+    # choice in real time) always answers the newest
+    sensor_queue: int = 2
+    # ticks between the reading a command answers and the tick it acts in: the launcher copies
+    # server.latency_ticks here (1 by default); the law's damping bound depends on it
+    # (agents/damping_bound.py). 0 here, so a config written before it existed means what it did
+    latency_ticks: int = 0
     gains: DecoupledGains = DecoupledGains()
     switch: SwitchConfig = SwitchConfig()
     wrench: WrenchEstimatorConfig = WrenchEstimatorConfig()
@@ -252,6 +260,8 @@ class AgentConfig:
         known_model("agent.model", self.model)
         one_of("agent.preset", self.preset, PRESETS)
         positive("agent", self, "sensor_timeout_s", "start_timeout_s")
+        require(self.latency_ticks in (0, 1), f"agent.latency_ticks must be 0 or 1, got {self.latency_ticks}")
+        require(1 <= self.sensor_queue <= 8, f"agent.sensor_queue must be 1 to 8, got {self.sensor_queue}")
 
     @property
     def law_gains(self) -> DecoupledGains:

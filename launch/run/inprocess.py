@@ -74,8 +74,9 @@ def run_inprocess(
                     lines[i].send(s.seq, action)
             for i, line in enumerate(lines or ()):
                 due = line.due(sim.tick)  # the newest command that has arrived, if any
-                if due is not None:
-                    sim.command(i, protocol.encode_command(sim.tick, due.tau, due.status, due.base, due.grip))
+                if due is not None:  # due at this step, whatever the server's own latency
+                    seq = sim.window.due_tick(i, sim.tick)
+                    sim.command(i, protocol.encode_command(seq, due.tau, due.status, due.base, due.grip))
             sim.step()
     finally:
         if isinstance(sink, RecordWriter):

@@ -34,7 +34,15 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
     load = cfg.agent.load
     if load.share != "auto":  # known: the true share; estimate: the agent's own estimate
         load = dataclasses.replace(load, estimation="none" if load.share == "known" else "share")
-    team = dataclasses.replace(cfg.agent, mobile=cfg.robot.mobile, load=load)
+    # real time answers the newest reading; lockstep every one, in order (agent.sensor_queue)
+    queue = 1 if cfg.server.mode == "realtime" else cfg.agent.sensor_queue
+    team = dataclasses.replace(
+        cfg.agent,
+        mobile=cfg.robot.mobile,
+        load=load,
+        sensor_queue=queue,
+        latency_ticks=cfg.server.latency_ticks,
+    )
     out = []
     R = np.empty(9)
     for i in range(n):

@@ -68,7 +68,10 @@ def test_a_hand_away_from_its_handle_is_shown_its_handle_and_cannot_close_there(
     w.data.qpos[w.load_qpos] -= 0.05
     mujoco.mj_kinematics(w.model, w.data)
     sim.step()
-    sim.command(1, protocol.encode_command(sim.tick, np.zeros(7), "ok", None, "close"))
+    # its answer to this tick is held for the next step (one tick of latency), then it closes
+    assert sim.command(1, protocol.encode_command(sim.tick, np.zeros(7), "ok", None, "close"))
+    assert not w.grasped(1)
+    sim.step()
     assert w.grasped(1) and not sim.joining[1]
     sim.stop(0, "test")
     assert sim.grasp_robot(0) == "robot 0 holds the load already"

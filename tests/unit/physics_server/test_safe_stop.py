@@ -25,8 +25,11 @@ def hold_torque(sim: Simulation, i: int) -> np.ndarray:
     return sim.world.data.qfrc_bias[r.dof].copy()
 
 
-def test_realtime_watchdog_stops_a_silent_robot_after_20_ticks_and_brakes_it():
-    sim = sim_of("server.mode=realtime")
+@pytest.mark.parametrize("latency", [0, 1])
+def test_realtime_watchdog_stops_a_silent_robot_after_20_ticks_and_brakes_it(latency):
+    """Robot 1 answers ticks 0–4 only. With one tick of latency each answer acts a step later,
+    and no robot has a command at step 0, so everything is one tick later."""
+    sim = sim_of("server.mode=realtime", f"server.latency_ticks={latency}")
     q0 = sim.world.data.qpos[sim.world.robots[1].qpos].copy()
     for k in range(40):
         answer(sim, 0, hold_torque(sim, 0))
@@ -35,24 +38,27 @@ def test_realtime_watchdog_stops_a_silent_robot_after_20_ticks_and_brakes_it():
         sim.step()
     stops = sim.stats()["stopped_robots"]
     assert [s["robot"] for s in stops] == [1]
-    assert stops[0]["tick"] == 5 + 20 - 1 and "20 consecutive ticks" in stops[0]["reason"]
+    assert stops[0]["tick"] == 5 + 20 - 1 + latency and "20 consecutive ticks" in stops[0]["reason"]
     assert sim.world.braked(1) and not sim.world.braked(0)
     np.testing.assert_array_equal(sim.tau[1], np.zeros(7))  # motors off
-    assert sim.stats()["missed_by_robot"] == [0, 20]
+    assert sim.stats()["missed_by_robot"] == [latency, 20 + latency]
     for _ in range(1000):  # the brakes hold the arm where it stopped, with no motor torque
         answer(sim, 0, hold_torque(sim, 0))
         sim.step()
     q = sim.world.data.qpos[sim.world.robots[1].qpos]
     assert np.abs(q - q0).max() < 5e-3
-    assert sim.stats()["missed_by_robot"] == [0, 20]  # a stopped robot is not waited for
+    assert sim.stats()["missed_by_robot"] == [latency, 20 + latency]  # a stopped robot is not waited for
 
 
-def test_lockstep_never_stops_on_misses_the_server_waits_instead():
-    sim = sim_of()
+@pytest.mark.parametrize("latency", [0, 1])
+def test_lockstep_never_stops_on_misses_the_server_waits_instead(latency):
+    sim = sim_of(f"server.latency_ticks={latency}")
     for _ in range(30):
         answer(sim, 0)
         sim.step()
-    assert sim.stats()["stopped_robots"] == [] and sim.waiting_for.tolist() == [True, True]
+    assert sim.stats()["stopped_robots"] == []
+    # with latency, robot 0's answer to the tick just stepped is already in for the next step
+    assert sim.waiting_for.tolist() == [latency == 0, True]
 
 
 @pytest.mark.parametrize("status", ["fault"])
@@ -72,12 +78,14 @@ def test_commands_from_a_second_source_are_refused():
     assert sim.rejected["foreign_source"] == 1
 
 
-def test_wrong_ticks_are_stale_late_or_future():
-    sim = sim_of()
+@pytest.mark.parametrize("latency", [0, 1])
+def test_wrong_ticks_are_stale_late_or_future(latency):
+    """At tick 5 the command due answers 5 − L: the tick before it is late, older is stale."""
+    sim = sim_of(f"server.latency_ticks={latency}")
     for _ in range(5):
         answer(sim, 0), answer(sim, 1)
         sim.step()
-    for seq in (1, 4, 9):
+    for seq in (1, 4 - latency, 9):
         assert not sim.command(0, protocol.encode_command(seq, np.zeros(7)))
     assert (sim.rejected["stale"], sim.late, sim.rejected["future"]) == (1, 1, 1)
 
