@@ -32,8 +32,10 @@ def describe(value: float, limit: float, bound: str) -> str:
     return f"{value:.6g} (must be {bound} {limit:.6g})"
 
 
-def at_most(name: str, value: float, limit: float) -> Check:
-    return Check(name, value, limit, bool(value <= limit), "≤")
+def at_most(name: str, value: float, limit: float, rel: float = 0.0) -> Check:
+    """`value` ≤ `limit`, up to a relative `rel` (for a value a limiter bounds exactly, whose
+    float rounding may exceed it by an ulp or two)."""
+    return Check(name, value, limit, bool(value <= limit * (1.0 + rel)), "≤")
 
 
 def at_least(name: str, value: float, limit: float) -> Check:

@@ -58,7 +58,8 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         within("switch_delay_s", delay, t_th, t_th + 0.5),
         exactly("false_switches", a["false"], 0),
         at_most("roll_rejected_max_deg", a["roll_rejected"], c.roll_rejected_max_deg),
-        at_most("max_torque_step_nm", a["step"], c.torque_step_max_nm),
+        # the rate limiter's own bound, to its rounding
+        at_most("max_torque_step_nm", a["step"], c.torque_step_max_nm, rel=1e-9),
         at_least("key_turn_deg", a["key_turn"], c.key_turn_min_deg),
     ]
     return metrics, checks

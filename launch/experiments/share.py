@@ -56,7 +56,8 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
         at_most("share_sum_error_frac", metrics["share_sum_error_frac"], BOUND),
         at_most("share_error_max_frac", metrics["share_error_max_frac"], BOUND),
         at_most("settle_time_s", settle, c.converge_max_s),
-        at_most("max_torque_step_nm", metrics["max_torque_step_nm"], c.torque_step_max_nm),
+        # the rate limiter's own bound, to its rounding
+        at_most("max_torque_step_nm", metrics["max_torque_step_nm"], c.torque_step_max_nm, rel=1e-9),
     ]
     return metrics, checks
 

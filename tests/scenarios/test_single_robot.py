@@ -14,7 +14,7 @@ def test_fig4_switches_once_on_the_signal(tmp_path):
     m = s["metrics"]
     assert m["false_switches"] == 0 and m["robots_switched"] == 1
     assert 1.5 <= m["switch_delay_s"] <= 2.0
-    assert m["roll_rejected_max_deg"] <= 2 and m["max_torque_step_nm"] <= 1
+    assert m["roll_rejected_max_deg"] <= 2 and m["max_torque_step_nm"] <= 1 + 1e-9
     assert m["key_turn_deg"] >= 80
     (switch,) = s["switches"]["run"]
     assert switch["cause"] == "roll" and (switch["from"], switch["to"]) == (0, 1)

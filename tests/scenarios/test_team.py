@@ -16,7 +16,7 @@ def test_share_a_team_takes_over_an_unknown_load(tmp_path):
     s = passed(play(tmp_path, "share", robots=4))
     m = s["metrics"]
     assert m["share_sum_error_frac"] <= 0.05 and m["share_error_max_frac"] <= 0.05
-    assert m["settle_time_s"] <= 5.0 and m["max_torque_step_nm"] <= 1.0
+    assert m["settle_time_s"] <= 5.0 and m["max_torque_step_nm"] <= 1.0 + 1e-9
     assert m["load_final_offset_m"] < 0.002
     assert all(abs(a["estimate"]["mass"] - 2.0) < 0.1 for a in s["runs"][0]["agents"])
 

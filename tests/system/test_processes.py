@@ -74,11 +74,30 @@ def test_run_hold_over_zenoh(tmp_path, n, router):
 
 
 def test_lockstep_is_deterministic_and_matches_in_process(tmp_path):
-    a = run_hold(tmp_path, 4, seed=7, duration=1.0, name="a")[1]["load_pose"][-1]
-    b = run_hold(tmp_path, 4, seed=7, duration=1.0, name="b")[1]["load_pose"][-1]
+    """With one tick of latency (the default) the server steps while the agents compute, and
+    the result is still the in-process one: every command applied a tick after its reading."""
+    run_a, traj_a, _ = run_hold(tmp_path, 4, 7, 1.0, "a")
+    a = traj_a["load_pose"][-1]
+    b = run_hold(tmp_path, 4, 7, 1.0, "b")[1]["load_pose"][-1]
     assert np.abs(a - b).max() <= 1e-9
     sim, _, _ = run_inprocess(load_scenario("hold", robots=4, duration=1.0), seed=7)
     assert np.abs(sim.world.load_pose() - a).max() <= 1e-9
+    server = json.loads((tmp_path / "a" / "server.json").read_text())
+    # each robot: its first answer applied at steps 0 and 1 (age 0, then 1), every other at age 1
+    assert server["command_ages"] == [{"0": 1, "1": 999, "2": 0, "3": 0, "held": 0}] * 4
+    assert server["command_ages"] == sim.stats()["command_ages"]
+
+
+@pytest.mark.slow  # two more runs over processes
+def test_lockstep_without_latency_is_the_strict_chain_and_matches_in_process(tmp_path):
+    sets = ["--set", "server.latency_ticks=0"]
+    a = run_hold(tmp_path, 4, 7, 1.0, "a", *sets)[1]["load_pose"][-1]
+    scn = load_scenario("hold", robots=4, duration=1.0, sets=["server.latency_ticks=0"])
+    sim, _, _ = run_inprocess(scn, seed=7)
+    assert np.abs(sim.world.load_pose() - a).max() <= 1e-9
+    assert sim.stats()["command_ages"] == [{"0": 1000, "1": 0, "2": 0, "3": 0, "held": 0}] * 4
+    latent, _, _ = run_inprocess(load_scenario("hold", robots=4, duration=1.0), seed=7)
+    assert np.abs(latent.world.load_pose() - a).max() > 1e-9  # the latency is not a no-op
 
 
 class WorldWatch:
