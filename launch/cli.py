@@ -37,7 +37,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from launch.run import progress
     from launch.run.run_folder import RunFolder, clear_outputs
     from launch.run.runner import run_scenario
-    from launch.run.text import counted, metric_lines, team_lines
+    from launch.run.text import counted, link_lines, metric_lines, team_lines
     from launch.scenarios.scenario import load_scenario
 
     scn = load_scenario(args.scenario, args.robots, args.duration, args.sets)
@@ -65,6 +65,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     for line in metric_lines(summary["metrics"]):
         print(line)
     for line in team_lines(summary.get("team", [])):
+        print(line)
+    for line in link_lines(summary.get("link")):
         print(line)
     for run, stops in summary["stopped_robots"].items():
         for s in stops:
@@ -368,13 +370,23 @@ def _checked(args: argparse.Namespace) -> argparse.Namespace:
 
 
 def _placed(args: argparse.Namespace) -> argparse.Namespace:
-    """`args` with `--router` folded into its placement (a separate router process)."""
-    if getattr(args, "router", False):
-        from launch.run.launcher import Placement
+    """`args` with `--router` (a separate router process) and `--link-delay` (a relay between the
+    agents and the server) folded into its placement."""
+    router, link = getattr(args, "router", False), getattr(args, "link_delay", None)
+    if not router and link is None:
+        return args
+    from launch.run.launcher import Placement
 
+    where = args.where or Placement()
+    if router:
         if args.no_acl:
             raise UsageError("--router puts access control in a router process: it cannot go with --no-acl")
-        args.where = dataclasses.replace(args.where or Placement(), router=True)
+        where = dataclasses.replace(where, router=True)
+    if link is not None:
+        if where.agent_prefix or where.host not in ("127.0.0.1", "localhost", "::1"):
+            raise UsageError("--link-delay relays on loopback only: it cannot go with agents on other hosts")
+        where = dataclasses.replace(where, link_delay=link)
+    args.where = where
     return args
 
 

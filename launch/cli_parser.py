@@ -11,6 +11,7 @@ from pathlib import Path
 from swarm.config import DEFAULT_ENDPOINT, DEFAULT_PORT, DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
 
 LIMITS = LeaderLimits()
+MAX_LINK_DELAY_MS = 100.0  # one way: past it a tick's round trip nears the server's re-offer (0.5 s)
 
 
 class Parser(argparse.ArgumentParser):
@@ -54,6 +55,19 @@ def _scenario_args(p: argparse.ArgumentParser, default_scenario: str | None = No
     )
 
 
+def link_delay(text: str) -> tuple[float, float]:
+    """`--link-delay`: "D", "D±J" or "D+-J" (ms, one way) → (D, J) ms; ArgumentTypeError (one line)
+    unless 0 ≤ J ≤ D ≤ MAX_LINK_DELAY_MS."""
+    delay, sep, jitter = text.replace("+-", "±").partition("±")
+    try:
+        d, j = float(delay), float(jitter) if sep else 0.0
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"is D or D±J in ms (e.g. 1 or 1±0.5), got {text!r}") from None
+    if not 0 <= j <= d <= MAX_LINK_DELAY_MS:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"needs 0 ≤ J ≤ D ≤ {MAX_LINK_DELAY_MS:g} ms, got {text!r}")
+    return d, j
+
+
 def _access_args(p: argparse.ArgumentParser) -> None:
     """How a run's access control is set up (`swarm run`, `swarm launch`)."""
     p.add_argument(
@@ -87,6 +101,13 @@ def parser() -> argparse.ArgumentParser:
         "--timeout",
         type=float,
         help="wall seconds before the run is stopped as a failure (default: 120 + 50 per sim second)",
+    )
+    r.add_argument(
+        "--link-delay",
+        type=link_delay,
+        metavar="D[±J]",
+        help="the agents reach the server through a relay process that holds each chunk D ± J ms "
+        "(uniform, order kept), one way, e.g. 1, 1±0.5 or 1+-0.5; on loopback only (docs/relay.md)",
     )
     r.add_argument("--video", action="store_true", help="render DIR/SCENARIO.mp4 from the record at the end")
     r.add_argument("--quiet", action="store_true", help="no live progress line")

@@ -111,10 +111,11 @@ def _quiet() -> dict[str, Any]:
 
 
 def write_configs(
-    folder: Path, world: str, n: int, endpoint: str, listen: str | None = None
+    folder: Path, world: str, n: int, endpoint: str, listen: str | None = None, agents: str | None = None
 ) -> dict[str, Path]:
     """Fresh credentials and every config of a run, in `folder` (the run's zenoh/ folder).
-    Clients connect to `endpoint`; the router listens on `listen` (default: `endpoint`), e.g.
+    Clients connect to `endpoint`, the robots to `agents` (default: `endpoint`; e.g. a relay that
+    delays their link); the router listens on `listen` (default: `endpoint`), e.g.
     tcp/0.0.0.0:PORT when clients on other hosts connect to tcp/HOST:PORT."""
     folder.mkdir(parents=True, exist_ok=True)
     users = [*ROLES, *(f"robot{i}" for i in range(n))]
@@ -133,9 +134,10 @@ def write_configs(
     paths["router"] = folder / "router.json5"
     paths["router"].write_text(json.dumps(router, indent=2))
     for u in users:
+        to = agents if agents is not None and u not in ROLES else endpoint
         client = {
             "mode": "client",
-            "connect": {"endpoints": [endpoint], "timeout_ms": 20000, "exit_on_failure": True},
+            "connect": {"endpoints": [to], "timeout_ms": 20000, "exit_on_failure": True},
             "scouting": _quiet(),
             "transport": {"auth": {"usrpwd": {"user": u, "password": passwords[u]}}},
         }

@@ -30,12 +30,15 @@ class Placement:
     `agent_prefix` the command that starts each agent on another host, e.g.
     ("ip", "netns", "exec", "B") (launch/hosts.py); `router`: with access control, put a separate
     router process between everyone (the server then connects to it as a client) instead of the
-    server's own session enforcing the rules (docs/access-control.md)."""
+    server's own session enforcing the rules (docs/access-control.md); `link_delay` (ms one way,
+    ± ms): the agents reach the server through a relay process that holds each chunk that long
+    (launch/bench/relay.py, on loopback only); everyone else connects directly."""
 
     host: str = "127.0.0.1"
     listen_host: str | None = None
     agent_prefix: tuple[str, ...] = ()
     router: bool = False
+    link_delay: tuple[float, float] | None = None
 
 
 def endpoint(host: str, port: int) -> str:
@@ -67,12 +70,13 @@ class Swarm:
         self.scenario, self.cfg = scn, scn.config
         self.out, self.seed, self.duration, self.acl = Path(out), seed, duration, acl
         self.where = where or Placement()
-        port = port or transport.free_port()
+        self.port = port = port or transport.free_port()
         self.endpoint = endpoint(self.where.host, port)
         self.listen = endpoint(self.where.listen_host or self.where.host, port)
         self.world = self.cfg.scenario.world
         self.n = self.cfg.robots.count
         self.router: Child | None = None
+        self.relay: Child | None = None  # the agents' link, with `where.link_delay`
         self.server: Child | None = None
         self.leader_session: Any = None  # the session the leader script is put with
         self.running = False  # the world runs: every agent answered
@@ -107,7 +111,7 @@ class Swarm:
         return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
 
     def children(self) -> list[Child]:
-        return [c for c in (self.kernels, self.router, self.server) if c] + self.agents
+        return [c for c in (self.kernels, self.relay, self.router, self.server) if c] + self.agents
 
     def start(self, ready_timeout: float = 120.0) -> None:
         out = self.out
@@ -115,8 +119,11 @@ class Swarm:
         (out / "config.json").write_text(json.dumps(self.cfg.to_tables(), indent=2))
         script = script_messages(self.scenario)
         zenoh = None
+        agents_endpoint = self._start_relay(out) if self.where.link_delay else self.endpoint
         if self.acl:
-            zenoh = write_configs(out / "zenoh", self.world, self.n, self.endpoint, self.listen)
+            zenoh = write_configs(
+                out / "zenoh", self.world, self.n, self.endpoint, self.listen, agents_endpoint
+            )
         if zenoh and self.where.router:
             self.router = Child(
                 "router",
@@ -146,7 +153,7 @@ class Swarm:
         if kernels is not None:
             self._wait_compiled(kernels)
         for i, path in write_agent_configs(self.cfg, out / "agents").items():
-            link = ["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh else ["--connect", self.endpoint]
+            link = ["--zenoh-config", str(zenoh[f"robot{i}"])] if zenoh else ["--connect", agents_endpoint]
             stats = out / "agents" / f"agent{i}.stats.json"
             agent_args = ["--id", str(i), "--config", str(path), *link, "--stats", str(stats)]
             log_path = out / "logs" / f"agent{i}.log"
@@ -173,6 +180,23 @@ class Swarm:
         ):
             raise LaunchError("timed out waiting for the agents to answer")
         self.running = True
+
+    def _start_relay(self, out: Path) -> str:
+        """The relay between the agents and the server (`where.link_delay`), its measured holds
+        written to DIR/relay.json when it stops; the endpoint the agents connect to."""
+        assert self.where.link_delay is not None
+        delay, jitter = (repr(v) for v in self.where.link_delay)
+        host = self.where.host
+        to = f"[{host}]:{self.port}" if ":" in host else f"{host}:{self.port}"
+        args = ["--to", to, "--delay-ms", delay, "--jitter-ms", jitter, "--seed", str(self.seed)]
+        args += ["--stats", str(out / "relay.json")]
+        log_path = out / "logs" / "relay.log"
+        self.relay = Child("relay", args, log_path, module="launch.bench.relay")
+        said = "relay: listening on 127.0.0.1:"
+        if not self.relay.wait_line(said, 30):
+            raise LaunchError(f"the agents' relay did not start: {self.relay.last_lines()}", "relay")
+        line = next(ln for ln in self.relay.lines if said in ln)
+        return endpoint("127.0.0.1", int(line.split(said, 1)[1].split(" ", 1)[0]))
 
     def _compile_kernels(self, out: Path) -> Child | None:
         """On this machine's first run (or after the kernels changed), compile the agents' kernels
@@ -248,9 +272,9 @@ class Swarm:
         return code
 
     def stop(self) -> None:
-        """Stop the server, then the agents, then the router, by PID; close the launcher's own
-        sessions. The server goes first, so that its watchdog does not see agents leave before
-        it has written its files."""
+        """Stop the server, then the agents, then the relay and the router, by PID; close the
+        launcher's own sessions. The server goes first, so that its watchdog does not see agents
+        leave before it has written its files."""
         leader_session = self.leader_session
         for session in (self.session, leader_session if leader_session is not self.session else None):
             if session is not None:
@@ -266,5 +290,7 @@ class Swarm:
             self.server.stop(timeout=30)
         for c in self.agents:
             c.stop()
+        if self.relay is not None:  # it writes its measured holds as it stops
+            self.relay.stop()
         if self.router is not None:
             self.router.stop()

@@ -245,6 +245,7 @@ def run_scenario(
         "figure": str(figure) if has_figure else None,
         "record": [str((out / r.name if r.name else out) / fmt.RECORD_FILE) for r in runs],
         "access_control": acl,
+        "link": _link(out, runs) if where is not None and where.link_delay is not None else None,
         "runs": [
             {
                 "name": r.name,
@@ -259,6 +260,13 @@ def run_scenario(
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
     return summary
+
+
+def _link(out: Path, runs: list[Run]) -> dict[str, Any]:
+    """Each run's relay between its agents and its server (`--link-delay`): its settings and
+    measured holds (DIR/relay.json), None where it wrote none."""
+    paths = {r.name or "run": (out / r.name if r.name else out) / "relay.json" for r in runs}
+    return {name: json.loads(p.read_text()) if p.is_file() else None for name, p in paths.items()}
 
 
 def _team(runs: list[Run]) -> list[dict]:

@@ -39,3 +39,21 @@ def team_lines(team: list[dict]) -> list[str]:
             f"  {r['internal_force_rms_n']:6.2f} N rms   {sw}"
         )
     return out
+
+
+def link_lines(link: dict | None) -> list[str]:
+    """A line per run that went through a delaying relay (`swarm run --link-delay`): its setting
+    and the holds it measured (ms, both directions together); nothing without one."""
+    out = []
+    for name, held in (link or {}).items():
+        where = "" if name == "run" else f"{name}: "
+        if held is None:
+            out.append(f"  link {where}the relay wrote no measurements")
+            continue
+        setting = f"{held['delay_ms']:g} ± {held['jitter_ms']:g} ms one way"
+        if held["chunks"] == 0:
+            out.append(f"  link {where}{setting}: no chunk passed")
+            continue
+        measured = ", ".join(f"{k} {held[f'hold_{k}_ms']:.3f}" for k in ("p50", "p99", "min", "max"))
+        out.append(f"  link {where}{setting}, {held['chunks']} chunks held {measured} ms")
+    return out

@@ -8,7 +8,9 @@ import re
 import pytest
 
 from launch.cli import main
-from launch.run.text import counted, metric_lines
+from launch.cli_parser import link_delay
+from launch.run.launcher import Placement
+from launch.run.text import counted, link_lines, metric_lines
 from launch.scenarios.scenario import scenario_names
 
 
@@ -35,6 +37,28 @@ def test_a_bad_duration_is_one_line_and_exit_2_before_anything_starts(capsys, co
 def test_a_port_out_of_range_is_one_line_and_exit_2(capsys, port):
     code, _, err = run_main(capsys, "launch", "--port", port)
     assert code == 2 and err.strip() == f"swarm: error: --port must be between 1 and 65535, got {port}"
+
+
+@pytest.mark.parametrize(
+    "text, value", [("1", (1.0, 0.0)), ("1.5", (1.5, 0.0)), ("1±0.5", (1.0, 0.5)), ("1+-0.5", (1.0, 0.5))]
+)
+def test_a_link_delay_is_d_or_d_plus_minus_j_ms(text, value):
+    assert link_delay(text) == value
+
+
+@pytest.mark.parametrize("value", ["slow", "1±2", "-1", "nan", "1±nan", "101", "1±", "±1"])
+def test_a_bad_link_delay_is_one_line_and_exit_2_before_anything_starts(capsys, value):
+    code, out, err = run_main(capsys, "run", "hold", "--link-delay", value)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith("swarm: error: argument --link-delay: ") and repr(value) in err
+
+
+def test_a_link_delay_is_for_agents_on_loopback_only(capsys):
+    code = main(["run", "hold", "--link-delay", "1"], where=Placement(host="10.0.0.1"))
+    err = capsys.readouterr().err
+    assert code == 2 and err.strip() == (
+        "swarm: error: --link-delay relays on loopback only: it cannot go with agents on other hosts"
+    )
 
 
 def test_version_and_the_scenario_list(capsys):
@@ -66,6 +90,20 @@ def test_wording():
     items = [item for ln in lines for item in ln.strip().split(", ")]
     assert items == [f"{k}={v:.4g}" for k, v in metrics.items()]
     assert metric_lines({}) == [] and metric_lines({"a": 1.0}) == ["  a=1"]
+
+
+def test_a_runs_link_is_one_line_of_its_setting_and_measured_holds():
+    held = {"delay_ms": 1.0, "jitter_ms": 0.5, "chunks": 3000}
+    held |= {"hold_p50_ms": 1.2, "hold_p99_ms": 2.51, "hold_min_ms": 0.6, "hold_max_ms": 4.0}
+    assert link_lines(None) == [] and link_lines({}) == []
+    assert link_lines({"run": held}) == [
+        "  link 1 ± 0.5 ms one way, 3000 chunks held p50 1.200, p99 2.510, min 0.600, max 4.000 ms"
+    ]
+    none = held | {"chunks": 0, "hold_p50_ms": None}
+    assert link_lines({"a": none, "b": None}) == [
+        "  link a: 1 ± 0.5 ms one way: no chunk passed",
+        "  link b: the relay wrote no measurements",
+    ]
 
 
 def test_launch_defaults_to_a_team_that_follows_its_leader():

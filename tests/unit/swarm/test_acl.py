@@ -33,6 +33,14 @@ def test_the_router_may_listen_apart_from_where_clients_connect(tmp_path):
     assert all(_endpoints(apart[u], "connect") == ["tcp/10.0.0.1:7447"] for u in ("robot0", "leader"))
 
 
+def test_the_robots_may_connect_elsewhere_than_everyone_else(tmp_path):
+    paths = write_configs(tmp_path, W, 2, "tcp/127.0.0.1:7447", agents="tcp/127.0.0.1:9000")  # a relay
+    assert all(_endpoints(paths[f"robot{i}"], "connect") == ["tcp/127.0.0.1:9000"] for i in range(2))
+    others = ("server", "monitor", "leader", "operator")
+    assert all(_endpoints(paths[u], "connect") == ["tcp/127.0.0.1:7447"] for u in others)
+    assert _endpoints(paths["router"], "listen") == ["tcp/127.0.0.1:7447"]
+
+
 def test_each_robot_may_only_subscribe_to_its_sensors_and_put_its_command_and_telemetry():
     acl = access_control(W, 2)
     assert acl["enabled"] and acl["default_permission"] == "deny"
