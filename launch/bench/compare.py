@@ -1,6 +1,6 @@
 """Compare two sets of runs metric by metric: the proof that a change left behaviour alone.
 
-    python -m launch.bench.compare OLD_DIR NEW_DIR [--tol 1e-9] [--atol 0] [--ignore rtf ...]
+    python -m launch.bench.compare OLD_DIR NEW_DIR [--tol 1e-9] [--atol 0] [--ignore rtf ...] [--list]
 
 Each DIR is one run folder (with summary.json) or a folder of run folders (each with its own
 summary.json, matched by name). For every run it compares each metric, each check's value, limit
@@ -11,7 +11,9 @@ two numbers a, b is |a − b| / max(|a|, |b|) (0 when both are 0). Two numbers d
 relative difference exceeds `--tol` and the absolute one exceeds `--atol` (0 by default: a strict
 relative test; a small `--atol` forgives rounding in residuals near zero, whose relative
 difference is large for a tiny absolute one). Prints one line per run and the largest difference
-overall; exits 1 if any two numbers differ or anything is missing on one side.
+overall; exits 1 if any two numbers differ or anything is missing on one side. `--list` also
+prints, under each run, every number that differs: its name, old and new value, and the relative
+difference (issue 26's listing of what one tick of latency moved by more than 1 %: `--tol 0.01`).
 """
 
 from __future__ import annotations
@@ -93,6 +95,30 @@ def compare_summaries(
     return Difference(name, worst, where, missing, absolute, beyond)
 
 
+class Moved(NamedTuple):
+    """One number that differs between two runs."""
+
+    name: str
+    old: float
+    new: float
+    relative: float
+
+
+def moved(
+    old: dict[str, Any], new: dict[str, Any], ignore: set[str], tol: float, atol: float = 0.0
+) -> list[Moved]:
+    """Every number of two summaries that differs beyond `tol` (relative) and `atol`, largest
+    relative difference first."""
+    a, b = flatten(old, ignore), flatten(new, ignore)
+    out = []
+    for k in sorted(set(a) & set(b)):
+        d = relative(a[k], b[k])
+        gap = abs(a[k] - b[k]) if math.isfinite(d) else math.inf
+        if d > tol and gap > atol:
+            out.append(Moved(k, a[k], b[k], d))
+    return sorted(out, key=lambda m: -m.relative)
+
+
 def runs_in(folder: Path) -> dict[str, Path]:
     """Run name → summary.json in `folder` (itself a run, or a folder of runs)."""
     if (folder / "summary.json").is_file():
@@ -135,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         default=["rtf", "*_us"],
         help="metrics and checks to leave out (patterns; default: rtf *_us)",
     )
+    p.add_argument("--list", action="store_true", help="print every number that differs, per run")
     args = p.parse_args(argv)
     try:
         diffs = compare(args.old, args.new, set(args.ignore), args.atol)
@@ -148,6 +175,13 @@ def main(argv: list[str] | None = None) -> int:
         where = f" at {d.where} (absolute {d.absolute:.3g})" if d.where else ""
         extra = f"; only on one side: {', '.join(d.missing)}" if d.missing else ""
         print(f"{'DIFF' if bad else 'same'} {d.run}: largest relative difference {d.value:.3g}{where}{extra}")
+        if args.list and bad:
+            old, new = runs_in(args.old), runs_in(args.new)
+            if d.run in old and (d.run in new or len(new) == 1):
+                after = new.get(d.run) or next(iter(new.values()))
+                pair = (json.loads(x.read_text()) for x in (old[d.run], after))
+                for m in moved(*pair, set(args.ignore), args.tol, args.atol):
+                    print(f"    {m.name}: {m.old:.6g} -> {m.new:.6g} ({m.relative:.1%})")
     worst = max(diffs, key=lambda d: d.value)
     print(
         f"compare: {len(diffs)} runs, largest relative difference {worst.value:.3g}"

@@ -154,3 +154,14 @@ def test_compare_returns_a_difference_per_run(tmp_path):
     [d] = compare(tmp_path / "old", tmp_path / "new", {"rtf"})
     assert d.run == "x" and d.value == pytest.approx(0.5) and d.missing == ()
     assert d.where in ("metric load_drift_m", "check load_drift_m value")
+
+
+def test_list_names_every_number_that_moved_beyond_the_tolerance(tmp_path, capsys):
+    old = write(tmp_path / "old" / "hold", summary())
+    write(tmp_path / "new" / "hold", summary(load_drift_m=0.0015, push_peak_m=0.00402))
+    assert main([str(tmp_path / "old"), str(tmp_path / "new"), "--tol", "0.01", "--list"]) == 1
+    out = capsys.readouterr().out
+    # 0.0012 → 0.0015 is 20 %, as metric and as check value; 0.004 → 0.00402 is 0.5 %: not listed
+    assert "    metric load_drift_m: 0.0012 -> 0.0015 (20.0%)" in out
+    assert "    check load_drift_m value: 0.0012 -> 0.0015 (20.0%)" in out
+    assert "push_peak_m" not in out and old.is_dir()
