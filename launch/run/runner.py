@@ -150,6 +150,8 @@ def _server_from_record(
         "stopped_robots": stops,
         "resets": [],
         "missed_by_robot": [],
+        "command_ages": [],
+        "skipped_ticks": 0,
         "overruns": 0,
         "nonfinite_state": False,
         "physics_warnings": {},
@@ -227,6 +229,9 @@ def run_scenario(
         "stopped_robots": {r.name or "run": r.server.get("stopped_robots", []) for r in runs},
         "resets": {r.name or "run": r.server.get("resets", []) for r in runs},
         "missed_by_robot": {r.name or "run": r.server.get("missed_by_robot", []) for r in runs},
+        # per robot, how many applied commands had each age (ticks) and how many ticks held
+        "command_ages": {r.name or "run": r.server.get("command_ages", []) for r in runs},
+        "skipped_ticks": total("skipped_ticks"),
         "overruns": total("overruns"),
         "failures": [r.server["failure"] for r in runs if r.server.get("failure")],
         "agents_lost": {r.name or "run": [a["id"] for a in r.agents if a.get("lost")] for r in runs},

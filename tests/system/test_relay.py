@@ -115,7 +115,9 @@ def test_a_run_through_a_delayed_link_passes_and_reports_the_holds(tmp_path):
     assert summary["passed"] is True and set(pids) == {"server", "relay", "agent0"}
     link = summary["link"]["run"]
     assert link["delay_ms"] == 1.0 and link["jitter_ms"] == 0.5 and link["connections"] >= 1
-    assert link["up"]["chunks"] >= 1500 and link["down"]["chunks"] >= 1500  # a tick each way at least
+    # a message each way per tick at least (TCP may carry two in one chunk): commands of about
+    # 110 bytes up, sensors of about 420 down
+    assert link["up"]["bytes"] >= 1500 * 80 and link["down"]["bytes"] >= 1500 * 300, link
     assert link["hold_min_ms"] >= 0.5 - EPS_MS, link
     assert 0.5 <= link["hold_p50_ms"] <= 1.5 + SLACK_MS, link
     assert "relay: stopped after" in (out / "logs" / "relay.log").read_text()
@@ -132,22 +134,25 @@ def test_a_run_through_a_delayed_link_passes_and_reports_the_holds(tmp_path):
     assert np.abs(sim.world.load_pose() - pose).max() <= 1e-9
 
 
-def test_in_real_time_no_command_meets_its_tick_through_1_ms_each_way(tmp_path):
+def test_in_real_time_through_1_ms_each_way_commands_two_ticks_old_and_more_are_applied(tmp_path):
     """Real time through 1 ± 0.5 ms one way: a round trip is at least 1 ms, one tick, so after
-    the lockstep warm-up (0.1 s) every command arrives after its tick has been stepped and is
-    dropped. The run completes (nothing crashed, the record is whole) but fails: the watchdog
-    stops the robot after 20 ticks without a command (docs/relay.md)."""
+    the lockstep warm-up (0.1 s) no command can be applied a tick after its reading. The server
+    applies the newest young enough (here up to 10 ticks, so a busy test machine does not stop
+    the robot), counts each one's age, and the robot is held throughout (docs/latency.md)."""
     out = tmp_path / "rt"
-    args = ("run", "hold", "--robots", "1", "--duration", "1", "--set", "server.mode=realtime")
-    r = swarm(*args, "--link-delay", "1+-0.5", "--quiet", "--out", str(out))
+    sets = ("server.mode=realtime", "server.max_command_age=10", "server.overrun_limit=1")
+    args = ("run", "hold", "--robots", "1", "--duration", "1", *(a for k in sets for a in ("--set", k)))
+    swarm(*args, "--link-delay", "1+-0.5", "--quiet", "--out", str(out))
     assert wait_dead(json.loads((out / "pids.json").read_text()).values()) == []
     summary = json.loads((out / "summary.json").read_text())
-    assert r.returncode == 1 and summary["complete"] is True and summary["failure"] is None, r.stderr
-    assert summary["mode"] == "realtime" and summary["passed"] is False
-    (stop,) = summary["stopped_robots"]["run"]
-    warmup = 100  # ticks: server.realtime_warmup_s, in lockstep, when every command is awaited
-    assert stop["robot"] == 0 and stop["reason"] == "20 consecutive ticks without a command", stop
-    assert warmup + 19 <= stop["tick"] <= warmup + 200, stop  # at once, give or take a lucky answer
-    assert summary["missed_commands"] >= 20
+    assert summary["complete"] is True and summary["failure"] is None, summary["failures"]
+    assert summary["mode"] == "realtime" and summary["stopped_robots"]["run"] == []
+    (ages,) = summary["command_ages"]["run"]
+    # two ticks old or more: what a server that applied only the previous tick's answer dropped
+    # (how many depends on how far this machine's ticks overran their millisecond)
+    older = sum(ages[str(a)] for a in range(2, 11))
+    assert older > 0, ages
+    assert sum(ages.values()) == 1000  # every tick either applied a command or held
+    print(f"real time through 1 ± 0.5 ms: command ages {ages}, overruns {summary['overruns']}")
     link = summary["link"]["run"]
     assert link["delay_ms"] == 1.0 and link["jitter_ms"] == 0.5 and link["hold_min_ms"] >= 0.5 - EPS_MS
