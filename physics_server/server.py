@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from physics_server import lockstep
+from physics_server import scheduling, lockstep
 from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
 from physics_server.record_writer import RecordWriter
@@ -239,6 +239,10 @@ def _serve(
         if stop.is_set():
             return 0
         log.info(f"swarm-server: ready, {n} agents answering")
+        fifo = None if scfg.rt_priority == 0 else scheduling.set_fifo(scfg.rt_priority)
+        if fifo is not None:
+            log.error(f"swarm-server: server.rt_priority={scfg.rt_priority} not applied: {fifo}")
+        policy = scheduling.current_policy()
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
         dt = sim.world.model.opt.timestep
         realtime = False  # real time starts after a short lockstep warm-up (every path hot)
@@ -319,6 +323,7 @@ def _serve(
         "leader_errors": sim.leader.errors,
         "timing": timer.summary(),
         "overruns": overruns.total,
+        "scheduling": {"policy": policy[0], "priority": policy[1], "error": fifo},
         "failure": failure,
     }
     if out_dir is not None:

@@ -204,6 +204,9 @@ class ServerConfig:
     # second overran their deadline
     overrun_limit: float = 0.2
     realtime_warmup_s: float = 0.1  # s of sim time run in lockstep before real time starts
+    # 1–99: the loop thread asks for SCHED_FIFO at this priority (physics_server/scheduling.py);
+    # 0: the normal scheduler (the default)
+    rt_priority: int = 0
     # a scheduled fault, to measure what a team does when one of its robots stops: robot
     # `inject_stop_robot` (−1: none) is latched into a safe stop at `inject_stop_at_s` of sim time
     inject_stop_robot: int = -1
@@ -218,6 +221,7 @@ class ServerConfig:
             0 < self.overrun_limit <= 1, f"server.overrun_limit must be in (0, 1], got {self.overrun_limit}"
         )
         non_negative("server", self, "realtime_warmup_s")
+        require(0 <= self.rt_priority <= 99, f"server.rt_priority must be 0 to 99, got {self.rt_priority}")
         require(
             self.latency_ticks in (0, 1), f"server.latency_ticks must be 0 or 1, got {self.latency_ticks}"
         )

@@ -1,0 +1,38 @@
+"""The server loop thread's scheduling: `SCHED_FIFO` on request (`server.rt_priority`, issue 26).
+
+A real-time controller's loop wants a core when its deadline comes, not after whatever else the
+kernel chose to run; the FCI asks for a PREEMPT_RT kernel for the same reason. On Linux a
+process may ask for the FIFO class for its own thread (`sched_setscheduler(0, ...)` acts on the
+calling thread) when it is root or has CAP_SYS_NICE, or an RLIMIT_RTPRIO allowance. The kernel's
+real-time throttling (`/proc/sys/kernel/sched_rt_runtime_us`, 95 % by default) keeps a runaway
+FIFO thread from locking out everything else. Off by default: on a shared 2-core machine the
+server's threads would otherwise preempt the agents it waits for.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+
+log = logging.getLogger("swarm.server")
+
+
+def set_fifo(priority: int) -> str | None:
+    """Put the calling thread in `SCHED_FIFO` at `priority` (1–99); None if done, else why not
+    (in one line; the thread then runs at its normal priority)."""
+    if not hasattr(os, "sched_setscheduler"):
+        return "this platform has no sched_setscheduler"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        return "not permitted (needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO allowance)"
+    except OSError as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def current_policy() -> tuple[str, int]:
+    """The calling thread's scheduling class and priority, e.g. ("SCHED_FIFO", 50)."""
+    policy = os.sched_getscheduler(0)
+    names = {os.SCHED_OTHER: "SCHED_OTHER", os.SCHED_FIFO: "SCHED_FIFO", os.SCHED_RR: "SCHED_RR"}
+    return names.get(policy, str(policy)), os.sched_getparam(0).sched_priority
