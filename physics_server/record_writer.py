@@ -46,6 +46,7 @@ from foxglove.messages import (
 from physics_server.arm_spec import world_urdf
 from physics_server.world import World
 from swarm import record_format as fmt
+from swarm import record_proto as proto
 from swarm.config import SwarmConfig
 from swarm.errors import UsageError
 from swarm.robot_description import panda_urdf_text
@@ -282,18 +283,26 @@ class RecordWriter:
             self.static.append((self._channels[topic], json.dumps(description).encode()))
 
     def _channel(self, topic: str, schema: str) -> foxglove.Channel:
+        """The topic's channel, made on its first message: protobuf for the state-rate schemas
+        (swarm/record_proto.py), JSON for the rest (events, robot descriptions)."""
         ch = self._channels.get(topic)
         if ch is None:
-            s = foxglove.Schema(
-                name=schema, encoding="jsonschema", data=json.dumps(fmt.SCHEMAS[schema]).encode()
-            )
+            if schema in proto.MESSAGES:
+                s, encoding = (
+                    foxglove.Schema(name=schema, encoding="protobuf", data=proto.schema_data()),
+                    "protobuf",
+                )
+            else:
+                data = json.dumps(fmt.SCHEMAS[schema]).encode()
+                s, encoding = foxglove.Schema(name=schema, encoding="jsonschema", data=data), "json"
             ch = self._channels[topic] = foxglove.Channel(
-                topic, message_encoding="json", schema=s, context=self.ctx
+                topic, message_encoding=encoding, schema=s, context=self.ctx
             )
         return ch
 
     def _log(self, topic: str, schema: str, msg: dict[str, Any], t: float) -> None:
-        self._channel(topic, schema).log(json.dumps(msg).encode(), log_time=_ns(t))
+        data = proto.encode(schema, msg) if schema in proto.MESSAGES else json.dumps(msg).encode()
+        self._channel(topic, schema).log(data, log_time=_ns(t))
 
     # --- what the run produces -------------------------------------------------------------------
     def sample(self, s: fmt.Sample) -> None:

@@ -28,6 +28,12 @@ class LaunchError(SwarmError, RuntimeError):
         self.who = who
 
 
+class MalformedMessage(SwarmError, ValueError):
+    """A record's message, or a channel's schema, that does not decode (cut short, of another
+    shape, from an incompatible version): the record's reader counts such messages and skips
+    them (launch/run/record.py)."""
+
+
 USAGE_ERRORS: tuple[type[Exception], ...] = (UsageError, ConfigError, DescriptionNotFound)
 
 

@@ -4,9 +4,11 @@ The physics server writes it while the run goes on (physics_server/record_writer
 launcher, `swarm export` and `swarm render` read it back (launch/run/record.py). This module is the
 one place both sides agree on. See docs/record.md for what each topic is for.
 
-Numeric topics are JSON messages (schema encoding `jsonschema`), one per sample, each with its
-sim time `t` (s); the message's log time is the same instant in ns. Arrays are lists; poses are
-[x, y, z, qw, qx, qy, qz] in the world frame (MuJoCo's quaternion order); wrenches are
+Numeric topics are protobuf messages (their fields: swarm/record_proto.py), one per sample, each
+with its sim time `t` (s); the message's log time is the same instant in ns. Records written
+before them hold the same fields as JSON messages (schema encoding `jsonschema`); both decode
+into the same dicts (launch/run/record.py). Events and the robot descriptions stay JSON. Poses
+are [x, y, z, qw, qx, qy, qz] in the world frame (MuJoCo's quaternion order); wrenches are
 [force (N), torque (N·m)] in the world frame. Per-robot topics use the robot's index i.
 
 Topics (fields in docs/record.md): /load, /leader, /robot/{i}/state, /internal and /mujoco at
@@ -63,50 +65,12 @@ def frame_prefix(i: int) -> str:
     return f"r{i}/"
 
 
-def _array(n: int | None = None, of: dict[str, Any] | None = None) -> dict[str, Any]:
-    out: dict[str, Any] = {"type": "array", "items": of or {"type": "number"}}
-    if n is not None:
-        out["minItems"] = out["maxItems"] = n
-    return out
-
-
 def _object(title: str, props: dict[str, Any]) -> dict[str, Any]:
     return {"title": title, "type": "object", "properties": {"t": {"type": "number"}, **props}}
 
 
+# the JSON schemas of the JSON topics; the state-rate ones are protobuf (swarm/record_proto.py)
 SCHEMAS: dict[str, dict[str, Any]] = {
-    "swarm.Load": _object(
-        "swarm.Load", {"pose": _array(7), "twist": _array(6), "com": _array(3), "contact": _array(3)}
-    ),
-    "swarm.Leader": _object("swarm.Leader", {"wrench": _array(6), "point": _array(3)}),
-    "swarm.RobotState": _object(
-        "swarm.RobotState",
-        {
-            "q": _array(),
-            "dq": _array(),
-            "tau": _array(),
-            "cmd_step": {"type": "number"},
-            "ft": _array(6),
-            "hand_pose": _array(7),
-            "base_pose": _array(3),
-            "grasped": {"type": "boolean"},
-            "stopped": {"type": "boolean"},
-            "status": {"type": "string"},
-        },
-    ),
-    "swarm.Internal": _object(
-        "swarm.Internal",
-        {
-            "grasp_wrenches": _array(of=_array(6)),
-            "grasp_points": _array(of=_array(3)),
-            "internal_force": _array(of=_array(3)),
-            "internal_moment": _array(of=_array(3)),
-        },
-    ),
-    "swarm.MujocoState": _object(
-        "swarm.MujocoState",
-        {"qpos": _array(), "mocap_pos": _array(of=_array(3)), "mocap_quat": _array(of=_array(4))},
-    ),
     "swarm.Event": _object(
         "swarm.Event",
         {
@@ -116,7 +80,6 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "data": {"type": "object"},
         },
     ),
-    "swarm.AgentLog": _object("swarm.AgentLog", {"wrench": _array(6), "beliefs": _array(of=_array(5))}),
     "swarm.RobotDescription": {
         "title": "swarm.RobotDescription",
         "type": "object",
@@ -157,49 +120,41 @@ class Sample(NamedTuple):
     joints: tuple[int, ...] = ()  # (N,) each arm's joint count (empty: 7 each)
 
 
-def _list(a: np.ndarray) -> list[Any]:
-    return a.tolist()  # type: ignore[no-any-return]
-
-
 def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
-    """A sample as (topic, schema name, JSON message) triples: /load, /leader, /internal, /mujoco
-    and one /robot/{i}/state per robot. Floats go out at full precision (JSON keeps a double's repr).
+    """A sample as (topic, schema name, message) triples: /load, /leader, /internal, /mujoco
+    and one /robot/{i}/state per robot. Arrays stay NumPy float arrays (rows of the sample's,
+    not copied), so the protobuf encoding (swarm/record_proto.py) takes their bytes as they are.
     The internal wrenches are split off here (swarm/internal_wrench.py), off the spine's tick."""
     t = float(s.t)
     internal = decompose(s.grasp_wrenches, s.grasp_points, s.load_com, s.load_length)["internal"][0]
-
-    def msg(**arrays: np.ndarray) -> dict[str, Any]:
-        return {"t": t} | {key: _list(a) for key, a in arrays.items()}
-
-    load = msg(pose=s.load_pose, twist=s.load_twist, com=s.load_com, contact=s.contact_force)
-    grasps = msg(
-        grasp_wrenches=s.grasp_wrenches,
-        grasp_points=s.grasp_points,
-        internal_force=internal[:, :3],
-        internal_moment=internal[:, 3:],
-    )
+    load = {"t": t, "pose": s.load_pose, "twist": s.load_twist, "com": s.load_com, "contact": s.contact_force}
+    grasps = {
+        "t": t,
+        "grasp_wrenches": s.grasp_wrenches,
+        "grasp_points": s.grasp_points,
+        "internal_force": internal[:, :3],
+        "internal_moment": internal[:, 3:],
+    }
+    mujoco = {"t": t, "qpos": s.qpos, "mocap_pos": s.mocap_pos, "mocap_quat": s.mocap_quat}
     out: list[tuple[str, str, dict[str, Any]]] = [
         (LOAD, "swarm.Load", load),
-        (LEADER, "swarm.Leader", msg(wrench=s.leader_wrench, point=s.leader_point)),
+        (LEADER, "swarm.Leader", {"t": t, "wrench": s.leader_wrench, "point": s.leader_point}),
         (INTERNAL, "swarm.Internal", grasps),
-        (MUJOCO, "swarm.MujocoState", msg(qpos=s.qpos, mocap_pos=s.mocap_pos, mocap_quat=s.mocap_quat)),
+        (MUJOCO, "swarm.MujocoState", mujoco),
     ]
-    q, dq, tau, ft, hand, base = (
-        a.tolist() for a in (s.q, s.dq, s.tau, s.ft_world, s.hand_poses, s.base_poses)
-    )
+    q, dq, tau = s.q, s.dq, s.tau
     step, grasped, stopped = s.cmd_step.tolist(), s.grasped.tolist(), s.stopped.tolist()
-    if s.joints:  # each arm's own joints only
-        q, dq, tau = ([row[:j] for row, j in zip(a, s.joints)] for a in (q, dq, tau))
-    for i in range(len(q)):
+    joints = s.joints or (q.shape[1],) * len(q)  # each arm's own joints only
+    for i, j in enumerate(joints):
         state = {
             "t": t,
-            "q": q[i],
-            "dq": dq[i],
-            "tau": tau[i],
-            "cmd_step": step[i],
-            "ft": ft[i],
-            "hand_pose": hand[i],
-            "base_pose": base[i],
+            "q": q[i, :j],
+            "dq": dq[i, :j],
+            "tau": tau[i, :j],
+            "cmd_step": float(step[i]),
+            "ft": s.ft_world[i],
+            "hand_pose": s.hand_poses[i],
+            "base_pose": s.base_poses[i],
             "grasped": bool(grasped[i]),
             "stopped": bool(stopped[i]),
             "status": s.status[i],
@@ -211,7 +166,7 @@ def sample_messages(s: Sample) -> list[tuple[str, str, dict[str, Any]]]:
 def agent_logs(messages: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """One agent's logs from its /robot/{i}/agent messages: `wrench` (T×7: t, ŵ) and
     `inertial` (K×5: t, mass, CoM in the TCP frame), as the agent keeps them itself."""
-    wrench = [[m["t"], *m["wrench"]] for m in messages if "wrench" in m]
+    wrench = [[m["t"], *m["wrench"]] for m in messages if len(m.get("wrench", ()))]
     beliefs = [row for m in messages for row in m.get("beliefs", [])]
     return {
         "wrench": np.array(wrench, dtype=float).reshape(-1, 7),
@@ -331,9 +286,9 @@ def agent_report(i: int, report: Telemetry) -> tuple[dict[str, Any], list[Event]
     events."""
     msg: dict[str, Any] = {}
     if report.wrench is not None:
-        msg["wrench"] = report.wrench.tolist()
+        msg["wrench"] = report.wrench
     if len(report.beliefs):
-        msg["beliefs"] = report.beliefs.tolist()
+        msg["beliefs"] = report.beliefs
     events = [
         Event(
             s.t,

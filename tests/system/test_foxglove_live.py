@@ -3,6 +3,7 @@ real WebSocket client (physics_server/foxglove_live.py, docs/record.md "Live in 
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 import signal
@@ -21,6 +22,7 @@ from websockets.sync.client import connect
 from launch.run.record import read_record
 from physics_server.record_writer import LIVE_COPY
 from swarm import record_format as fmt
+from swarm import record_proto as proto
 
 SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk's server accepts (not foxglove.websocket.v1)
 MESSAGE_DATA = 0x01  # binary opcode: u32 subscription id, u64 log time (ns), payload
@@ -75,13 +77,20 @@ class FoxgloveClient:
             subs.append({"id": sub, "channelId": channels[topic]["id"]})
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
-    def json(self, topic: str) -> list[tuple[int, dict]]:
-        return [(t, json.loads(p)) for t, p in self.got[topic]]
+    def decode(self, topic: str, payload: bytes) -> dict:
+        """A message of `topic`, by its channel's encoding: the record's protobuf or JSON."""
+        ch = self.topics()[topic]
+        return (
+            proto.decode(ch["schemaName"], payload) if ch["encoding"] == "protobuf" else json.loads(payload)
+        )
+
+    def decoded(self, topic: str) -> list[tuple[int, dict]]:
+        return [(t, self.decode(topic, p)) for t, p in self.got[topic]]
 
     def latest(self, topic: str) -> dict | None:
         """The newest message of `topic`, decoded (`pump` checks after each message)."""
         got = self.got[topic]
-        return json.loads(got[-1][1]) if got else None
+        return self.decode(topic, got[-1][1]) if got else None
 
 
 def _varint(b: bytes, i: int) -> tuple[int, int]:
@@ -175,20 +184,22 @@ def test_a_client_sees_the_records_channels_live_and_a_late_one_still_gets_the_s
         ch = a.topics()
         assert ch[fmt.TF]["schemaName"] == "foxglove.FrameTransforms"
         assert ch[fmt.SCENE]["schemaName"] == "foxglove.SceneUpdate"
-        assert ch[fmt.LOAD]["schemaName"] == "swarm.Load" and ch[fmt.LOAD]["encoding"] == "json"
-        assert json.loads(ch[fmt.LOAD]["schema"]) == fmt.SCHEMAS["swarm.Load"]
+        assert ch[fmt.LOAD]["schemaName"] == "swarm.Load" and ch[fmt.LOAD]["encoding"] == "protobuf"
+        assert ch[fmt.LOAD]["schemaEncoding"] == "protobuf"  # a FileDescriptorSet, in base64 over JSON
+        assert base64.b64decode(ch[fmt.LOAD]["schema"]) == proto.schema_data()
+        assert ch[fmt.robot_description(0)]["encoding"] == "json"  # what is not at the state rate
 
         a.subscribe(fmt.LOAD, fmt.LEADER, fmt.MUJOCO, fmt.SCENE, fmt.robot_description(0), fmt.TF)
         a.pump(lambda: len(a.got[fmt.LOAD]) >= 50 and a.got[fmt.SCENE], 30, "0.5 s of /load and the scene")
-        loads = a.json(fmt.LOAD)
+        loads = a.decoded(fmt.LOAD)
         times = np.array([m["t"] for _, m in loads])
         assert np.all(np.diff(times) > 0) and times[0] > 0  # it joined after t=0: still a scene
         assert all(log_time == round(m["t"] * 1e9) for log_time, m in loads)
         pose = np.array([m["pose"] for _, m in loads])
         assert np.isfinite(pose).all()
-        mujoco = a.json(fmt.MUJOCO)
+        mujoco = a.decoded(fmt.MUJOCO)
         assert np.isfinite(np.array([m["qpos"] for _, m in mujoco])).all()
-        urdf = a.json(fmt.robot_description(0))[0][1]["data"]
+        urdf = a.decoded(fmt.robot_description(0))[0][1]["data"]
         assert urdf.startswith("<") and 'name="r0/panda_link0"' in urdf
 
         leader = str(out / "zenoh" / "leader.json5")
@@ -199,8 +210,8 @@ def test_a_client_sees_the_records_channels_live_and_a_late_one_still_gets_the_s
             30,
             "the push live",
         )
-        pushed = next(m for _, m in a.json(fmt.LEADER) if abs(m["wrench"][0] - 20) < 1e-9)
-        assert pushed["wrench"][1:] == [0, 0, 0, 0, 0]
+        pushed = next(m for _, m in a.decoded(fmt.LEADER) if abs(m["wrench"][0] - 20) < 1e-9)
+        assert pushed["wrench"][1:].tolist() == [0, 0, 0, 0, 0]
         a.subscribe(fmt.EVENTS)  # its channel came with the push's event
 
         # a client that joins now gets the scene, the URDF and, within a flush, every frame
@@ -218,7 +229,7 @@ def test_a_client_sees_the_records_channels_live_and_a_late_one_still_gets_the_s
             b.pump(drawable, 10, "the late joiner's scene, URDF and frames")
             assert b.got[fmt.SCENE][0][1] == a.got[fmt.SCENE][0][1]
             assert b.got[fmt.SCENE][0][0] > a.got[fmt.SCENE][0][0] >= 0  # stamped when sent
-            assert b.json(fmt.robot_description(0))[0][1]["data"] == urdf
+            assert b.decoded(fmt.robot_description(0))[0][1]["data"] == urdf
         # Ctrl-C with a client connected: the run's end reaches it, then the server stops
         p.send_signal(signal.SIGINT)
         a.pump(lambda: (m := a.latest(fmt.EVENTS)) is not None and m["kind"] == fmt.END, 60, "the end, live")
