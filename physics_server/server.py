@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from physics_server import scheduling, lockstep
+from physics_server import lockstep, scheduling
 from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
 from physics_server.record_writer import RecordWriter

@@ -179,8 +179,8 @@ def main(argv: list[str] | None = None) -> int:
             old, new = runs_in(args.old), runs_in(args.new)
             if d.run in old and (d.run in new or len(new) == 1):
                 after = new.get(d.run) or next(iter(new.values()))
-                pair = (json.loads(x.read_text()) for x in (old[d.run], after))
-                for m in moved(*pair, set(args.ignore), args.tol, args.atol):
+                before, later = json.loads(old[d.run].read_text()), json.loads(after.read_text())
+                for m in moved(before, later, set(args.ignore), args.tol, args.atol):
                     print(f"    {m.name}: {m.old:.6g} -> {m.new:.6g} ({m.relative:.1%})")
     worst = max(diffs, key=lambda d: d.value)
     print(
