@@ -65,9 +65,28 @@ class Responder:
         self.last_rx: float | None = None  # monotonic time of the latest sensor message
         self.source = transport.source_info(publisher)  # so the server can tell two controllers apart
         self._clock = time.perf_counter
+        # (steps, process CPU s) at the 11th step, the first mark past the server's ready phase,
+        # and at the latest mark: one every 10th step (a CPU clock read is a system call)
+        self.cpu_first: tuple[int, float] | None = None
+        self.cpu_last: tuple[int, float] | None = None
 
     def __call__(self, sample: Any) -> None:
         self.handle(sample.payload.to_bytes())
+
+    def _mark_cpu(self) -> None:
+        """Note the steps so far and this process's CPU time (every thread's, s)."""
+        mark = (self.telemetry.n, time.process_time())
+        if self.cpu_first is None and mark[0] > 1:
+            self.cpu_first = mark
+        self.cpu_last = mark
+
+    def loop_cpu(self) -> dict[str, float | int]:
+        """The process's CPU time (s, user + sys of every thread) between the first and the last
+        mark and the steps between them (`loop_cpu_s`, `loop_steps`); empty before two marks."""
+        first, last = self.cpu_first, self.cpu_last
+        if first is None or last is None or last[0] <= first[0]:
+            return {}
+        return {"loop_cpu_s": last[1] - first[1], "loop_steps": last[0] - first[0]}
 
     def handle(self, payload: bytes) -> None:
         """Answer one sensor message."""
@@ -91,8 +110,10 @@ class Responder:
                     s.seq, action.tau, action.status, action.base, action.grip
                 )
                 self.pub.put(self.last_reply, source_info=self.source)
-                if self.reports is not None and self.telemetry.report_due():
-                    self.reports.put(self.telemetry.report(s.seq, s.t))
+                if self.telemetry.report_due():
+                    if self.reports is not None:
+                        self.reports.put(self.telemetry.report(s.seq, s.t))
+                    self._mark_cpu()
             else:
                 self.pub.put(self.last_reply, source_info=self.source)
         except Exception as exc:  # never let a callback die silently
@@ -150,11 +171,15 @@ def run(
         worker.join(1.0)
         if not worker.is_alive():
             sub.undeclare()  # type: ignore[no-untyped-call]
-    stats = telemetry.stats() | {
-        "rejected_messages": responder.rejected,
-        "errors": responder.errors,
-        "stale_sensor_messages_skipped": responder.skipped,
-    }
+    stats = (
+        telemetry.stats()
+        | {
+            "rejected_messages": responder.rejected,
+            "errors": responder.errors,
+            "stale_sensor_messages_skipped": responder.skipped,
+        }
+        | responder.loop_cpu()
+    )
     if stats_path is not None:
         stats_path.parent.mkdir(parents=True, exist_ok=True)
         stats_path.write_text(json.dumps(stats, indent=2))

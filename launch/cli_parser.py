@@ -204,7 +204,9 @@ def parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="time the control step, the server's tick, the transport, the scaling")
     bsub = b.add_subparsers(dest="what", required=True, parser_class=Parser)
     bc = bsub.add_parser("controller", help="the full control step, in-process, p50 and p99")
-    bc.add_argument("--json", type=Path, help="also write {p50_us, p99_us, samples} here")
+    bc.add_argument(
+        "--json", type=Path, help="also write the step, its floors and ratios and the machine here"
+    )
     bc.add_argument("--scenario", action="append", help="scenario(s) to replay (default fig2, fig4, fig5)")
     bc.add_argument("--duration", type=float, help="sim seconds per scenario (default: the scenario's)")
     bc.add_argument(
@@ -239,7 +241,7 @@ def parser() -> argparse.ArgumentParser:
     bsc.add_argument("--robots", default="1,2,4,8,16", help="team sizes (default 1,2,4,8,16)")
     bsc.add_argument("--duration", type=float, default=3.0, help="sim seconds per size (default 3)")
     bsc.add_argument("--out", type=Path, help="folder (default runs/scale-SCENARIO), a run per size in n<N>/")
-    bsc.add_argument("--no-acl", action="store_true", help="embedded peers instead of access control")
+    _access_args(bsc)  # --router: the router's CPU joins the CPU columns
     bsc.add_argument("--seed", type=int, default=0)
     bsc.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
     bsc.add_argument("--json", type=Path, help="also write the table here")

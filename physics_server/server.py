@@ -243,6 +243,7 @@ def _serve(
         overruns = lockstep.Overruns(round(1.0 / dt))
         step_estimate = 0.0  # s: a running estimate of the time a step takes (real time)
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()  # this process's CPU (every thread's), from here to the loop's end
         start = wall0  # real time: when the current tick is scheduled to start
         first, failure = True, None
         try:
@@ -296,6 +297,7 @@ def _serve(
             failure = f"{type(exc).__name__}: {exc}"
             log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}")
         wall = time.perf_counter() - wall0
+        loop_cpu = time.process_time() - cpu0
         for s in subs:
             s.undeclare()
         describer.undeclare()
@@ -305,6 +307,7 @@ def _serve(
             log.error(f"swarm-server: error writing the record: {type(exc).__name__}: {exc}")
     stats = sim.stats() | {
         "wall_time_s": wall,
+        "loop_cpu_s": loop_cpu,  # user + sys of every thread over the stepping loop (`ticks`)
         "rtf": sim.time / wall if wall > 0 else 0.0,
         "mode": scfg.mode,
         "seed": seed,

@@ -7,7 +7,12 @@ unless `--no-acl`), each run in its own folder `DIR/n<N>`. Afterwards each run's
 - `server.json`: the real-time factor, the missed commands and the server's per-tick timing
   (`timing`: p50 of the publish, wait and step phases and of the whole tick, µs);
 - `agents/agent<i>.stats.json`: each agent's own control step (`compute_p50_us`);
-- `summary.json`: the scenario's own metrics and checks.
+- `summary.json`: the scenario's own metrics and checks;
+- each process's CPU time (user + sys, every thread) over the stepping loop only, not its
+  start-up: the server's `loop_cpu_s` over its `ticks` (server.json), each agent's `loop_cpu_s`
+  over its `loop_steps` (its stats; marked every 10th step from its 11th), a separate router's
+  `loop_cpu_s` from the world's start to the server's end over the server's `ticks`
+  (`router.json`, with `--router`).
 
 A tick p50 is split into four parts (µs, p50s of the phases, so they add up to about the tick p50):
 - physics: the server's step phase (`mj_step` with everything around it, the record included);
@@ -16,10 +21,22 @@ A tick p50 is split into four parts (µs, p50s of the phases, so they add up to 
   and the scheduling of N + 1 processes on the machine's cores;
 - agent: the agents' step p50 (the median over the team of each agent's p50).
 
+Two columns say what the run costs in CPU rather than in wall time (`cpu_columns`). With c_p the
+CPU seconds process p spent per tick of its loop (its loop CPU over its ticks), dt the physics
+step (s) and N the robots, over the P = N + 1 processes (N + 2 with a router):
+- `cpu_per_robot_tick_ms` = 1000 · Σ_p c_p / N: the whole machine's CPU per robot per tick (ms);
+  with every process over the same T ticks, Σ_p loop CPU_p / (N · T).
+- `rtf_one_core_each` = dt / max_p c_p: the RTF the run predicts with one core per process (the
+  paper's setting, one computer per robot). Each process then does its own work per tick on a
+  core of its own, and the tick can go no faster than the busiest process. It is an upper
+  bound: it leaves out the wire's latency and the lockstep's turn-taking (the agents wait for the
+  server's sensors, the server for the last command; with those, the tick is nearer the server's
+  c_p plus the slowest agent's), and it assumes each core as fast as this machine's.
+
 Outputs: `DIR/scale.csv` (one row per N), `DIR/scale.png` (the split of a tick per N as
-stacked bars, the real-time factor against N with the RTF = 1 line, and a row of the scenario's
-metrics against N, each with its check's limit where it has one), the table printed, and
-`--json FILE`.
+stacked bars; the real-time factor against N, measured and predicted with one core per process,
+with the RTF = 1 line; a row of the scenario's metrics against N, each with its check's limit
+where it has one), the table printed, and `--json FILE`.
 """
 
 from __future__ import annotations
@@ -54,6 +71,8 @@ class ScaleRow(NamedTuple):
     server_overhead_us: float  # the server's publish phase
     transport_us: float  # the wait phase minus the agent step, ≥ 0
     agent_step_p50_us: float  # median over the agents of each one's step p50
+    cpu_per_robot_tick_ms: float  # every process's loop CPU per robot per tick (`cpu_columns`)
+    rtf_one_core_each: float  # the RTF predicted with one core per process (`cpu_columns`)
     missed_commands: int
     complete: bool
     passed: bool
@@ -72,6 +91,45 @@ class ScaleRow(NamedTuple):
 
 
 COLUMNS = ScaleRow._fields[:-2]  # the CSV's own columns; the metrics follow them (`write_csv`)
+
+
+def cpu_columns(robots: int, dt_s: float, loops: Sequence[tuple[float, int]]) -> tuple[float, float]:
+    """`cpu_per_robot_tick_ms` and `rtf_one_core_each` (the module's doc) of a run.
+
+    Args:
+        robots: N, the team's size.
+        dt_s: s of sim time per tick.
+        loops: each process's (CPU s over its loop, ticks the loop spanned): the server, every
+            agent, the router if any.
+
+    Returns:
+        (ms of CPU per robot per tick, the RTF with one core per process); NaN for both where a
+        process's figures are missing or no tick was timed.
+    """
+    if not loops or any(not (math.isfinite(cpu) and ticks > 0) for cpu, ticks in loops):
+        return math.nan, math.nan
+    per_tick = [cpu / ticks for cpu, ticks in loops]  # s of CPU per tick, each process
+    busiest = max(per_tick)
+    return 1e3 * sum(per_tick) / robots, (dt_s / busiest if busiest > 0 else math.inf)
+
+
+def _process_loops(first: Path, server: dict[str, Any], robots: int) -> list[tuple[float, int]]:
+    """Each process's (loop CPU s, loop ticks) from the run's files; [] where the server's or an
+    agent's is missing (an in-process run, a lost agent, an older run)."""
+    ticks = int(server.get("ticks") or 0)
+    if server.get("loop_cpu_s") is None or ticks <= 0:
+        return []
+    loops = [(float(server["loop_cpu_s"]), ticks)]
+    for i in range(robots):
+        path = first / "agents" / f"agent{i}.stats.json"
+        stats = json.loads(path.read_text()) if path.is_file() else {}
+        if stats.get("loop_cpu_s") is None or not stats.get("loop_steps"):
+            return []
+        loops.append((float(stats["loop_cpu_s"]), int(stats["loop_steps"])))
+    router = first / "router.json"
+    if router.is_file():
+        loops.append((float(json.loads(router.read_text())["loop_cpu_s"]), ticks))
+    return loops
 
 
 def read_run(folder: Path) -> ScaleRow:
@@ -93,10 +151,14 @@ def read_run(folder: Path) -> ScaleRow:
     agent = float(np.median(steps)) if steps else nan
     wait = timing.get("wait_p50_us", nan)
     transport = max(0.0, wait - agent) if math.isfinite(wait) and math.isfinite(agent) else nan
+    robots = int(summary["robots"])
+    ticks = int(server.get("ticks") or 0)
+    dt = float(server["sim_time_s"]) / ticks if ticks > 0 and server.get("sim_time_s") else nan
+    cpu_per_robot_tick, rtf_one_core = cpu_columns(robots, dt, _process_loops(first, server, robots))
     checks = summary.get("checks", [])
     metrics = {k: float(v) for k, v in summary.get("metrics", {}).items() if k != "rtf" and v is not None}
     return ScaleRow(
-        robots=int(summary["robots"]),
+        robots=robots,
         rtf=float(summary.get("rtf") or server.get("rtf") or 0.0),
         tick_p50_us=float(timing.get("tick_p50_us", nan)),
         tick_p99_us=float(timing.get("tick_p99_us", nan)),
@@ -104,6 +166,8 @@ def read_run(folder: Path) -> ScaleRow:
         server_overhead_us=float(timing.get("publish_p50_us", nan)),
         transport_us=float(transport),
         agent_step_p50_us=agent,
+        cpu_per_robot_tick_ms=cpu_per_robot_tick,
+        rtf_one_core_each=rtf_one_core,
         missed_commands=int(summary.get("missed_commands", server.get("missed_commands", 0))),
         complete=bool(summary.get("complete")),
         passed=bool(summary.get("passed")),
@@ -144,8 +208,9 @@ def _cell(v: Any) -> str:
 
 def plot(rows: Sequence[ScaleRow], path: Path, scenario: str) -> None:
     """DIR/scale.png: the tick's split per N (stacked bars, the tick p50 as a dot), the
-    real-time factor against N with the RTF = 1 line, and the scenario's metrics against N
-    (green where the run passed, red where it failed; dashed: a check's limit)."""
+    real-time factor against N (measured, and `rtf_one_core_each`) with the RTF = 1 line, and the
+    scenario's metrics against N (green where the run passed, red where it failed; dashed: a
+    check's limit)."""
     from launch.experiments.plotting import pyplot
 
     plt = pyplot()
@@ -168,7 +233,8 @@ def plot(rows: Sequence[ScaleRow], path: Path, scenario: str) -> None:
     bars.set_title("where a tick goes")
     bars.legend(fontsize=8, loc="upper left")
     rtf = fig.add_subplot(grid[0, METRICS_PER_ROW // 2 :])
-    rtf.plot(sizes, [r.rtf for r in rows], "o-", color="#333333")
+    rtf.plot(sizes, [r.rtf for r in rows], "o-", color="#333333", label="measured")
+    rtf.plot(sizes, [r.rtf_one_core_each for r in rows], "s--", color="#55a868", label="one core per process")
     rtf.axhline(1.0, color="#888888", ls="--", lw=1, label="real time")
     rtf.set_xscale("log", base=2)
     rtf.set_xticks(sizes, [str(n) for n in sizes])
@@ -199,10 +265,11 @@ def plot(rows: Sequence[ScaleRow], path: Path, scenario: str) -> None:
 
 
 def table(rows: Sequence[ScaleRow]) -> list[str]:
-    """The printed table (µs), then one line of the scenario's metrics per team size."""
+    """The printed table (µs; the CPU per robot per tick in ms), then one line of the scenario's
+    metrics per team size."""
     lines = [
         f"{'N':>3} {'rtf':>5} {'tick p50':>9} {'p99':>7} {'physics':>8} {'server':>7} "
-        f"{'transport':>10} {'agent':>6} {'missed':>7}  result"
+        f"{'transport':>10} {'agent':>6} {'cpu/robot·tick':>14} {'rtf 1 core each':>15} {'missed':>7}  result"
     ]
     for r in rows:
         verdict = (
@@ -211,7 +278,7 @@ def table(rows: Sequence[ScaleRow]) -> list[str]:
         lines.append(
             f"{r.robots:>3} {r.rtf:>5.2f} {r.tick_p50_us:>9.0f} {r.tick_p99_us:>7.0f} {r.physics_us:>8.0f} "
             f"{r.server_overhead_us:>7.0f} {r.transport_us:>10.0f} {r.agent_step_p50_us:>6.0f} "
-            f"{r.missed_commands:>7}  {verdict}"
+            f"{r.cpu_per_robot_tick_ms:>14.3f} {r.rtf_one_core_each:>15.2f} {r.missed_commands:>7}  {verdict}"
         )
     for r in rows:
         lines.append(f"N={r.robots}: " + ", ".join(f"{k}={v:.4g}" for k, v in r.metrics.items()))
@@ -239,6 +306,7 @@ def bench_scale(
     from launch.scenarios.scenario import load_scenario
 
     scenarios = {n: load_scenario(scenario, n, duration, list(sets)) for n in sizes}
+    router = bool(getattr(where, "router", False))
     name = next(iter(scenarios.values())).name
     out = Path(out) if out is not None else Path("runs") / f"scale-{name}"
     rows: list[ScaleRow] = []
@@ -261,7 +329,9 @@ def bench_scale(
         plot(rows, out / "scale.png", name)
     log(
         f"scale of {name!r}, {duration:g} s of sim time per team size, "
-        f"{'access control' if acl else 'embedded peers'}; per tick, p50 (µs)"
+        f"{'embedded peers' if not acl else 'access control' + (' in a router process' if router else '')}; "
+        f"per tick, p50 (µs); every process's CPU "
+        f"over the loop per robot per tick (ms), and the RTF it predicts with one core per process"
     )
     for line in table(rows):
         log(line)

@@ -82,6 +82,7 @@ class Swarm:
         self.session: Any = None  # the launcher's own Zenoh session, once started
         self.foxglove = foxglove
         self.foxglove_url: str | None = None  # ws://HOST:PORT, once the server serves it
+        self._router_cpu0: float | None = None  # s: the router's CPU time when the world started
 
     # --- lifecycle ---------------------------------------------------------------------------------
     def __enter__(self) -> Swarm:
@@ -173,6 +174,7 @@ class Swarm:
         ):
             raise LaunchError("timed out waiting for the agents to answer")
         self.running = True
+        self._router_cpu0 = self.router.cpu_s() if self.router is not None else None
 
     def _compile_kernels(self, out: Path) -> Child | None:
         """On this machine's first run (or after the kernels changed), compile the agents' kernels
@@ -243,9 +245,18 @@ class Swarm:
             time.sleep(0.05)
         code = self.server.proc.wait()
         self.server.wait_line("swarm-server: stopped", 2)
+        self._write_router_cpu()
         if code != 0 and not (self.out / "server.json").is_file():  # it wrote nothing: a crash
             raise LaunchError(f"physics server exited with code {code}: {self.server.last_lines()}", "server")
         return code
+
+    def _write_router_cpu(self) -> None:
+        """DIR/router.json: the separate router's CPU time (s, `loop_cpu_s`) from the world's
+        start (the server's "ready") to the server's end, as the server's own `loop_cpu_s`
+        spans its stepping loop. Nothing without a router, or where /proc is unreadable."""
+        cpu = self.router.cpu_s() if self.router is not None else None
+        if cpu is not None and self._router_cpu0 is not None:
+            (self.out / "router.json").write_text(json.dumps({"loop_cpu_s": cpu - self._router_cpu0}))
 
     def stop(self) -> None:
         """Stop the server, then the agents, then the router, by PID; close the launcher's own

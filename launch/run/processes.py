@@ -84,6 +84,16 @@ class Child:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
+    def cpu_s(self) -> float | None:
+        """The process's CPU time so far (s, user + sys of every thread, in the kernel's clock
+        ticks: 10 ms on most Linux systems), from /proc; None where it cannot be read."""
+        try:
+            stat = Path(f"/proc/{self.proc.pid}/stat").read_text()
+        except OSError:
+            return None
+        fields = stat.rsplit(")", 1)[1].split()  # after "pid (comm)": state is fields[0]
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
     def last_lines(self, k: int = 3) -> str:
         with self._cond:
             return " | ".join(self.lines[-k:])

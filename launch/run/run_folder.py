@@ -18,7 +18,15 @@ from swarm.errors import UsageError
 
 LOCK_FILE = ".lock"
 # what a run writes into its folder (a variant's subfolder holds the same): cleared at the start
-OUTPUT_FILES = ("record.mcap", "server.json", "summary.json", "pids.json", "config.json", "trajectory.npz")
+OUTPUT_FILES = (
+    "record.mcap",
+    "server.json",
+    "router.json",
+    "summary.json",
+    "pids.json",
+    "config.json",
+    "trajectory.npz",
+)
 OUTPUT_DIRS = ("agents", "logs", "zenoh")
 
 

@@ -66,6 +66,8 @@ def test_bench_scale_writes_its_csv_and_figure(tmp_path):
         assert float(row["rtf"]) > 0 and row["complete"] == "true"
         assert 0 < float(row["tick_p50_us"]) <= float(row["tick_p99_us"])
         assert float(row["physics_us"]) > 0 and float(row["agent_step_p50_us"]) > 0
+        # every process's CPU over its loop (server.json, the agents' stats): both columns finite
+        assert float(row["cpu_per_robot_tick_ms"]) > 0 and float(row["rtf_one_core_each"]) > 0
         assert "load_drift_m" in row
     assert imread(out / "scale.png").shape[1] == 1200
     for n in (1, 2):  # each size is a whole run of its own, and its processes are gone

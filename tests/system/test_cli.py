@@ -107,7 +107,8 @@ def test_bench_controller_writes_json(tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     result = json.loads(out.read_text())
-    assert set(result) == {"p50_us", "p99_us", "samples", "scenarios"} and result["samples"] == 500
+    assert set(result) == {"p50_us", "p99_us", "samples", "floors", "machine", "scenarios"}
+    assert result["samples"] == 500
     assert 0 < result["p50_us"] <= result["p99_us"]
     fig2 = result["scenarios"]["fig2"]  # one scenario: its own figures are the whole run's
     assert list(result["scenarios"]) == ["fig2"] and fig2["samples"] == 500
@@ -118,5 +119,10 @@ def test_bench_controller_writes_json(tmp_path):
     assert off["ticks"] == 100 and 0 < off["on_p50_us"] and off["p50_us"] <= off["p99_us"]
     assert off["ratio"] == off["p50_us"] / off["on_p50_us"]
     assert "kernels off (first 100)" in r.stdout
+    # its floors, interleaved with the steps in the same run, and the step's ratio to the main one
+    floor = fig2["floors"]
+    assert floor["main_floor"] == "computeAllTerms" and floor["step"]["p50_us"] == fig2["p50_us"]
+    assert floor["ratio"]["p50"] == fig2["p50_us"] / floor["floor"]["computeAllTerms"]["p50_us"]
+    assert r.stdout.startswith("machine: ") and "step / computeAllTerms (the main floor)" in r.stdout
     bad = swarm("bench", "controller", "--kernel-off-ticks", "-1")
     assert bad.returncode == 2 and "--kernel-off-ticks must be ≥ 0" in bad.stderr

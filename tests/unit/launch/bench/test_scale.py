@@ -13,8 +13,11 @@ from launch.bench import scale as bs
 from launch.bench.scale import ScaleRow
 
 
-def _run_folder(path, n, *, wait=900.0, agents=(100.0, 120.0, 200.0), variant="", passed=True, server=True):
-    """A folder as `swarm run` leaves it: summary.json, server.json, the agents' stats."""
+def _run_folder(
+    path, n, *, wait=900.0, agents=(100.0, 120.0, 200.0), variant="", passed=True, server=True, cpu=None
+):
+    """A folder as `swarm run` leaves it: summary.json, server.json, the agents' stats. `cpu`:
+    the processes' loop CPU, {"server": s, "agents": [(s, steps), ...], "router": s}."""
     first = path / variant if variant else path
     (first / "agents").mkdir(parents=True)
     summary = {
@@ -35,11 +38,17 @@ def _run_folder(path, n, *, wait=900.0, agents=(100.0, 120.0, 200.0), variant=""
     if server:
         timing = {"publish_p50_us": 60.0 * n, "wait_p50_us": wait, "step_p50_us": 70.0, "tick_p50_us": 1100.0}
         timing |= {"tick_p99_us": 2500.0, "tick_mean_us": 1200.0}
-        (first / "server.json").write_text(
-            json.dumps({"timing": timing, "rtf": 1.5 / n, "missed_commands": 0})
-        )
+        counters = {"timing": timing, "rtf": 1.5 / n, "missed_commands": 0, "ticks": 2000, "sim_time_s": 2.0}
+        if cpu is not None:
+            counters["loop_cpu_s"] = cpu["server"]
+        (first / "server.json").write_text(json.dumps(counters))
     for i, p50 in enumerate(agents):
-        (first / "agents" / f"agent{i}.stats.json").write_text(json.dumps({"id": i, "compute_p50_us": p50}))
+        stats = {"id": i, "compute_p50_us": p50}
+        if cpu is not None and i < len(cpu["agents"]):
+            stats |= dict(zip(("loop_cpu_s", "loop_steps"), cpu["agents"][i]))
+        (first / "agents" / f"agent{i}.stats.json").write_text(json.dumps(stats))
+    if cpu is not None and "router" in cpu:
+        (first / "router.json").write_text(json.dumps({"loop_cpu_s": cpu["router"]}))
     return path
 
 
@@ -56,6 +65,36 @@ def test_a_run_folder_gives_its_row(tmp_path):
     assert r.limits == {"load_drift_m": 0.005, "missed_commands": 0.0}
 
 
+def test_the_cpu_columns_from_each_processs_loop_cpu():
+    # a server at 0.5 ms of CPU per tick, agents at 0.2 and 0.3 ms (over their own step counts)
+    loops = [(1.0, 2000), (0.392, 1960), (0.588, 1960)]
+    per_robot, rtf = bs.cpu_columns(2, 1e-3, loops)
+    assert per_robot == pytest.approx((0.5 + 0.2 + 0.3) / 2)  # ms of CPU per robot per tick
+    assert rtf == pytest.approx(1e-3 / 0.5e-3)  # the busiest process, the server, sets the tick
+    # the same T ticks for every process: Σ CPU / (N · T)
+    assert bs.cpu_columns(3, 1e-3, [(1.2, 1000)] * 4)[0] == pytest.approx(4 * 1.2 / (3 * 1000) * 1e3)
+    busy_agent = [(0.5, 1000), (0.9, 1000)]  # an agent busier than the server
+    assert bs.cpu_columns(1, 2e-3, busy_agent)[1] == pytest.approx(2e-3 / 0.9e-3)
+
+
+def test_the_cpu_columns_are_nan_without_every_processs_figures():
+    for loops in ([], [(1.0, 2000), (math.nan, 1000)], [(1.0, 2000), (0.2, 0)]):
+        assert all(math.isnan(v) for v in bs.cpu_columns(2, 1e-3, loops))
+
+
+def test_a_run_folder_gives_its_cpu_columns(tmp_path):
+    cpu = {"server": 1.0, "agents": [(0.392, 1960), (0.588, 1960)]}
+    r = bs.read_run(_run_folder(tmp_path / "n2", 2, agents=(100.0, 120.0), cpu=cpu))
+    assert r.cpu_per_robot_tick_ms == pytest.approx(0.5) and r.rtf_one_core_each == pytest.approx(2.0)
+    routed = cpu | {"router": 1.6}  # a separate router: its CPU over the server's 2000 ticks
+    r = bs.read_run(_run_folder(tmp_path / "r2", 2, agents=(100.0, 120.0), cpu=routed))
+    assert r.cpu_per_robot_tick_ms == pytest.approx((0.5 + 0.2 + 0.3 + 0.8) / 2)
+    assert r.rtf_one_core_each == pytest.approx(1 / 0.8)
+    lost = {"server": 1.0, "agents": [(0.392, 1960)]}  # agent 1 wrote no loop figures
+    r = bs.read_run(_run_folder(tmp_path / "l2", 2, agents=(100.0, 120.0), cpu=lost))
+    assert math.isnan(r.cpu_per_robot_tick_ms) and bs._json_row(r)["rtf_one_core_each"] is None
+
+
 def test_a_variant_run_a_failed_check_and_a_negative_transport(tmp_path):
     r = bs.read_run(_run_folder(tmp_path / "n2", 2, wait=50.0, variant="decoupled", passed=False))
     assert r.transport_us == 0.0 and r.agent_step_p50_us == 120.0  # read from the variant's folder
@@ -66,6 +105,7 @@ def test_a_run_without_server_counters_has_no_timing(tmp_path):
     r = bs.read_run(_run_folder(tmp_path / "n1", 1, server=False, agents=()))
     assert not r.complete and not r.passed
     assert all(math.isnan(v) for v in (r.tick_p50_us, r.physics_us, r.transport_us, r.agent_step_p50_us))
+    assert math.isnan(r.cpu_per_robot_tick_ms) and math.isnan(r.rtf_one_core_each)
     assert bs._json_row(r)["tick_p50_us"] is None
 
 
@@ -102,7 +142,11 @@ def test_the_figure_is_a_png_of_a_sane_size(tmp_path):
 def test_the_table(tmp_path):
     lines = bs.table(_rows(tmp_path))
     assert lines[0].split()[:3] == ["N", "rtf", "tick"]
-    assert lines[1].split() == ["1", "1.50", "1100", "2500", "70", "60", "780", "120", "0", "PASS"]
+    assert lines[1].split() == [
+        *("1", "1.50", "1100", "2500", "70", "60", "780", "120"),
+        *("nan", "nan"),  # no loop CPU in these folders
+        *("0", "PASS"),
+    ]
     assert lines[3].endswith("FAIL load_drift_m")
     assert lines[4].startswith("N=1: load_drift_m=1e-05")
     assert len(lines) == 7
