@@ -21,6 +21,7 @@ LOCK_FILE = ".lock"
 OUTPUT_FILES = (
     "record.mcap",
     "server.json",
+    "router.json",
     "summary.json",
     "pids.json",
     "config.json",
