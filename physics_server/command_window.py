@@ -55,18 +55,20 @@ class CommandWindow:
         if max_age < max(latency_ticks, 1):
             raise ValueError(f"max_age must be at least max(latency_ticks, 1), got {max_age}")
         self.n, self.latency, self.max_age = n, latency_ticks, max_age
-        self.start = np.zeros(n, int)  # each robot's first tick (0, or its reset's)
+        self.start = [0] * n  # each robot's first tick (0, or its reset's)
         self.restarting: set[int] = {*range(n)} if latency_ticks else set()  # at or before their first step
-        self.seq = np.full(n, -1)  # the seq of the command held for this step (valid where received)
-        self.applied = np.full(n, -1)  # the newest seq applied
+        # per robot, as lists: read and written one robot at a time, where numpy's scalar access
+        # costs more than the work
+        self.seq = [-1] * n  # the seq of the command held for this step (valid where received)
+        self.applied = [-1] * n  # the newest seq applied
         self.early: list[tuple[Command, Any] | None] = [None] * n  # (message, source)
         self._early_any = False
         # columns: age 0 … max_age, then held (no command young enough)
-        self.ages = np.zeros((n, max_age + 2), np.int64)
+        self.ages = [[0] * (max_age + 2) for _ in range(n)]
 
     def due_tick(self, i: int, tick: int) -> int:
         """The tick robot i's command applied at step `tick` answers (lockstep)."""
-        return max(tick - self.latency, int(self.start[i]))
+        return max(tick - self.latency, self.start[i])
 
     def arrival(self, i: int, seq: int, tick: int, received: bool, realtime: bool) -> Arrival:
         """Classify robot i's command answering `seq`, arriving while tick `tick` is open;
@@ -108,14 +110,15 @@ class CommandWindow:
     def count(self, tick: int, applied: np.ndarray, active: np.ndarray) -> None:
         """At step `tick`: the robots `applied` (a mask) act on their held commands, the other
         `active` ones hold their last torque."""
-        rows = np.flatnonzero(applied)
-        if len(rows):
-            seq = self.seq[rows]
-            self.ages[rows, np.minimum(tick - seq, self.max_age)] += 1
-            self.applied[rows] = seq
-        held = active & ~applied
-        if held.any():
-            self.ages[held, -1] += 1
+        # per robot in Python: at a team's size (≤ 16) a few list operations cost less than the
+        # numpy calls a vectorised count would make every tick
+        seq, done, cap, ages = self.seq, self.applied, self.max_age, self.ages
+        for i, (a, on) in enumerate(zip(applied.tolist(), active.tolist())):
+            if a:
+                ages[i][min(tick - seq[i], cap)] += 1
+                done[i] = seq[i]
+            elif on:
+                ages[i][-1] += 1
 
     def keep_after_step(self, tick: int) -> list[int]:
         """Robots whose command stays due at the next step (their first step was `tick`)."""
@@ -139,4 +142,4 @@ class CommandWindow:
     def histogram(self) -> list[dict[str, int]]:
         """Per robot, how many applied commands had each age, and how many ticks held."""
         names = [str(a) for a in range(self.max_age + 1)] + ["held"]
-        return [dict(zip(names, row)) for row in self.ages.tolist()]
+        return [dict(zip(names, row)) for row in self.ages]
