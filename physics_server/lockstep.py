@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import queue
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -31,6 +33,9 @@ class CommandInbox:
         self.sim = sim
         self.lock = threading.Lock()
         self.all_in = threading.Event()
+        # for the timing's `answer`: when each tick's sensors went out, and its last answer came
+        self.sent: dict[int, float] = {}
+        self.last_in: dict[int, float] = {}
 
     def __call__(self, sample: Any) -> None:
         try:
@@ -43,8 +48,20 @@ class CommandInbox:
         info = sample.source_info
         source = str(info.source_id) if info is not None else None
         with self.lock:
-            if self.sim.command(robot, payload, source) and not self.sim.waiting_for.any():
-                self.all_in.set()
+            if self.sim.command(robot, payload, source):
+                self.last_in[self.sim.arrived] = time.perf_counter()
+                if not self.sim.waiting_for.any():
+                    self.all_in.set()
+
+    def answer_time(self, tick: int) -> float:
+        """Seconds from tick `tick`'s sensors going out to its last accepted answer (NaN if
+        either is unknown: the ready phase's tick, or a robot that did not answer); forgets
+        that tick and every older one."""
+        sent, last = self.sent.pop(tick, math.nan), self.last_in.pop(tick, math.nan)
+        for d in (self.sent, self.last_in):
+            for k in [k for k in d if k < tick]:
+                del d[k]
+        return last - sent
 
 
 class Deferred:
@@ -104,7 +121,9 @@ class Overruns:
 class TickTimer:
     """Per-tick wall time of each phase, in a ring buffer (µs)."""
 
-    PHASES = ("publish", "wait", "step", "tick")
+    # publish, wait and step split the tick; `work` is the server's own (publish + step);
+    # `answer` is from a tick's sensors going out to the last answer to it (the agents' side)
+    PHASES = ("publish", "wait", "step", "tick", "work", "answer")
 
     def __init__(self, size: int = 1 << 16):
         self.buf = np.full((size, len(self.PHASES)), 0.0)  # written now: memory flat from the start
@@ -118,10 +137,19 @@ class TickTimer:
         b = self.buf[: min(self.n, len(self.buf))] * 1e6
         if not len(b):
             return {}
+        with warnings.catch_warnings():  # a phase never measured (all NaN) is NaN, quietly
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return self._stats(b)
+
+    def _stats(self, b: np.ndarray) -> dict:
         return {
             f"{p}_{stat}_us": float(f(b[:, j]))
             for j, p in enumerate(self.PHASES)
-            for stat, f in (("p50", np.median), ("p99", lambda x: np.percentile(x, 99)), ("mean", np.mean))
+            for stat, f in (
+                ("p50", np.nanmedian),
+                ("p99", lambda x: np.nanpercentile(x, 99)),
+                ("mean", np.nanmean),
+            )
         }
 
 

@@ -272,6 +272,7 @@ def _serve(
                     for i in range(n):  # a stopped robot's agent hears from the server at 10 Hz
                         if skip is None or not skip[i]:
                             sensor_pubs[i].put(offer[i])
+                    inbox.sent[sim.tick] = time.perf_counter()
                 first = False
                 write_record()  # while the agents compute
                 t1 = time.perf_counter()
@@ -288,12 +289,13 @@ def _serve(
                     log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
                     break
                 t2 = time.perf_counter()
+                answer = inbox.answer_time(sim.window.due_tick(0, sim.tick))
                 with inbox.lock:
                     sim.step()
                     if sim.tick % sim.record_every == 0:
                         state_pub.put(sim.world_state_message(contexts))
                 t3 = time.perf_counter()
-                timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0)
+                timer.add(t1 - t0, t2 - t1, t3 - t2, t3 - t0, t1 - t0 + t3 - t2, answer)
                 if realtime:
                     step_estimate += 0.05 * (t3 - t2 - step_estimate)
                     start, failure = lockstep.pace(start, dt, overruns, scfg.overrun_limit)

@@ -84,6 +84,7 @@ class Simulation(LeaveJoin):
         self.late = 0
         self.duplicates = 0
         self.skipped = 0  # lockstep: robots whose agent never answered a tick due (`command`)
+        self.arrived = -1  # the seq of the last command decoded
         self.ignored_while_stopped = 0
         self.rejected: Counter[str] = Counter()
         self.guards = Guards(self.n, cfg.server.missed_ticks_limit)
@@ -160,6 +161,7 @@ class Simulation(LeaveJoin):
             if exc.reason == "nonfinite":
                 self.stop(i, "non-finite command")
             return False
+        self.arrived = msg.seq  # the tick the last decoded command answers (the timing's)
         arrival = self.window.arrival(i, msg.seq, self.tick, bool(self.received[i]), self.realtime)
         if arrival is Arrival.EARLY and not self.realtime and not self.received[i]:
             # an agent answers in order: an answer to this tick before the one due means the due
