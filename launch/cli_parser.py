@@ -254,7 +254,7 @@ def parser() -> argparse.ArgumentParser:
         "--settings",
         default="",
         help="extra rows, comma-separated [VARIANT:]SETTING[+SETTING], e.g. lowlatency,zenoh-peer:fifo; "
-        "settings: lowlatency, no-express, default-runtime, fifo, ring (variant default zenoh-acl)",
+        "settings: lowlatency, no-express, default-runtime, fifo, ring, unixsock (variant default zenoh-acl)",
     )
     bt.add_argument("--json", type=Path, help="also write the table here")
     bsc = bsub.add_parser("scale", help="a scenario at each team size over the real path: CSV and figure")

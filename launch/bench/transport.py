@@ -62,7 +62,8 @@ from launch.bench import transport_variants
 from swarm.errors import LaunchError, UsageError
 
 ZENOH_VARIANTS = transport_variants.VARIANTS[1:]
-SETTINGS = ("lowlatency", "no-express", "default-runtime", "fifo", "ring")
+# unixsock: the Zenoh link is a Unix stream socket (`unixsock-stream/PATH`) instead of loopback TCP
+SETTINGS = ("lowlatency", "no-express", "default-runtime", "fifo", "ring", "unixsock")
 SETTINGS_BASE = "zenoh-acl"  # the variant a setting applies to when none is named
 START_TIMEOUT_S = 60.0  # s: a child prints its first line within this
 
@@ -264,6 +265,8 @@ def measure(variant: Variant, n: int, ticks: int, warmup: int, folder: Path) -> 
     folder.mkdir(parents=True, exist_ok=True)
     port = transport.free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
+    if "unixsock" in variant.settings:  # a short path: a socket's name is at most 107 bytes
+        endpoint = f"unixsock-stream/{tempfile.gettempdir()}/swarm-bench-{port}.sock"
     env = dict(os.environ)
     if "default-runtime" in variant.settings:
         env.pop("ZENOH_RUNTIME", None)
