@@ -1,12 +1,17 @@
-"""The server loop thread's scheduling: `SCHED_FIFO` on request (`server.rt_priority`, issue 26).
+"""The server's scheduling: `SCHED_FIFO` on request (`server.rt_priority`, issue 26).
 
 A real-time controller's loop wants a core when its deadline comes, not after whatever else the
 kernel chose to run; the FCI asks for a PREEMPT_RT kernel for the same reason. On Linux a
 process may ask for the FIFO class for its own thread (`sched_setscheduler(0, ...)` acts on the
 calling thread) when it is root or has CAP_SYS_NICE, or an RLIMIT_RTPRIO allowance. The kernel's
 real-time throttling (`/proc/sys/kernel/sched_rt_runtime_us`, 95 % by default) keeps a runaway
-FIFO thread from locking out everything else. Off by default: on a shared 2-core machine the
-server's threads would otherwise preempt the agents it waits for.
+FIFO thread from locking out everything else.
+
+The server asks before it opens its Zenoh session, so the threads Zenoh starts then (the one that
+receives the commands among them) inherit the class: on 2 cores, with the agents' processes
+woken by its own puts, a server of the normal class is preempted in the middle of its publish
+and step. Off by default, as the FCI's real-time kernel is the user's choice; docs/latency.md has
+what it changes here.
 """
 
 from __future__ import annotations

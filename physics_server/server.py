@@ -97,6 +97,12 @@ def _serve(
 ) -> int:
     world, n = cfg.scenario.world, sim.n
     scfg = cfg.server
+    # before the session opens: Zenoh's threads, started with it, inherit the class, and the
+    # commands arrive on one of them (physics_server/scheduling.py)
+    fifo = None if scfg.rt_priority == 0 else scheduling.set_fifo(scfg.rt_priority)
+    if fifo is not None:
+        log.error(f"swarm-server: server.rt_priority={scfg.rt_priority} not applied: {fifo}")
+    policy = scheduling.current_policy()
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -239,10 +245,6 @@ def _serve(
         if stop.is_set():
             return 0
         log.info(f"swarm-server: ready, {n} agents answering")
-        fifo = None if scfg.rt_priority == 0 else scheduling.set_fifo(scfg.rt_priority)
-        if fifo is not None:
-            log.error(f"swarm-server: server.rt_priority={scfg.rt_priority} not applied: {fifo}")
-        policy = scheduling.current_policy()
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
         dt = sim.world.model.opt.timestep
         realtime = False  # real time starts after a short lockstep warm-up (every path hot)

@@ -53,7 +53,7 @@ def test_a_scenario_with_its_agents_on_another_host(net, tmp_path):
     assert s["passed"] and all(c["passed"] for c in s["checks"]), s["checks"]
     assert s["robots"] == ROBOTS and s["missed_commands"] == 0 and s["ticks"] > 0
     for run in s["runs"]:
-        assert len(run["agents"]) == ROBOTS and all(a["ticks"] >= run["ticks"] for a in run["agents"])
+        assert len(run["agents"]) == ROBOTS and all(a["ticks"] >= run["ticks"] - 1 for a in run["agents"])
     # every client config points at host a's veth address; the router listens on all of a's
     ports = set()
     for router in out.rglob("zenoh/router.json5"):

@@ -65,7 +65,9 @@ def test_run_hold_over_zenoh(tmp_path, n, router):
     assert summary["metrics"]["load_drift_m"] <= 0.005
     assert {c["name"] for c in summary["checks"]} >= {"load_drift_m", "finite", "missed_commands"}
     agents = summary["runs"][0]["agents"]
-    assert len(agents) == n and all(a["ticks"] >= 1500 for a in agents)
+    # every tick applied was answered; with one tick of latency the last one's answer is not
+    # needed, and the run may end before it comes
+    assert len(agents) == n and all(a["ticks"] >= 1500 - 1 for a in agents)
     # the scripted push moved the load while it was held
     assert summary["metrics"]["push_peak_m"] > 0.3e-3
     assert set(pids) == {"server", *(["router"] if router else [])} | {f"agent{i}" for i in range(n)}
