@@ -29,7 +29,7 @@ import zenoh
 from agents.agent import Agent
 from agents.kernel_cache import warm
 from agents.telemetry import Telemetry
-from swarm import keys, protocol, transport, wire
+from swarm import keys, protocol, scheduling, transport, wire
 from swarm.config import MAX_ROBOTS, agent_config
 from swarm.config_agent import AgentConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
@@ -144,6 +144,11 @@ def run(
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     parent = os.getppid()
+    # before the session opens, so Zenoh's threads inherit it (swarm/scheduling.py)
+    fifo = None if cfg.rt_priority == 0 else scheduling.set_fifo(cfg.rt_priority)
+    if fifo is not None:
+        log.error("swarm-agent %d: agent.rt_priority=%d not applied: %s", robot_id, cfg.rt_priority, fifo)
+    policy = scheduling.current_policy()
     session = (
         transport.open_from_file(zenoh_config)
         if zenoh_config is not None
@@ -182,6 +187,7 @@ def run(
             "rejected_messages": responder.rejected,
             "errors": responder.errors,
             "stale_sensor_messages_skipped": responder.skipped,
+            "scheduling": {"policy": policy[0], "priority": policy[1], "error": fifo},
         }
         | responder.loop_cpu()
     )

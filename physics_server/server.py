@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import json
 import logging
 import math
@@ -27,12 +28,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from physics_server import lockstep, scheduling
+from physics_server import lockstep
 from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
-from swarm import keys, protocol, telemetry_codec, transport, wire
+from swarm import keys, protocol, scheduling, telemetry_codec, transport, wire
 from swarm import record_format as fmt
 from swarm.config import SwarmConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
@@ -245,6 +246,8 @@ def _serve(
         if stop.is_set():
             return 0
         log.info(f"swarm-server: ready, {n} agents answering")
+        gc.collect()
+        gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
         dt = sim.world.model.opt.timestep
         realtime = False  # real time starts after a short lockstep warm-up (every path hot)

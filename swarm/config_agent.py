@@ -247,6 +247,9 @@ class AgentConfig:
     # server.latency_ticks here (1 by default); the law's damping bound depends on it
     # (agents/damping_bound.py). 0 here, so a config written before it existed means what it did
     latency_ticks: int = 0
+    # 1–99: the agent process asks for SCHED_FIFO at this priority (swarm/scheduling.py), below
+    # the server's `server.rt_priority`; 0: the normal scheduler (the default)
+    rt_priority: int = 0
     gains: DecoupledGains = DecoupledGains()
     switch: SwitchConfig = SwitchConfig()
     wrench: WrenchEstimatorConfig = WrenchEstimatorConfig()
@@ -262,6 +265,7 @@ class AgentConfig:
         positive("agent", self, "sensor_timeout_s", "start_timeout_s")
         require(self.latency_ticks in (0, 1), f"agent.latency_ticks must be 0 or 1, got {self.latency_ticks}")
         require(1 <= self.sensor_queue <= 8, f"agent.sensor_queue must be 1 to 8, got {self.sensor_queue}")
+        require(0 <= self.rt_priority <= 99, f"agent.rt_priority must be 0 to 99, got {self.rt_priority}")
 
     @property
     def law_gains(self) -> DecoupledGains:

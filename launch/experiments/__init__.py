@@ -26,9 +26,18 @@ class Run:
     complete: bool = True  # the run reached its end and its record is whole
 
 
+def held_fraction(runs: list[Run]) -> float:
+    """The fraction of the runs' robot-ticks that held a torque for want of a command young
+    enough (the server's `command_ages`: its `held` column over every column)."""
+    ages = [a for r in runs for a in r.server.get("command_ages", [])]
+    total = sum(sum(a.values()) for a in ages)
+    return sum(a.get("held", 0) for a in ages) / total if total else 0.0
+
+
 def common_checks(runs: list[Run], metrics: dict) -> list[Check]:
-    """Every run finite, with no missed command and no robot stopped beyond what the scenario
-    expects (`checks.expected_stops`)."""
+    """Every run finite, with no missed command (in real time: no more robot-ticks holding a
+    torque than `checks.held_max_frac`) and no robot stopped beyond what the scenario expects
+    (`checks.expected_stops`)."""
     finite = all(
         all(np.isfinite(v).all() for v in r.traj.values()) and not r.server["nonfinite_state"] for r in runs
     ) and all(math.isfinite(v) for v in metrics.values())
@@ -37,11 +46,14 @@ def common_checks(runs: list[Run], metrics: dict) -> list[Check]:
     stops = sum(len(r.server.get("stopped_robots", [])) for r in runs)
     expected = sum(r.cfg.checks.expected_stops for r in runs)
     failed = [r.server["failure"] for r in runs if r.server.get("failure")]
+    realtime = any(r.cfg.config.server.mode == "realtime" for r in runs)
     return [
         exactly("finite", int(finite), 1),
         at_most("stopped_robots", stops, expected),
         exactly("server_failures", len(failed), 0),
-        exactly("missed_commands", missed, 0),
+        exactly("missed_commands", missed, 0)
+        if not realtime
+        else at_most("held_ticks_frac", held_fraction(runs), min(r.cfg.checks.held_max_frac for r in runs)),
         exactly("physics_diverged", diverged, 0),
     ]
 

@@ -73,6 +73,9 @@ class Checks:
     bump_drift_max_m: float = 0.01  # m: the load's drift once the leader has let go
     # every run: robots latched into a safe stop that the scenario expects (e.g. a fault test)
     expected_stops: int = 0
+    # real time: the largest fraction of robot-ticks that held a torque (no command young enough;
+    # issue 26's target for one and two robots). Lockstep never holds: every command is awaited
+    held_max_frac: float = 0.001
 
 
 @dataclass(frozen=True)

@@ -346,8 +346,12 @@ def test_realtime_mode_paces_at_wall_clock_and_counts_misses(tmp_path):
     ticks, overruns = summary["ticks"], summary["overruns"]
     assert 0 <= overruns <= ticks
     assert summary["rtf"] >= 1 / (1 + 2 * overruns / ticks) - 0.05
-    missed = next(c for c in summary["checks"] if c["name"] == "missed_commands")
-    assert missed["value"] == summary["missed_commands"] == sum(summary["missed_by_robot"]["run"])
+    # in real time a tick without a command young enough holds the torque: counted, and
+    # checked as a fraction of the robot-ticks (checks.held_max_frac)
+    (ages,) = summary["command_ages"]["run"]
+    held = next(c for c in summary["checks"] if c["name"] == "held_ticks_frac")
+    assert held["value"] == pytest.approx(ages["held"] / sum(ages.values())) and held["limit"] == 0.001
+    assert ages["held"] == summary["missed_commands"] == sum(summary["missed_by_robot"]["run"])
     assert r.returncode == (0 if summary["passed"] else 1)
 
 

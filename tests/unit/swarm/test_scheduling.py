@@ -7,9 +7,9 @@ import threading
 
 import pytest
 
-from physics_server.scheduling import current_policy, set_fifo
 from swarm.config import ServerConfig
 from swarm.errors import ConfigError
+from swarm.scheduling import current_policy, set_fifo
 
 
 def in_a_thread(priority: int) -> tuple[str | None, tuple[str, int], tuple[str, int]]:
@@ -40,3 +40,11 @@ def test_a_priority_beyond_the_range_is_refused_in_config_and_by_the_kernel():
         ServerConfig(rt_priority=100)
     error, thread, _ = in_a_thread(150)
     assert error is not None and thread[0] == "SCHED_OTHER"
+
+
+def test_an_agents_priority_is_bounded_as_the_servers():
+    from swarm.config_agent import AgentConfig
+
+    with pytest.raises(ConfigError, match="agent.rt_priority must be 0 to 99"):
+        AgentConfig(rt_priority=-1)
+    assert AgentConfig(rt_priority=5).rt_priority == 5 and AgentConfig().rt_priority == 0

@@ -1,4 +1,5 @@
-"""The server's scheduling: `SCHED_FIFO` on request (`server.rt_priority`, issue 26).
+"""A process's scheduling: `SCHED_FIFO` on request (`server.rt_priority`, `agent.rt_priority`,
+issue 26), for the server and the agents alike.
 
 A real-time controller's loop wants a core when its deadline comes, not after whatever else the
 kernel chose to run; the FCI asks for a PREEMPT_RT kernel for the same reason. On Linux a
@@ -7,11 +8,12 @@ calling thread) when it is root or has CAP_SYS_NICE, or an RLIMIT_RTPRIO allowan
 real-time throttling (`/proc/sys/kernel/sched_rt_runtime_us`, 95 % by default) keeps a runaway
 FIFO thread from locking out everything else.
 
-The server asks before it opens its Zenoh session, so the threads Zenoh starts then (the one that
-receives the commands among them) inherit the class: on 2 cores, with the agents' processes
-woken by its own puts, a server of the normal class is preempted in the middle of its publish
-and step. Off by default, as the FCI's real-time kernel is the user's choice; docs/latency.md has
-what it changes here.
+Each process asks before it opens its Zenoh session, so the threads Zenoh starts then (the one
+that receives the messages among them) inherit the class. On 2 cores a server of the normal class
+is preempted in the middle of its publish and step by the agents its own puts wake, and an agent
+answers late when the scheduler runs something else first. The server above the agents (10 and
+5, say) is the order a robot's loop wants. Off by default, as the FCI's real-time kernel is the
+user's choice; docs/latency.md has what it changes here.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 import logging
 import os
 
-log = logging.getLogger("swarm.server")
+log = logging.getLogger("swarm")
 
 
 def set_fifo(priority: int) -> str | None:
