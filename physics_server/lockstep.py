@@ -187,6 +187,17 @@ def wait_lockstep(
     return True
 
 
+STEP_GUARD_S = 100e-6  # s: beside twice the step's running mean, the room left for the step
+
+
+def step_room(step_estimate: float) -> float:
+    """Real time: how long before the deadline the wait for commands ends (s), so the step
+    still fits. The step's running mean alone left no room for its tail: each answer that came
+    at the edge of the wait made the tick overrun. With one tick of latency an answer that misses
+    this step is applied at the next, two ticks old."""
+    return 2.0 * step_estimate + STEP_GUARD_S
+
+
 def pace(start: float, dt: float, overruns: Overruns, limit: float) -> tuple[float, str | None]:
     """Real time: the next tick's start, and a failure once the machine cannot keep up. A tick
     that ran past its period is an overrun: the schedule slips (the next tick starts now), it

@@ -285,8 +285,8 @@ def _serve(
                     waiting = bool(sim.waiting_for.any())  # no active robot: nothing to wait for
                 if not waiting:
                     pass
-                elif realtime:  # wait at most until the tick's deadline, less the step's own time
-                    inbox.all_in.wait(max(start + dt - step_estimate - t1, 0.0))
+                elif realtime:  # wait at most until the tick's deadline, less room for the step
+                    inbox.all_in.wait(max(start + dt - lockstep.step_room(step_estimate) - t1, 0.0))
                 elif not lockstep.wait_lockstep(
                     sim, inbox, sensor_pubs, [prev_offer, offer] if latent else [offer], scfg, router_gone
                 ):
