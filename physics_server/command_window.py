@@ -11,8 +11,9 @@ computed from the state at tick k, acts during tick k+1, and the spine keeps tha
   answer: that step applies the answer to its own tick, and the next step applies it again.
 - **Lockstep, L = 0.** Step k applies the command answering k: the strict chain.
 - **Real time.** Step k applies, per robot, the newest command that has arrived answering a tick
-  no later than k − L and no older than `max_age` ticks. A command older than one already
-  applied is never applied. A robot with none holds its last torque (counted toward its
+  no later than k − L and no older than `max_age` ticks: a new one if one came, else the one
+  applied last, again, while it is young enough. A command older than one already applied is
+  never applied. A robot with none young enough holds its last torque (counted toward its
   watchdog).
 
 Every applied command's age (k − seq) is counted per robot, and so is every held tick.
@@ -107,9 +108,13 @@ class CommandWindow:
         self._early_any = False
         return out
 
-    def count(self, tick: int, applied: np.ndarray, active: np.ndarray) -> None:
-        """At step `tick`: the robots `applied` (a mask) act on their held commands, the other
-        `active` ones hold their last torque."""
+    def count(self, tick: int, applied: np.ndarray, active: np.ndarray, realtime: bool) -> np.ndarray:
+        """At step `tick`: the robots `applied` (a mask) act on their held commands; the other
+        `active` ones keep their last torque. In real time that is their newest command applied
+        again while it answers a tick no older than `max_age` (counted at its age now); beyond,
+        or in lockstep, the tick holds (the `held` column). Returns the mask of robots that hold,
+        for the watchdog."""
+        held = np.zeros(self.n, bool)
         # per robot in Python: at a team's size (≤ 16) a few list operations cost less than the
         # numpy calls a vectorised count would make every tick
         seq, done, cap, ages = self.seq, self.applied, self.max_age, self.ages
@@ -118,7 +123,13 @@ class CommandWindow:
                 ages[i][min(tick - seq[i], cap)] += 1
                 done[i] = seq[i]
             elif on:
-                ages[i][-1] += 1
+                age = tick - done[i]
+                if realtime and done[i] >= 0 and age <= cap:
+                    ages[i][age] += 1  # the newest command, still young enough, again
+                else:
+                    ages[i][-1] += 1
+                    held[i] = True
+        return held
 
     def keep_after_step(self, tick: int) -> list[int]:
         """Robots whose command stays due at the next step (their first step was `tick`)."""

@@ -301,11 +301,12 @@ class Simulation(LeaveJoin):
     # --- stepping --------------------------------------------------------------------------------
     def step(self) -> None:
         """Apply the tick's commands and advance 1 ms. A missing command of an active robot
-        reuses its last torque (real time only: lockstep waits) and counts toward its watchdog.
-        Afterwards the early commands (`CommandWindow`) are due."""
+        reuses its last torque (real time only: lockstep waits); in real time it counts toward
+        its watchdog once its newest command is older than `server.max_command_age`. Afterwards
+        the early commands (`CommandWindow`) are due."""
         w = self.world
-        missing = self.waiting_for
-        self.window.count(self.tick, self.received, ~self.guards.stopped)
+        held = self.window.count(self.tick, self.received, ~self.guards.stopped, self.realtime)
+        missing = held if self.realtime else self.waiting_for  # real time: none young enough
         if missing.any():
             self.missed += int(missing.sum())
             over = self.guards.tick_missed(missing)

@@ -104,18 +104,20 @@ def test_in_real_time_an_older_command_after_a_newer_one_is_never_applied():
 
 
 def test_in_real_time_twenty_held_ticks_in_a_row_stop_the_robot():
+    """The last answer (to tick 4) acts at step 5, again at 6 and 7 (ages 2 and 3), and from
+    step 8 nothing young enough is left: the 20th such step, 27, stops the robot."""
     sim = sim_of("server.mode=realtime")
     for _ in range(5):
         send(sim, sim.tick, gravity(sim))  # early: each acts at the next step
         sim.step()
-    for _ in range(20):  # step 5 applies the last answer (to tick 4); 6–24 hold: 19 in a row
+    for _ in range(22):  # steps 5–26: 5 applies, 6 and 7 apply it again, 8–26 hold (19)
         sim.step()
     assert sim.stats()["stopped_robots"] == []
+    assert sim.stats()["command_ages"][0] == {"0": 0, "1": 5, "2": 1, "3": 1, "held": 1 + 19}
     sim.step()  # the 20th step in a row with no command young enough
     (stop,) = sim.stats()["stopped_robots"]
-    assert "20 consecutive ticks" in stop["reason"] and sim.world.braked(0)
-    hist = sim.stats()["command_ages"][0]
-    assert hist["1"] == 5 and hist["held"] == 1 + 20  # step 0 had none; then 5 applied at age 1
+    assert "20 consecutive ticks" in stop["reason"] and sim.world.braked(0) and stop["tick"] == 27
+    assert sim.stats()["command_ages"][0]["held"] == 1 + 20  # step 0 had none yet
 
 
 def test_lockstep_with_latency_reapplies_the_first_answer_and_then_runs_a_tick_behind():

@@ -27,8 +27,9 @@ def hold_torque(sim: Simulation, i: int) -> np.ndarray:
 
 @pytest.mark.parametrize("latency", [0, 1])
 def test_realtime_watchdog_stops_a_silent_robot_after_20_ticks_and_brakes_it(latency):
-    """Robot 1 answers ticks 0–4 only. With one tick of latency each answer acts a step later,
-    and no robot has a command at step 0, so everything is one tick later."""
+    """Robot 1 answers ticks 0–4 only. Its last answer acts until it is more than
+    `max_command_age` (3) ticks old, at step 7; the 20th step after without one, 27, stops it.
+    With one tick of latency no robot has a command at step 0, which counts as missed."""
     sim = sim_of("server.mode=realtime", f"server.latency_ticks={latency}")
     q0 = sim.world.data.qpos[sim.world.robots[1].qpos].copy()
     for k in range(40):
@@ -38,7 +39,7 @@ def test_realtime_watchdog_stops_a_silent_robot_after_20_ticks_and_brakes_it(lat
         sim.step()
     stops = sim.stats()["stopped_robots"]
     assert [s["robot"] for s in stops] == [1]
-    assert stops[0]["tick"] == 5 + 20 - 1 + latency and "20 consecutive ticks" in stops[0]["reason"]
+    assert stops[0]["tick"] == 4 + 3 + 20 and "20 consecutive ticks" in stops[0]["reason"]
     assert sim.world.braked(1) and not sim.world.braked(0)
     np.testing.assert_array_equal(sim.tau[1], np.zeros(7))  # motors off
     assert sim.stats()["missed_by_robot"] == [latency, 20 + latency]
