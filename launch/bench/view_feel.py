@@ -8,6 +8,7 @@ the real-time factor, the server's overruns (real time) and the viewer's frame r
 one row per N (docs/view.md, "How a drag feels"). Every process it starts is stopped by PID.
 
     python -m launch.bench.view_feel [--robots 1,4,8] [--mode lockstep|realtime] [--out DIR]
+                                     [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -42,10 +43,11 @@ def _wait(cond, timeout: float) -> bool:
     return False
 
 
-def one(n: int, mode: str, out: Path, display: str) -> dict:
-    """One team size: a launch with a viewer that drags; returns its figures."""
+def one(n: int, mode: str, out: Path, display: str, extra: tuple[str, ...] = ()) -> dict:
+    """One team size: a launch with a viewer that drags; returns its figures. `extra`: more
+    `KEY=VALUE` settings for the launch (e.g. server.rt_priority=10)."""
     env = os.environ | {"DISPLAY": display}
-    sets = ["--set", f"server.mode={mode}"]
+    sets = ["--set", f"server.mode={mode}", *(a for kv in extra for a in ("--set", kv))]
     port = transport.free_port()
     cmd = [sys.executable, "-m", "launch.cli", "launch", "team", "--robots", str(n), "--port", str(port)]
     launch = subprocess.Popen(
@@ -114,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", default="1,4,8")
     p.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     p.add_argument("--out", type=Path, default=Path("runs") / "view-feel")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="for the launch")
     a = p.parse_args(argv)
     if shutil.which("Xvfb") is None:
         print("view_feel: needs Xvfb (apt install xvfb)", file=sys.stderr)
@@ -129,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in [int(v) for v in a.robots.split(",")]:
             out = a.out / f"{a.mode}-n{n}"
             shutil.rmtree(out, ignore_errors=True)
-            rows.append(one(n, a.mode, out, f":{k}"))
+            rows.append(one(n, a.mode, out, f":{k}", tuple(a.set)))
             print(json.dumps(rows[-1]), flush=True)
         (a.out / f"{a.mode}.json").write_text(json.dumps(rows, indent=2))
     finally:
