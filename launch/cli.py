@@ -151,12 +151,34 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from launch.run.record import export_npz
+    from launch.run.record_recover import recover
 
     if args.npz is None:
         raise UsageError("say what to export, e.g. --npz")
     path = args.run_dir / "trajectory.npz" if args.npz is True else args.npz
+    _recovered(recover(args.run_dir))  # a cut-short record is made whole first
     n = export_npz(args.run_dir, path)
     print(f"swarm: {n} samples of {args.run_dir} exported to {path}")
+    return 0
+
+
+def _recovered(r: Any) -> None:
+    """One line for a record just recovered (`launch.run.record_recover.Recovered`), if any."""
+    if r is not None:
+        print(
+            f"swarm: {r.path} was cut short ({r.reason}): rewritten whole with "
+            f"{sum(r.messages.values())} messages up to t={r.last_time_s:.3f} s; the original is "
+            f"kept as {r.original}"
+        )
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from launch.run.record_recover import record_path, recover
+
+    r = recover(args.run_dir)
+    if r is None:
+        print(f"swarm: {record_path(args.run_dir)} is complete; nothing to recover")
+    _recovered(r)
     return 0
 
 
@@ -314,6 +336,7 @@ COMMANDS = {
     "view": cmd_view,
     "config": cmd_config,
     "export": cmd_export,
+    "record": cmd_record,
     "router": cmd_router,
     "run": cmd_run,
     "launch": cmd_launch,

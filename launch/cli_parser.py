@@ -127,6 +127,15 @@ def parser() -> argparse.ArgumentParser:
         help="the ground truth as .npz (default RUN_DIR/trajectory.npz)",
     )
 
+    rc = sub.add_parser("record", help="a run's record: recover one cut short by a kill")
+    rsub = rc.add_subparsers(dest="action", required=True, metavar="ACTION")
+    rr = rsub.add_parser(
+        "recover",
+        help="rewrite a cut-short record.mcap into a complete, indexed one (the original kept "
+        "as record.cut.mcap)",
+    )
+    rr.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder holding record.mcap")
+
     la = sub.add_parser("launch", help="start a server and N agents and keep them running")
     _scenario_args(la, "team")
     la.add_argument("--out", type=Path, help="run folder (default: runs/launch)")

@@ -20,6 +20,7 @@ LOCK_FILE = ".lock"
 # what a run writes into its folder (a variant's subfolder holds the same): cleared at the start
 OUTPUT_FILES = (
     "record.mcap",
+    "record.cut.mcap",
     "server.json",
     "router.json",
     "summary.json",

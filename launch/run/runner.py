@@ -22,6 +22,7 @@ from launch.experiments.checks import Check, exactly
 from launch.run.launcher import Placement, Swarm
 from launch.run.progress import Progress
 from launch.run.record import Record, RecordError, read_record, trajectory
+from launch.run.record_recover import is_complete, recover
 from launch.run.text import counted
 from launch.scenarios.scenario import Scenario, Variant
 from swarm import record_format as fmt
@@ -91,7 +92,10 @@ def load_run(
     DIR/agents/agent<i>.stats.json (a lost agent has none). Whatever is missing (a run cut
     short) is taken from what the record holds, and the run is marked incomplete."""
     n = scn.robots
+    cut = False  # the record was cut short (a killed server): made whole first (record_recover)
     try:
+        if (out / fmt.RECORD_FILE).is_file() and not is_complete(out / fmt.RECORD_FILE):
+            cut = recover(out) is not None
         rec: Record | None = read_record(out)
     except RecordError as exc:
         rec = None
@@ -115,9 +119,10 @@ def load_run(
     if failure is not None:
         failure.setdefault("sim_t", round(sim_t, 3))
     ran_out = sim_t < scn.duration - 2 * (1.0 / scn.config.server.state_rate_hz)
-    complete = failure is None and rec is not None and rec.complete and not ran_out
+    complete = failure is None and rec is not None and rec.complete and not cut and not ran_out
     if failure is None and not complete:
-        what = "the record is cut short" if rec is not None and not rec.complete else "the run ended early"
+        cut = cut or (rec is not None and not rec.complete)
+        what = "the record is cut short" if cut else "the run ended early"
         failure = {
             "who": "server",
             "what": f"{what} (at t={sim_t:.3f} s of {scn.duration:g} s)",

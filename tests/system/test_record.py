@@ -7,10 +7,12 @@ import json
 import os
 import signal
 import time
+from collections import Counter
 
 import numpy as np
 import pytest
 from conftest import read_pids, swarm, wait_dead, wait_for
+from mcap.reader import make_reader
 
 from launch.run.record import read_record, trajectory
 from swarm import keys, protocol, record_format, transport
@@ -41,9 +43,15 @@ def test_a_killed_server_leaves_a_record_readable_to_within_a_second_and_a_summa
         assert p.wait(120) == 1, "".join(p.lines)
     finally:
         monitor.close()
-    rec = read_record(out)
-    assert not rec.complete  # no footer: the server never closed it
-    print(f"killed at t >= {t_kill:.3f} s; the record reaches {rec.last_time_s:.3f} s")
+    # the server never closed it: `swarm run` rewrote it whole, the cut-short original beside it
+    original = out / "record.cut.mcap"
+    kept, rec = read_record(original), read_record(out)
+    assert not kept.complete and rec.complete and rec.counts == kept.counts
+    with open(out / "record.mcap", "rb") as f:  # mcap's documented reader, as Foxglove reads it
+        assert Counter(ch.topic for _, ch, _ in make_reader(f).iter_messages()) == kept.counts
+    assert any("record.mcap was cut short" in ln or "recovered" in ln for ln in p.lines), "".join(p.lines)
+    print(f"killed at t >= {t_kill:.3f} s; the record reaches {rec.last_time_s:.3f} s, "
+          f"{sum(rec.counts.values())} messages recovered")  # fmt: skip
     assert rec.last_time_s >= t_kill - 1.0
     traj = trajectory(rec)
     assert len(traj["t"]) >= int((t_kill - 1.0) * 100)
