@@ -29,7 +29,7 @@ import zenoh
 from agents.agent import Agent
 from agents.kernel_cache import warm
 from agents.telemetry import Telemetry
-from swarm import keys, protocol, scheduling, transport, wire
+from swarm import keys, protocol, scheduling, session_wait, transport, wire
 from swarm.config import MAX_ROBOTS, agent_config
 from swarm.config_agent import AgentConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging
@@ -138,8 +138,6 @@ def run(
     """Run robot `robot_id`'s agent until SIGINT/SIGTERM, the launcher's death, or the server's
     silence: no first sensor message within `start_timeout_s`, or none for `sensor_timeout_s`
     after it (then it says so in one line and exits with 1)."""
-    agent = Agent(robot_id, cfg)
-    telemetry = Telemetry(agent)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -149,12 +147,19 @@ def run(
     if fifo is not None:
         log.error("swarm-agent %d: agent.rt_priority=%d not applied: %s", robot_id, cfg.rt_priority, fifo)
     policy = scheduling.current_policy()
-    session = (
-        transport.open_from_file(zenoh_config)
+    # a server not up yet is waited for, visibly, up to agent.start_timeout_s (swarm/session_wait.py)
+    session = session_wait.open_waiting(
+        (lambda: zenoh.Config.from_file(str(zenoh_config)))
         if zenoh_config is not None
-        else transport.open_session(connect=connect)
+        else (lambda: transport.config(connect=connect)),
+        who=f"swarm-agent {robot_id}",
+        timeout_s=cfg.start_timeout_s,
+        stop=stop.is_set,
+        credentials=zenoh_config,
     )
     with session:
+        agent = Agent(robot_id, cfg)  # built once the server answers (the wait says so at once)
+        telemetry = Telemetry(agent)
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         reports = transport.report_publisher(session, keys.telemetry(world, robot_id))
         responder = Responder(agent, pub, telemetry, reports)
