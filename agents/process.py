@@ -32,7 +32,7 @@ from agents.telemetry import Telemetry
 from swarm import keys, protocol, scheduling, session_wait, transport, wire
 from swarm.config import MAX_ROBOTS, agent_config
 from swarm.config_agent import AgentConfig
-from swarm.errors import UsageError, one_line_errors, setup_logging
+from swarm.errors import UsageError, one_line_errors, setup_logging, write_failure
 
 log = logging.getLogger("swarm.agent")
 
@@ -197,8 +197,11 @@ def run(
         | responder.loop_cpu()
     )
     if stats_path is not None:
-        stats_path.parent.mkdir(parents=True, exist_ok=True)
-        stats_path.write_text(json.dumps(stats, indent=2))
+        try:
+            stats_path.parent.mkdir(parents=True, exist_ok=True)
+            stats_path.write_text(json.dumps(stats, indent=2))
+        except OSError as exc:  # a full disk: said in one line; the run's record has the rest
+            log.error("swarm-agent %d: error: %s", robot_id, write_failure(exc, stats_path))
     return code
 
 

@@ -80,10 +80,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  FAILED {f['who']}: {f['what']} ({when})")
         print("  the checks above are on what was recorded, and incomplete")
     verdict = "passed" if summary["passed"] else "FAILED"
-    print(
-        f"swarm: {summary['scenario']} with {counted(summary['robots'], 'robot')} {verdict}; "
+    where = (
         f"summary in {out / 'summary.json'}"
+        if summary.get("summary_written", True)
+        else "the summary could not be written: the lines above are its essentials"
     )
+    print(f"swarm: {summary['scenario']} with {counted(summary['robots'], 'robot')} {verdict}; {where}")
     return 0 if summary["passed"] else 1
 
 

@@ -36,7 +36,7 @@ from physics_server.simulation import Simulation
 from swarm import keys, protocol, scheduling, telemetry_codec, transport, wire
 from swarm import record_format as fmt
 from swarm.config import SwarmConfig
-from swarm.errors import UsageError, one_line_errors, setup_logging
+from swarm.errors import UsageError, one_line_errors, setup_logging, write_failure
 
 log = logging.getLogger("swarm.server")
 
@@ -82,7 +82,10 @@ def serve(
         if live is not None:
             live.stop()
         if writer is not None:
-            writer.close()  # a no-op after a clean end
+            try:
+                writer.close()  # a no-op after a clean end
+            except Exception:  # a write that failed already said so, in one line (`_serve`)
+                writer.closed = True
 
 
 def _serve(
@@ -115,6 +118,7 @@ def _serve(
     telemetry_q: queue.Queue[tuple[int, bytes]] = queue.Queue(maxsize=INBOX_LIMIT)
     contexts = [-1] * sim.n  # each robot's context as its telemetry last said (for monitors)
     deferred = lockstep.Deferred(writer) if writer is not None else None
+    wrote_ok = True  # the record is being written (False once a write failed: `record_failed`)
     if deferred is not None:
         sim.attach(deferred)
     session = (
@@ -165,6 +169,20 @@ def _serve(
                 subs.append(
                     session.declare_subscriber(key, direct(functools.partial(enqueue, telemetry_q, robot=i)))
                 )
+
+        def record_failed(exc: Exception) -> str:
+            """The record could not be written: every active robot braked, one line, the raw
+            error after it in this log; returns the run's failure."""
+            path = writer.path if writer is not None else "the record"
+            what = write_failure(exc, path) + "; every robot braked, the run ends"
+            for i in range(n):
+                if not sim.guards.stopped[i]:
+                    sim.stop(i, "the record could not be written")
+            log.error(f"swarm-server: error at t={sim.time:.3f} s: {what}")
+            log.info(f"swarm-server: (the writer said: {type(exc).__name__}: {exc})")
+            nonlocal wrote_ok
+            wrote_ok = False
+            return what
 
         def write_record() -> None:
             """What the spine and the agents' telemetry produced since the last call."""
@@ -279,7 +297,11 @@ def _serve(
                             sensor_pubs[i].put(offer[i])
                     inbox.sent[sim.tick] = time.perf_counter()
                 first = False
-                write_record()  # while the agents compute
+                try:
+                    write_record()  # while the agents compute
+                except Exception as exc:  # a full disk, say: brake every robot and end, in one line
+                    failure = record_failed(exc)
+                    break
                 t1 = time.perf_counter()
                 with inbox.lock:
                     waiting = bool(sim.waiting_for.any())  # no active robot: nothing to wait for
@@ -319,10 +341,11 @@ def _serve(
         for s in subs:
             s.undeclare()
         describer.undeclare()
-        try:
-            write_record()
-        except Exception as exc:
-            log.error(f"swarm-server: error writing the record: {type(exc).__name__}: {exc}")
+        if wrote_ok:
+            try:
+                write_record()
+            except Exception as exc:
+                failure = failure or record_failed(exc)
     stats = sim.stats() | {
         "wall_time_s": wall,
         "loop_cpu_s": loop_cpu,  # user + sys of every thread over the stepping loop (`ticks`)
@@ -337,10 +360,17 @@ def _serve(
         "failure": failure,
     }
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
-    if writer is not None:
-        writer.close(stats, sim.time)
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            (out_dir / "server.json").write_text(json.dumps(stats, indent=2))
+        except OSError as exc:
+            log.error(f"swarm-server: error: {write_failure(exc, out_dir / 'server.json')}")
+    if writer is not None and wrote_ok:
+        try:
+            writer.close(stats, sim.time)
+        except Exception as exc:  # what reached the disk stays readable to its last chunk
+            log.error(f"swarm-server: error: {write_failure(exc, writer.path)}")
+            log.info(f"swarm-server: (the writer said: {type(exc).__name__}: {exc})")
     stopped_robots: list[int] = stats["stopped_robots"]  # type: ignore[assignment]
     n_stopped = len(stopped_robots)
     log.info(

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 from swarm.config_tables import ConfigError
 from swarm.robot_description import DescriptionNotFound
@@ -60,3 +62,21 @@ def one_line_errors(
 def setup_logging(level: int = logging.INFO) -> None:
     """Log lines as plain messages on stderr, as a terminal user reads them."""
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
+
+
+def write_failure(exc: BaseException, path: Path | str) -> str:
+    """One line for a file that could not be written: which file, and why in words (issue 27).
+    An OSError says why itself ("no space left on device"); a library's wrapped I/O error (the
+    record's MCAP writer) does not, so a full disk is told from the free space left."""
+    if isinstance(exc, OSError) and exc.strerror:
+        reason = exc.strerror[0].lower() + exc.strerror[1:]
+    else:
+        try:
+            free = shutil.disk_usage(Path(path).parent).free
+        except OSError:
+            free = None
+        reason = "no space left on device" if free is not None and free < FULL_BELOW else "the write failed"
+    return f"cannot write {path}: {reason}"
+
+
+FULL_BELOW = 1 << 20  # bytes: a filesystem with less free is taken as full (`write_failure`)

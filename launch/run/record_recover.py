@@ -87,6 +87,16 @@ def recover(path: Path) -> Recovered | None:
         return None
     original = src.with_name(src.name.removesuffix(".mcap") + CUT_SUFFIX)
     tmp = src.with_name(src.name + ".recovering")
+    try:
+        return _rewrite(src, original, tmp)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # nothing half-written is left beside the record
+        raise
+
+
+def _rewrite(src: Path, original: Path, tmp: Path) -> Recovered:
+    """`recover`'s work: `src` rewritten into `tmp`, then `src` kept as `original` and `tmp` put
+    in its place."""
     counts: dict[str, int] = {}
     last, reason = 0, "the file ends where it was cut"
     schemas: dict[int, int] = {}  # the original's ids → the new file's

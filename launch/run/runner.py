@@ -27,7 +27,7 @@ from launch.run.text import counted
 from launch.scenarios.scenario import Scenario, Variant
 from swarm import record_format as fmt
 from swarm.config import CONTROL_PERIOD_S
-from swarm.errors import LaunchError
+from swarm.errors import LaunchError, write_failure
 
 log = logging.getLogger("swarm")
 
@@ -95,7 +95,11 @@ def load_run(
     cut = False  # the record was cut short (a killed server): made whole first (record_recover)
     try:
         if (out / fmt.RECORD_FILE).is_file() and not is_complete(out / fmt.RECORD_FILE):
-            cut = recover(out) is not None
+            try:
+                cut = recover(out) is not None
+            except OSError as exc:  # no room for the rewrite: the cut file is read as it is
+                cut = True
+                log.error(f"swarm: {write_failure(exc, out / fmt.RECORD_FILE)} (its recovery); read as it is")
         rec: Record | None = read_record(out)
     except RecordError as exc:
         rec = None
@@ -104,15 +108,21 @@ def load_run(
     sim_t = float(traj["t"][-1]) if len(traj.get("t", ())) else 0.0
     events = rec.messages.get(fmt.EVENTS, []) if rec is not None else []
     server_json = out / "server.json"
-    if server_json.is_file():
-        server = json.loads(server_json.read_text())
-    else:
+    try:
+        server = json.loads(server_json.read_text()) if server_json.is_file() else None
+    except ValueError:  # written in part (a full disk): as if the server wrote none
+        server = None
+        failure = failure or {"who": "server", "what": _last_error(out) or f"{server_json} is cut short"}
+    if server is None:
         server = _server_from_record(events, scn, sim_t, wall)
         failure = failure or {"who": "server", "what": "the server wrote no counters (it was killed?)"}
     agents = []
     for i in range(n):
         stats = out / "agents" / f"agent{i}.stats.json"
-        a = json.loads(stats.read_text()) if stats.is_file() else {"id": i, "lost": True}
+        try:
+            a = json.loads(stats.read_text()) if stats.is_file() else {"id": i, "lost": True}
+        except ValueError:  # written in part (a full disk): as if it wrote none
+            a = {"id": i, "lost": True}
         a["switches"] = fmt.switches(events, i)
         a["logs"] = fmt.agent_logs(rec.messages.get(fmt.robot_agent(i), []) if rec is not None else [])
         agents.append(a)
@@ -129,6 +139,19 @@ def load_run(
             "sim_t": sim_t,
         }
     return Run(name, scn, traj, server, agents, failure=failure, complete=complete)
+
+
+def _last_error(out: Path) -> str | None:
+    """The server's last error line in its log (DIR/logs/server.log), without its prefix: what
+    it said when it could not write its counters."""
+    try:
+        lines = (out / "logs" / "server.log").read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        if line.startswith("swarm-server: error at t="):
+            return line.split(": ", 2)[-1]
+    return None
 
 
 def _server_from_record(
@@ -268,7 +291,12 @@ def run_scenario(
             for r in runs
         ],
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    try:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    except OSError as exc:  # the caller prints the summary's essentials on the terminal anyway
+        log.error(f"swarm: error: {write_failure(exc, out / 'summary.json')}")
+        (out / "summary.json").unlink(missing_ok=True)  # no half-written file in its place
+        summary["summary_written"] = False
     return summary
 
 
