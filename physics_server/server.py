@@ -234,6 +234,8 @@ def _serve(
         def router_gone() -> bool:
             return via_router and not session.info.routers_zid()
 
+        gc.collect()
+        gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
         # Ready: offer tick 0 until every agent has answered it (and the script has arrived).
         sim.realtime = False  # in lockstep until the warm-up ends (below)
         t_ready = time.monotonic()
@@ -264,8 +266,6 @@ def _serve(
         if stop.is_set():
             return 0
         log.info(f"swarm-server: ready, {n} agents answering")
-        gc.collect()
-        gc.freeze()  # start-up objects leave the collector's view: shorter pauses in the loop
         ticks = None if duration is None else round(duration / sim.world.model.opt.timestep)
         dt = sim.world.model.opt.timestep
         realtime = False  # real time starts after a short lockstep warm-up (every path hot)

@@ -309,6 +309,7 @@ def test_interrupted_run_stops_everything_and_keeps_the_data(started, tmp_path, 
     p = started.swarm("run", "fig2", "--out", str(out), out=out)
     wait_for(lambda: any(" ready (" in ln for ln in p.lines) or p.poll() is not None, 120, "the run to start")
     pids = read_pids(out)
+    time.sleep(0.5)  # into the run, so that some ticks were stepped (a busy machine may lag)
     p.send_signal(sig)
     assert p.wait(60) == 1  # a run cut short: it failed, and says so in its summary
     text = "".join(p.lines)
