@@ -153,3 +153,20 @@ def passed(summary: dict) -> dict:
     failed = [c for c in summary["checks"] if not c["passed"]]
     assert summary["passed"] and not failed, failed
     return summary
+
+
+class Tee:
+    """A record sink that hands every sample and event to each of the sinks it was given, by
+    name (`Tee(new=writer, old=reference)`; each stays reachable as an attribute)."""
+
+    def __init__(self, **sinks):
+        self.sinks = list(sinks.values())
+        self.__dict__.update(sinks)
+
+    def sample(self, s) -> None:
+        for sink in self.sinks:
+            sink.sample(s)
+
+    def event(self, e) -> None:
+        for sink in self.sinks:
+            sink.event(e)

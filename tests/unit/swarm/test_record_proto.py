@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import Tee
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.decoder import DecoderFactory
 from mcap.reader import make_reader
@@ -229,21 +230,6 @@ def test_a_json_field_of_another_kind_is_refused(name, msg, match):
         proto.from_json(name, msg)
 
 
-class _Tee:
-    """A sink that hands everything to the record writer and keeps it in memory too."""
-
-    def __init__(self, writer: RecordWriter):
-        self.writer, self.memory = writer, fmt.MemorySink()
-
-    def sample(self, s: fmt.Sample) -> None:
-        self.writer.sample(s)
-        self.memory.sample(s)
-
-    def event(self, e: fmt.Event) -> None:
-        self.writer.event(e)
-        self.memory.event(e)
-
-
 class _LibraryDecoders(DecoderFactory):
     """What a reader that knows nothing of this project does with a protobuf channel (the
     fallback when mcap-protobuf-support is not installed, written as it does it): the message
@@ -273,7 +259,7 @@ def test_a_record_reads_with_mcaps_own_reader_and_protobuf_as_the_writer_got_it(
     path = tmp_path / fmt.RECORD_FILE
     scn = load_scenario("carry", robots=4, duration=0.2, sets=MIXED)
     sim = Simulation(scn.config, 0)
-    tee = _Tee(RecordWriter(path, scn.config, sim.world, 0))
+    tee = Tee(writer=RecordWriter(path, scn.config, sim.world, 0), memory=fmt.MemorySink())
     sim.attach(tee)
     for _ in range(200):
         sim.step()

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import Tee
 from google.protobuf import descriptor_pb2
 from mcap.writer import Writer
 
@@ -54,21 +55,6 @@ class OldJsonRecord:
         self.f.close()
 
 
-class Both:
-    """The record writer and the old JSON record, given the same run."""
-
-    def __init__(self, new: RecordWriter, old: OldJsonRecord):
-        self.new, self.old = new, old
-
-    def sample(self, s: fmt.Sample) -> None:
-        self.new.sample(s)
-        self.old.sample(s)
-
-    def event(self, e: fmt.Event) -> None:
-        self.new.event(e)
-        self.old.event(e)
-
-
 @pytest.fixture(scope="module")
 def records(tmp_path_factory):
     """One 0.3 s hold of 2 robots (a stop injected), written both ways: (protobuf, old JSON)."""
@@ -76,8 +62,9 @@ def records(tmp_path_factory):
     sets = ["server.inject_stop_robot=1", "server.inject_stop_at_s=0.2"]
     scn = load_scenario("hold", robots=2, duration=0.3, sets=sets)
     sim = Simulation(scn.config, 0)
-    both = Both(
-        RecordWriter(folder / "new.mcap", scn.config, sim.world, 0), OldJsonRecord(folder / "old.mcap")
+    both = Tee(
+        new=RecordWriter(folder / "new.mcap", scn.config, sim.world, 0),
+        old=OldJsonRecord(folder / "old.mcap"),
     )
     sim.attach(both)
     for i in range(2):
