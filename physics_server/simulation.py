@@ -4,6 +4,10 @@ Transport-free, so the same code runs under Zenoh (`server.py`) and in-process (
 Per tick k: `sensor_messages()` (every robot's, read in one pass), `command(i, payload)` for
 each answer (checked and held), `step()` (every held command limited and applied at once, then
 `mj_step`).
+
+One file because command intake, stepping and the counters read and write the same per-robot
+arrays every tick; what separates cleanly already lives apart (`LeaveJoin`, `CommandWindow`,
+`Guards`, the team limiter).
 """
 
 from __future__ import annotations

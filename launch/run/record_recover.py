@@ -2,7 +2,7 @@
 after a child's death.
 
 A server killed mid-run leaves `record.mcap` without its summary and footer, its last chunk
-torn. mcap's stream reader reads such a file up to the torn chunk (NOTES §10), but the library's
+torn. mcap's stream reader reads such a file up to the torn chunk (docs/record.md), but the library's
 documented reader, `make_reader(f).iter_messages()`, reads the summary first and fails at once
 (`RecordLengthLimitExceeded`), and so does any tool built on it. Recovery is the MCAP format's own
 answer (its CLI's `mcap recover`): read every complete record in order and write them again into
