@@ -63,6 +63,7 @@ class CommandWindow:
         self.seq = [-1] * n  # the seq of the command held for this step (valid where received)
         self.applied = [-1] * n  # the newest seq applied
         self.early: list[tuple[Command, Any] | None] = [None] * n  # (message, source)
+        self.skipped = 0  # lockstep: answers to a tick due that never came (`arrival`)
         self._early_any = False
         # columns: age 0 … max_age, then held (no command young enough)
         self.ages = [[0] * (max_age + 2) for _ in range(n)]
@@ -82,7 +83,16 @@ class CommandWindow:
                 return Arrival.DUPLICATE if received else Arrival.DUE
             if seq > due:  # L = 1: the tick just published
                 held = self.early[i]
-                return Arrival.DUPLICATE if held is not None and held[0].seq == seq else Arrival.EARLY
+                if held is not None and held[0].seq == seq:
+                    return Arrival.DUPLICATE
+                if not received:
+                    # an agent answers in order: an answer to this tick before the one due means
+                    # the due tick's reading never reached it (replaced, or lost); its timing
+                    # starts again here, as after a reset, and the answer is due now
+                    self.restart(i, tick)
+                    self.skipped += 1
+                    return Arrival.DUE
+                return Arrival.EARLY
             return Arrival.LATE if seq == due - 1 else Arrival.STALE
         if seq > tick - self.latency:
             held = self.early[i]

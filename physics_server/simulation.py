@@ -87,7 +87,6 @@ class Simulation(LeaveJoin):
         self.grasped_again = np.zeros(self.n, int)  # and closed again (helpers that joined)
         self.late = 0
         self.duplicates = 0
-        self.skipped = 0  # lockstep: robots whose agent never answered a tick due (`command`)
         self.arrived = -1  # the seq of the last command decoded
         self.ignored_while_stopped = 0
         self.rejected: Counter[str] = Counter()
@@ -141,6 +140,11 @@ class Simulation(LeaveJoin):
             for i in range(self.n)
         ]
 
+    @property
+    def skipped(self) -> int:
+        """Lockstep: answers to a tick due that never came (an agent that skipped a reading)."""
+        return self.window.skipped
+
     def command(self, i: int, payload: bytes, source: Any = None) -> bool:
         """Take robot i's command if it may act at this step, hold it for the next if it is
         early (`CommandWindow`), count and drop it otherwise; True if it was accepted. A command
@@ -167,12 +171,6 @@ class Simulation(LeaveJoin):
             return False
         self.arrived = msg.seq  # the tick the last decoded command answers (the timing's)
         arrival = self.window.arrival(i, msg.seq, self.tick, bool(self.received[i]), self.realtime)
-        if arrival is Arrival.EARLY and not self.realtime and not self.received[i]:
-            # an agent answers in order: an answer to this tick before the one due means the due
-            # tick's reading never reached it (replaced, or lost); its timing starts again here
-            self.window.restart(i, self.tick)
-            self.skipped += 1
-            arrival = Arrival.DUE
         if arrival is Arrival.DUPLICATE:  # a repeat answer (a re-offered tick)
             self.duplicates += 1
             return False
@@ -489,7 +487,7 @@ class Simulation(LeaveJoin):
                 "late_commands": self.late,
                 "duplicate_commands": self.duplicates,
                 "command_ages": self.window.histogram(),
-                "skipped_ticks": self.skipped,
+                "skipped_ticks": self.window.skipped,
                 "ignored_while_stopped": self.ignored_while_stopped,
                 "releases": self.released.tolist(),
                 "grasps": self.grasped_again.tolist(),
