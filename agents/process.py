@@ -33,6 +33,7 @@ from swarm import keys, protocol, scheduling, session_wait, transport, wire
 from swarm.config import MAX_ROBOTS, agent_config
 from swarm.config_agent import AgentConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging, write_failure
+from swarm.json_file import read_json
 
 log = logging.getLogger("swarm.agent")
 
@@ -287,13 +288,11 @@ def read_config(path: Path | None, sets: list[str]) -> tuple[AgentConfig, str]:
     table: Any = {}
     world = keys.DEFAULT_WORLD
     if path is not None:
+        c = read_json(path, "agent config")
         try:
-            c = json.loads(path.read_text())
             table, world = c["agent"], c["world"]
-        except FileNotFoundError:
-            raise UsageError(f"agent config {path} not found") from None
-        except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise UsageError(f"bad agent config {path}: {exc}") from None
+        except (KeyError, TypeError):
+            raise UsageError(f"agent config {path} has no [agent] table or world name") from None
     return agent_config(table, sets), world
 
 

@@ -98,17 +98,17 @@ def cmd_launch(args: argparse.Namespace) -> int:
     # --foxglove, before anything starts: a port named must be free; without one, the default
     # if it is free, else a free one
     fox = args.foxglove
-    fox_host = "127.0.0.1" if args.where is None else args.where.listen_host or args.where.host
+    host = "127.0.0.1" if args.where is None else args.where.listen_host or args.where.host
     if fox is ...:
         fox = FOXGLOVE_PORT
-        if fox == args.port or not transport.port_is_free(fox, fox_host):
-            fox = transport.free_port(fox_host)
+        if fox == args.port or not transport.port_is_free(fox, host):
+            fox = transport.free_port(host)
     elif fox is not None:
         if not 1 <= fox <= 65535:
             raise UsageError(f"--foxglove must be a port between 1 and 65535, got {fox}")
         if fox == args.port:
             raise UsageError(f"--foxglove {fox} is the world's --port too; give each its own")
-        if not transport.port_is_free(fox, fox_host):
+        if not transport.port_is_free(fox, host):
             raise UsageError(f"--foxglove: port {fox} is in use; name another, or give --foxglove alone")
     if args.view:
         from launch.viz.view import check_display
@@ -124,6 +124,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
     with RunFolder(out):
         clear_outputs(out, scn.name)
         if args.port is not None:
+            if not transport.port_is_free(args.port, host):
+                raise UsageError(
+                    f"--port {args.port}: the port is in use on {host} (another world or program holds "
+                    "it); name another, or leave --port out for a free one"
+                )
             return live(args.port)
         # the default port if no other world holds it, else a free one; two launches at once
         # may both see it free, and then the one that lost the race moves to a free port
@@ -132,7 +137,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         try:
             return live(port)
         except LaunchError as exc:
-            if "Address already in use" not in str(exc):
+            if "the port is in use" not in str(exc):
                 raise
         port = transport.free_port()
         logging.getLogger("swarm").warning(f"swarm: port {DEFAULT_PORT} was taken meanwhile; using {port}")
@@ -191,19 +196,17 @@ def _target(args: argparse.Namespace, role: str) -> Target:
     return find_target(args.connect, args.zenoh_config, args.world, role)
 
 
+def _wait(wait_s: float) -> float:
+    """A client's --wait, checked: a finite number of seconds ≥ 0."""
+    if not (math.isfinite(wait_s) and wait_s >= 0):
+        raise UsageError(f"--wait must be a number of seconds ≥ 0, got {wait_s}")
+    return wait_s
+
+
 def _send(send: Any, msg: bytes, args: argparse.Namespace, what: str, role: str) -> int:
     """One message to the server through a client's `send`; one line says where it went."""
-    _existing(args.zenoh_config, "zenoh config")
     connect, zenoh_config, world = _target(args, role)
-    try:
-        where = send(msg, world, connect, zenoh_config)
-    except UsageError as exc:
-        if zenoh_config is not None:
-            raise
-        raise UsageError(
-            f"{exc}; if its access control is on (the default), add --zenoh-config DIR/zenoh/{role}.json5 "
-            "(swarm launch prints it)"
-        ) from None
+    where = send(msg, world, connect, zenoh_config, _wait(args.wait))
     print(f"swarm: {what} sent to {where}")
     return 0
 

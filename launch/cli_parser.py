@@ -8,7 +8,14 @@ import math
 import sys
 from pathlib import Path
 
-from swarm.config import DEFAULT_ENDPOINT, DEFAULT_PORT, DEFAULT_RAMP_S, MAX_ROBOTS, LeaderLimits
+from swarm.config import (
+    CLIENT_WAIT_S,
+    DEFAULT_ENDPOINT,
+    DEFAULT_PORT,
+    DEFAULT_RAMP_S,
+    MAX_ROBOTS,
+    LeaderLimits,
+)
 
 LIMITS = LeaderLimits()
 MAX_LINK_DELAY_MS = 100.0  # one way: past it a tick's round trip nears the server's re-offer (0.5 s)
@@ -66,6 +73,17 @@ def link_delay(text: str) -> tuple[float, float]:
     if not 0 <= j <= d <= MAX_LINK_DELAY_MS:  # NaN fails too
         raise argparse.ArgumentTypeError(f"needs 0 ≤ J ≤ D ≤ {MAX_LINK_DELAY_MS:g} ms, got {text!r}")
     return d, j
+
+
+def wait_arg(p: argparse.ArgumentParser) -> None:
+    """A client's bounded wait for its server (swarm/session_wait.py)."""
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=CLIENT_WAIT_S,
+        metavar="S",
+        help=f"s to wait for the server, saying so, before giving up (default {CLIENT_WAIT_S:g})",
+    )
 
 
 def _access_args(p: argparse.ArgumentParser) -> None:
@@ -184,6 +202,7 @@ def parser() -> argparse.ArgumentParser:
     rel = lsub.add_parser("release")
     rel.add_argument("--ramp", type=float, default=DEFAULT_RAMP_S)
     for q in (push, rel):
+        wait_arg(q)
         q.add_argument("--connect", default=None, help=f"server endpoint (default {DEFAULT_ENDPOINT})")
         q.add_argument(
             "--zenoh-config",
@@ -212,6 +231,7 @@ def parser() -> argparse.ArgumentParser:
         op = rbsub.add_parser(action, help=what)
         op.add_argument("robot", type=int, metavar="I", help=f"the robot's id (0 to {MAX_ROBOTS - 1})")
         op.add_argument("--world", default="default")
+        wait_arg(op)
         op.add_argument("--connect", default=None, help=f"server endpoint (default {DEFAULT_ENDPOINT})")
         op.add_argument(
             "--zenoh-config",

@@ -33,10 +33,11 @@ from physics_server.foxglove_live import LiveServer, parse_address
 from physics_server.leader import ERROR_LINES
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
-from swarm import keys, protocol, scheduling, telemetry_codec, transport, wire
+from swarm import keys, protocol, scheduling, session_wait, telemetry_codec, transport, wire
 from swarm import record_format as fmt
 from swarm.config import SwarmConfig
 from swarm.errors import UsageError, one_line_errors, setup_logging, write_failure
+from swarm.json_file import read_json
 
 log = logging.getLogger("swarm.server")
 
@@ -121,14 +122,22 @@ def _serve(
     wrote_ok = True  # the record is being written (False once a write failed: `record_failed`)
     if deferred is not None:
         sim.attach(deferred)
-    session = (
-        transport.open_from_file(zenoh_config)
-        if zenoh_config is not None
-        else transport.open_session(listen=listen)
-    )
     # a client of a separate router must notice the router leaving; a session that is the
     # router itself (the server enforcing access control) has none to lose
     via_router = zenoh_config is not None and transport.config_mode(zenoh_config) == "client"
+    if via_router:  # the router not up yet is waited for, visibly (swarm/session_wait.py)
+        assert zenoh_config is not None
+        session = session_wait.open_waiting(
+            lambda: transport.read_config_file(zenoh_config),
+            who="swarm-server",
+            timeout_s=scfg.ready_timeout_s,
+            stop=stop.is_set,
+            credentials=zenoh_config,
+        )
+    elif zenoh_config is not None:
+        session = transport.open_from_file(zenoh_config)
+    else:
+        session = transport.open_session(listen=listen)
     with session:
         sensor_pubs = [transport.fast_publisher(session, keys.sensors(world, i)) for i in range(n)]
         state_pub = session.declare_publisher(keys.world_state(world))
@@ -334,8 +343,9 @@ def _serve(
                     log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}; ending the run")
                     break
         except Exception as exc:  # keep what was recorded, report in one line, exit non-zero
-            failure = f"{type(exc).__name__}: {exc}"
+            failure = f"an internal error stopped the loop ({exc or 'no message'}; a bug: please report it)"
             log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}")
+            log.info(f"swarm-server: (the error was {type(exc).__name__}: {exc})")
         wall = time.perf_counter() - wall0
         loop_cpu = time.process_time() - cpu0
         for s in subs:
@@ -417,11 +427,7 @@ def _foxglove_address(text: str) -> tuple[str, int]:
 
 def read_config(path: Path) -> SwarmConfig:
     """A resolved configuration from a JSON file of `SwarmConfig` tables."""
-    try:
-        tables = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise UsageError(f"cannot read config {path}: {exc}") from None
-    return SwarmConfig.from_tables(tables, str(path))
+    return SwarmConfig.from_tables(read_json(path, "config"), str(path))
 
 
 def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
@@ -442,11 +448,11 @@ def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None, prog: str = "swarm") -> int:
-    """The server process's entry point; returns its exit code."""
+    """The server process's entry point; returns its exit code (its errors begin "swarm-server:")."""
     setup_logging()
 
     def call() -> int:
         args = parser(prog).parse_args(argv)
         return run(read_config(args.config), args)
 
-    return one_line_errors(prog, call)
+    return one_line_errors("swarm-server", call)

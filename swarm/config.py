@@ -44,6 +44,7 @@ CONTROL_PERIOD_S = 0.001  # s: one tick, the physics step and every agent's cont
 MAX_ROBOTS = 16  # robots in one world (ids 0 … MAX_ROBOTS − 1)
 DEFAULT_PORT = 7447  # the router's (or server's) TCP port on loopback
 DEFAULT_ENDPOINT = f"tcp/127.0.0.1:{DEFAULT_PORT}"
+CLIENT_WAIT_S = 10.0  # s: how long a client (leader, operator, view) waits for its server (--wait)
 DEFAULT_RAMP_S = 0.05  # s: a leader push's default ramp (a step would trip the rate limit)
 DEFAULT_WOBBLE_PERIOD_S = 4.0
 

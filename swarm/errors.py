@@ -43,11 +43,12 @@ def one_line_errors(
     prog: str, call: Callable[[], int], usage: tuple[type[Exception], ...] = USAGE_ERRORS
 ) -> int:
     """`call()`'s exit code, with every error as one line on stderr: `usage` errors exit 2,
-    Ctrl-C 130, anything else (a launch failure, a crash) 1; SWARM_DEBUG=1 re-raises those."""
+    Ctrl-C 130, anything else (a launch failure, a crash) 1; SWARM_DEBUG=1 re-raises those. The
+    line begins with `prog`, or with the error's own `prog` where it names the piece."""
     try:
         return call()
     except usage as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        print(f"{getattr(exc, 'prog', prog)}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
@@ -55,7 +56,7 @@ def one_line_errors(
     except Exception as exc:
         if os.environ.get("SWARM_DEBUG"):
             raise
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        print(f"{getattr(exc, 'prog', prog)}: error: {exc}", file=sys.stderr)
         return 1
 
 

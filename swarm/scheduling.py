@@ -34,7 +34,7 @@ def set_fifo(priority: int) -> str | None:
     except PermissionError:
         return "not permitted (needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO allowance)"
     except OSError as exc:
-        return f"{type(exc).__name__}: {exc}"
+        return f"refused ({(exc.strerror or 'no reason given').lower()})"
     return None
 
 

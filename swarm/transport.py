@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import signal
 import socket
 import threading
@@ -19,6 +20,7 @@ import zenoh
 
 from swarm.config import DEFAULT_ENDPOINT as DEFAULT_ENDPOINT  # re-exported
 from swarm.config import DEFAULT_PORT as DEFAULT_PORT
+from swarm.errors import UsageError
 
 log = logging.getLogger("swarm.router")
 
@@ -69,10 +71,58 @@ def config(
     return conf
 
 
+class PortInUse(UsageError):
+    """A session could not listen: its port is taken (exit 2, one line)."""
+
+
+RUST_PLACE = re.compile(r"\s+at /\S+?\.rs:\d+\.?")  # " at /root/.cargo/…/unicast.rs:338."
+
+
+def plain(exc: BaseException) -> str:
+    """A Zenoh error's text without its Rust source locations, on one line."""
+    return " ".join(RUST_PLACE.sub("", str(exc)).split()).rstrip(".")
+
+
 def open_session(
     listen: Endpoints = (), connect: Endpoints = (), connect_timeout_s: float = 20.0
 ) -> zenoh.Session:
-    return zenoh.open(config(listen, connect, connect_timeout_s=connect_timeout_s))
+    return open_config(config(listen, connect, connect_timeout_s=connect_timeout_s))
+
+
+def open_config(conf: zenoh.Config, where: str = "") -> zenoh.Session:
+    """`zenoh.open(conf)`, a port already taken told in one line of ours (PortInUse)."""
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as exc:
+        text = plain(exc)
+        if "Address already in use" not in text:
+            raise
+        endpoints = json.loads(conf.get_json("listen/endpoints")) or ["its endpoint"]
+        listen = ", ".join(str(e) for e in endpoints)
+        raise PortInUse(
+            f"cannot listen on {listen}{where}: the port is in use (another world or program holds it); "
+            "choose another port"
+        ) from None
+
+
+def read_config_file(path: Path | str) -> zenoh.Config:
+    """A complete Zenoh config file (a credential, a router's), its faults told in one line:
+    missing, empty, or not JSON5 Zenoh reads (with the line and column it names)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"the Zenoh config {path} not found")
+    try:
+        return zenoh.Config.from_file(str(path))
+    except zenoh.ZError as exc:
+        text = plain(exc)
+        log.debug("%s: %s", path, text)
+        at = re.search(r"-->\s*(\d+):(\d+)|line: (\d+), column: (\d+)", text)
+        where = ""
+        if at:
+            line, col = (at.group(1), at.group(2)) if at.group(1) else (at.group(3), at.group(4))
+            where = f" at line {line}, column {col}"
+        what = "it is empty" if "Empty config" in text else f"it is not a Zenoh config{where}"
+        raise UsageError(f"cannot read the Zenoh config {path}: {what}") from None
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -127,12 +177,12 @@ def source_info(publisher: zenoh.Publisher) -> zenoh.SourceInfo:
 
 def open_from_file(path: Path | str) -> zenoh.Session:
     """A session from a complete config file (e.g. a robot's client config with credentials)."""
-    return zenoh.open(zenoh.Config.from_file(str(path)))
+    return open_config(read_config_file(path), f" (from {path})")
 
 
 def config_mode(path: Path | str) -> str:
     """The session mode ("peer", "client" or "router") a complete config file asks for."""
-    mode = json.loads(zenoh.Config.from_file(str(path)).get_json("mode"))
+    mode = json.loads(read_config_file(path).get_json("mode"))
     return str(mode)
 
 

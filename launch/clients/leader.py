@@ -56,7 +56,20 @@ def release_message(ramp: float) -> bytes:
 
 
 def send(
-    msg: bytes, world: str, connect: str | None = None, zenoh_config: Path | None = None, wait_s: float = 3.0
+    msg: bytes,
+    world: str,
+    connect: str | None = None,
+    zenoh_config: Path | None = None,
+    wait_s: float = server_client.DEFAULT_WAIT_S,
 ) -> str:
     """Put `msg` on the world's leader topic once a server listens; returns where it went."""
-    return server_client.send(keys.leader_wrench(world), msg, world, connect, zenoh_config, wait_s)
+    return server_client.send(
+        keys.leader_wrench(world),
+        msg,
+        world,
+        connect,
+        zenoh_config,
+        wait_s,
+        who="swarm leader",
+        role="leader",
+    )

@@ -24,7 +24,13 @@ def operator_message(action: str, robot: int) -> bytes:
 
 
 def send(
-    msg: bytes, world: str, connect: str | None = None, zenoh_config: Path | None = None, wait_s: float = 3.0
+    msg: bytes,
+    world: str,
+    connect: str | None = None,
+    zenoh_config: Path | None = None,
+    wait_s: float = server_client.DEFAULT_WAIT_S,
 ) -> str:
     """Put `msg` on the world's operator topic once a server listens; returns where it went."""
-    return server_client.send(keys.operator(world), msg, world, connect, zenoh_config, wait_s)
+    return server_client.send(
+        keys.operator(world), msg, world, connect, zenoh_config, wait_s, who="swarm robot", role="operator"
+    )

@@ -45,6 +45,12 @@ def endpoint(host: str, port: int) -> str:
     return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
 
 
+def _named(child: str) -> str:
+    """A child's name as a user reads it: "the physics server", "agent 2"."""
+    names = {"server": "the physics server", "router": "the Zenoh router", "relay": "the agents' relay"}
+    return names.get(child, child.replace("agent", "agent ") if child.startswith("agent") else child)
+
+
 class Swarm:
     """The set of processes of one run. Use as a context manager: everything stops on exit."""
 
@@ -133,7 +139,7 @@ class Swarm:
                 env=transport.router_env(),
             )
             if not self.router.wait_line("swarm-router: up", 60):
-                raise LaunchError(f"zenoh router did not start: {self.router.last_lines()}", "router")
+                raise LaunchError(f"the Zenoh router did not start: {self.router.reason()}", "router")
         kernels = self._compile_kernels(out)
         args = ["--config", str(out / "config.json"), "--seed", str(self.seed), "--out", str(out)]
         args += ["--expect-script", str(len(script))]
@@ -148,7 +154,7 @@ class Swarm:
             args += ["--foxglove", f"[{host}]:{self.foxglove}" if ":" in host else f"{host}:{self.foxglove}"]
         self.server = Child("server", args, out / "logs" / "server.log", module="physics_server")
         if not self.server.wait_line("swarm-server: listening", 60):
-            raise LaunchError(f"physics server did not start: {self.server.last_lines()}", "server")
+            raise LaunchError(f"the physics server did not start: {self.server.reason()}", "server")
         if self.foxglove is not None:
             self.foxglove_url = self._foxglove_url(self.server.lines)
         if kernels is not None:
@@ -196,7 +202,7 @@ class Swarm:
         self.relay = Child("relay", args, log_path, module="launch.bench.relay")
         said = "relay: listening on 127.0.0.1:"
         if not self.relay.wait_line(said, 30):
-            raise LaunchError(f"the agents' relay did not start: {self.relay.last_lines()}", "relay")
+            raise LaunchError(f"the agents' relay did not start: {self.relay.reason()}", "relay")
         line = next(ln for ln in self.relay.lines if said in ln)
         return endpoint("127.0.0.1", int(line.split(said, 1)[1].split(" ", 1)[0]))
 
@@ -249,11 +255,11 @@ class Swarm:
                 if c.name not in self.exited:
                     self.exited[c.name] = code
                     log.warning(
-                        f"swarm: {c.name} (pid {c.pid}) exited with code {code} "
-                        f"({c.last_lines(1)}); the server's watchdog stops its robot"
+                        f"swarm: {c.name} (pid {c.pid}) {c.ended()} ({c.reason()}); "
+                        "the server's watchdog stops its robot"
                     )
                 continue
-            raise LaunchError(f"{c.name} (pid {c.pid}) exited with code {code}: {c.last_lines()}", c.name)
+            raise LaunchError(f"{_named(c.name)} (pid {c.pid}) {c.ended()}: {c.reason()}", c.name)
 
     def wait_server(self, timeout: float = math.inf, on_wait: Callable[[], None] | None = None) -> int:
         """Block until the server finishes its run, watching for crashed agents meanwhile;
@@ -271,7 +277,7 @@ class Swarm:
         self.server.wait_line("swarm-server: stopped", 2)
         self._write_router_cpu()
         if code != 0 and not (self.out / "server.json").is_file():  # it wrote nothing: a crash
-            raise LaunchError(f"physics server exited with code {code}: {self.server.last_lines()}", "server")
+            raise LaunchError(f"the physics server {self.server.ended()}: {self.server.reason()}", "server")
         return code
 
     def _write_router_cpu(self) -> None:

@@ -22,6 +22,20 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec (Linu
         pass
 
 
+def exit_words(code: int | None) -> str:
+    """A process's exit code in words: a negative one is the signal that ended it."""
+    if code is None:
+        return "is still running"
+    if code >= 0:
+        return f"exited with code {code}"
+    try:
+        name = signal.Signals(-code).name
+    except ValueError:
+        name = "an unknown signal"
+    verb = "was killed" if -code == signal.SIGKILL else "was stopped"
+    return f"{verb} (signal {-code}, {name})"
+
+
 class Child:
     """One `python -m MODULE ...` process; its output goes to `log` and is watched for lines.
     `prefix` goes before the interpreter, e.g. `ip netns exec NS` to start it on another
@@ -97,6 +111,19 @@ class Child:
     def last_lines(self, k: int = 3) -> str:
         with self._cond:
             return " | ".join(self.lines[-k:])
+
+    def reason(self) -> str:
+        """Why it ended, in its own words: its last error line (without the "PROG: error: "
+        before it), else its last line, else "no output"."""
+        with self._cond:
+            errors = [ln for ln in self.lines if ": error: " in ln]
+            if errors:
+                return errors[-1].split(": error: ", 1)[1]
+            return self.lines[-1] if self.lines else "no output"
+
+    def ended(self) -> str:
+        """How it ended, in words: "exited with code 1", "was killed (signal 9, SIGKILL)"."""
+        return exit_words(self.proc.returncode)
 
     def stop(self, timeout: float = 5.0) -> int | None:
         """SIGTERM, then SIGKILL after `timeout`; returns the exit code."""

@@ -129,7 +129,8 @@ def _rewrite(src: Path, original: Path, tmp: Path) -> Recovered:
                 elif isinstance(rec, Footer):
                     break
         except (McapError, EOFError, ValueError, KeyError, struct.error) as exc:
-            reason = f"its tail is torn ({type(exc).__name__})"
+            log.debug("%s: the stream reader stopped at %s: %s", src, type(exc).__name__, exc)
+            reason = "its tail is torn"
         if started:
             w.finish()
     if not started:

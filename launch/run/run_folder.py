@@ -44,11 +44,18 @@ class RunFolder:
         self._file: IO[str] | None = None
 
     def acquire(self) -> RunFolder:
+        blocker = next((p for p in (self.path, *self.path.parents) if p.exists()), None)
+        if blocker is not None and not blocker.is_dir():
+            what = "is a file" if blocker == self.path else f"is inside {blocker}, a file"
+            raise UsageError(f"--out {self.path} {what}, not a folder: name a folder (it is made if missing)")
         try:
             self.path.mkdir(parents=True, exist_ok=True)
+            f = open(self.path / LOCK_FILE, "a+")
         except OSError as exc:
-            raise UsageError(f"cannot create the run folder {self.path}: {exc.strerror}") from None
-        f = open(self.path / LOCK_FILE, "a+")
+            why = exc.strerror.lower() if exc.strerror else "it cannot be written"
+            raise UsageError(
+                f"cannot write the run folder {self.path}: {why}; name another with --out"
+            ) from None
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

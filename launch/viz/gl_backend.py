@@ -15,6 +15,7 @@ import logging
 import os
 import subprocess
 import sys
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -59,17 +60,23 @@ def probe_backend(backend: str, timeout: float = 60.0) -> str | None:
             timeout=timeout,
             stdin=subprocess.DEVNULL,
         )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"{type(exc).__name__}: {exc}"
+    except subprocess.TimeoutExpired:
+        return f"the probe took longer than {timeout:g} s"
+    except OSError as exc:
+        return f"the probe could not start ({exc.strerror or 'failed'})"
     if p.returncode == 0:
         return None
     return one_line(p.stderr or f"exit {p.returncode}")
 
 
 def one_line(text: str, limit: int = 120) -> str:
-    """The last non-empty line of `text`, at most `limit` characters."""
+    """The last non-empty line of `text`, at most `limit` characters: cut after its first
+    sentence when longer (a library's explanation follows it)."""
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    return (lines[-1] if lines else "failed")[:limit]
+    line = lines[-1] if lines else "failed"
+    if len(line) > limit and ". " in line[:limit]:
+        line = line[: line.index(". ") + 1]
+    return line[:limit]
 
 
 def _loaded_backend() -> str | None:
@@ -92,9 +99,11 @@ def _mujoco_gl() -> str:
 
 
 def _quiet_pyopengl() -> None:
-    """PyOpenGL logs a line for each library it fails to load and for a missing accelerator;
-    the one-line error says what matters."""
+    """PyOpenGL logs a line for each library it fails to load and for a missing accelerator,
+    and pyGLFW warns with its own errors (a traceback-like pair of lines each); the one-line
+    error says what matters."""
     logging.getLogger("OpenGL").setLevel(logging.ERROR)
+    warnings.filterwarnings("ignore", module="glfw")
 
 
 def import_mujoco() -> Any:
@@ -108,7 +117,7 @@ def import_mujoco() -> Any:
         if not os.environ.get("MUJOCO_GL"):
             raise
         env = _mujoco_gl()
-        why = one_line(str(exc) or type(exc).__name__)
+        why = one_line(str(exc) or "it failed")
         raise NoHeadlessGL(f"cannot import mujoco with MUJOCO_GL={env} ({why}): {INSTALL_HINT}") from None
     return mujoco
 
@@ -137,6 +146,11 @@ def choose_backend(probe: Callable[[str], str | None] = probe_backend) -> str:
 def gl_context(backend: str, width: int, height: int) -> Any:
     """A current OpenGL context of `backend`, `width`×`height` px; NoHeadlessGL if it fails."""
     _quiet_pyopengl()
+    if backend == "glfw" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise NoHeadlessGL(
+            "MUJOCO_GL=glfw (or glx) needs a display, and DISPLAY is not set: unset MUJOCO_GL to render "
+            "headless through EGL or OSMesa"
+        )
     try:
         if backend == "egl":
             from mujoco.egl import GLContext
@@ -147,7 +161,7 @@ def gl_context(backend: str, width: int, height: int) -> Any:
         ctx = GLContext(width, height)
         ctx.make_current()
     except Exception as exc:  # a missing library raises anything from ImportError to AttributeError
-        why = one_line(str(exc) or type(exc).__name__)
+        why = one_line(str(exc) or "it failed")
         raise NoHeadlessGL(
             f"no headless OpenGL: MUJOCO_GL={backend} failed ({why}): {INSTALL_HINT}"
         ) from None

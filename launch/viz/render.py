@@ -146,7 +146,7 @@ class Renderer:
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         except Exception as exc:
             self.close()
-            why = gl.one_line(str(exc) or type(exc).__name__)
+            why = gl.one_line(str(exc) or "it failed")
             raise gl.NoHeadlessGL(
                 f"no usable OpenGL through {self.backend} ({why}): {gl.INSTALL_HINT}"
             ) from None

@@ -31,6 +31,7 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,7 +39,7 @@ import numpy as np
 
 from launch.viz.drag import DragGains, LeaderLink, SyntheticDrag, apply_synthetic, drag_wrench
 from swarm import keys, messages, protocol, wire
-from swarm.config import LeaderLimits
+from swarm.config import CLIENT_WAIT_S, LeaderLimits
 from swarm.errors import SwarmError, UsageError
 
 if TYPE_CHECKING:
@@ -136,16 +137,20 @@ def status_text(s: messages.WorldState | None, n: int, rtf: float, drag: str) ->
     return "\n".join(names), "\n".join(values)
 
 
-def _open(connect: str | None, zenoh_config: Path | None) -> Any:
-    from swarm import transport
+def _open(
+    connect: str | None, zenoh_config: Path | None, wait_s: float, stop: Callable[[], bool], role: str
+) -> Any:
+    """A session to the world's server, waited for visibly up to `wait_s` (swarm/session_wait.py)."""
+    from swarm import session_wait, transport
 
-    try:
-        if zenoh_config is not None:
-            return transport.open_from_file(zenoh_config)
-        return transport.open_session(connect=[connect or transport.DEFAULT_ENDPOINT], connect_timeout_s=5.0)
-    except Exception:
-        where = zenoh_config or connect or transport.DEFAULT_ENDPOINT
-        raise UsageError(f"no physics server reachable at {where}") from None
+    if zenoh_config is not None:
+        transport.read_config_file(zenoh_config)  # its faults first, in one line
+        make = lambda: transport.read_config_file(zenoh_config)  # noqa: E731
+    else:
+        make = lambda: transport.config(connect=[connect or transport.DEFAULT_ENDPOINT])  # noqa: E731
+    return session_wait.open_waiting(
+        make, who="swarm view", timeout_s=wait_s, stop=stop, credentials=zenoh_config, role=role
+    )
 
 
 def describe(session: Any, world: str, timeout: float = DESCRIPTION_S) -> dict[str, Any]:
@@ -200,6 +205,7 @@ def run_view(
     camera: str = "iso",
     synthetic: SyntheticDrag | None = None,
     stop: threading.Event | None = None,
+    wait_s: float = CLIENT_WAIT_S,
 ) -> int:
     """Open the window on world `world_name` and mirror it until the window closes (0), `stop`
     is set (0) or the world is gone (ViewError).
@@ -213,6 +219,7 @@ def run_view(
         camera: the initial camera, a preset of launch/viz/scene.py (iso, side, front, top).
         synthetic: a drag as if by the mouse (tests, demos).
         stop: set from another thread (a signal) to close the window.
+        wait_s: the longest wait for the server (s), saying so.
     """
     from launch.viz.scene import hand_geoms, lower_floor
     from physics_server.build import build_world
@@ -222,7 +229,7 @@ def run_view(
 
     check_display()
     stop = stop or threading.Event()
-    msession = _open(*monitor)
+    msession = _open(*monitor, wait_s, stop.is_set, "monitor")
     lsession = None
     subs: list[Any] = []
     try:
@@ -238,7 +245,7 @@ def run_view(
         subs.append(msession.declare_subscriber(keys.world_state(world_name), mirror))
         link: LeaderLink | None = None
         if leader is not None:
-            lsession = msession if leader == monitor else _open(*leader)
+            lsession = msession if leader == monitor else _open(*leader, wait_s, stop.is_set, "leader")
             pub = lsession.declare_publisher(keys.leader_wrench(world_name))
             subs.append(pub)
             deadline = time.monotonic() + MATCH_S
@@ -380,6 +387,7 @@ def _close(viewer: Any, timeout: float = 5.0) -> None:
 # --- the command ----------------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """`swarm view [--world W] [--zenoh-config FILE --leader-config FILE | --connect EP] ...`."""
+    from launch.cli_parser import wait_arg
     from launch.viz.scene import PRESETS
 
     p.add_argument("--world", default=keys.DEFAULT_WORLD, help="the world's name (default: the one running)")
@@ -391,6 +399,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="the leader's credential, DIR/zenoh/leader.json5 (else: only watch)",
     )
     p.add_argument("--watch", action="store_true", help="only watch: the mouse pushes nothing")
+    wait_arg(p)
     p.add_argument(
         "--camera", default="iso", choices=sorted(PRESETS), help="the initial camera (default iso)"
     )
@@ -430,7 +439,7 @@ def main(args: argparse.Namespace) -> int:
     """`swarm view`: every error is one line (the CLI's `one_line_errors`)."""
     from launch.run.worlds import find_target
 
-    for name in ("fps", "stiffness", "torsion", "drag_at", "drag_for"):
+    for name in ("fps", "stiffness", "torsion", "drag_at", "drag_for", "wait"):
         v = getattr(args, name)
         if not math.isfinite(v) or v < 0 or (name == "fps" and not 0 < v <= 240):
             raise UsageError(
@@ -472,6 +481,7 @@ def main(args: argparse.Namespace) -> int:
             camera=args.camera,
             synthetic=synthetic,
             stop=stop,
+            wait_s=args.wait,
         )
     except ViewError as exc:
         log.error(f"swarm view: {exc}")

@@ -59,10 +59,10 @@ def test_a_killed_server_leaves_a_record_readable_to_within_a_second_and_a_summa
     summary = json.loads((out / "summary.json").read_text())
     assert summary["passed"] is False and summary["complete"] is False
     f = summary["failure"]
-    assert f["who"] == "server" and "exited with code -9" in f["what"]
+    assert f["who"] == "server" and "was killed (signal 9, SIGKILL)" in f["what"]
     assert abs(f["sim_t"] - traj["t"][-1]) < 1e-6 and f["wall_s"] > 0
     assert summary["checks"] and all(c["incomplete"] and not c["passed"] for c in summary["checks"])
-    assert any("FAILED server: physics server exited with code -9" in ln for ln in p.lines)
+    assert any("FAILED server: the physics server was killed (signal 9, SIGKILL)" in ln for ln in p.lines)
     assert wait_dead(list(pids.values())) == []
 
 
