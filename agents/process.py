@@ -150,7 +150,7 @@ def run(
     policy = scheduling.current_policy()
     # a server not up yet is waited for, visibly, up to agent.start_timeout_s (swarm/session_wait.py)
     session = session_wait.open_waiting(
-        (lambda: zenoh.Config.from_file(str(zenoh_config)))
+        (lambda: transport.read_config_file(zenoh_config))
         if zenoh_config is not None
         else (lambda: transport.config(connect=connect)),
         who=f"swarm-agent {robot_id}",
@@ -300,8 +300,8 @@ def _main(args: argparse.Namespace) -> int:
     cfg, world = read_config(args.config, args.sets)
     if not 0 <= args.id < MAX_ROBOTS:
         raise UsageError(f"--id must be between 0 and {MAX_ROBOTS - 1}, got {args.id}")
-    if args.zenoh_config is not None and not args.zenoh_config.is_file():
-        raise UsageError(f"zenoh config {args.zenoh_config} not found")
+    if args.zenoh_config is not None:
+        transport.read_config_file(args.zenoh_config)  # missing or unreadable: one line, exit 2
     transport.use_endpoint_runtime()
     return run(
         args.id,

@@ -172,11 +172,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 def _recovered(r: Any) -> None:
     """One line for a record just recovered (`launch.run.record_recover.Recovered`), if any."""
     if r is not None:
-        print(
-            f"swarm: {r.path} was cut short ({r.reason}): rewritten whole with "
-            f"{sum(r.messages.values())} messages up to t={r.last_time_s:.3f} s; the original is "
-            f"kept as {r.original}"
-        )
+        print(r.line())
 
 
 def cmd_record(args: argparse.Namespace) -> int:

@@ -130,6 +130,7 @@ def _serve(
         session = session_wait.open_waiting(
             lambda: transport.read_config_file(zenoh_config),
             who="swarm-server",
+            peer="the router",
             timeout_s=scfg.ready_timeout_s,
             stop=stop.is_set,
             credentials=zenoh_config,
@@ -432,8 +433,8 @@ def read_config(path: Path) -> SwarmConfig:
 
 def run(cfg: SwarmConfig, args: argparse.Namespace) -> int:
     """Serve `cfg` with the process options in `args` (as `parser()` gives them)."""
-    if args.zenoh_config is not None and not args.zenoh_config.is_file():
-        raise UsageError(f"zenoh config {args.zenoh_config} not found")
+    if args.zenoh_config is not None:
+        transport.read_config_file(args.zenoh_config)  # missing or unreadable: one line, exit 2
     transport.use_endpoint_runtime()
     return serve(
         cfg,

@@ -40,7 +40,7 @@ PROBE_S = 0.2  # s: the TCP connect that tells a listener from nobody
 
 class ServerUnreachable(LaunchError):
     """Nobody answered at the endpoint within the wait (exit 1, one line). Its line begins with
-    the piece's name (`prog`), not the command's: "swarm-agent 0: error: no server answered …"."""
+    the piece's name (`prog`), not the command's: "swarm-agent 0: error: nobody answered at …"."""
 
     def __init__(self, message: str, who: str):
         super().__init__(message, who)
@@ -84,6 +84,7 @@ def open_waiting(
     credentials: Path | None = None,
     note_every_s: float = NOTE_EVERY_S,
     role: str = "",
+    peer: str = "the server",
 ) -> zenoh.Session:
     """Open a client session, retrying until `timeout_s` while nobody answers.
 
@@ -95,6 +96,7 @@ def open_waiting(
         credentials: the config file holding the piece's credentials, named in the last line.
         note_every_s: s between the reminders.
         role: the credential a piece without one should give ("leader": DIR/zenoh/leader.json5).
+        peer: what the piece waits for, in its lines ("the server", "the router").
 
     Raises:
         ServerUnreachable: nobody answered within `timeout_s` (one line, what to check).
@@ -130,18 +132,18 @@ def open_waiting(
                 check = "if its access control is on (the default), give --zenoh-config " + (
                     f"DIR/zenoh/{role}.json5" if role else "with the run's credential for this piece"
                 )
-            raise SessionRefused(f"the server at {where} refused the session: {check}", who)
+            raise SessionRefused(f"{peer} at {where} refused the session: {check}", who)
         now = time.monotonic()
         if first_note is None:
             first_note = last_note = now
-            log.info(f"{who}: waiting for the server at {where} … (up to {timeout_s:g} s; Ctrl-C to stop)")
+            log.info(f"{who}: waiting for {peer} at {where} … (up to {timeout_s:g} s; Ctrl-C to stop)")
         elif now - last_note >= note_every_s:
             last_note = now
-            log.info(f"{who}: still waiting for the server at {where} ({now - t0:.0f} s of {timeout_s:g} s)")
+            log.info(f"{who}: still waiting for {peer} at {where} ({now - t0:.0f} s of {timeout_s:g} s)")
         if now - t0 >= timeout_s:
             check = f", and the credentials in {credentials}" if credentials is not None else ""
             raise ServerUnreachable(
-                f"no server answered at {where} within {timeout_s:g} s; check that the server "
+                f"nobody answered at {where} within {timeout_s:g} s; check that {peer} "
                 f"is running, its address and port{check}",
                 who,
             )

@@ -12,9 +12,12 @@ import pinocchio as pin
 
 from launch.run.launcher import Placement, Swarm
 from launch.run.processes import Child
+from launch.run.record import RecordError
 from launch.run.text import counted
 from launch.scenarios.scenario import Scenario
 from swarm import keys, messages, protocol, wire
+from swarm import record_format as fmt
+from swarm.errors import LaunchError, write_failure
 
 FOXGLOVE_PORT = 8765  # `swarm launch --foxglove`'s default: the Foxglove app's own default
 
@@ -88,6 +91,32 @@ def launch_live(
     With `foxglove` (a port), the server also serves the record's channels live to Foxglove;
     with `view`, a `swarm view` window opens on it (its own process, stopped first)."""
     swarm = Swarm(scn, out, seed=seed, duration=None, port=port, acl=acl, where=where, foxglove=foxglove)
+    try:
+        return _live(swarm, out, acl, view)
+    except LaunchError:
+        print(flush=True)  # off the status line
+        if swarm.running:  # a child died mid-run: its record is made whole before the line
+            _recover(out)
+        raise
+
+
+def _recover(out: Path) -> None:
+    """The run's record rewritten whole if a killed server cut it short (one line says so)."""
+    from launch.run.record_recover import is_complete, recover
+
+    path = out / fmt.RECORD_FILE
+    try:
+        if path.is_file() and not is_complete(path):
+            r = recover(out)
+            if r is not None:
+                print(r.line(), flush=True)
+    except (OSError, RecordError) as exc:
+        why = write_failure(exc, path) if isinstance(exc, OSError) else str(exc)
+        print(f"swarm: the cut-short record could not be recovered: {why}", flush=True)
+
+
+def _live(swarm: Swarm, out: Path, acl: bool, view: bool) -> int:
+    """`launch_live`'s loop, the world started by `with swarm`."""
     with swarm:
         status = Status()
         sub = swarm.session.declare_subscriber(keys.world_state(swarm.world), status)

@@ -52,6 +52,14 @@ class Recovered(NamedTuple):
     last_time_s: float
     reason: str
 
+    def line(self) -> str:
+        """The one line that tells a user what was done."""
+        return (
+            f"swarm: {self.path} was cut short ({self.reason}): rewritten whole with "
+            f"{sum(self.messages.values())} messages up to t={self.last_time_s:.3f} s; the original is "
+            f"kept as {self.original}"
+        )
+
 
 def record_path(path: Path) -> Path:
     """The record file of `path` (a record, or a run folder holding one)."""
@@ -139,8 +147,5 @@ def _rewrite(src: Path, original: Path, tmp: Path) -> Recovered:
     os.replace(src, original)
     os.replace(tmp, src)
     result = Recovered(src, original, counts, last / 1e9, reason)
-    log.info(
-        f"swarm: recovered {src}: {sum(counts.values())} messages up to t={result.last_time_s:.3f} s "
-        f"({reason}; the cut-short original kept as {original.name})"
-    )
+    log.debug(result.line())  # the callers say it, each in its place
     return result

@@ -96,7 +96,10 @@ def load_run(
     try:
         if (out / fmt.RECORD_FILE).is_file() and not is_complete(out / fmt.RECORD_FILE):
             try:
-                cut = recover(out) is not None
+                r = recover(out)
+                cut = r is not None
+                if r is not None:
+                    log.info(r.line())
             except OSError as exc:  # no room for the rewrite: the cut file is read as it is
                 cut = True
                 log.error(f"swarm: {write_failure(exc, out / fmt.RECORD_FILE)} (its recovery); read as it is")

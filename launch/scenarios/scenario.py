@@ -175,7 +175,8 @@ def load_scenario(
     try:
         table = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path.name}: invalid TOML ({exc})") from None
+        why = str(exc)
+        raise ConfigError(f"{path} is not valid TOML: {why[:1].lower()}{why[1:]}") from None
     variants = _variants(table.pop("variants", []), path.name)
     leader = table.get("leader")
     script = leader.pop("script", []) if isinstance(leader, dict) else []

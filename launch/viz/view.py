@@ -445,9 +445,11 @@ def main(args: argparse.Namespace) -> int:
             raise UsageError(
                 f"--{name.replace('_', '-')} must be a finite number ≥ 0 (fps: in (0, 240]), got {v}"
             )
-    for path, what in ((args.zenoh_config, "--zenoh-config"), (args.leader_config, "--leader-config")):
-        if path is not None and not path.is_file():
-            raise UsageError(f"{what} {path} not found")
+    from swarm.transport import read_config_file
+
+    for path in (args.zenoh_config, args.leader_config):
+        if path is not None:
+            read_config_file(path)  # missing or unreadable: one line, exit 2
     check_display()
     mon = find_target(args.connect, args.zenoh_config, args.world, "monitor")
     leader: tuple[str | None, Path | None] | None = None

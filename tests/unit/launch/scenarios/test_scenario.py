@@ -190,7 +190,7 @@ def test_scenario_file_by_path(tmp_path):
         ("[bogus]\nx = 1\n", ["custom.toml", "unknown section [bogus]"]),
         ("load = 3\n", ["custom.toml", "[load] must be a table"]),
         ('[load]\nmass = "heavy"\n', ["load.mass", "heavy"]),
-        ("[load\nmass = 1\n", ["custom.toml", "invalid TOML"]),
+        ("[load\nmass = 1\n", ["custom.toml", "is not valid TOML"]),
         ("[[leader.script]]\nforce = [1.0, 0, 0]\n", ["leader.script[0]"]),
         ("[[leader.script]]\nt = 1.0\npush = 3\n", ["leader.script[0]"]),
     ],
