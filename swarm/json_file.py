@@ -38,7 +38,9 @@ def read_json(path: Path, what: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        cut = " (cut short?)" if exc.pos >= len(text.rstrip()) else ""
+        # the reader stopped at the end, or in a string that runs to the end: the file is cut short
+        at_end = exc.pos >= len(text.rstrip()) or exc.msg.startswith("Unterminated string")
+        cut = " (cut short?)" if at_end else ""
         raise BadJsonFile(
             f"{what} {path} is not valid JSON at line {exc.lineno}, column {exc.colno}{cut}"
         ) from None

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -170,3 +171,36 @@ class Tee:
     def event(self, e) -> None:
         for sink in self.sinks:
             sink.event(e)
+
+
+INTERNALS = re.compile(r"\.rs:\d|Traceback|\b[A-Z]\w*(Error|Exception)\b|Errno|ZError")
+
+
+def swarm_env(*args: str, env: dict[str, str | None] | None = None, cwd: Path = ROOT):
+    """`swarm ARGS` with `env` changed (None: removed); its exit code and its lines."""
+    e = dict(os.environ)
+    for k, v in (env or {}).items():
+        if v is None:
+            e.pop(k, None)
+        else:
+            e[k] = v
+    r = subprocess.run(
+        [sys.executable, "-m", "launch.cli", *args],
+        cwd=cwd,
+        env=e,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
+    )
+    return r.returncode, (r.stdout + r.stderr).strip().splitlines()
+
+
+def says(result, code: int, line: str) -> None:
+    """The command exited `code`, its last line is exactly `line` (a regex, full match), and
+    nothing it printed shows an internal."""
+    got, lines = result
+    assert got == code, lines
+    assert lines and re.fullmatch(line, lines[-1]), lines
+    for ln in lines:
+        assert not INTERNALS.search(ln), ln

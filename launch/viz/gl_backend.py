@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -66,7 +67,16 @@ def probe_backend(backend: str, timeout: float = 60.0) -> str | None:
         return f"the probe could not start ({exc.strerror or 'failed'})"
     if p.returncode == 0:
         return None
-    return one_line(p.stderr or f"exit {p.returncode}")
+    return in_words(one_line(p.stderr or f"exit {p.returncode}"))
+
+
+def in_words(line: str) -> str:
+    """A child's last traceback line as a user reads it: without its exception's class, and a
+    library that never loaded (PyOpenGL's half-made context) said so."""
+    text = re.sub(r"^[\w.]*(Error|Exception|Warning): ", "", line)
+    if "has no attribute" in text or not text:
+        return "its library could not be loaded"
+    return text
 
 
 def one_line(text: str, limit: int = 120) -> str:
