@@ -40,8 +40,8 @@ def one_line_error(r, *needles):
         (["agent", "--id", "0", "--config", "/nonexistent/agent0.json"], ["not found"]),
         (["agent", "--id", "0", "--set", "load.mass=3"], ["agent.*"]),
         (["agent", "--id", "99"], ["--id"]),
-        (["server", "--config", "/nonexistent/config.json"], ["cannot read config"]),
-        (["run", "hold", "--out", "/proc/no/such/dir"], ["cannot create the run folder"]),
+        (["server", "--config", "/nonexistent/config.json"], ["config /nonexistent/config.json not found"]),
+        (["run", "hold", "--out", "/proc/no/such/dir"], ["cannot write the run folder", "--out"]),
         (["run", "hold", "--set", "agent.contexts=12"], ["agent.contexts"]),
         (["run", "hold", "--set", "agent.controller=pid"], ["agent.controller"]),
         (["bench", "controller", "--scenario", "nosuch"], ["unknown scenario"]),
@@ -54,19 +54,15 @@ def test_usage_errors(args, needles):
 
 
 def test_leader_without_a_server():
-    one_line_error(
-        swarm(
-            "leader",
-            "push",
-            "--force",
-            "5",
-            "0",
-            "0",
-            "--connect",
-            f"tcp/127.0.0.1:{free_port()}",
-            timeout=60,
-        ),
-        "no physics server",
+    """It waits, saying so, for --wait s, then names the endpoint (exit 1)."""
+    port = free_port()
+    r = swarm("leader", "push", "--force", "5", "0", "0", "--connect", f"tcp/127.0.0.1:{port}", "--wait", "1")
+    lines = (r.stdout + r.stderr).strip().splitlines()
+    assert r.returncode == 1 and len(lines) == 2, lines
+    assert lines[0].startswith(f"swarm leader: waiting for the server at tcp/127.0.0.1:{port} … (up to 1 s")
+    assert lines[1] == (
+        f"swarm leader: error: nobody answered at tcp/127.0.0.1:{port} within 1 s; check that the server is "
+        "running, its address and port"
     )
 
 
@@ -75,7 +71,9 @@ def test_bad_agent_config_file(tmp_path):
     bad.write_text('{"id": 0, "world": "default", "agent": {"controller": "hold", "k_pos": "stiff"}}')
     one_line_error(swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "k_pos")
     bad.write_text("{not json")
-    one_line_error(swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "bad agent config")
+    one_line_error(
+        swarm("agent", "--id", "0", "--config", str(bad), timeout=60), "is not valid JSON at line 1"
+    )
 
 
 def test_unknown_scenario_kind(tmp_path):

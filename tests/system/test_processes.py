@@ -226,11 +226,11 @@ def test_the_leader_finds_the_one_world_running_from_this_folder(started, tmp_pa
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     r = leader(
-        elsewhere, "push", "--force", "5", "0", "0", "--duration", "0.5", "--connect", "tcp/127.0.0.1:1"
-    )
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    assert "no physics server reachable at tcp/127.0.0.1:1" in r.stderr
-    assert "if its access control is on (the default), add --zenoh-config DIR/zenoh/leader.json5" in r.stderr
+        elsewhere, "push", "--force", "5", "0", "0", "--duration", "0.5", "--connect", "tcp/127.0.0.1:1",
+        "--wait", "0.5",
+    )  # fmt: skip
+    assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 2, r.stderr
+    assert "swarm leader: error: nobody answered at tcp/127.0.0.1:1 within 0.5 s" in r.stderr
     # a second world from the same folder (its files, with the same live server): ambiguous
     twin = tmp_path / "runs" / "twin"
     twin.mkdir()

@@ -132,7 +132,8 @@ def test_the_window_draws_the_team_and_a_drag_pushes_the_load_where_it_was_dragg
     launch.send_signal(signal.SIGINT)
     assert launch.wait(60) == 0, "".join(launch.lines)
     assert dragger.wait(30) == 1
-    assert any("the world is gone" in ln for ln in dragger.lines), "".join(dragger.lines)
+    # the failure table's row for the view (README "Faults and safety"): its exact line, exit 1
+    assert "swarm view: the world is gone: no world state for 3 s\n" in dragger.lines, "".join(dragger.lines)
     assert any("pushes" in ln and "closed after" in ln for ln in dragger.lines)
     assert not wait_dead(pids.values()), "a process of the world outlived it"
     assert log_has(viewer_log, "closed after")

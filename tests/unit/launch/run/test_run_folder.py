@@ -7,6 +7,7 @@ import os
 import pytest
 
 from launch.run.run_folder import FolderInUse, RunFolder, clear_outputs
+from swarm.errors import UsageError
 
 
 def test_a_held_folder_refuses_a_second_holder_naming_the_first(tmp_path):
@@ -25,8 +26,10 @@ def test_a_held_folder_refuses_a_second_holder_naming_the_first(tmp_path):
 
 def test_a_folder_that_cannot_be_created_is_one_line(tmp_path):
     (tmp_path / "file").write_text("x")
-    with pytest.raises(Exception, match="cannot create the run folder"):
+    with pytest.raises(UsageError, match=r"is inside .*file, a file, not a folder"):
         RunFolder(tmp_path / "file" / "run").acquire()
+    with pytest.raises(UsageError, match=r"--out .*file is a file, not a folder"):
+        RunFolder(tmp_path / "file").acquire()
 
 
 def test_clear_outputs_removes_only_what_runs_write(tmp_path):
