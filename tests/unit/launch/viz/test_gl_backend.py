@@ -58,3 +58,13 @@ def test_a_backend_already_loaded_wins(monkeypatch):
     monkeypatch.delitem(gl.sys.modules, "mujoco.egl", raising=False)
     monkeypatch.setenv("MUJOCO_GL", "egl")
     assert gl.choose_backend(lambda b: "never called") == "osmesa"
+
+
+def test_a_probe_line_in_words():
+    assert gl.in_words("ImportError: Cannot initialize a EGL device display.") == (
+        "Cannot initialize a EGL device display."
+    )
+    assert gl.in_words("AttributeError: 'GLContext' object has no attribute '_context'") == (
+        "its library could not be loaded"
+    )
+    assert gl.one_line("x" * 10 + ". " + "y" * 200) == "x" * 10 + "."
