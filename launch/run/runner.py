@@ -200,7 +200,8 @@ def _evaluate(kind: str, runs: list[Run]) -> tuple[dict, list[Check]]:
     except Exception as exc:
         if all(r.complete for r in runs):
             raise
-        log.warning(f"swarm: the checks cannot be computed on what was recorded: {type(exc).__name__}: {exc}")
+        log.warning(f"swarm: the checks cannot be computed on what was recorded: {exc or 'no message'}")
+        log.debug("swarm: (the error was %s)", type(exc).__name__)
         wall = sum(r.server.get("wall_time_s", 0.0) for r in runs)
         sim = sum(r.server.get("sim_time_s", 0.0) for r in runs)
         return {"rtf": sim / wall if wall > 0 else 0.0}, [exactly("evaluable", 0, 1)]
@@ -315,7 +316,8 @@ def _team(runs: list[Run]) -> list[dict]:
     try:
         return team_report(runs)
     except Exception as exc:  # a run cut short may lack what the report needs
-        log.warning(f"swarm: no per-robot report: {type(exc).__name__}: {exc}")
+        log.warning(f"swarm: no per-robot report: {exc or 'no message'}")
+        log.debug("swarm: (the error was %s)", type(exc).__name__)
         return []
 
 
