@@ -8,8 +8,8 @@ import math
 import sys
 from pathlib import Path
 
+from launch.clients.options import wait_arg
 from swarm.config import (
-    CLIENT_WAIT_S,
     DEFAULT_ENDPOINT,
     DEFAULT_PORT,
     DEFAULT_RAMP_S,
@@ -73,17 +73,6 @@ def link_delay(text: str) -> tuple[float, float]:
     if not 0 <= j <= d <= MAX_LINK_DELAY_MS:  # NaN fails too
         raise argparse.ArgumentTypeError(f"needs 0 ≤ J ≤ D ≤ {MAX_LINK_DELAY_MS:g} ms, got {text!r}")
     return d, j
-
-
-def wait_arg(p: argparse.ArgumentParser) -> None:
-    """A client's bounded wait for its server (swarm/session_wait.py)."""
-    p.add_argument(
-        "--wait",
-        type=float,
-        default=CLIENT_WAIT_S,
-        metavar="S",
-        help=f"s to wait for the server, saying so, before giving up (default {CLIENT_WAIT_S:g})",
-    )
 
 
 def _access_args(p: argparse.ArgumentParser) -> None:

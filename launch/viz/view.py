@@ -387,7 +387,7 @@ def _close(viewer: Any, timeout: float = 5.0) -> None:
 # --- the command ----------------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """`swarm view [--world W] [--zenoh-config FILE --leader-config FILE | --connect EP] ...`."""
-    from launch.cli_parser import wait_arg
+    from launch.clients.options import wait_arg
     from launch.viz.scene import PRESETS
 
     p.add_argument("--world", default=keys.DEFAULT_WORLD, help="the world's name (default: the one running)")

@@ -150,10 +150,10 @@ def record_channel_metadata(out: Path) -> list[dict[str, str]]:
         return [dict(c.metadata) for c in summary.channels.values()]
 
 
-def one_line_error(r: subprocess.CompletedProcess, *needles: str) -> str:
+def one_line_error(r: subprocess.CompletedProcess, *needles: str, prog: str = "swarm") -> str:
     assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
     lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("swarm: error:"), lines
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error:"), lines
     for n in needles:
         assert n in lines[0], lines[0]
     return lines[0]
@@ -273,14 +273,19 @@ def test_the_servers_foxglove_option_is_refused_in_one_line_without_a_record_or_
 
     config = tmp_path / "config.json"
     config.write_text(json.dumps(load_scenario("hold", 1).config.to_tables()))
-    one_line_error(server("--config", str(config), "--foxglove", "0"), "needs --out")
-    one_line_error(server("--config", str(config), "--foxglove", "localhost:x"), "[HOST:]PORT")
+    # the server process's own lines begin with its name
+    one_line_error(server("--config", str(config), "--foxglove", "0"), "needs --out", prog="swarm-server")
+    one_line_error(
+        server("--config", str(config), "--foxglove", "localhost:x"), "[HOST:]PORT", prog="swarm-server"
+    )
     with socket.socket() as held:
         held.bind(("127.0.0.1", 0))
         held.listen()
         port = held.getsockname()[1]
         out = tmp_path / "run"
         one_line_error(
-            server("--config", str(config), "--out", str(out), "--foxglove", f"127.0.0.1:{port}"), "taken"
+            server("--config", str(config), "--out", str(out), "--foxglove", f"127.0.0.1:{port}"),
+            "taken",
+            prog="swarm-server",
         )
     assert not (out / fmt.RECORD_FILE).exists()  # a run that never started leaves no record
