@@ -102,7 +102,10 @@ def load_run(
                     log.info(r.line())
             except OSError as exc:  # no room for the rewrite: the cut file is read as it is
                 cut = True
-                log.error(f"swarm: {write_failure(exc, out / fmt.RECORD_FILE)} (its recovery); read as it is")
+                why = write_failure(exc, out / fmt.RECORD_FILE.replace(".mcap", ".mcap.recovering"))
+                log.error(
+                    f"swarm: the cut-short record cannot be rewritten whole ({why}); read to its last chunk"
+                )
         rec: Record | None = read_record(out)
     except RecordError as exc:
         rec = None
@@ -131,6 +134,7 @@ def load_run(
         agents.append(a)
     if failure is not None:
         failure.setdefault("sim_t", round(sim_t, 3))
+        failure.setdefault("wall_s", round(wall, 3))
     ran_out = sim_t < scn.duration - 2 * (1.0 / scn.config.server.state_rate_hz)
     complete = failure is None and rec is not None and rec.complete and not cut and not ran_out
     if failure is None and not complete:
