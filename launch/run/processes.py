@@ -114,12 +114,12 @@ class Child:
 
     def reason(self) -> str:
         """Why it ended, in its own words: its last error line (without the "PROG: error: "
-        before it), else its last line, else "no output"."""
+        before it), else "its last line: …", else "it printed nothing"."""
         with self._cond:
             errors = [ln for ln in self.lines if ": error: " in ln]
             if errors:
                 return errors[-1].split(": error: ", 1)[1]
-            return self.lines[-1] if self.lines else "no output"
+            return f"its last line: {self.lines[-1]}" if self.lines else "it printed nothing"
 
     def ended(self) -> str:
         """How it ended, in words: "exited with code 1", "was killed (signal 9, SIGKILL)"."""

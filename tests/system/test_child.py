@@ -22,4 +22,4 @@ def test_a_childs_reason_is_its_last_error_line(tmp_path):
     q = Child("agent0", [], tmp_path / "log2", env=env, module="quiet")
     q.proc.wait(30)
     q.stop()
-    assert q.reason() == "only this"
+    assert q.reason() == "its last line: only this"
