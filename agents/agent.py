@@ -9,7 +9,8 @@ from typing import NamedTuple
 import numpy as np
 
 from agents.base_drive import BaseDrive
-from agents.controller import make_law
+from agents.controller import DecoupledController, make_law
+from agents.course_leader import CourseLeader
 from agents.guiding_wrench import make_estimator
 from agents.kernel_cache import warm
 from agents.law_interface import Observation
@@ -19,6 +20,7 @@ from agents.model import RobotModel
 from swarm import arms
 from swarm.config import CONTROL_PERIOD_S
 from swarm.config_agent import AgentConfig
+from swarm.config_course import CourseConfig
 from swarm.messages import SensorReading
 from swarm.safety import TorqueLimiter
 
@@ -48,10 +50,11 @@ class Agent:
     a lost command, and answers with status "fault".
     """
 
-    def __init__(self, robot_id: int, cfg: AgentConfig):
+    def __init__(self, robot_id: int, cfg: AgentConfig, course: CourseConfig | None = None):
         """Args:
         robot_id: this robot's index.
         cfg: the agent's own configuration.
+        course: the course this robot leads the team along (only a leader's config holds one).
         """
         self.id, self.cfg = robot_id, cfg
         warm()  # the compiled law: loaded from its cache, or compiled once under a lock
@@ -80,6 +83,11 @@ class Agent:
         )
         self.grip: str | None = None
         self.grasp_changes: list[tuple[float, bool]] = []  # (t, closed) at each change it saw
+        self.course = course
+        self.leader = CourseLeader(course, DT) if course is not None else None
+        if self.leader is not None and isinstance(self.law, DecoupledController):
+            self.law.switch.by_rule = False  # it knows when it signals: it switches then, itself
+        self.lead_wrench = np.zeros(6)  # the course's wrench at the TCP this tick (base axes)
 
     def step(self, s: SensorReading) -> Action:
         """The action answering one (decoded) sensor reading."""
@@ -110,7 +118,9 @@ class Agent:
         sample = belief.before_wrench(tick, s)
         self.wrench = wrench = estimator.update(s, gravity)
         sample = belief.after_wrench(tick, s, wrench, gravity, estimator.tare.done) or sample
-        obs = Observation(s.t, s.q, s.dq, estimator.ddq, wrench, s.heading)
+        lead = self._lead(s)
+        felt = wrench if lead is None else wrench + lead  # its own push's reaction taken out
+        obs = Observation(s.t, s.q, s.dq, estimator.ddq, felt, s.heading)
         # a helper leaving (its grasp opens) or joining again (it closes after it had opened);
         # the first close of a grasp that starts open is the scenario's start, not a join
         if self.started and self.grasped is not None and s.grasp != self.grasped:
@@ -141,9 +151,30 @@ class Agent:
                     base.start(model)
                 self.started = True
             tau = self.law.torque(model, obs)
+            if lead is not None:
+                tau = tau + model.base_J_tcp.T @ lead  # the push along the course, through its hand
+                self._follow_own_signal(s.t)
         if base is not None:
             self.base_cmd = base.update(model, *self.law.base_follows())
         return tau, sample
+
+    def _lead(self, s: SensorReading) -> np.ndarray | None:
+        """The course's wrench at the TCP (base axes), for a leader holding the load once its
+        course has begun; None for a helper (agents/course_leader.py)."""
+        leader, law = self.leader, self.law
+        if leader is None or self.course is None or not self.started or s.t < self.course.start_s:
+            return None
+        if self.membership.phase != HOLDING or not isinstance(law, DecoupledController):
+            return None
+        self.lead_wrench = leader.update(self.model, s, holds_yaw=bool(law.d[5] == 0))
+        return self.lead_wrench
+
+    def _follow_own_signal(self, t: float) -> None:
+        """A leader whose signal has lasted long enough switches its own law (its helpers do by
+        their rule; its own rule may see less of its push than they do)."""
+        dim = self.leader.wants_switch(t) if self.leader is not None else None
+        if dim is not None and isinstance(self.law, DecoupledController):
+            self.law.follow(t, dim)
 
     def _grasp_changed(self, closed: bool, obs: Observation) -> None:
         """Its own grasp opened (it left the team) or closed (it joined): its share goes, or is

@@ -107,6 +107,9 @@ class ContextSwitch:
         self.log: list[Switch] = []
         self._t_th2 = self.t_th * self.t_th
         self._set_thresholds()
+        # False for a leader (issue 28): it switches when it has signalled (`follow`), never on
+        # the wrench it feels, which holds its own push's residuals
+        self.by_rule = True
 
     @property
     def d(self) -> np.ndarray:
@@ -124,6 +127,8 @@ class ContextSwitch:
         )  # fmt: skip
         if lp is not None:
             lp.started = True
+        if not self.by_rule:
+            return None
         w = self.watched
         # cheap bound first: no timer can exceed t_th unless Σ timer² > t_th²
         if total <= self._t_th2 or t - self.last_switch < self.refractory:
@@ -144,6 +149,25 @@ class ContextSwitch:
                 self.log.append(event)
                 return event
         self.timers[j] = 0.0  # no context follows this dimension: keep rejecting it
+        return None
+
+    def follow(self, t: float, dimension: str) -> Switch | None:
+        """Switch now to the next context that follows `dimension` (a leader that signalled it
+        knows the team will; issue 28), unless the current one follows it already. Logged with
+        the cause "leader:DIM"."""
+        j = DIMENSIONS.index(dimension)
+        if self.d[j] > 0:
+            return None
+        n = len(self.contexts)
+        for step in range(1, n):
+            target = (self.index + step) % n
+            if self.contexts[target][j] > 0:
+                event = Switch(t, self.index, target, f"leader:{dimension}", float(self.watched[j]))
+                self.index, self.last_switch = target, t
+                self._set_thresholds()
+                self.timers[:] = 0.0
+                self.log.append(event)
+                return event
         return None
 
     def _set_thresholds(self) -> None:

@@ -274,6 +274,14 @@ class DecoupledController:
     def d(self) -> np.ndarray:
         return self.switch.d
 
+    def follow(self, t: float, dimension: str) -> bool:
+        """A leader's own switch to a context that follows `dimension` (it signalled the team
+        to); the same transition as a switch the rule triggers. True if it switched."""
+        if self.blend.t0 is not None or self.switch.follow(t, dimension) is None:
+            return False
+        self.blend.begin(t)
+        return True
+
 
 def make_law(cfg: AgentConfig, share_mass: float, dt: float, joints: int = 7) -> ControlLaw:
     """The agent's law, by `cfg.controller`; `share_mass` (kg) is its first belief; `joints`

@@ -32,6 +32,8 @@ from agents.telemetry import Telemetry
 from swarm import keys, protocol, scheduling, session_wait, transport, wire
 from swarm.config import MAX_ROBOTS, agent_config
 from swarm.config_agent import AgentConfig
+from swarm.config_course import CourseConfig
+from swarm.config_tables import from_table
 from swarm.errors import UsageError, one_line_errors, setup_logging, write_failure
 from swarm.json_file import read_json
 
@@ -135,6 +137,7 @@ def run(
     connect: list[str],
     stats_path: Path | None = None,
     zenoh_config: Path | None = None,
+    course: CourseConfig | None = None,
 ) -> int:
     """Run robot `robot_id`'s agent until SIGINT/SIGTERM, the launcher's death, or the server's
     silence: no first sensor message within `start_timeout_s`, or none for `sensor_timeout_s`
@@ -159,7 +162,7 @@ def run(
         credentials=zenoh_config,
     )
     with session:
-        agent = Agent(robot_id, cfg)  # built once the server answers (the wait says so at once)
+        agent = Agent(robot_id, cfg, course)  # built once the server answers (the wait says so at once)
         telemetry = Telemetry(agent)
         pub = transport.fast_publisher(session, keys.cmd(world, robot_id))
         reports = transport.report_publisher(session, keys.telemetry(world, robot_id))
@@ -283,21 +286,25 @@ def parser(prog: str = "python -m agents") -> argparse.ArgumentParser:
     return a
 
 
-def read_config(path: Path | None, sets: list[str]) -> tuple[AgentConfig, str]:
-    """The agent's configuration and world name, from the launcher's file (or the defaults)."""
+def read_config(path: Path | None, sets: list[str]) -> tuple[AgentConfig, str, CourseConfig | None]:
+    """The agent's configuration, world name and course (a leader's only), from the launcher's
+    file (or the defaults)."""
     table: Any = {}
     world = keys.DEFAULT_WORLD
+    course = None
     if path is not None:
         c = read_json(path, "agent config")
         try:
             table, world = c["agent"], c["world"]
         except (KeyError, TypeError):
             raise UsageError(f"agent config {path} has no [agent] table or world name") from None
-    return agent_config(table, sets), world
+        if "course" in c:
+            course = from_table(CourseConfig, c["course"], "course", str(path))
+    return agent_config(table, sets), world, course
 
 
 def _main(args: argparse.Namespace) -> int:
-    cfg, world = read_config(args.config, args.sets)
+    cfg, world, course = read_config(args.config, args.sets)
     if not 0 <= args.id < MAX_ROBOTS:
         raise UsageError(f"--id must be between 0 and {MAX_ROBOTS - 1}, got {args.id}")
     if args.zenoh_config is not None:
@@ -310,6 +317,7 @@ def _main(args: argparse.Namespace) -> int:
         [args.connect or transport.DEFAULT_ENDPOINT],
         args.stats,
         zenoh_config=args.zenoh_config,
+        course=course,
     )
 
 

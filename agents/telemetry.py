@@ -122,4 +122,6 @@ class Telemetry:
         estimate = a.belief.estimate()
         if estimate is not None:
             out["estimate"] = estimate
+        if a.leader is not None:  # what it did as the team's leader (issue 28)
+            out["course"] = a.leader.report()
         return out

@@ -25,6 +25,7 @@ import queue
 import signal
 import threading
 import time
+import traceback
 from pathlib import Path
 from typing import Any
 
@@ -346,7 +347,10 @@ def _serve(
         except Exception as exc:  # keep what was recorded, report in one line, exit non-zero
             failure = f"an internal error stopped the loop ({exc or 'no message'}; a bug: please report it)"
             log.error(f"swarm-server: error at t={sim.time:.3f} s: {failure}")
-            log.info(f"swarm-server: (the error was {type(exc).__name__}: {exc})")
+            where = "; ".join(
+                f"{f.filename}:{f.lineno} {f.name}" for f in traceback.extract_tb(exc.__traceback__)[-3:]
+            )
+            log.info(f"swarm-server: (the error was {type(exc).__name__}: {exc}, at {where})")
         wall = time.perf_counter() - wall0
         loop_cpu = time.process_time() - cpu0
         for s in subs:

@@ -21,6 +21,7 @@ import numpy as np
 
 from physics_server.build import build_world, team_limiter
 from physics_server.command_window import Arrival, CommandWindow
+from physics_server.course_leader import ExternalCourse
 from physics_server.grasp_wrenches import grasp_points, grasp_wrenches
 from physics_server.leader import LeaderWrench
 from physics_server.leader_limits import check_leader_limits
@@ -56,6 +57,11 @@ class Simulation(LeaveJoin):
         self.world = build_world(cfg)
         self.sensors = SensorModel(self.world, cfg.sensors, seed)
         self.leader = LeaderWrench(self.world, cfg.leader)
+        lead = cfg.team
+        # the course pushed from outside, at the leader robot's grasp (issue 28's comparison)
+        self.course = (
+            ExternalCourse(self.world, cfg) if lead.leader == "external" and lead.leader_robot >= 0 else None
+        )
         self.n = self.world.layout.n
         self._joints = self.world.joint_counts.tolist()  # each robot's arm's
         self.limiter = team_limiter(self.world)
@@ -324,9 +330,11 @@ class Simulation(LeaveJoin):
         if w.mobile:
             w.drive_bases(self.base_cmd)
         self.leader.update(self.time)
+        if self.course is not None:
+            self.course.update(self.time)
         self._schedule()
         mujoco.mj_step(w.model, w.data)
-        if w.post_geom >= 0:  # the bump's peak, at the tick rate (a sample may fall between)
+        if w.post_geoms:  # the bump's peak, at the tick rate (a sample may fall between)
             self.post_peak = max(self.post_peak, float(np.linalg.norm(w.contact_force())))
         # lockstep: a robot's first step's answer is due again at its next
         keep = [i for i in self.window.keep_after_step(self.tick) if self.received[i] and not self.realtime]
@@ -431,7 +439,7 @@ class Simulation(LeaveJoin):
             load_twist=w.load_twist(),
             load_com=com,
             contact_force=w.contact_force(),
-            leader_wrench=self.leader.applied.copy(),
+            leader_wrench=self._leader_wrench(),
             leader_point=self.leader.point(),
             q=w.joint_values(d.qpos, w.qpos_pad),
             dq=w.joint_values(d.qvel, w.dof_pad),
@@ -461,7 +469,7 @@ class Simulation(LeaveJoin):
             self.time,
             w.load_pose(),
             w.load_twist(),
-            self.leader.applied,
+            self._leader_wrench(),
             w.hand_poses(),
             self.answering(),
             stopped=np.flatnonzero(self.guards.stopped).tolist(),
@@ -504,8 +512,15 @@ class Simulation(LeaveJoin):
                 "physics_warnings": self.physics_warnings(),
             }
             | self.guards.stats()
-            | ({"post_force_peak_n": self.post_peak} if self.world.post_geom >= 0 else {})
+            | ({"post_force_peak_n": self.post_peak} if self.world.post_geoms else {})
+            | ({"course_peak": self.course.peak.tolist()} if self.course is not None else {})
         )
+
+    def _leader_wrench(self) -> np.ndarray:
+        """The wrench from outside the team on the load now: the leader's pushes, and the
+        external course leader's (about the CoM, world)."""
+        w = self.leader.applied.copy()
+        return w if self.course is None else w + self.course.applied
 
     def physics_warnings(self) -> dict:
         """MuJoCo's own counters of diverging states (it resets the state when they occur)."""

@@ -134,6 +134,16 @@ class World:
                 pos=[c[0] + half[0] + cfg.post_gap_m + cfg.post_half_m, c[1] + cfg.post_y_m, height / 2],
                 rgba=[0.25, 0.35, 0.6, 1],
             )
+        c, half = layout.load_center, load.half_size
+        for k in range(len(cfg.posts) // 2):  # issue 28's gate and corridor, relative to the load's start
+            height = c[2] + half[2] + 0.2
+            spec.worldbody.add_geom(
+                name=f"post{k + 1}",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[cfg.post_half_m, cfg.post_half_m, height / 2],
+                pos=[c[0] + cfg.posts[2 * k], c[1] + cfg.posts[2 * k + 1], height / 2],
+                rgba=[0.25, 0.35, 0.6, 1],
+            )
         for i, p in enumerate(layout.placements):
             if mobile:  # yaw is a joint, set at reset
                 base = spec.worldbody.add_body(name=f"r{i}/base", pos=p.base_pos)
@@ -220,6 +230,12 @@ class World:
         self.support_mocap = int(m.body_mocapid[support]) if support >= 0 else -1
         self.load_geom = int(m.geom("load").id)
         self.post_geom = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "post"))  # -1: no post
+        names = [m.geom(g).name for g in range(m.ngeom)]
+        self.post_geoms = [
+            g
+            for g, name in enumerate(names)
+            if name == "post" or name.startswith("post") and name[4:].isdigit()
+        ]
         self._contact = np.empty(6)
 
     def _base_index(self, i: int) -> dict:
@@ -363,18 +379,19 @@ class World:
         return self.data.qpos[self.load_qpos : self.load_qpos + 7].copy()
 
     def contact_force(self) -> np.ndarray:
-        """The force (3, N, world frame) that the post applies to the load now: the sum over
+        """The force (3, N, world frame) that the posts apply to the load now: the sum over
         their contacts of MuJoCo's contact force, turned out of each contact's frame. Zero without
         a post. MuJoCo's force is the one geom1 applies to geom2, along the frame's normal from
         geom1 to geom2."""
         out = np.zeros(3)
-        if self.post_geom < 0:
+        if not self.post_geoms:
             return out
         m, d, f = self.model, self.data, self._contact
-        pair = {self.load_geom, self.post_geom}
+        load, posts = self.load_geom, self.post_geoms
         for k in range(d.ncon):
             c = d.contact[k]
-            if {int(c.geom1), int(c.geom2)} != pair:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if not (g1 == load and g2 in posts or g2 == load and g1 in posts):
                 continue
             mujoco.mj_contactForce(m, d, k, f)
             on_second = c.frame.reshape(3, 3).T @ f[:3]

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarm.config_agent import AgentConfig, known_model
+from swarm.config_course import CourseConfig, TeamLead
 from swarm.config_tables import (
     ConfigError,
     check_length,
@@ -151,11 +152,15 @@ class WorldConfig:
     post_gap_m: float = -1.0  # m: a fixed post this far ahead (+X) of the load's front face (< 0: none)
     post_y_m: float = 0.0  # m: the post's offset across (Y) from the load's centre line
     post_half_m: float = 0.03  # m: half the post's width (a square column from the floor up)
+    # more posts (issue 28's gate and corridor): (x, y) pairs, m, relative to the load's start
+    # centre, each a square column of half-width post_half_m
+    posts: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         check_length("world.weld_solref", self.weld_solref, 2)
         check_length("world.weld_solimp", self.weld_solimp, 5)
         positive("world", self, "post_half_m", "grasp_reach_m", "grasp_reach_rad")
+        require(len(self.posts) % 2 == 0, f"world.posts: (x, y) pairs, got {len(self.posts)} numbers")
         if self.join_s >= 0:
             require(
                 0 <= self.leave_s < self.join_s,
@@ -274,9 +279,17 @@ class SwarmConfig:
     server: ServerConfig = ServerConfig()
     leader: LeaderLimits = LeaderLimits()
     agent: AgentConfig = AgentConfig()
+    team: TeamLead = TeamLead()
+    course: CourseConfig = CourseConfig()
 
     def __post_init__(self) -> None:
         require(self.load_mass > 0, "load.mass must be positive (or 0 for share_per_robot × robots)")
+        lead = self.team.leader_robot
+        require(
+            lead < self.robots.count,
+            f"team.leader_robot: robot {lead} is not in a team of {self.robots.count}",
+        )
+        require(lead < 0 or bool(self.course.waypoints), "team.leader_robot: the leader needs a [course]")
 
     @property
     def load_mass(self) -> float:
@@ -313,6 +326,8 @@ SECTIONS: dict[str, type] = {
     "server": ServerConfig,
     "leader": LeaderLimits,
     "agent": AgentConfig,
+    "team": TeamLead,
+    "course": CourseConfig,
 }
 
 

@@ -159,8 +159,9 @@ def coerce(key: str, typ: Any, value: Any) -> Any:
             if not isinstance(value, (list, tuple)):
                 raise TypeError
             item = typing.get_args(typ)[0]
-            if item is float:
-                out = tuple(float(v) for v in value)
+            if item is float:  # nested lists (TOML's [[x, y], …]) are read flat
+                flat = [x for v in value for x in (v if isinstance(v, (list, tuple)) else [v])]
+                out = tuple(float(v) for v in flat)
                 require(all(math.isfinite(v) for v in out), f"{key}: must be finite, got {value!r}")
                 return out
             return tuple(v.strip() if isinstance(v, str) else v for v in value)

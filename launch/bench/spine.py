@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from agents.agent import Agent
-from launch.run.plan import agent_configs, script_messages
+from launch.run.plan import agent_configs, agent_courses, script_messages
 from launch.scenarios.scenario import load_scenario
 from physics_server.record_writer import RecordWriter
 from physics_server.simulation import Simulation
@@ -94,7 +94,8 @@ def spine_cost(scenario: str, robots: int, seconds: float, seed: int = 0) -> Spi
                 writer.event(e)
 
         sim.attach(Collect())
-        agents = [Agent(i, a) for i, a in agent_configs(scn.config, sim.world)]
+        courses = agent_courses(scn.config, sim.world)
+        agents = [Agent(i, a, courses.get(i)) for i, a in agent_configs(scn.config, sim.world)]
         for msg in script_messages(scn):
             sim.leader_message(msg)
         ticks = round(seconds / sim.world.model.opt.timestep)

@@ -18,7 +18,7 @@ import numpy as np
 from agents.agent import Agent
 from agents.telemetry import Telemetry
 from launch.experiments import Run
-from launch.run.plan import agent_configs, script_messages
+from launch.run.plan import agent_configs, agent_courses, script_messages
 from launch.run.runner import load_run
 from launch.scenarios.scenario import Scenario
 from physics_server.record_writer import RecordWriter
@@ -44,7 +44,8 @@ def run_inprocess(
         fmt.MemorySink() if record is None else RecordWriter(record, scn.config, sim.world, seed)
     )
     sim.attach(sink)
-    agents = [Agent(i, a) for i, a in agent_configs(scn.config, sim.world)]
+    courses = agent_courses(scn.config, sim.world)
+    agents = [Agent(i, a, courses.get(i)) for i, a in agent_configs(scn.config, sim.world)]
     telemetry = [Telemetry(a) for a in agents]
     try:
         for push in script_messages(scn):

@@ -16,6 +16,7 @@ from launch.scenarios.scenario import Scenario, event_duration, event_ramp, even
 from swarm import protocol
 from swarm.config import SwarmConfig
 from swarm.config_agent import AgentConfig
+from swarm.config_course import CourseConfig
 from swarm.config_tables import to_table
 
 
@@ -57,17 +58,34 @@ def agent_configs(cfg: SwarmConfig, world: Any) -> list[tuple[int, AgentConfig]]
     return out
 
 
+def agent_courses(cfg: SwarmConfig, world: Any) -> dict[int, CourseConfig]:
+    """The course, for the leader robot alone (`team.leader_robot`, when it leads through its
+    own arm): the scenario's [course] with where the load's reference point sits in its TCP
+    frame, which it knows as the grasp it holds. Empty without a robot leader."""
+    i = cfg.team.leader_robot
+    if i < 0 or cfg.team.leader != "robot":
+        return {}
+    hand = world.hand_poses()[i]
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, hand[3:])
+    ref = R.reshape(3, 3).T @ (world.load_pose()[:3] - hand[:3])
+    return {i: dataclasses.replace(cfg.course, ref_in_tcp=tuple(float(x) for x in ref))}
+
+
 def write_agent_configs(cfg: SwarmConfig, folder: Path) -> dict[int, Path]:
     """Each agent's own file, `folder/agent<i>.json`, as `swarm agent --config` reads it."""
     from physics_server.build import build_world
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = {}
-    for i, a in agent_configs(cfg, build_world(cfg)):
+    world = build_world(cfg)
+    courses = agent_courses(cfg, world)  # the leader's alone: a helper's file holds nothing of it
+    for i, a in agent_configs(cfg, world):
         paths[i] = folder / f"agent{i}.json"
-        paths[i].write_text(
-            json.dumps({"id": i, "world": cfg.scenario.world, "agent": to_table(a)}, indent=2)
-        )
+        entry: dict[str, Any] = {"id": i, "world": cfg.scenario.world, "agent": to_table(a)}
+        if i in courses:
+            entry["course"] = to_table(courses[i])
+        paths[i].write_text(json.dumps(entry, indent=2))
     return paths
 
 

@@ -36,7 +36,7 @@ from swarm.config_tables import (
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 # each kind has its metrics and checks in launch/experiments/<kind>.py
-KINDS = tuple("hold fig2 fig3 fig4 estimate mismatch share fig5 carry leave_join bump".split())
+KINDS = tuple("hold fig2 fig3 fig4 estimate mismatch share fig5 carry leave_join bump course".split())
 SCRIPT_KEYS = {"t", "label", "per_robot"} | set(  # t: s of sim time; the rest, the push itself
     "force torque at frame duration ramp action wobble wobble_period until_angle_deg".split()
 )
@@ -69,6 +69,9 @@ class Checks:
     travel_min_m: float = 0.2  # m: the load's travel along the leader's force
     lateral_drift_max_m: float = 0.05  # m: across it
     heading_error_max_deg: float = 10.0  # deg: the load's velocity against the leader's force
+    # course (issue 28)
+    path_error_max_m: float = 0.05  # m: the load's reference point off the course
+    time_ratio_max: float = 1.5  # the time to the goal over the course's length at cruise speed
     # bump
     bump_drift_max_m: float = 0.01  # m: the load's drift once the leader has let go
     # every run: robots latched into a safe stop that the scenario expects (e.g. a fault test)

@@ -352,18 +352,29 @@ def test_swarm_robot_reset_refuses_in_one_line(router):
     paths, session = router
     box = Inbox(session("server"), keys.operator(W))
     settle()
+    # a bad request is a usage error (exit 2); a server that is not there, or does not hear this
+    # credential on that key, is a failure to reach it (exit 1), told as the client's own line
+    operator, leader = str(paths["operator"]), str(paths["leader"])
+    no_one = f"tcp/127.0.0.1:{free_port()}"
+    unheard, unreached, usage = (
+        "swarm robot: error: no physics server",
+        "swarm robot: error: nobody",
+        "swarm: error:",
+    )
     runs = {
-        "leader's credential": ("0", "--zenoh-config", str(paths["leader"])),
-        "another world": ("0", "--world", "elsewhere", "--zenoh-config", str(paths["operator"])),
-        "no server": ("0", "--connect", f"tcp/127.0.0.1:{free_port()}"),
-        "id too large": ("16", "--zenoh-config", str(paths["operator"])),
-        "negative id": ("-1", "--zenoh-config", str(paths["operator"])),
-        "not an id": ("one",),
+        "leader's credential": (1, unheard, ("0", "--zenoh-config", leader)),
+        "another world": (1, unheard, ("0", "--world", "elsewhere", "--zenoh-config", operator)),
+        "no server": (1, unreached, ("0", "--connect", no_one, "--wait", "0.5")),
+        "id too large": (2, usage, ("16", "--zenoh-config", operator)),
+        "negative id": (2, usage, ("-1", "--zenoh-config", operator)),
+        "not an id": (2, usage, ("one",)),
     }
-    for what, args in runs.items():
+    for what, (code, begins, args) in runs.items():
         r = run_swarm("robot", "reset", *args, timeout=60)
-        assert r.returncode == 2, (what, r.stdout, r.stderr)
-        assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("swarm: error:"), (what, r.stderr)
+        assert r.returncode == code, (what, r.stdout, r.stderr)
+        last = r.stderr.splitlines()[-1]
+        assert last.startswith(begins), (what, r.stderr)
+        assert len(r.stderr.splitlines()) == (2 if what == "no server" else 1), (what, r.stderr)
         assert r.stdout == "", what
     settle()
     assert box.count() == 0

@@ -58,10 +58,28 @@ def test_written_agent_configs_are_what_an_agent_reads(tmp_path):
         data = json.loads(paths[i].read_text())
         assert data["id"] == i and data["world"] == scn.config.scenario.world
         assert data["agent"] == to_table(a)
-        cfg, world = read_config(paths[i], [])
-        assert cfg == a and world == scn.config.scenario.world
-        tweaked, _ = read_config(paths[i], ["agent.t_th=2.0"])
+        cfg, world, course = read_config(paths[i], [])
+        assert cfg == a and world == scn.config.scenario.world and course is None
+        tweaked, _, _ = read_config(paths[i], ["agent.t_th=2.0"])
         assert tweaked.switch.t_th == 2.0 and tweaked.load == a.load
+
+
+def test_only_the_leaders_file_holds_the_course(tmp_path):
+    """Issue 28: the course is the leader's alone. A helper's file has no course key, and no
+    number of the course's waypoints or speed appears in it; the leader's file has the course,
+    with where the load's reference point sits in its own TCP frame."""
+    scn = load_scenario("course_fixed", 2, None, ["team.leader_robot=1"])
+    paths = write_agent_configs(scn.config, tmp_path / "agents")
+    course = scn.config.course
+    leader = json.loads(paths[1].read_text())
+    assert leader["course"]["waypoints"] == list(course.waypoints)
+    _, _, read = read_config(paths[1], [])
+    assert read is not None and read.waypoints == course.waypoints
+    assert np.linalg.norm(read.ref_in_tcp) > 0.05  # the plate's centre, away from its grasp
+    helper_text = paths[0].read_text()
+    assert "course" not in json.loads(helper_text) and "course" not in helper_text
+    assert "waypoints" not in helper_text and "cruise" not in helper_text
+    assert read_config(paths[0], [])[2] is None
 
 
 def test_script_messages_are_scheduled_leader_pushes():

@@ -280,6 +280,8 @@ def test_tables_is_flat_per_section_with_lists():
         "server",
         "leader",
         "agent",
+        "team",
+        "course",
         "checks",
     }
     assert t["checks"]["drift_max_m"] == 0.005
