@@ -166,7 +166,9 @@ class Agent:
             return None
         if self.membership.phase != HOLDING or not isinstance(law, DecoupledController):
             return None
-        self.lead_wrench = leader.update(self.model, s, holds_yaw=bool(law.d[5] == 0))
+        self.lead_wrench = leader.update(
+            self.model, s, holds_yaw=bool(law.d[5] == 0), holds_z=bool(law.d[2] == 0)
+        )
         return self.lead_wrench
 
     def _follow_own_signal(self, t: float) -> None:

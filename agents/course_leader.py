@@ -75,11 +75,13 @@ class CourseLeader:
         v = R_h @ twist[:3] + np.cross(w, lever)
         return p_ref - self.p0, yaw, v, float(w[2]), p_tcp
 
-    def update(self, model: RobotModel, s: SensorReading, holds_yaw: bool) -> np.ndarray:
+    def update(
+        self, model: RobotModel, s: SensorReading, holds_yaw: bool, holds_z: bool = True
+    ) -> np.ndarray:
         """The course's wrench at the TCP this tick, [F; τ] in base axes (the arm applies it)."""
         p, yaw, v, wz, p_tcp = self.reference(model, s)
         assert self.p0 is not None
-        lead = self.follower.step(s.t, p, yaw, v, wz, holds_yaw)
+        lead = self.follower.step(s.t, p, yaw, v, wz, holds_yaw, holds_z)
         self.lead = lead
         if lead.done and self.done_t is None:
             self.done_t = float(s.t)

@@ -3,8 +3,8 @@ leader robot's (swarm/path_follower.py), run on the ground truth, its wrench app
 at the leader robot's grasp, which is then a helper like the others. It is the comparison for a
 robot that leads through its own arm: the same forces, without an arm between them and the load.
 
-Not knowing the team's context, it signals before every turn for `signal_s` and then takes yaw
-as followed, as the robot leader would once its own switch is made.
+Not knowing the team's context, it signals a turn (or a lift) for `signal_s` and then takes
+that dimension as followed, as the robot leader does once its own switch is made.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class ExternalCourse:
         d, b = world.data, world.load_body
         self.p0 = d.xpos[b].copy()
         self.R0 = d.xmat[b].reshape(3, 3).copy()
-        self.yaw_followed = False
+        self.followed: set[str] = set()  # the dimensions it has signalled: followed from then on
         self.applied = np.zeros(6)  # [F; τ about the CoM], world: what it adds to xfrc_applied
         self.peak = np.zeros(2)  # |F| N and |τ| N·m at the reference point
         self.lead: Lead | None = None
@@ -46,11 +46,10 @@ class ExternalCourse:
         yaw = math.atan2(R_rel[1, 0], R_rel[0, 0])
         twist = self.world.load_twist()  # the reference point's velocity, world
         f = self.follower
-        if f.signal_t0 is not None and t - f.signal_t0 >= self.signal_s:
-            self.yaw_followed = True  # its signal is done: the team follows yaw from here
-        lead = f.step(
-            t, d.xpos[b] - self.p0, yaw, twist[:3], float(twist[5]), holds_yaw=not self.yaw_followed
-        )
+        if f.signal_t0 is not None and t - f.signal_t0 >= self.signal_s and f.signals:
+            self.followed.add(f.signals[-1][1])  # its signal is done: the team follows it from here
+        holds = {"holds_yaw": "yaw" not in self.followed, "holds_z": "z" not in self.followed}
+        lead = f.step(t, d.xpos[b] - self.p0, yaw, twist[:3], float(twist[5]), **holds)
         self.lead = lead
         force, torque = lead.wrench[:3], lead.wrench[3:]
         self.peak = np.maximum(self.peak, [np.linalg.norm(force), np.linalg.norm(torque)])

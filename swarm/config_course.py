@@ -52,15 +52,20 @@ class CourseConfig:
     k_speed: float = 60.0  # N per m/s of speed error
     ki_speed: float = 60.0  # N per m of accumulated speed error (the team's unknown damping)
     k_cross: float = 100.0  # N per m of cross-track error
+    k_spot: float = 400.0  # N per m off the spot while it signals or turns there
     k_yaw_rate: float = 20.0  # N·m per rad/s of yaw-rate error
     ki_yaw_rate: float = 20.0  # N·m per rad of accumulated yaw-rate error
-    k_yaw: float = 8.0  # N·m per rad of heading error, on straight segments (below the signal)
+    # where the team holds yaw, the leader keeps the heading itself (a PI): a moment its push
+    # leaves on the load would otherwise turn it against the helpers' hold until they switch
+    k_yaw: float = 100.0  # N·m per rad of heading error, on straight segments
+    ki_yaw: float = 600.0  # N·m per rad·s of accumulated heading error
+    kd_yaw: float = 20.0  # N·m per rad/s of yaw rate
     max_force: float = 60.0  # N: the follower's bound (the server's leader.max_force still applies)
     max_torque: float = 8.0  # N·m
     signal_torque: float = 3.0  # N·m: the sustained yaw torque that asks the team to turn
     signal_force: float = 20.0  # N: the sustained vertical force that asks it to lift
     signal_s: float = 2.2  # s: how long a signal is held at least (above t_th: 1.5 s)
-    straight_torque_max: float = 0.3  # N·m: the heading hold's bound while yaw is held (below w_th)
+    heading_torque_max: float = 6.0  # N·m: the heading hold's bound while yaw is held
     ref_in_tcp: tuple[float, ...] = (0.0, 0.0, 0.0)  # m: the load's reference point, leader's TCP frame
 
     def __post_init__(self) -> None:
@@ -74,8 +79,8 @@ class CourseConfig:
             "goal_tol_deg", "max_force", "max_torque", "signal_s", "start_s",
         )  # fmt: skip
         non_negative(
-            "course", self, "k_speed", "ki_speed", "k_cross", "k_yaw_rate", "ki_yaw_rate", "k_yaw",
-            "signal_torque", "signal_force", "straight_torque_max",
+            "course", self, "k_speed", "ki_speed", "k_cross", "k_spot", "k_yaw_rate", "ki_yaw_rate", "k_yaw",
+            "ki_yaw", "kd_yaw", "signal_torque", "signal_force", "heading_torque_max",
         )  # fmt: skip
         require(all(math.isfinite(v) for v in w), "course.waypoints must be finite")
 

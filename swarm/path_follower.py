@@ -13,8 +13,9 @@ returns a bounded wrench at that point, in the shared heading axes. It knows not
   §4.4): a sustained yaw torque `signal_torque` for at least `signal_s` (above t_th), until the
   team lets the load turn; then a yaw-rate profile like the moves', with its own learnt b̂.
   Where yaw is followed already, it turns at once.
-- **Holding**: while yaw is held, the heading is kept by a torque bounded below the switch
-  threshold (`straight_torque_max`), so that it never signals by accident.
+- **Holding**: while yaw is held, the leader keeps the heading itself (a PI on the heading,
+  bounded by `heading_torque_max`): what the helpers feel is then what is left of the moment its
+  push leaves on the load, kept below their threshold, so that they never switch by accident.
 
 Shared by a leader agent (agents/course_leader.py, from its own sensors) and the server's
 external course leader (physics_server, from the ground truth), so the two compare like for like.
@@ -86,6 +87,7 @@ class PathFollower:
         self.b_move = 0.0  # N per m/s: the team's learnt damping along the track
         self.b_turn = 0.0  # N·m per rad/s: and in yaw
         self.signal_t0: float | None = None
+        self.i_heading = 0.0  # N·m: the heading hold's integral
         self.turn_yaw0 = 0.0
         self.signals: list[tuple[float, str]] = []  # (t, dimension) at each signal's start
 
@@ -110,7 +112,16 @@ class PathFollower:
         self.t0, self.signal_t0 = t, None
 
     # --- one tick ---------------------------------------------------------------------------
-    def step(self, t: float, p: np.ndarray, yaw: float, v: np.ndarray, wz: float, holds_yaw: bool) -> Lead:
+    def step(
+        self,
+        t: float,
+        p: np.ndarray,
+        yaw: float,
+        v: np.ndarray,
+        wz: float,
+        holds_yaw: bool,
+        holds_z: bool = True,
+    ) -> Lead:
         """The wrench for this tick.
 
         Args:
@@ -120,15 +131,16 @@ class PathFollower:
             v: (3,) its velocity (m/s), shared axes.
             wz: its yaw rate (rad/s).
             holds_yaw: the team's context (as the leader's own law has it) holds yaw.
+            holds_z: and holds z (a lift or a lowering is signalled first).
         """
         c = self.c
         if self.t0 is None:
             self.t0 = t
         if self.k >= len(self.kinds):
-            return self._goal(p, yaw, v, wz)
+            return self._goal(p, yaw, v, wz, holds_yaw)
         a, b = self.points[self.k], self.points[self.k + 1]
         if self.kinds[self.k] == TURN:
-            return self._turn(t, a, p, yaw, v, wz, holds_yaw)
+            return self._turn(t, a, p, yaw, v, wz, holds_yaw, holds_z)
         seg = b - a
         length = float(np.linalg.norm(seg))
         u = seg / length
@@ -138,7 +150,14 @@ class PathFollower:
         v_end = self._end_speed(self.k)
         if length - s <= 0.01 and (v_end > 0 or float(np.linalg.norm(v)) < STOP_SPEED) or s >= length + 0.05:
             self._next(t)
-            return self.step(t, p, yaw, v, wz, holds_yaw)
+            return self.step(t, p, yaw, v, wz, holds_yaw, holds_z)
+        if abs(seg[2]) > 1e-6 and (holds_z or self._signalling(t)):
+            # a lift (or a lowering) where the team holds z: ask first, holding the spot
+            hold = -c.k_spot * (p - a) - c.k_speed * v
+            hold[2] = math.copysign(c.signal_force, seg[2]) * self._signal_ramp(t, "z")
+            self.t0 = t
+            torque = self._heading(self.yaws[self.k], yaw, wz, holds_yaw)
+            return Lead(self._bounded(hold, torque), self.k, "signal", "z", False)
         v_d = self._profile(t, length - s, v_end, c.cruise_speed, c.accel)
         # the carrot: the direction from here to a point `lookahead` ahead on the path
         ahead = a + min(s + c.lookahead_m, length) * u
@@ -146,49 +165,63 @@ class PathFollower:
         aim_u = aim / max(float(np.linalg.norm(aim)), 1e-9)
         self.b_move = max(0.0, self.b_move + c.ki_speed * (v_d - v_along) / max(v_d, 0.02) * self.dt)
         force = (self.b_move * v_d) * aim_u + c.k_speed * (v_d * aim_u - v) - c.k_cross * cross
-        force[2] = 0.0  # z is held by the team: never pushed (a push there would signal)
+        if holds_z:
+            force[2] = 0.0  # z is held by the team: never pushed (a push there would signal)
         torque = self._heading(self.yaws[self.k], yaw, wz, holds_yaw)
         return Lead(self._bounded(force, torque), self.k, MOVE, None, False)
 
     def _heading(self, target: float, yaw: float, wz: float, holds_yaw: bool) -> np.ndarray:
-        """The yaw torque that keeps the heading on a move: bounded below the signal where the
-        team holds yaw; a yaw-rate loop where it follows."""
+        """The yaw torque that keeps the heading on a move: a PI where the team holds yaw (the
+        helpers then feel what is left of the moment, not the moment), a yaw-rate loop where it
+        follows."""
         c = self.c
         err = _wrap(target - yaw)
         if holds_yaw:
-            tz = float(
-                np.clip(
-                    c.k_yaw * err - c.k_yaw_rate * 0.1 * wz, -c.straight_torque_max, c.straight_torque_max
-                )
-            )
+            lim = c.heading_torque_max
+            self.i_heading = float(np.clip(self.i_heading + c.ki_yaw * err * self.dt, -lim, lim))
+            tz = float(np.clip(c.k_yaw * err + self.i_heading - c.kd_yaw * wz, -lim, lim))
         else:
-            w_d = float(
-                np.clip(HEADING_GAIN * err, -math.radians(c.turn_rate_deg_s), math.radians(c.turn_rate_deg_s))
-            )
+            rate = math.radians(c.turn_rate_deg_s)
+            w_d = float(np.clip(HEADING_GAIN * err, -rate, rate))
             tz = self.b_turn * w_d + c.k_yaw_rate * (w_d - wz)
         return np.array([0.0, 0.0, tz])
 
+    def _signalling(self, t: float) -> bool:
+        """A signal of this segment began and has not lasted `signal_s` yet."""
+        return self.signal_t0 is not None and t - self.signal_t0 < self.c.signal_s
+
+    def _signal_ramp(self, t: float, dimension: str) -> float:
+        """The signal's ramp (0 to 1), its start noted at the first call of the segment."""
+        if self.signal_t0 is None:
+            self.signal_t0 = t
+            self.signals.append((t, dimension))
+        return min(1.0, (t - self.signal_t0) / SIGNAL_RAMP_S)
+
     def _turn(
-        self, t: float, at: np.ndarray, p: np.ndarray, yaw: float, v: np.ndarray, wz: float, holds_yaw: bool
+        self,
+        t: float,
+        at: np.ndarray,
+        p: np.ndarray,
+        yaw: float,
+        v: np.ndarray,
+        wz: float,
+        holds_yaw: bool,
+        holds_z: bool,
     ) -> Lead:
         c = self.c
         target = self.yaws[self.k + 1]
         err = _wrap(target - yaw)
         direction = 1.0 if _wrap(target - self.yaws[self.k]) >= 0 else -1.0  # the way the course turns
-        hold = -c.k_cross * (p - at) - c.k_speed * v  # stay on the spot
+        hold = -c.k_spot * (p - at) - c.k_speed * v  # stay on the spot
         hold[2] = 0.0
-        if holds_yaw or (self.signal_t0 is not None and t - self.signal_t0 < c.signal_s):
+        if holds_yaw or self._signalling(t):
             # ask the team to turn: a sustained torque, until it lets the load turn
-            if self.signal_t0 is None:
-                self.signal_t0 = t
-                self.signals.append((t, "yaw"))
-            ramp = min(1.0, (t - self.signal_t0) / SIGNAL_RAMP_S)
-            torque = np.array([0.0, 0.0, direction * c.signal_torque * ramp])
+            torque = np.array([0.0, 0.0, direction * c.signal_torque * self._signal_ramp(t, "yaw")])
             self.turn_yaw0, self.t0 = yaw, t
             return Lead(self._bounded(hold, torque), self.k, "signal", "yaw", False)
         if abs(err) < math.radians(c.goal_tol_deg) * 0.2 and abs(wz) < STOP_RATE:
             self._next(t)
-            return self.step(t, p, yaw, v, wz, holds_yaw)
+            return self.step(t, p, yaw, v, wz, holds_yaw, holds_z)
         rate, accel = math.radians(c.turn_rate_deg_s), math.radians(c.accel * 100.0)
         w_d = math.copysign(self._profile(t, abs(err), 0.0, rate, accel), err)
         learn = (w_d - wz) * math.copysign(1.0, w_d) / max(abs(w_d), 0.02)
@@ -196,15 +229,13 @@ class PathFollower:
         torque = np.array([0.0, 0.0, self.b_turn * w_d + c.k_yaw_rate * (w_d - wz)])
         return Lead(self._bounded(hold, torque), self.k, TURN, None, False)
 
-    def _goal(self, p: np.ndarray, yaw: float, v: np.ndarray, wz: float) -> Lead:
+    def _goal(self, p: np.ndarray, yaw: float, v: np.ndarray, wz: float, holds_yaw: bool) -> Lead:
         c = self.c
         goal = self.points[-1]
         err = p - goal
         hold = -c.k_cross * err - c.k_speed * v
         hold[2] = 0.0
-        torque = np.array(
-            [0.0, 0.0, float(np.clip(-c.k_yaw_rate * wz, -c.straight_torque_max, c.straight_torque_max))]
-        )
+        torque = self._heading(self.yaws[-1], yaw, wz, holds_yaw)
         done = float(np.linalg.norm(err[:2])) <= c.goal_tol_m and abs(
             _wrap(self.yaws[-1] - yaw)
         ) <= math.radians(c.goal_tol_deg)

@@ -10,8 +10,8 @@ started), for checking only:
   they overlap), and `contact_force_peak_n` (the posts' force on the load; 0 N without a touch);
 - `time_s` (from the course's start to the goal, first within its tolerances) against
   `length_time_s`, the straight segments' length at cruise speed;
-- each helper's context switches against the leader's signals (`switches_at_signals`,
-  `switches_elsewhere`), with their times;
+- each helper's context switches against the leader's signals (`switches_at_signals`: from
+  t_th after a signal's start to 1.5 s after its end; `switches_elsewhere`), with their times;
 - the internal force, RMS and max, and the leader's own peak force and moment.
 """
 
@@ -25,7 +25,7 @@ from launch.experiments.checks import Check, at_least, at_most, exactly
 from launch.experiments.collective import internal
 from launch.experiments.geometry import rotation_from
 
-SWITCH_WINDOW_S = 1.5  # s after a signal's required hold (t_th) in which a helper's switch counts
+SWITCH_WINDOW_S = 1.5  # s after a signal ends in which a helper's switch still counts as its answer
 
 
 def course_points(run) -> np.ndarray:
@@ -112,6 +112,7 @@ def switch_report(run) -> tuple[list[dict], int, int, int]:
     switches elsewhere, helpers that missed a signal)."""
     lead = run.cfg.config.team.leader_robot
     t_th = run.cfg.config.agent.switch.t_th
+    end = run.cfg.config.course.signal_s + SWITCH_WINDOW_S  # from a signal's start
     leader = next((a for a in run.agents if a.get("id") == lead), {})
     signals = [s["t"] for s in leader.get("course", {}).get("signals", [])]
     rows, at, elsewhere, missed = [], 0, 0, 0
@@ -119,8 +120,8 @@ def switch_report(run) -> tuple[list[dict], int, int, int]:
         if a.get("id") == lead or a.get("lost"):
             continue
         times = [s["t"] for s in a.get("switches", [])]
-        matched = [any(s + t_th <= t <= s + t_th + SWITCH_WINDOW_S for t in times) for s in signals]
-        near = [t for t in times if any(s + t_th <= t <= s + t_th + SWITCH_WINDOW_S for s in signals)]
+        matched = [any(s + t_th <= t <= s + end for t in times) for s in signals]
+        near = [t for t in times if any(s + t_th <= t <= s + end for s in signals)]
         at += len(near)
         elsewhere += len(times) - len(near)
         missed += matched.count(False)
