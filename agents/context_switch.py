@@ -18,9 +18,7 @@ from numba import njit
 
 from agents.filters import LowPass, low_pass
 from swarm.config import CONTROL_PERIOD_S
-from swarm.config_agent import SwitchConfig
-
-DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")
+from swarm.config_agent import DIMENSIONS, SwitchConfig
 
 
 @njit(cache=True, nogil=True)

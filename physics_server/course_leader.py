@@ -3,8 +3,9 @@ leader robot's (swarm/path_follower.py), run on the ground truth, its wrench app
 at the leader robot's grasp, which is then a helper like the others. It is the comparison for a
 robot that leads through its own arm: the same forces, without an arm between them and the load.
 
-Not knowing the team's context, it signals a turn (or a lift) for `signal_s` and then takes
-that dimension as followed, as the robot leader does once its own switch is made.
+It keeps the team's context as a leader robot keeps its own: the first of `agent.contexts` at
+the start, and after each signal (held `signal_s`) the next context that follows the signalled
+dimension, as the helpers' rule picks it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 import numpy as np
 
 from swarm.config import CONTROL_PERIOD_S, SwarmConfig
+from swarm.config_agent import DIMENSIONS
 from swarm.path_follower import Lead, PathFollower
 
 
@@ -31,7 +33,9 @@ class ExternalCourse:
         d, b = world.data, world.load_body
         self.p0 = d.xpos[b].copy()
         self.R0 = d.xmat[b].reshape(3, 3).copy()
-        self.followed: set[str] = set()  # the dimensions it has signalled: followed from then on
+        self.contexts = [tuple(int(x) for x in d) for d in cfg.agent.switch.context_vectors]
+        self.context = 0  # the team's context, as a leader robot's own law would have it
+        self.signals_done = 0
         self.applied = np.zeros(6)  # [F; τ about the CoM], world: what it adds to xfrc_applied
         self.peak = np.zeros(2)  # |F| N and |τ| N·m at the reference point
         self.lead: Lead | None = None
@@ -46,9 +50,15 @@ class ExternalCourse:
         yaw = math.atan2(R_rel[1, 0], R_rel[0, 0])
         twist = self.world.load_twist()  # the reference point's velocity, world
         f = self.follower
-        if f.signal_t0 is not None and t - f.signal_t0 >= self.signal_s and f.signals:
-            self.followed.add(f.signals[-1][1])  # its signal is done: the team follows it from here
-        holds = {"holds_yaw": "yaw" not in self.followed, "holds_z": "z" not in self.followed}
+        if (
+            f.signal_t0 is not None
+            and t - f.signal_t0 >= self.signal_s
+            and len(f.signals) > self.signals_done
+        ):
+            self.signals_done = len(f.signals)  # its signal is done: the team's next context
+            self._switch(DIMENSIONS.index(f.signals[-1][1]))
+        d = self.contexts[self.context]
+        holds = {"holds_yaw": d[5] == 0, "holds_z": d[2] == 0}
         lead = f.step(t, d.xpos[b] - self.p0, yaw, twist[:3], float(twist[5]), **holds)
         self.lead = lead
         force, torque = lead.wrench[:3], lead.wrench[3:]
@@ -57,3 +67,21 @@ class ExternalCourse:
         self.applied = np.concatenate([force, about_com])
         d.xfrc_applied[b] += self.applied
         return self.applied
+
+    def _switch(self, j: int) -> None:
+        """To the next context that follows dimension j (the helpers' rule, agents/context_switch.py)."""
+        n = len(self.contexts)
+        for step in range(1, n):
+            k = (self.context + step) % n
+            if self.contexts[k][j]:
+                self.context = k
+                return
+
+    def report(self) -> dict:
+        """Its account, as a leader robot gives its own: its signals and its peak push."""
+        return {
+            "signals": [{"t": t, "dimension": d} for t, d in self.follower.signals],
+            "peak_force_n": float(self.peak[0]),
+            "peak_torque_nm": float(self.peak[1]),
+            "done": bool(self.lead.done) if self.lead is not None else False,
+        }

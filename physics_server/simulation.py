@@ -513,7 +513,7 @@ class Simulation(LeaveJoin):
             }
             | self.guards.stats()
             | ({"post_force_peak_n": self.post_peak} if self.world.post_geoms else {})
-            | ({"course_peak": self.course.peak.tolist()} if self.course is not None else {})
+            | ({"course": self.course.report()} if self.course is not None else {})
         )
 
     def _leader_wrench(self) -> np.ndarray:

@@ -93,6 +93,9 @@ def with_preset(gains: DecoupledGains, preset: str) -> DecoupledGains:
     return gains
 
 
+DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")  # a context's six digits, in order
+
+
 def parse_context(text: str) -> tuple[float, ...]:
     """'110001' → (1, 1, 0, 0, 0, 1) over [x, y, z, roll, pitch, yaw]."""
     if not isinstance(text, str) or len(text) != 6 or set(text) - {"0", "1"}:

@@ -180,10 +180,13 @@ class PathFollower:
             lim = c.heading_torque_max
             self.i_heading = float(np.clip(self.i_heading + c.ki_yaw * err * self.dt, -lim, lim))
             tz = float(np.clip(c.k_yaw * err + self.i_heading - c.kd_yaw * wz, -lim, lim))
-        else:
-            rate = math.radians(c.turn_rate_deg_s)
+        else:  # a yaw-rate loop toward the heading, with an integral for a steady moment
+            rate, lim = math.radians(c.turn_rate_deg_s), c.max_torque
             w_d = float(np.clip(HEADING_GAIN * err, -rate, rate))
-            tz = self.b_turn * w_d + c.k_yaw_rate * (w_d - wz)
+            self.i_heading = float(
+                np.clip(self.i_heading + HEADING_GAIN * c.ki_yaw_rate * err * self.dt, -lim, lim)
+            )
+            tz = self.b_turn * w_d + c.k_yaw_rate * (w_d - wz) + self.i_heading
         return np.array([0.0, 0.0, tz])
 
     def _signalling(self, t: float) -> bool:

@@ -107,14 +107,22 @@ def clearance(run, every: int = 5) -> float:
     )
 
 
+def leader_report(run) -> dict:
+    """The leader's own account (its signals, its peak push): the leader robot's stats, or the
+    server's for the external course leader."""
+    team = run.cfg.config.team
+    if team.leader == "external":
+        return dict(run.server.get("course", {}))
+    return dict(next((a for a in run.agents if a.get("id") == team.leader_robot), {}).get("course", {}))
+
+
 def switch_report(run) -> tuple[list[dict], int, int, int]:
     """Each helper's switches against the leader's signals: (rows, switches at a signal,
     switches elsewhere, helpers that missed a signal)."""
-    lead = run.cfg.config.team.leader_robot
     t_th = run.cfg.config.agent.switch.t_th
     end = run.cfg.config.course.signal_s + SWITCH_WINDOW_S  # from a signal's start
-    leader = next((a for a in run.agents if a.get("id") == lead), {})
-    signals = [s["t"] for s in leader.get("course", {}).get("signals", [])]
+    signals = [s["t"] for s in leader_report(run).get("signals", [])]
+    lead = run.cfg.config.team.leader_robot if run.cfg.config.team.leader == "robot" else -1
     rows, at, elsewhere, missed = [], 0, 0, 0
     for a in run.agents:
         if a.get("id") == lead or a.get("lost"):
@@ -145,7 +153,7 @@ def evaluate(runs) -> tuple[dict, list[Check]]:
     span = (t >= start) & (np.arange(len(t)) <= k_goal)
     path = distance_to_polyline(p[span, :2], pts[:, :2])
     rows, at, elsewhere, missed = switch_report(run)
-    lead = next((a for a in run.agents if a.get("id") == cfg.team.leader_robot), {}).get("course", {})
+    lead = leader_report(run)
     peak = run.traj["leader_wrench"]
     contact = np.linalg.norm(run.traj["contact_force"], axis=1)
     metrics = {

@@ -77,3 +77,20 @@ def test_fig5_with_four_different_arms_each_knowing_only_itself(tmp_path):
     for i, model in enumerate(MIXED.split(",")):  # each agent was told its own arm, and only that
         cfg = json.loads((out / "agents" / f"agent{i}.json").read_text())
         assert cfg["agent"]["model"] == model
+
+
+def test_course_fixed_a_robot_leads_along_a_course_only_its_own_file_holds(tmp_path):
+    """Issue 28 over real processes: robot 0's agent reads the course from its own file (the
+    launcher writes it there alone), pushes the plate along the S-bend through its own hand and
+    signals the turn; the helper, whose file holds nothing of the course, switches by its own
+    rule at the signal, and nowhere else."""
+    s = run(tmp_path, "course_fixed")
+    m = s["metrics"]
+    assert m["reached"] == 1 and m["goal_error_m"] <= 0.01 and m["path_error_max_m"] <= 0.05
+    assert m["signals"] == 1 and m["switches_at_signals"] == 1 and m["switches_elsewhere"] == 0
+    assert 0 < m["leader_peak_force_n"] <= 200 and 0 < m["leader_peak_torque_nm"] <= 50
+    agents = tmp_path / "course_fixed" / "agents"
+    leader, helper = (json.loads((agents / f"agent{i}.json").read_text()) for i in (0, 1))
+    assert leader["course"]["waypoints"] and "course" not in helper
+    assert "waypoints" not in (agents / "agent1.json").read_text()
+    assert s["failure"] is None and s["missed_commands"] == 0
