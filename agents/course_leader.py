@@ -93,7 +93,7 @@ class CourseLeader:
         self.base_wrench = np.concatenate([R_bh @ f, R_bh @ tq_tcp])
         return self.base_wrench
 
-    def report(self) -> dict:
+    def report(self) -> dict[str, object]:
         """Its own account: when it signalled, the peak of its push (at the reference point),
         and where the course stood at the end."""
         lead = self.lead

@@ -57,9 +57,16 @@ class ExternalCourse:
         ):
             self.signals_done = len(f.signals)  # its signal is done: the team's next context
             self._switch(DIMENSIONS.index(f.signals[-1][1]))
-        d = self.contexts[self.context]
-        holds = {"holds_yaw": d[5] == 0, "holds_z": d[2] == 0}
-        lead = f.step(t, d.xpos[b] - self.p0, yaw, twist[:3], float(twist[5]), **holds)
+        ctx = self.contexts[self.context]
+        lead = f.step(
+            t,
+            d.xpos[b] - self.p0,
+            yaw,
+            twist[:3],
+            float(twist[5]),
+            holds_yaw=ctx[5] == 0,
+            holds_z=ctx[2] == 0,
+        )
         self.lead = lead
         force, torque = lead.wrench[:3], lead.wrench[3:]
         self.peak = np.maximum(self.peak, [np.linalg.norm(force), np.linalg.norm(torque)])

@@ -113,7 +113,8 @@ def leader_report(run) -> dict:
     team = run.cfg.config.team
     if team.leader == "external":
         return dict(run.server.get("course", {}))
-    return dict(next((a for a in run.agents if a.get("id") == team.leader_robot), {}).get("course", {}))
+    leader: dict = next((a for a in run.agents if a.get("id") == team.leader_robot), {})
+    return dict(leader.get("course", {}))
 
 
 def switch_report(run) -> tuple[list[dict], int, int, int]:

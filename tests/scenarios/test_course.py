@@ -16,3 +16,14 @@ def test_course_four_robots_reach_the_goal_between_the_posts(tmp_path):
     assert m["path_error_max_m"] <= 0.05 and m["clearance_min_m"] > 0 and m["contact_force_peak_n"] == 0
     assert m["time_ratio"] <= 1.5
     assert m["signals"] == 1 and m["switches_at_signals"] == 3 and m["switches_elsewhere"] == 0
+
+
+def test_course_fixed_pushed_from_outside_at_the_leaders_grasp(tmp_path):
+    """The comparison: the same follower in the server, on the ground truth (issue 28). It
+    keeps the team's context as a leader robot does: one signal for the turn, the helper (both
+    robots, now) switching at it."""
+    s = passed(play(tmp_path, "course_fixed", "team.leader=external"))
+    m = s["metrics"]
+    assert m["reached"] == 1 and m["path_error_max_m"] <= 0.01
+    assert m["signals"] == 1 and m["switches_at_signals"] == 2 and m["switches_elsewhere"] == 0
+    assert 0 < m["leader_peak_torque_nm"] <= 50 and 0 < m["leader_peak_force_n"] <= 200
