@@ -88,7 +88,6 @@ class PathFollower:
         self.b_turn = 0.0  # N·m per rad/s: and in yaw
         self.signal_t0: float | None = None
         self.i_heading = 0.0  # N·m: the heading hold's integral
-        self.turn_yaw0 = 0.0
         self.signals: list[tuple[float, str]] = []  # (t, dimension) at each signal's start
 
     # --- the profile ------------------------------------------------------------------------
@@ -220,7 +219,7 @@ class PathFollower:
         if holds_yaw or self._signalling(t):
             # ask the team to turn: a sustained torque, until it lets the load turn
             torque = np.array([0.0, 0.0, direction * c.signal_torque * self._signal_ramp(t, "yaw")])
-            self.turn_yaw0, self.t0 = yaw, t
+            self.t0 = t  # the turn's profile starts when the signal ends
             return Lead(self._bounded(hold, torque), self.k, "signal", "yaw", False)
         if abs(err) < math.radians(c.goal_tol_deg) * 0.2 and abs(wz) < STOP_RATE:
             self._next(t)

@@ -18,6 +18,7 @@ def test_course_four_robots_reach_the_goal_between_the_posts(tmp_path):
     assert m["signals"] == 1 and m["switches_at_signals"] == 3 and m["switches_elsewhere"] == 0
 
 
+@pytest.mark.slow  # 16 s of sim time; the robot-led course_fixed runs over processes by default
 def test_course_fixed_pushed_from_outside_at_the_leaders_grasp(tmp_path):
     """The comparison: the same follower in the server, on the ground truth (issue 28). It
     keeps the team's context as a leader robot does: one signal for the turn, the helper (both

@@ -86,7 +86,12 @@ def import_time(module: str) -> float:
     return time.monotonic() - t0
 
 
-@pytest.mark.parametrize("piece", list(PIECES))
+# the agent and the leader in the default run; the others (the same wait, their own lines) slow
+DEFAULT = ("agent", "leader")
+EACH = [p if p in DEFAULT else pytest.param(p, marks=pytest.mark.slow) for p in PIECES]
+
+
+@pytest.mark.parametrize("piece", EACH)
 def test_a_piece_with_nobody_there_says_so_at_once_and_ends_at_its_timeout(piece, started, tmp_path):
     who, peer, module = PIECES[piece]
     port = free_port()
@@ -120,7 +125,7 @@ def test_a_piece_with_nobody_there_says_so_at_once_and_ends_at_its_timeout(piece
     )
 
 
-@pytest.mark.parametrize("piece", list(PIECES))
+@pytest.mark.parametrize("piece", EACH)
 def test_ctrl_c_while_waiting_ends_at_once(piece, started, tmp_path):
     cmd, env, _ = command(piece, f"tcp/127.0.0.1:{free_port()}", tmp_path, timeout_s=30)
     p, lines = start(cmd, env)

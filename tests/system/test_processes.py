@@ -119,6 +119,11 @@ class WorldWatch:
         with self.lock:
             return self.states[-1] if self.states else None
 
+    def first(self, cond):
+        """The first state seen that meets `cond` (its own sim time: no polling's lag)."""
+        with self.lock:
+            return next((s for s in self.states if cond(s)), None)
+
     def close(self):
         self.sub.undeclare()
         self.session.close()
@@ -210,16 +215,16 @@ def test_the_leader_finds_the_one_world_running_from_this_folder(started, tmp_pa
         assert r.returncode == 0, r.stderr
         sent = f"swarm: leader push sent to {Path('runs') / 'launch' / 'zenoh' / 'leader.json5'}"
         assert r.stdout.strip() == sent
-        first = wait_for(
-            lambda: (s := watch.latest()) and abs(s.leader_wrench[0] - 25) < 1e-6 and s, 60, "the push"
-        )
+        pushed = lambda s: abs(s.leader_wrench[0] - 25) < 1e-6  # noqa: E731
+        wait_for(lambda: watch.first(pushed), 60, "the push")
+        first = watch.first(pushed)
         assert first.t > s0.t
         # a queued push waits for the first to end (1.5 s after its onset), then takes over
         r = leader(tmp_path, "push", "--force", "0", "15", "0", "--duration", "0.5", "--queue")
         assert r.returncode == 0, r.stderr
-        second = wait_for(
-            lambda: (s := watch.latest()) and abs(s.leader_wrench[1] - 15) < 1e-6 and s, 60, "the queued push"
-        )
+        queued = lambda s: abs(s.leader_wrench[1] - 15) < 1e-6  # noqa: E731
+        wait_for(lambda: watch.first(queued), 60, "the queued push")
+        second = watch.first(queued)
         assert second.t - first.t >= 1.5 - 0.1
     finally:
         watch.close()
