@@ -28,3 +28,13 @@ def test_course_fixed_pushed_from_outside_at_the_leaders_grasp(tmp_path):
     assert m["reached"] == 1 and m["path_error_max_m"] <= 0.01
     assert m["signals"] == 1 and m["switches_at_signals"] == 2 and m["switches_elsewhere"] == 0
     assert 0 < m["leader_peak_torque_nm"] <= 50 and 0 < m["leader_peak_force_n"] <= 200
+
+
+@pytest.mark.slow  # 80 s of sim time, four different arms
+def test_course_a_mixed_team_led_by_its_ur5(tmp_path):
+    """Issue 28 with the mixed team: a UR5 leads a Panda, an xArm7 and a Kinova along the course."""
+    sets = ("robots.models=panda,xarm7,ur5,kinova", "team.leader_robot=2")
+    s = passed(play(tmp_path, "course", *sets, robots=4))
+    m = s["metrics"]
+    assert m["reached"] == 1 and m["path_error_max_m"] <= 0.05 and m["clearance_min_m"] > 0
+    assert m["signals"] == 1 and m["switches_at_signals"] == 3 and m["switches_elsewhere"] == 0
