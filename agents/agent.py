@@ -83,11 +83,9 @@ class Agent:
         )
         self.grip: str | None = None
         self.grasp_changes: list[tuple[float, bool]] = []  # (t, closed) at each change it saw
-        self.course = course
         self.leader = CourseLeader(course, DT) if course is not None else None
         if self.leader is not None and isinstance(self.law, DecoupledController):
             self.law.switch.by_rule = False  # it knows when it signals: it switches then, itself
-        self.lead_wrench = np.zeros(6)  # the course's wrench at the TCP this tick (base axes)
 
     def step(self, s: SensorReading) -> Action:
         """The action answering one (decoded) sensor reading."""
@@ -162,20 +160,19 @@ class Agent:
         """The course's wrench at the TCP (base axes), for a leader holding the load once its
         course has begun; None for a helper (agents/course_leader.py)."""
         leader, law = self.leader, self.law
-        if leader is None or self.course is None or not self.started or s.t < self.course.start_s:
+        if leader is None or not self.started or s.t < leader.start_s or self.membership.phase != HOLDING:
             return None
-        if self.membership.phase != HOLDING or not isinstance(law, DecoupledController):
+        if not isinstance(law, DecoupledController):
             return None
-        self.lead_wrench = leader.update(
-            self.model, s, holds_yaw=bool(law.d[5] == 0), holds_z=bool(law.d[2] == 0)
-        )
-        return self.lead_wrench
+        return leader.update(self.model, s, holds_yaw=bool(law.d[5] == 0), holds_z=bool(law.d[2] == 0))
 
     def _follow_own_signal(self, t: float) -> None:
         """A leader whose signal has lasted long enough switches its own law (its helpers do by
-        their rule; its own rule may see less of its push than they do)."""
-        dim = self.leader.wants_switch(t) if self.leader is not None else None
-        if dim is not None and isinstance(self.law, DecoupledController):
+        their rule; its own rule may see less of its push than they do). Only called once
+        `_lead` gave a wrench: a leader with a decoupled law."""
+        assert self.leader is not None and isinstance(self.law, DecoupledController)
+        dim = self.leader.wants_switch(t)
+        if dim is not None:
             self.law.follow(t, dim)
 
     def _grasp_changed(self, closed: bool, obs: Observation) -> None:

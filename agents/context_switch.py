@@ -18,7 +18,7 @@ from numba import njit
 
 from agents.filters import LowPass, low_pass
 from swarm.config import CONTROL_PERIOD_S
-from swarm.config_agent import DIMENSIONS, SwitchConfig
+from swarm.config_agent import DIMENSIONS, SwitchConfig, next_context
 
 
 @njit(cache=True, nogil=True)
@@ -136,18 +136,10 @@ class ContextSwitch:
         j = int(np.argmax(self.timers))
         if self.timers[j] <= self.t_th:
             return None
-        n = len(self.contexts)
-        for step in range(1, n):
-            target = (self.index + step) % n
-            if self.contexts[target][j] > 0:
-                event = Switch(t, self.index, target, DIMENSIONS[j], float(w[j]))
-                self.index, self.last_switch = target, t
-                self._set_thresholds()
-                self.timers[:] = 0.0
-                self.log.append(event)
-                return event
-        self.timers[j] = 0.0  # no context follows this dimension: keep rejecting it
-        return None
+        event = self._switch(t, j, DIMENSIONS[j], float(w[j]))
+        if event is None:
+            self.timers[j] = 0.0  # no context follows this dimension: keep rejecting it
+        return event
 
     def follow(self, t: float, dimension: str) -> Switch | None:
         """Switch now to the next context that follows `dimension` (a leader that signalled it
@@ -156,17 +148,19 @@ class ContextSwitch:
         j = DIMENSIONS.index(dimension)
         if self.d[j] > 0:
             return None
-        n = len(self.contexts)
-        for step in range(1, n):
-            target = (self.index + step) % n
-            if self.contexts[target][j] > 0:
-                event = Switch(t, self.index, target, f"leader:{dimension}", float(self.watched[j]))
-                self.index, self.last_switch = target, t
-                self._set_thresholds()
-                self.timers[:] = 0.0
-                self.log.append(event)
-                return event
-        return None
+        return self._switch(t, j, f"leader:{dimension}", float(self.watched[j]))
+
+    def _switch(self, t: float, j: int, cause: str, wrench: float) -> Switch | None:
+        """To the next context that follows dimension j (`next_context`), logged; None if none."""
+        target = next_context(self.contexts, self.index, j)
+        if target is None:
+            return None
+        event = Switch(t, self.index, target, cause, wrench)
+        self.index, self.last_switch = target, t
+        self._set_thresholds()
+        self.timers[:] = 0.0
+        self.log.append(event)
+        return event
 
     def _set_thresholds(self) -> None:
         """Thresholds on the null dimensions only; task dimensions never trigger (w_th = ∞)."""

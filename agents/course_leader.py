@@ -27,7 +27,7 @@ import numpy as np
 from agents.model import RobotModel
 from swarm.config_course import CourseConfig
 from swarm.messages import SensorReading
-from swarm.path_follower import Lead, PathFollower
+from swarm.path_follower import Lead, PathFollower, yaw_change
 
 
 def _rz(a: float) -> np.ndarray:
@@ -52,15 +52,18 @@ class CourseLeader:
         self.lead: Lead | None = None
         self.applied_peak = np.zeros(2)  # |force| N and |torque| N·m at the reference point, peaks
         self.done_t: float | None = None  # when it first stood at the goal, within its tolerances
+        self.start_s = course.start_s  # s of sim time: it sets off
+        self.R_h = np.eye(3)  # this tick's heading rotation, base → shared axes
 
     def reference(
         self, model: RobotModel, s: SensorReading
     ) -> tuple[np.ndarray, float, np.ndarray, float, np.ndarray]:
         """The reference point now: position and yaw relative to its start, velocity and yaw
-        rate (shared axes), and the TCP's position (shared axes, for the moment's lever)."""
+        rate (shared axes), and the TCP's position (shared axes, for the moment's lever). Keeps
+        this tick's heading rotation for `update`."""
         h = float(s.heading)
         h0 = h - float(s.base[2])
-        R_h = _rz(h)
+        self.R_h = R_h = _rz(h)
         p_tcp = _rz(h0) @ np.array([s.base[0], s.base[1], 0.0]) + R_h @ model.base_p_tcp
         R_tcp = R_h @ model.base_R_tcp
         lever = R_tcp @ self.r
@@ -68,8 +71,7 @@ class CourseLeader:
         if self.p0 is None:
             self.p0, self.R0 = p_ref.copy(), R_tcp.copy()
         assert self.R0 is not None
-        R_rel = R_tcp @ self.R0.T
-        yaw = math.atan2(R_rel[1, 0], R_rel[0, 0])
+        yaw = yaw_change(R_tcp, self.R0)
         twist = model.world_v_tcp
         w = R_h @ twist[3:]
         v = R_h @ twist[:3] + np.cross(w, lever)
@@ -89,7 +91,7 @@ class CourseLeader:
         self.applied_peak = np.maximum(self.applied_peak, [np.linalg.norm(f), np.linalg.norm(tq)])
         lever = (p + self.p0) - p_tcp  # from the TCP to the reference point
         tq_tcp = tq + np.cross(lever, f)
-        R_bh = _rz(float(s.heading)).T
+        R_bh = self.R_h.T
         self.base_wrench = np.concatenate([R_bh @ f, R_bh @ tq_tcp])
         return self.base_wrench
 
@@ -97,10 +99,7 @@ class CourseLeader:
         """Its own account: when it signalled, the peak of its push (at the reference point),
         and where the course stood at the end."""
         lead = self.lead
-        return {
-            "signals": [{"t": t, "dimension": d} for t, d in self.follower.signals],
-            "peak_force_n": float(self.applied_peak[0]),
-            "peak_torque_nm": float(self.applied_peak[1]),
+        return self.follower.account(self.applied_peak) | {
             "segment": lead.segment if lead is not None else 0,
             "phase": lead.phase if lead is not None else "start",
             "done": bool(lead.done) if lead is not None else False,

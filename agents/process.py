@@ -153,9 +153,7 @@ def run(
     policy = scheduling.current_policy()
     # a server not up yet is waited for, visibly, up to agent.start_timeout_s (swarm/session_wait.py)
     session = session_wait.open_waiting(
-        (lambda: transport.read_config_file(zenoh_config))
-        if zenoh_config is not None
-        else (lambda: transport.config(connect=connect)),
+        connect,
         who=f"swarm-agent {robot_id}",
         timeout_s=cfg.start_timeout_s,
         stop=stop.is_set,

@@ -10,13 +10,11 @@ dimension, as the helpers' rule picks it.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from swarm.config import CONTROL_PERIOD_S, SwarmConfig
-from swarm.config_agent import DIMENSIONS
-from swarm.path_follower import Lead, PathFollower
+from swarm.config_agent import DIMENSIONS, next_context
+from swarm.path_follower import Lead, PathFollower, yaw_change
 
 
 class ExternalCourse:
@@ -33,7 +31,7 @@ class ExternalCourse:
         d, b = world.data, world.load_body
         self.p0 = d.xpos[b].copy()
         self.R0 = d.xmat[b].reshape(3, 3).copy()
-        self.contexts = [tuple(int(x) for x in d) for d in cfg.agent.switch.context_vectors]
+        self.contexts = cfg.agent.switch.context_vectors
         self.context = 0  # the team's context, as a leader robot's own law would have it
         self.signals_done = 0
         self.applied = np.zeros(6)  # [F; τ about the CoM], world: what it adds to xfrc_applied
@@ -45,9 +43,7 @@ class ExternalCourse:
         if t < self.start_s:
             return self.applied
         d, b = self.world.data, self.world.load_body
-        R = d.xmat[b].reshape(3, 3)
-        R_rel = R @ self.R0.T
-        yaw = math.atan2(R_rel[1, 0], R_rel[0, 0])
+        yaw = yaw_change(d.xmat[b].reshape(3, 3), self.R0)
         twist = self.world.load_twist()  # the reference point's velocity, world
         f = self.follower
         if (
@@ -56,7 +52,8 @@ class ExternalCourse:
             and len(f.signals) > self.signals_done
         ):
             self.signals_done = len(f.signals)  # its signal is done: the team's next context
-            self._switch(DIMENSIONS.index(f.signals[-1][1]))
+            target = next_context(self.contexts, self.context, DIMENSIONS.index(f.signals[-1][1]))
+            self.context = self.context if target is None else target
         ctx = self.contexts[self.context]
         lead = f.step(
             t,
@@ -75,20 +72,6 @@ class ExternalCourse:
         d.xfrc_applied[b] += self.applied
         return self.applied
 
-    def _switch(self, j: int) -> None:
-        """To the next context that follows dimension j (the helpers' rule, agents/context_switch.py)."""
-        n = len(self.contexts)
-        for step in range(1, n):
-            k = (self.context + step) % n
-            if self.contexts[k][j]:
-                self.context = k
-                return
-
     def report(self) -> dict:
         """Its account, as a leader robot gives its own: its signals and its peak push."""
-        return {
-            "signals": [{"t": t, "dimension": d} for t, d in self.follower.signals],
-            "peak_force_n": float(self.peak[0]),
-            "peak_torque_nm": float(self.peak[1]),
-            "done": bool(self.lead.done) if self.lead is not None else False,
-        }
+        return self.follower.account(self.peak) | {"done": bool(self.lead.done) if self.lead else False}

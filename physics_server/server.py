@@ -127,9 +127,7 @@ def _serve(
     # router itself (the server enforcing access control) has none to lose
     via_router = zenoh_config is not None and transport.config_mode(zenoh_config) == "client"
     if via_router:  # the router not up yet is waited for, visibly (swarm/session_wait.py)
-        assert zenoh_config is not None
         session = session_wait.open_waiting(
-            lambda: transport.read_config_file(zenoh_config),
             who="swarm-server",
             peer="the router",
             timeout_s=scfg.ready_timeout_s,

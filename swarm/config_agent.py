@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from swarm.config_tables import ConfigError, check_length, non_negative, one_of, positive, require
 
@@ -94,6 +96,18 @@ def with_preset(gains: DecoupledGains, preset: str) -> DecoupledGains:
 
 
 DIMENSIONS = ("x", "y", "z", "roll", "pitch", "yaw")  # a context's six digits, in order
+
+
+def next_context(contexts: Sequence[Any], index: int, j: int) -> int | None:
+    """The paper's switch target (§4.4): the next context after `index`, in order and wrapping,
+    in which dimension j is a task dimension (each context six 0/1 values, `parse_context`'s or
+    an array of them); None if no other context follows it."""
+    n = len(contexts)
+    for step in range(1, n):
+        target = (index + step) % n
+        if contexts[target][j] > 0:
+            return target
+    return None
 
 
 def parse_context(text: str) -> tuple[float, ...]:

@@ -59,6 +59,12 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def yaw_change(R: np.ndarray, R0: np.ndarray) -> float:
+    """The turn about the vertical (rad) from orientation R0 to R (3×3, shared axes)."""
+    R_rel = R @ R0.T
+    return math.atan2(R_rel[1, 0], R_rel[0, 0])
+
+
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v if n <= limit else v * (limit / n)
@@ -89,6 +95,15 @@ class PathFollower:
         self.signal_t0: float | None = None
         self.i_heading = 0.0  # N·m: the heading hold's integral
         self.signals: list[tuple[float, str]] = []  # (t, dimension) at each signal's start
+
+    def account(self, peak: np.ndarray) -> dict[str, object]:
+        """What the leader reports of its course: its signals, and its push's peaks (`peak`:
+        |force| N, |torque| N·m at the reference point)."""
+        return {
+            "signals": [{"t": t, "dimension": d} for t, d in self.signals],
+            "peak_force_n": float(peak[0]),
+            "peak_torque_nm": float(peak[1]),
+        }
 
     # --- the profile ------------------------------------------------------------------------
     def _end_speed(self, k: int) -> float:

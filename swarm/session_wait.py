@@ -26,6 +26,7 @@ from pathlib import Path
 
 import zenoh
 
+from swarm import transport
 from swarm.errors import LaunchError
 from swarm.transport import plain
 
@@ -76,7 +77,7 @@ def endpoints_of(conf: zenoh.Config) -> list[str]:
 
 
 def open_waiting(
-    make_config: Callable[[], zenoh.Config],
+    connect: list[str] | tuple[str, ...] = (),
     *,
     who: str,
     timeout_s: float,
@@ -89,11 +90,12 @@ def open_waiting(
     """Open a client session, retrying until `timeout_s` while nobody answers.
 
     Args:
-        make_config: a fresh configuration per attempt (its connect timeout is set here).
+        connect: the endpoints to reach, when no `credentials` (a peer configuration).
         who: the piece, for its lines ("swarm-agent 0").
         timeout_s: the longest wait (s).
         stop: True once the wait should end (Ctrl-C): raises KeyboardInterrupt.
-        credentials: the config file holding the piece's credentials, named in the last line.
+        credentials: the piece's complete config file (its credentials and its endpoints),
+            read fresh for each attempt; its faults are one line (UsageError) before the first.
         note_every_s: s between the reminders.
         role: the credential a piece without one should give ("leader": DIR/zenoh/leader.json5).
         peer: what the piece waits for, in its lines ("the server", "the router").
@@ -103,6 +105,12 @@ def open_waiting(
         SessionRefused: a listener at the endpoint refused the session (one line, at once).
         KeyboardInterrupt: `stop()` became true while waiting.
     """
+    if credentials is not None:
+        path = credentials
+        transport.read_config_file(path)  # missing or unreadable: one line, before any attempt
+        make_config: Callable[[], zenoh.Config] = lambda: transport.read_config_file(path)  # noqa: E731
+    else:
+        make_config = lambda: transport.config(connect=list(connect))  # noqa: E731
     t0 = time.monotonic()
     first_note: float | None = None
     last_note = 0.0

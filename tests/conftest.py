@@ -120,6 +120,19 @@ def started():
     s.cleanup()
 
 
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    """A short recorded run (a folder with its record.mcap): two robots holding a plate
+    through the hold scenario's push, in-process."""
+    from launch.run.inprocess import run_inprocess
+    from launch.scenarios.scenario import load_scenario
+    from swarm import record_format as fmt
+
+    out = tmp_path_factory.mktemp("run")
+    run_inprocess(load_scenario("hold", robots=2, duration=1.0), 0, record=out / fmt.RECORD_FILE)
+    return out
+
+
 def free_port() -> int:
     from swarm.transport import free_port as fp
 

@@ -53,13 +53,9 @@ def send(
         NoListener: connected, but no server of world `world` listens there.
     """
     endpoint = connect or transport.DEFAULT_ENDPOINT
-    if zenoh_config is not None:
-        conf_path = zenoh_config
-        transport.read_config_file(conf_path)  # its faults first, in one line (exit 2)
-        make = lambda: transport.read_config_file(conf_path)  # noqa: E731
-    else:
-        make = lambda: transport.config(connect=[endpoint])  # noqa: E731
-    session = session_wait.open_waiting(make, who=who, timeout_s=wait_s, credentials=zenoh_config, role=role)
+    session = session_wait.open_waiting(
+        [endpoint], who=who, timeout_s=wait_s, credentials=zenoh_config, role=role
+    )
     where = str(zenoh_config) if zenoh_config is not None else endpoint
     with session:
         pub = session.declare_publisher(key)

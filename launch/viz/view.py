@@ -143,13 +143,13 @@ def _open(
     """A session to the world's server, waited for visibly up to `wait_s` (swarm/session_wait.py)."""
     from swarm import session_wait, transport
 
-    if zenoh_config is not None:
-        transport.read_config_file(zenoh_config)  # its faults first, in one line
-        make = lambda: transport.read_config_file(zenoh_config)  # noqa: E731
-    else:
-        make = lambda: transport.config(connect=[connect or transport.DEFAULT_ENDPOINT])  # noqa: E731
     return session_wait.open_waiting(
-        make, who="swarm view", timeout_s=wait_s, stop=stop, credentials=zenoh_config, role=role
+        [connect or transport.DEFAULT_ENDPOINT],
+        who="swarm view",
+        timeout_s=wait_s,
+        stop=stop,
+        credentials=zenoh_config,
+        role=role,
     )
 
 

@@ -8,14 +8,9 @@ import os
 import re
 import socket
 import subprocess
-from pathlib import Path
 
 import pytest
 from conftest import free_port, says, swarm_env
-
-from launch.run.inprocess import run_inprocess
-from launch.scenarios.scenario import load_scenario
-from swarm import record_format as fmt
 
 
 def test_out_a_file(tmp_path):
@@ -167,13 +162,6 @@ def test_no_display_for_view():
             "under xvfb-run, or watch with swarm launch --foxglove, or render a run with swarm render"
         ),
     )
-
-
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("run")
-    run_inprocess(load_scenario("hold", robots=1, duration=0.3), 0, record=out / fmt.RECORD_FILE)
-    return out
 
 
 def test_no_gl_for_render(recorded):

@@ -14,9 +14,7 @@ import numpy as np
 import pytest
 from conftest import swarm
 
-from launch.run.inprocess import run_inprocess
 from launch.run.record import read_record
-from launch.scenarios.scenario import load_scenario
 from launch.viz import gl_backend, video
 from launch.viz import render as rd
 from swarm import record_format as fmt
@@ -37,14 +35,6 @@ def gl() -> str:
         if gl_backend.probe_backend(b) is None:
             return b
     pytest.skip("no headless OpenGL here (install libegl1 and libgl1-mesa-dri)")
-
-
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory) -> Path:
-    """A short recorded run: two robots holding a plate through the hold scenario's push."""
-    out = tmp_path_factory.mktemp("run")
-    run_inprocess(load_scenario("hold", robots=2, duration=1.0), 0, record=out / fmt.RECORD_FILE)
-    return out
 
 
 def test_a_process_that_imported_mujoco_first_still_renders_headless(gl):

@@ -32,7 +32,7 @@ def test_a_listener_that_is_not_zenoh_refuses_at_once_and_names_the_credential(t
         port = s.getsockname()[1]
         with pytest.raises(session_wait.SessionRefused) as info:
             session_wait.open_waiting(
-                lambda: transport.config(connect=[f"tcp/127.0.0.1:{port}"]),
+                [f"tcp/127.0.0.1:{port}"],
                 who="swarm leader",
                 timeout_s=30,
                 role="leader",
@@ -46,6 +46,5 @@ def test_a_listener_that_is_not_zenoh_refuses_at_once_and_names_the_credential(t
 
 
 def test_a_stop_request_ends_the_wait():
-    conf = lambda: transport.config(connect=["tcp/127.0.0.1:1"])  # noqa: E731
     with pytest.raises(KeyboardInterrupt):
-        session_wait.open_waiting(conf, who="x", timeout_s=30, stop=lambda: True)
+        session_wait.open_waiting(["tcp/127.0.0.1:1"], who="x", timeout_s=30, stop=lambda: True)
