@@ -49,6 +49,7 @@ PIECE_CMD = {
 }
 
 
+@pytest.mark.slow  # one shared world for the credential rows (the default run keeps the kills)
 @pytest.mark.parametrize("piece", list(PIECE_CMD))
 def test_a_wrong_credential_is_refused_at_once_naming_the_file(world, piece, tmp_path):
     out, port, launch = world
@@ -65,6 +66,7 @@ def test_a_wrong_credential_is_refused_at_once_naming_the_file(world, piece, tmp
     assert launch.poll() is None, "".join(launch.lines)  # the world goes on, untouched
 
 
+@pytest.mark.slow  # one shared world for the credential rows (the default run keeps the kills)
 @pytest.mark.parametrize("piece", ["leader", "robot"])
 def test_no_credential_to_an_access_controlled_world_names_the_one_to_give(world, piece, tmp_path):
     out, port, launch = world
@@ -81,6 +83,7 @@ def test_no_credential_to_an_access_controlled_world_names_the_one_to_give(world
     assert launch.poll() is None
 
 
+@pytest.mark.slow  # one shared world for the credential rows (the default run keeps the kills)
 def test_the_right_credential_still_works(world):
     out, _, _ = world
     r = swarm_env("robot", "reset", "0", "--zenoh-config", str(out / "zenoh" / "operator.json5"))
